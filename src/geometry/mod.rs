@@ -1,0 +1,1 @@
+//! Geometry: primitives in world space, knowing nothing of hiders.
