@@ -1,1 +1,253 @@
-fn main(){}
+//! The `scanrender` command: a thin layer over the library.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use scanrender::film::{Rect, Strip};
+use scanrender::scene::{HiderKind, MAX_IMAGE_SIDE};
+use scanrender::sink::{exr::ExrSink, png::PngSink, ImageInfo, Sink};
+use scanrender::{render, Error, RenderOptions, Result, Scene};
+
+#[derive(Parser)]
+#[command(
+    name = "scanrender",
+    version,
+    about = "Scan-line / Reyes renderer for very large images, streamed in strips"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a TOML scene to a PNG or OpenEXR file.
+    Render(RenderArgs),
+}
+
+#[derive(Parser)]
+struct RenderArgs {
+    /// Scene file (TOML; see docs/scene-format.md).
+    scene: PathBuf,
+    /// Output image; the extension picks the format: .png or .exr.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Override [image] width.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Override [image] height.
+    #[arg(long)]
+    height: Option<u32>,
+    /// Override [image] samples (per pixel).
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Override [render] hider.
+    #[arg(long, value_parser = ["reference"])]
+    hider: Option<String>,
+    /// Override [image] seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Override [render] strip_height (rows per strip).
+    #[arg(long)]
+    strip_height: Option<u32>,
+    /// Render only the pixel window [X0,X1)×[Y0,Y1); its pixels equal that window of the full image.
+    #[arg(long, value_name = "X0,X1,Y0,Y1")]
+    crop: Option<String>,
+    /// PNG bits per channel: 8 or 16.
+    #[arg(long, default_value_t = 8, value_parser = parse_bit_depth)]
+    bit_depth: u8,
+    /// Write PNG with an alpha channel (coverage).
+    #[arg(long)]
+    alpha: bool,
+    /// EXR colour and alpha as 16-bit half floats (Z stays 32-bit).
+    #[arg(long)]
+    exr_half: bool,
+    /// Print stage times and counts to stderr.
+    #[arg(long)]
+    stats: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            // --help and --version are not errors.
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    let result = match cli.command {
+        Command::Render(args) => run_render(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("scanrender: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+fn usage(msg: impl Into<String>) -> Error {
+    Error::Usage(msg.into())
+}
+
+fn parse_crop(s: &str) -> Result<Rect> {
+    let v: Vec<i64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<i64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| {
+            usage(format!(
+                "--crop wants four integers X0,X1,Y0,Y1, got \"{s}\""
+            ))
+        })?;
+    if v.len() != 4 {
+        return Err(usage(format!(
+            "--crop wants four integers X0,X1,Y0,Y1, got \"{s}\""
+        )));
+    }
+    Ok(Rect {
+        x0: v[0],
+        x1: v[1],
+        y0: v[2],
+        y1: v[3],
+    })
+}
+
+fn run_render(a: RenderArgs) -> Result<()> {
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let mut sink: Box<dyn Sink> = match ext.as_deref() {
+        Some("png") => Box::new(PngSink::new(&a.output, a.bit_depth, a.alpha)),
+        Some("exr") => Box::new(ExrSink::new(&a.output, a.exr_half)),
+        _ => {
+            return Err(usage(format!(
+                "output {} must end in .png or .exr",
+                a.output.display()
+            )))
+        }
+    };
+    let t0 = std::time::Instant::now();
+    let mut scene = Scene::load(&a.scene)?;
+    let side = |v: u32, what: &str| {
+        if v == 0 || v > MAX_IMAGE_SIDE {
+            Err(usage(format!(
+                "--{what} must be between 1 and {MAX_IMAGE_SIDE}, got {v}"
+            )))
+        } else {
+            Ok(v)
+        }
+    };
+    if let Some(w) = a.width {
+        scene.image.width = side(w, "width")?;
+    }
+    if let Some(h) = a.height {
+        scene.image.height = side(h, "height")?;
+    }
+    if let Some(s) = a.samples {
+        if s == 0 || s > 4096 {
+            return Err(usage(format!(
+                "--samples must be between 1 and 4096, got {s}"
+            )));
+        }
+        scene.image.samples = s;
+    }
+    if let Some(h) = &a.hider {
+        scene.render.hider =
+            HiderKind::from_name(h).ok_or_else(|| usage(format!("unknown hider {h}")))?;
+    }
+    if let Some(s) = a.seed {
+        scene.image.seed = s;
+    }
+    if let Some(h) = a.strip_height {
+        if h == 0 {
+            return Err(usage("--strip-height must be at least 1"));
+        }
+        scene.render.strip_height = h;
+    }
+    let crop = a.crop.as_deref().map(parse_crop).transpose()?;
+    let load_time = t0.elapsed();
+
+    let opts = RenderOptions {
+        threads: a.threads,
+        crop,
+    };
+    let show = !a.quiet && std::io::stderr().is_terminal();
+    let mut progress = Progress {
+        inner: sink.as_mut(),
+        bar: None,
+        show,
+    };
+    let mut stats = render(&scene, &opts, &mut progress)?;
+    stats.t_load = load_time;
+    if a.stats {
+        eprintln!("{stats}");
+        eprintln!("  geometry bytes     {:>14}", scene.geometry_bytes());
+    }
+    Ok(())
+}
+
+/// Wraps a sink with an indicatif progress bar counting strips.
+struct Progress<'a> {
+    inner: &'a mut dyn Sink,
+    bar: Option<ProgressBar>,
+    show: bool,
+}
+
+impl Sink for Progress<'_> {
+    fn begin(&mut self, info: &ImageInfo) -> Result<()> {
+        if self.show {
+            let bar = ProgressBar::new(u64::from(info.height));
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {pos}/{len} rows  {per_sec}  ETA {eta}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            self.bar = Some(bar);
+        }
+        self.inner.begin(info)
+    }
+
+    fn write_strip(&mut self, strip: &Strip) -> Result<()> {
+        self.inner.write_strip(strip)?;
+        if let Some(b) = &self.bar {
+            b.inc(u64::from(strip.rows));
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+        self.inner.finish()
+    }
+}
+
+fn parse_bit_depth(s: &str) -> std::result::Result<u8, String> {
+    match s {
+        "8" => Ok(8),
+        "16" => Ok(16),
+        _ => Err(format!("bit depth must be 8 or 16, got {s}")),
+    }
+}

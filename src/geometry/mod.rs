@@ -1,1 +1,6 @@
-//! Geometry: primitives in world space, knowing nothing of hiders.
+//! Geometry: primitives in world space (triangle meshes, bicubic patches) and the
+//! operations on them (transforming, evaluating, splitting). Knows nothing of hiders
+//! or file formats.
+
+pub mod bicubic;
+pub mod mesh;

@@ -1,0 +1,174 @@
+//! The pinhole camera: world space → camera space → raster space.
+//!
+//! Camera space is right-handed with the eye at the origin looking down −z and y up
+//! (as in OpenGL and Foley et al. §6.5). We carry *depth* `d = −z_cam > 0` instead of
+//! z so that nearer means smaller. Raster space has x to the right and y **down**, in
+//! pixels, with pixel (i, j) covering [i, i+1)×[j, j+1).
+
+use glam::{DVec3, Mat4, Vec3};
+
+/// A validated perspective camera.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y: f32,
+    pub near: f32,
+    pub far: f32,
+}
+
+/// The camera bound to an image size: everything needed to project points.
+#[derive(Clone, Debug)]
+pub struct Projection {
+    /// World → camera (right-handed, looking down −z).
+    pub world_to_camera: Mat4,
+    pub near: f32,
+    pub far: f32,
+    /// Raster x = cx + sx · x_cam / d, raster y = cy − sy · y_cam / d.
+    sx: f64,
+    sy: f64,
+    cx: f64,
+    cy: f64,
+    pub eye: Vec3,
+}
+
+impl Camera {
+    /// Checks the geometric validity of the camera; returns a message naming the problem.
+    pub fn validate(&self) -> Result<(), String> {
+        let dir = self.look_at - self.eye;
+        if dir.length_squared() <= 0.0 {
+            return Err("camera eye and look_at coincide".into());
+        }
+        if dir
+            .normalize()
+            .cross(self.up.normalize_or_zero())
+            .length_squared()
+            < 1e-12
+        {
+            return Err("camera up is parallel to the viewing direction (or zero)".into());
+        }
+        if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
+            return Err(format!(
+                "fov_y must be in (0, 180) degrees, got {}",
+                self.fov_y
+            ));
+        }
+        if !(self.near > 0.0) {
+            return Err(format!("near must be > 0, got {}", self.near));
+        }
+        if self.near >= self.far {
+            return Err(format!(
+                "near ({}) must be less than far ({})",
+                self.near, self.far
+            ));
+        }
+        Ok(())
+    }
+
+    /// Binds the camera to a `width`×`height` raster. The pixel aspect is square, the
+    /// vertical extent is `fov_y` and the horizontal one follows from the aspect ratio.
+    pub fn projection(&self, width: u32, height: u32) -> Projection {
+        let world_to_camera = Mat4::look_at_rh(self.eye, self.look_at, self.up);
+        let t = (f64::from(self.fov_y).to_radians() * 0.5).tan();
+        let h = f64::from(height);
+        let w = f64::from(width);
+        // y_cam/d = ±t maps to the top/bottom image edge; x uses the same scale.
+        let s = h * 0.5 / t;
+        Projection {
+            world_to_camera,
+            near: self.near,
+            far: self.far,
+            sx: s,
+            sy: s,
+            cx: w * 0.5,
+            cy: h * 0.5,
+            eye: self.eye,
+        }
+    }
+}
+
+impl Projection {
+    /// World point → camera-space point (depth is `-z`).
+    #[inline]
+    pub fn to_camera(&self, p: Vec3) -> Vec3 {
+        self.world_to_camera.transform_point3(p)
+    }
+
+    /// Camera-space point with depth `d = -p.z > 0` → raster (x, y), f64 so that the
+    /// hiders' exact edge tests see the same numbers.
+    #[inline]
+    pub fn camera_to_raster(&self, p: Vec3) -> (f64, f64) {
+        let q = DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
+        let d = -q.z;
+        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+    }
+
+    /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.
+    pub fn raster_to_camera(&self, x: f64, y: f64, d: f64) -> DVec3 {
+        DVec3::new(
+            (x - self.cx) / self.sx * d,
+            -(y - self.cy) / self.sy * d,
+            -d,
+        )
+    }
+
+    /// Pixels per unit of x_cam/d (the same vertically): converts a camera-space size
+    /// at depth d to pixels as `size * scale / d`.
+    pub fn pixel_scale(&self) -> f64 {
+        self.sx
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cam() -> Camera {
+        Camera {
+            eye: Vec3::new(0.0, 0.0, 5.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y: 90.0,
+            near: 0.1,
+            far: 100.0,
+        }
+    }
+
+    #[test]
+    fn centre_projects_to_image_centre_and_y_points_down() {
+        let p = cam().projection(200, 100);
+        let c = p.to_camera(Vec3::ZERO);
+        assert!((c.z + 5.0).abs() < 1e-6);
+        let (x, y) = p.camera_to_raster(c);
+        assert!((x - 100.0).abs() < 1e-9 && (y - 50.0).abs() < 1e-9);
+        // fov 90: a point at height 5 at distance 5 is on the top edge (y = 0).
+        let (_, y) = p.camera_to_raster(p.to_camera(Vec3::new(0.0, 5.0, 0.0)));
+        assert!(y.abs() < 1e-4, "{y}");
+        let (x, _) = p.camera_to_raster(p.to_camera(Vec3::new(5.0, 0.0, 0.0)));
+        assert!((x - 150.0).abs() < 1e-4, "{x}");
+    }
+
+    #[test]
+    fn raster_to_camera_inverts_projection() {
+        let p = cam().projection(64, 48);
+        let q = p.to_camera(Vec3::new(0.3, -0.7, 1.2));
+        let (x, y) = p.camera_to_raster(q);
+        let back = p.raster_to_camera(x, y, f64::from(-q.z));
+        assert!((back.as_vec3() - q).length() < 1e-5);
+    }
+
+    #[test]
+    fn invalid_cameras_are_rejected() {
+        let mut c = cam();
+        c.near = 200.0;
+        assert!(c.validate().is_err());
+        let mut c = cam();
+        c.up = Vec3::Z;
+        assert!(c.validate().is_err());
+        let mut c = cam();
+        c.look_at = c.eye;
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,168 @@
+//! Reconstruction filters (the RenderMan set: box, triangle, gaussian, catmull-rom,
+//! mitchell), all separable: `w(dx, dy) = f(dx)·f(dy)`.
+//!
+//! Each pixel's value is the weighted mean of the samples within the filter's support
+//! around its centre (pbrt-v4 §8.8 "Film and Imaging", gathering form). Weights are
+//! looked up in a table with linear interpolation, which is deterministic and cheap;
+//! the table error is below 1e-6 of the peak.
+
+/// Filter shapes. Widths are the full support in pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FilterKind {
+    Box,
+    Triangle,
+    Gaussian,
+    CatmullRom,
+    Mitchell,
+}
+
+impl FilterKind {
+    pub const NAMES: &'static [&'static str] =
+        &["box", "triangle", "gaussian", "catmull-rom", "mitchell"];
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "box" => FilterKind::Box,
+            "triangle" => FilterKind::Triangle,
+            "gaussian" => FilterKind::Gaussian,
+            "catmull-rom" => FilterKind::CatmullRom,
+            "mitchell" => FilterKind::Mitchell,
+            _ => return None,
+        })
+    }
+
+    /// The 1-D profile at `x` measured in units of the half-width (|x| ≤ 1 inside).
+    fn profile(self, x: f64) -> f64 {
+        let x = x.abs();
+        if x > 1.0 {
+            return 0.0;
+        }
+        match self {
+            FilterKind::Box => 1.0,
+            FilterKind::Triangle => 1.0 - x,
+            // RenderMan's RiGaussianFilter: exp(-2 (2x/width)^2) with x in pixels.
+            FilterKind::Gaussian => (-2.0 * (2.0 * x) * (2.0 * x)).exp(),
+            // Cubic filters have natural support [-2, 2]; stretch to the width.
+            FilterKind::CatmullRom => cubic(2.0 * x, 0.0, 0.5),
+            FilterKind::Mitchell => cubic(2.0 * x, 1.0 / 3.0, 1.0 / 3.0),
+        }
+    }
+}
+
+/// Mitchell & Netravali (1988) two-parameter cubic on [-2, 2].
+fn cubic(x: f64, b: f64, c: f64) -> f64 {
+    let x = x.abs();
+    let v = if x < 1.0 {
+        (12.0 - 9.0 * b - 6.0 * c) * x * x * x
+            + (-18.0 + 12.0 * b + 6.0 * c) * x * x
+            + (6.0 - 2.0 * b)
+    } else if x < 2.0 {
+        (-b - 6.0 * c) * x * x * x
+            + (6.0 * b + 30.0 * c) * x * x
+            + (-12.0 * b - 48.0 * c) * x
+            + (8.0 * b + 24.0 * c)
+    } else {
+        0.0
+    };
+    v / 6.0
+}
+
+const TABLE: usize = 1024;
+
+/// A filter of a given width with its lookup table.
+#[derive(Clone, Debug)]
+pub struct Filter {
+    pub kind: FilterKind,
+    pub width: f32,
+    radius: f32,
+    table: Box<[f32; TABLE + 2]>,
+}
+
+impl Filter {
+    /// `width` > 0 pixels.
+    pub fn new(kind: FilterKind, width: f32) -> Self {
+        assert!(width > 0.0 && width.is_finite());
+        let mut table = Box::new([0f32; TABLE + 2]);
+        for (i, t) in table.iter_mut().enumerate().take(TABLE + 1) {
+            *t = kind.profile(i as f64 / TABLE as f64) as f32;
+        }
+        Filter {
+            kind,
+            width,
+            radius: width * 0.5,
+            table,
+        }
+    }
+
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+
+    /// How many pixels beyond its own a pixel's filter reaches: samples of pixel q
+    /// lie in [q, q+1), so they can touch pixel p's centre region iff
+    /// |q − p| < radius + ½.
+    pub fn margin(&self) -> i64 {
+        ((f64::from(self.radius) + 0.5).ceil() as i64 - 1).max(0)
+    }
+
+    /// 1-D weight at signed distance `d` pixels from a pixel centre.
+    #[inline]
+    pub fn weight(&self, d: f32) -> f32 {
+        let x = d.abs() / self.radius;
+        if x >= 1.0 {
+            // The box includes its edge on one side only, so that a width-1 box gives
+            // each sample to exactly one pixel.
+            return if self.kind == FilterKind::Box && d == -self.radius {
+                1.0
+            } else {
+                0.0
+            };
+        }
+        let f = x * TABLE as f32;
+        let i = f as usize;
+        let t = f - i as f32;
+        self.table[i] + (self.table[i + 1] - self.table[i]) * t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn margins() {
+        assert_eq!(Filter::new(FilterKind::Box, 1.0).margin(), 0);
+        assert_eq!(Filter::new(FilterKind::Gaussian, 2.0).margin(), 1);
+        assert_eq!(Filter::new(FilterKind::Mitchell, 4.0).margin(), 2);
+        assert_eq!(Filter::new(FilterKind::Triangle, 2.5).margin(), 1);
+    }
+
+    #[test]
+    fn profiles_are_normalised_at_zero_and_vanish_at_the_edge() {
+        for &k in &[
+            FilterKind::Box,
+            FilterKind::Triangle,
+            FilterKind::Gaussian,
+            FilterKind::CatmullRom,
+            FilterKind::Mitchell,
+        ] {
+            let f = Filter::new(k, 2.0);
+            assert!(f.weight(0.0) > 0.0);
+            assert_eq!(f.weight(1.0001), 0.0);
+        }
+        let cr = Filter::new(FilterKind::CatmullRom, 4.0);
+        assert!((cr.weight(0.0) - 1.0).abs() < 1e-6);
+        assert!(cr.weight(1.0).abs() < 1e-5);
+        assert!(cr.weight(1.5) < 0.0, "catmull-rom has a negative lobe");
+    }
+
+    #[test]
+    fn table_matches_profile() {
+        let f = Filter::new(FilterKind::Gaussian, 2.0);
+        for i in 0..1000 {
+            let d = i as f32 / 1000.0;
+            let exact = FilterKind::Gaussian.profile(f64::from(d)) as f32;
+            assert!((f.weight(d) - exact).abs() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! Hiders: visible-surface algorithms that turn primitives into samples.
+//!
+//! A hider is given one tile of pixels (plus the filter margin) and the primitives
+//! the strip scheduler found active there, and fills a [`SampleBuffer`] with the
+//! colour, alpha and depth of each sample. Hiders resolve visibility first and shade
+//! only what is visible, through [`crate::shading::shade`], in batches.
+
+pub mod reference;
+
+use glam::{Vec2, Vec3};
+
+use crate::camera::Projection;
+use crate::film::{Rect, SampleBuffer};
+use crate::raster::TriSetup;
+use crate::scene::Scene;
+use crate::screen::{PrimTable, WorldTriangles};
+use crate::shading::{shade, ShadeBatch, ShadingContext};
+use crate::stats::Stats;
+
+/// Everything read-only a hider needs during a render.
+pub struct HiderContext<'a> {
+    pub scene: &'a Scene,
+    pub world: &'a WorldTriangles<'a>,
+    pub table: &'a PrimTable,
+    pub projection: &'a Projection,
+}
+
+/// A visible-surface algorithm.
+pub trait Hider: Sync {
+    /// Width of the tiles a strip is cut into for this hider. Tiles bound the
+    /// per-sample memory; the result does not depend on it.
+    fn tile_width(&self, scene: &Scene) -> u32 {
+        scene.render.bucket_size
+    }
+
+    /// Resolves the samples of `samples.rect` from the primitives `prims` (indices
+    /// into `ctx.table.tris`, in table order) and shades the visible ones.
+    fn render_tile(
+        &self,
+        ctx: &HiderContext,
+        prims: &[u32],
+        samples: &mut SampleBuffer,
+        stats: &mut Stats,
+    );
+}
+
+/// A visible sample waiting to be shaded: buffer index, primitive, position.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub sample: u32,
+    pub prim: u32,
+}
+
+/// Shades visible samples: interpolates the source triangle's attributes
+/// perspective-correctly at each sample, groups the points by material and calls the
+/// batch shader once per material. Writes colour and alpha into `samples`.
+pub fn shade_hits(
+    ctx: &HiderContext,
+    hits: &mut [Hit],
+    samples: &mut SampleBuffer,
+    stats: &mut Stats,
+) {
+    if hits.is_empty() {
+        return;
+    }
+    let scene = ctx.scene;
+    // Group by material (stable, so the order inside a group stays the sample order).
+    hits.sort_by_key(|h| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material);
+    let sctx = ShadingContext {
+        lights: &scene.lights,
+        eye: ctx.projection.eye,
+    };
+    let mut batch = ShadeBatch::default();
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < hits.len() {
+        let mat_of =
+            |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
+        let mat = mat_of(&hits[start]);
+        let end = start
+            + hits[start..]
+                .iter()
+                .take_while(|h| mat_of(h) == mat)
+                .count();
+        batch.clear();
+        let mut cached: Option<(u32, TriSetup)> = None;
+        for h in &hits[start..end] {
+            let tri = &ctx.table.tris[h.prim as usize];
+            let setup = match cached {
+                Some((p, s)) if p == h.prim => s,
+                _ => {
+                    let s =
+                        TriSetup::new(&tri.x, &tri.y, &tri.z).expect("visible triangles have area");
+                    cached = Some((h.prim, s));
+                    s
+                }
+            };
+            let (x, y) = samples.position(h.sample as usize);
+            let b = setup.perspective_bary(x, y);
+            // Map to the source triangle's barycentrics (identity unless clipped).
+            let mut w = [0f32; 3];
+            for k in 0..3 {
+                for j in 0..3 {
+                    w[j] += b[k] * tri.bary[k][j];
+                }
+            }
+            let mesh = &ctx.world.meshes[tri.object as usize];
+            let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
+            let pv = idx.map(|i| mesh.positions[i]);
+            let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
+            let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
+            let mut n = match &mesh.normals {
+                Some(ns) => {
+                    (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]).normalize_or_zero()
+                }
+                None => ng.normalize_or_zero(),
+            };
+            if n == Vec3::ZERO {
+                n = ng.normalize_or_zero();
+            }
+            // faceforward(N, I) with the geometric normal as reference (RenderMan).
+            if ng.dot(p - ctx.projection.eye) > 0.0 {
+                n = -n;
+            }
+            let uv = match &mesh.uvs {
+                Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
+                None => Vec2::new(w[1], w[2]),
+            };
+            batch.push(p, n, uv);
+        }
+        out.clear();
+        out.resize(batch.len(), Vec3::ZERO);
+        shade(&sctx, &scene.materials[mat], &batch, &mut out);
+        for (h, c) in hits[start..end].iter().zip(&out) {
+            samples.color[h.sample as usize] = *c;
+            samples.alpha[h.sample as usize] = 1.0;
+        }
+        stats.points_shaded += (end - start) as u64;
+        start = end;
+    }
+}
+
+/// Tiles of `width` columns covering the strip `rect` (the last one clipped); each
+/// spans the strip's full height.
+pub fn tiles(rect: Rect, width: u32) -> Vec<Rect> {
+    let s = i64::from(width.max(1));
+    (rect.x0..rect.x1)
+        .step_by(s as usize)
+        .map(|x| Rect {
+            x0: x,
+            y0: rect.y0,
+            x1: (x + s).min(rect.x1),
+            y1: rect.y1,
+        })
+        .collect()
+}

@@ -1,0 +1,284 @@
+//! The strip scheduler: from a [`Scene`] to finished strips delivered in order.
+//!
+//! ```text
+//!  Scene ──project──▶ PrimTable (sorted by y-min)
+//!                        │  activate when the strip reaches a primitive,
+//!                        ▼  retire it once the strip has passed (Foley Fig. 15.39)
+//!  for each strip ─▶ active list ─▶ tiles ─▶ hider (samples) ─▶ filter ─▶ Strip ─▶ Sink
+//! ```
+//!
+//! Strips are rendered in parallel on a rayon pool but handed to the sink strictly
+//! top to bottom. At most `2 × threads` strips are in flight, so memory is bounded by
+//! the strip size, never by the image size. Every pixel is a pure function of the
+//! scene, so the output is bit-identical for any thread count, strip height or tile
+//! size.
+
+use std::collections::BTreeMap;
+use std::sync::mpsc;
+use std::time::Instant;
+
+use crate::error::{Error, Result};
+use crate::film::{filter_tile, Rect, SampleBuffer, Strip};
+use crate::filter::Filter;
+use crate::hider::{reference::ReferenceHider, tiles, Hider, HiderContext};
+use crate::sampler::SamplePattern;
+use crate::scene::{HiderKind, Scene};
+use crate::screen::{PrimTable, WorldTriangles};
+use crate::sink::{ImageInfo, Sink};
+use crate::stats::Stats;
+
+/// How to run a render (everything that does not change the picture, plus the crop).
+#[derive(Clone, Debug, Default)]
+pub struct RenderOptions {
+    /// Worker threads; 0 = one per core.
+    pub threads: usize,
+    /// Render only this window of the image (half-open pixel rectangle, like
+    /// RenderMan's CropWindow in pixels). Its pixels equal the same window of the
+    /// full image.
+    pub crop: Option<Rect>,
+}
+
+/// Renders `scene` and streams its strips, top to bottom, into `sink`.
+/// Returns the render statistics.
+pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Result<Stats> {
+    let t_start = Instant::now();
+    let mut stats = Stats::default();
+    let (w, h) = (scene.image.width, scene.image.height);
+    let full = Rect {
+        x0: 0,
+        y0: 0,
+        x1: i64::from(w),
+        y1: i64::from(h),
+    };
+    let window = match opts.crop {
+        Some(c) => {
+            if c.x0 < 0
+                || c.y0 < 0
+                || c.x1 > full.x1
+                || c.y1 > full.y1
+                || c.x0 >= c.x1
+                || c.y0 >= c.y1
+            {
+                return Err(Error::Usage(format!(
+                    "crop window {},{},{},{} is empty or outside the {w}×{h} image",
+                    c.x0, c.x1, c.y0, c.y1
+                )));
+            }
+            c
+        }
+        None => full,
+    };
+
+    let t0 = Instant::now();
+    let projection = scene.camera.projection(w, h);
+    let world = WorldTriangles::from_scene(scene);
+    let table = PrimTable::build(scene, &world, &projection);
+    stats.triangles_in = world.meshes.iter().map(|m| m.indices.len() as u64).sum();
+    stats.triangles_culled = table.culled;
+    stats.triangles_clipped = table.clipped;
+    stats.t_project = t0.elapsed();
+
+    let filter = Filter::new(scene.image.filter, scene.image.filter_width);
+    let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
+    let hider: Box<dyn Hider> = match scene.render.hider {
+        HiderKind::Reference => Box::new(ReferenceHider),
+    };
+    let ctx = HiderContext {
+        scene,
+        world: &world,
+        table: &table,
+        projection: &projection,
+    };
+    let job = StripJob {
+        ctx: &ctx,
+        hider: hider.as_ref(),
+        filter: &filter,
+        pattern,
+        window,
+    };
+
+    sink.begin(&ImageInfo {
+        width: window.width() as u32,
+        height: window.height() as u32,
+        full_width: w,
+        full_height: h,
+        origin: (window.x0 as u32, window.y0 as u32),
+    })?;
+
+    let threads = if opts.threads == 0 {
+        rayon::current_num_threads().max(1)
+    } else {
+        opts.threads
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("scanrender-{i}"))
+        .build()
+        .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?;
+
+    let strip_h = i64::from(scene.render.strip_height.max(1));
+    let strips: Vec<Rect> = (window.y0..window.y1)
+        .step_by(strip_h as usize)
+        .map(|y| Rect {
+            x0: window.x0,
+            y0: y,
+            x1: window.x1,
+            y1: (y + strip_h).min(window.y1),
+        })
+        .collect();
+    let mut activator = Activator::new(&table, window.grow(filter.margin()), filter.margin());
+
+    let in_flight = 2 * threads;
+    let result: Result<()> = pool.in_place_scope(|scope| {
+        let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
+        let job = &job;
+        let mut next_spawn = 0;
+        let spawn = |k: usize, active: Vec<u32>| {
+            let tx = tx.clone();
+            let rect = strips[k];
+            scope.spawn(move |_| {
+                let (strip, st) = job.run(rect, &active);
+                // The receiver only goes away on an error; nothing to do then.
+                let _ = tx.send((k, strip, st));
+            });
+        };
+        while next_spawn < strips.len().min(in_flight) {
+            spawn(next_spawn, activator.active_for(strips[next_spawn]));
+            next_spawn += 1;
+        }
+        let mut pending = BTreeMap::new();
+        let mut next_write = 0;
+        while next_write < strips.len() {
+            let (k, strip, st) = rx
+                .recv()
+                .map_err(|_| Error::Render("a strip worker died".into()))?;
+            stats.merge(&st);
+            pending.insert(k, strip);
+            while let Some(strip) = pending.remove(&next_write) {
+                let tw = Instant::now();
+                sink.write_strip(&strip)?;
+                stats.t_write += tw.elapsed();
+                next_write += 1;
+                if next_spawn < strips.len() {
+                    spawn(next_spawn, activator.active_for(strips[next_spawn]));
+                    next_spawn += 1;
+                }
+            }
+        }
+        Ok(())
+    });
+    result?;
+    let tw = Instant::now();
+    sink.finish()?;
+    stats.t_write += tw.elapsed();
+    stats.t_total = t_start.elapsed();
+    Ok(stats)
+}
+
+/// The active-primitive list, maintained incrementally as strips move down the
+/// image: primitives enter when the strip's sample rows reach their y-min and
+/// leave once the rows have passed their y-max.
+struct Activator<'a> {
+    table: &'a PrimTable,
+    /// Sample region of the whole render (window plus margin), for x culling.
+    region: Rect,
+    margin: i64,
+    next: usize,
+    active: Vec<u32>,
+}
+
+impl<'a> Activator<'a> {
+    fn new(table: &'a PrimTable, region: Rect, margin: i64) -> Self {
+        Activator {
+            table,
+            region,
+            margin,
+            next: 0,
+            active: Vec::new(),
+        }
+    }
+
+    /// Primitives whose bound meets the sample rows of `strip` (strip ± margin).
+    /// Strips must be asked for top to bottom.
+    fn active_for(&mut self, strip: Rect) -> Vec<u32> {
+        let (sy0, sy1) = (strip.y0 - self.margin, strip.y1 + self.margin);
+        let tris = &self.table.tris;
+        while self.next < tris.len() && (tris[self.next].bound().1.floor() as i64) < sy1 {
+            let (x0, _, x1, y1) = tris[self.next].bound();
+            let outside_x =
+                (x1.floor() as i64) < self.region.x0 || (x0.floor() as i64) >= self.region.x1;
+            if !outside_x && (y1.floor() as i64) >= self.region.y0 {
+                self.active.push(self.next as u32);
+            }
+            self.next += 1;
+        }
+        self.active
+            .retain(|&i| (tris[i as usize].bound().3.floor() as i64) >= sy0);
+        self.active.clone()
+    }
+}
+
+/// What every strip worker shares.
+struct StripJob<'a> {
+    ctx: &'a HiderContext<'a>,
+    hider: &'a dyn Hider,
+    filter: &'a Filter,
+    pattern: SamplePattern,
+    window: Rect,
+}
+
+impl StripJob<'_> {
+    /// Renders the pixels of `rect` (one strip) from its active primitives.
+    fn run(&self, rect: Rect, active: &[u32]) -> (Strip, Stats) {
+        let mut stats = Stats {
+            strips: 1,
+            ..Default::default()
+        };
+        let m = self.filter.margin();
+        let (w, rows) = (rect.width(), rect.height());
+        let mut rgba = vec![[0f32; 4]; w * rows];
+        let mut z = vec![f32::INFINITY; w * rows];
+        let tile_size = self.hider.tile_width(self.ctx.scene);
+        let tile_rects = tiles(rect, tile_size);
+        // Bin the active primitives into the tiles their bound (plus margin) meets.
+        let ts = i64::from(tile_size.max(1));
+        let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tile_rects.len()];
+        for &pi in active {
+            let (x0, _, x1, _) = self.ctx.table.tris[pi as usize].bound();
+            let lo = (x0.floor() as i64 - m - rect.x0).max(0) / ts;
+            let hi = (x1.floor() as i64 + m - rect.x0)
+                .min(w as i64 - 1)
+                .div_euclid(ts);
+            for b in lo..=hi {
+                bins[b as usize].push(pi);
+            }
+        }
+        let bg = self.ctx.scene.image.background;
+        for (tile, prims) in tile_rects.iter().zip(&bins) {
+            stats.tiles += 1;
+            let mut samples = SampleBuffer::new(tile.grow(m), &self.pattern, bg);
+            self.hider
+                .render_tile(self.ctx, prims, &mut samples, &mut stats);
+            let tf = Instant::now();
+            filter_tile(
+                self.filter,
+                &samples,
+                *tile,
+                (rect.x0, rect.y0),
+                w,
+                &mut rgba,
+                &mut z,
+            );
+            stats.t_filter += tf.elapsed();
+        }
+        stats.pixels += (w * rows) as u64;
+        let strip = Strip {
+            y0: (rect.y0 - self.window.y0) as u32,
+            width: w as u32,
+            rows: rows as u32,
+            rgba,
+            z,
+        };
+        (strip, stats)
+    }
+}

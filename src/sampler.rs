@@ -1,0 +1,144 @@
+//! Sample positions: a pure function of (pixel x, pixel y, sample index, seed).
+//!
+//! `n` samples per pixel are stratified on an `sx × sy` grid (`sx·sy = n`, as square as
+//! the factors of n allow: a perfect square gives √n × √n) and jittered inside each
+//! stratum (Cook 1986, "Stochastic sampling in computer graphics").
+//!
+//! The y jitter of stratum row `iy` depends on the pixel *row* only, not on the pixel's x:
+//! every pixel of an image row puts its `iy`-th samples on the same horizontal line. That
+//! turns each stratum row into one *sub-scanline* across the whole image, which the
+//! scan-line hider (Foley et al. §15.6) walks with one active-edge table, while the x
+//! jitter stays independent per pixel. All hiders use exactly these positions, so their
+//! outputs are comparable sample by sample.
+//!
+//! Sample `i` of a pixel is stratum `(ix, iy) = (i % sx, i / sx)`.
+
+/// The sampling pattern of a render.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SamplePattern {
+    pub spp: u32,
+    pub sx: u32,
+    pub sy: u32,
+    pub seed: u64,
+}
+
+/// SplitMix64's finaliser (Steele, Lea & Flood 2014): a fast, well-mixed 64-bit hash.
+#[inline]
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Hash of up to four integers and a seed to a uniform number in [0, 1), 24 bits.
+#[inline]
+fn unit(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> f32 {
+    let mut h = mix(seed ^ 0x9e37_79b9_7f4a_7c15);
+    h = mix(h ^ (a as u64));
+    h = mix(h ^ (b as u64).rotate_left(21));
+    h = mix(h ^ c.rotate_left(42) ^ axis);
+    (h >> 40) as f32 * (1.0 / 16_777_216.0)
+}
+
+impl SamplePattern {
+    /// `spp` ≥ 1 samples per pixel.
+    pub fn new(spp: u32, seed: u64) -> Self {
+        assert!(spp >= 1);
+        // The largest divisor not above √spp gives the squarest grid.
+        let mut sy = (f64::from(spp).sqrt().floor() as u32).max(1);
+        while spp % sy != 0 {
+            sy -= 1;
+        }
+        SamplePattern {
+            spp,
+            sx: spp / sy,
+            sy,
+            seed,
+        }
+    }
+
+    /// y offset in [0, 1) of stratum row `iy` of pixel row `py` (shared along the row).
+    #[inline]
+    pub fn row_offset(&self, py: i64, iy: u32) -> f32 {
+        (iy as f32 + unit(self.seed, 0x5bd1_e995, py, u64::from(iy), 1)) / self.sy as f32
+    }
+
+    /// x offset in [0, 1) of sample `i` of pixel (px, py).
+    #[inline]
+    pub fn col_offset(&self, px: i64, py: i64, i: u32) -> f32 {
+        let ix = i % self.sx;
+        (ix as f32 + unit(self.seed, px, py, u64::from(i), 2)) / self.sx as f32
+    }
+
+    /// Absolute raster position of sample `i` of pixel (px, py), in f64 (exact: the
+    /// offsets are f32 in [0, 1) and the pixel indices small integers).
+    #[inline]
+    pub fn position(&self, px: i64, py: i64, i: u32) -> (f64, f64) {
+        (
+            px as f64 + f64::from(self.col_offset(px, py, i)),
+            py as f64 + f64::from(self.row_offset(py, i / self.sx)),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_are_as_square_as_possible() {
+        for (n, sx, sy) in [
+            (1, 1, 1),
+            (4, 2, 2),
+            (16, 4, 4),
+            (8, 4, 2),
+            (7, 7, 1),
+            (12, 4, 3),
+        ] {
+            let p = SamplePattern::new(n, 0);
+            assert_eq!((p.sx, p.sy), (sx, sy), "n = {n}");
+        }
+    }
+
+    #[test]
+    fn every_sample_lies_in_its_own_stratum() {
+        let p = SamplePattern::new(16, 7);
+        for py in -3..5 {
+            for px in -3..5 {
+                for i in 0..16 {
+                    let (x, y) = p.position(px, py, i);
+                    let (fx, fy) = (x - px as f64, y - py as f64);
+                    assert!((0.0..1.0).contains(&fx) && (0.0..1.0).contains(&fy));
+                    assert_eq!((fx * 4.0) as u32, i % 4);
+                    assert_eq!((fy * 4.0) as u32, i / 4);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn positions_are_pure_and_seeded() {
+        let a = SamplePattern::new(4, 1);
+        let b = SamplePattern::new(4, 2);
+        assert_eq!(a.position(10, 20, 3), a.position(10, 20, 3));
+        assert_ne!(a.position(10, 20, 3), b.position(10, 20, 3));
+        // Rows share their y jitter; columns do not share x jitter.
+        assert_eq!(a.position(10, 20, 1).1, a.position(11, 20, 1).1);
+        assert_ne!(
+            a.position(10, 20, 1).0 - 10.0,
+            a.position(11, 20, 1).0 - 11.0
+        );
+    }
+
+    #[test]
+    fn jitter_is_roughly_uniform() {
+        let p = SamplePattern::new(1, 3);
+        let mut hist = [0u32; 10];
+        for py in 0..100 {
+            for px in 0..100 {
+                hist[(p.col_offset(px, py, 0) * 10.0) as usize] += 1;
+            }
+        }
+        assert!(hist.iter().all(|&h| (800..1200).contains(&h)), "{hist:?}");
+    }
+}

@@ -1,0 +1,172 @@
+//! The scene: everything a render needs, in world space, validated.
+//!
+//! A [`Scene`] is built either from a TOML scene file ([`Scene::load`], format in
+//! `docs/scene-format.md`) or in code by a library caller. Geometry is stored in
+//! world space; the camera decides how it reaches the screen (see [`crate::camera`]).
+
+mod obj;
+mod parse;
+mod teaset;
+
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::camera::Camera;
+use crate::error::Result;
+use crate::filter::FilterKind;
+use crate::geometry::bicubic::BezierPatch;
+use crate::geometry::mesh::TriangleMesh;
+use crate::shading::{Light, Material};
+
+pub use obj::load_obj;
+pub use teaset::load_teaset;
+
+/// Largest accepted image side, in pixels (2^20).
+pub const MAX_IMAGE_SIDE: u32 = 1 << 20;
+
+/// Which visible-surface algorithm resolves samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HiderKind {
+    /// Brute-force per-sample z-buffer over triangles: the correctness oracle.
+    Reference,
+}
+
+impl HiderKind {
+    pub const NAMES: &'static [&'static str] = &["reference"];
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "reference" => Some(HiderKind::Reference),
+            _ => None,
+        }
+    }
+}
+
+/// `[image]`: output size, sampling and reconstruction.
+#[derive(Clone, Debug)]
+pub struct ImageSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel; stratified sx×sy (see [`crate::sampler`]).
+    pub samples: u32,
+    /// Linear RGB shown where no surface is hit.
+    pub background: Vec3,
+    pub filter: FilterKind,
+    /// Filter support, in pixels (full width, not radius).
+    pub filter_width: f32,
+    pub seed: u64,
+}
+
+impl Default for ImageSettings {
+    fn default() -> Self {
+        ImageSettings {
+            width: 640,
+            height: 480,
+            samples: 4,
+            background: Vec3::ZERO,
+            filter: FilterKind::Gaussian,
+            filter_width: 2.0,
+            seed: 0,
+        }
+    }
+}
+
+/// `[render]`: engine choices. None of these change *what* is rendered, only how
+/// (except `flatness`/`shading_rate`, which trade accuracy for time).
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub hider: HiderKind,
+    /// Micropolygon area in pixels (RenderMan ShadingRate).
+    pub shading_rate: f32,
+    /// Patch flatness tolerance, pixels.
+    pub flatness: f32,
+    /// Bucket (tile) side in pixels.
+    pub bucket_size: u32,
+    /// Rows per output strip.
+    pub strip_height: u32,
+    /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
+    pub patch_dice: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            hider: HiderKind::Reference,
+            shading_rate: 1.0,
+            flatness: 0.5,
+            bucket_size: 16,
+            strip_height: 16,
+            patch_dice: 16,
+        }
+    }
+}
+
+/// The surface description of an object.
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// Triangles (OBJ meshes and inline polygons, fan-triangulated).
+    Mesh(TriangleMesh),
+    /// Bicubic patches in Bézier form, world space.
+    Patches(Vec<BezierPatch>),
+}
+
+/// One `[[object]]`: a shape with a material.
+#[derive(Clone, Debug)]
+pub struct Object {
+    pub name: String,
+    pub shape: Shape,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    /// Render back faces too (RenderMan `Sides 2`); when false back faces are culled.
+    pub two_sided: bool,
+}
+
+/// A complete, validated scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub image: ImageSettings,
+    pub render: RenderSettings,
+    pub camera: Camera,
+    pub lights: Vec<Light>,
+    pub materials: Vec<Material>,
+    pub objects: Vec<Object>,
+}
+
+impl Scene {
+    /// Reads and validates a TOML scene file. Relative paths inside it resolve
+    /// against the file's folder. Errors carry `file:line`.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?;
+        parse::parse_scene(path, &text)
+    }
+
+    /// Parses scene text as if it were read from `path` (used for error messages
+    /// and to resolve relative file names).
+    pub fn from_toml_str(path: &Path, text: &str) -> Result<Scene> {
+        parse::parse_scene(path, text)
+    }
+
+    /// Approximate bytes held by the scene's geometry (for memory reports).
+    pub fn geometry_bytes(&self) -> usize {
+        self.objects
+            .iter()
+            .map(|o| match &o.shape {
+                Shape::Mesh(m) => m.bytes(),
+                Shape::Patches(p) => std::mem::size_of_val(p.as_slice()),
+            })
+            .sum()
+    }
+
+    /// Total number of triangles the triangle hiders will see (patches diced uniformly).
+    pub fn triangle_count(&self) -> usize {
+        let d = self.render.patch_dice as usize;
+        self.objects
+            .iter()
+            .map(|o| match &o.shape {
+                Shape::Mesh(m) => m.indices.len(),
+                Shape::Patches(p) => p.len() * d * d * 2,
+            })
+            .sum()
+    }
+}

@@ -1,0 +1,221 @@
+//! Wavefront OBJ (and MTL) loading through `tobj`, with line numbers in errors.
+//!
+//! tobj reports *what* went wrong but not *where*; we count the lines it has consumed
+//! when it fails. Index-range errors are only found when tobj finishes a model, so
+//! for those we locate the first offending face line ourselves.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+
+use glam::{Vec2, Vec3};
+
+use crate::error::{Error, Result};
+use crate::geometry::mesh::TriangleMesh;
+use crate::shading::{Material, Shader};
+
+/// A `BufRead` that counts the newlines handed to its consumer.
+struct LineCounter<R> {
+    inner: R,
+    newlines: usize,
+    mid_line: bool,
+}
+
+impl<R: BufRead> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = {
+            let avail = self.fill_buf()?;
+            let n = avail.len().min(buf.len());
+            buf[..n].copy_from_slice(&avail[..n]);
+            n
+        };
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl<R: BufRead> BufRead for LineCounter<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+
+    fn consume(&mut self, amt: usize) {
+        if let Ok(buf) = self.inner.fill_buf() {
+            let taken = &buf[..amt.min(buf.len())];
+            self.newlines += taken.iter().filter(|&&b| b == b'\n').count();
+            if let Some(&last) = taken.last() {
+                self.mid_line = last != b'\n';
+            }
+        }
+        self.inner.consume(amt);
+    }
+}
+
+impl<R> LineCounter<R> {
+    /// The line being (or last) read when tobj stopped, 1-based.
+    fn current_line(&self) -> usize {
+        self.newlines + usize::from(self.mid_line).max(usize::from(self.newlines == 0))
+    }
+}
+
+/// Loads an OBJ file as one triangle mesh per material used (triangulated, with a
+/// single index per vertex). Missing normals are computed (smooth, area-weighted).
+/// Materials come from the OBJ's MTL files when it has any.
+pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = LineCounter {
+        inner: BufReader::new(file),
+        newlines: 0,
+        mid_line: false,
+    };
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let result = tobj::load_obj_buf(&mut reader, &opts, |mtl| tobj::load_mtl(folder.join(mtl)));
+    let (models, mtls) = match result {
+        Ok(v) => v,
+        Err(e) => {
+            let line = match e {
+                tobj::LoadError::FaceVertexOutOfBounds
+                | tobj::LoadError::FaceTexCoordOutOfBounds
+                | tobj::LoadError::FaceNormalOutOfBounds => {
+                    find_bad_index(path).unwrap_or(reader.current_line())
+                }
+                _ => reader.current_line(),
+            };
+            return Err(Error::input(path, line, format!("malformed OBJ: {e}")));
+        }
+    };
+    // Materials that failed to load are not fatal (as in most OBJ readers), but an
+    // MTL that exists and is malformed is.
+    let mtls = match mtls {
+        Ok(m) => m,
+        Err(tobj::LoadError::OpenFileFailed) => Vec::new(),
+        Err(e) => return Err(Error::input(path, 1, format!("malformed MTL file: {e}"))),
+    };
+
+    let mut parts: Vec<(Option<usize>, TriangleMesh)> = Vec::new();
+    for model in models {
+        let m = model.mesh;
+        let key = m.material_id.filter(|&i| i < mtls.len());
+        let idx = match parts.iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                parts.push((key, TriangleMesh::default()));
+                parts.len() - 1
+            }
+        };
+        let mesh = &mut parts[idx].1;
+        let base = mesh.positions.len() as u32;
+        let nv = m.positions.len() / 3;
+        mesh.positions.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        let has_n = m.normals.len() == m.positions.len();
+        let has_uv = m.texcoords.len() / 2 == nv && nv > 0;
+        if has_n {
+            mesh.normals.get_or_insert_with(Vec::new).extend(
+                m.normals
+                    .chunks_exact(3)
+                    .map(|n| Vec3::new(n[0], n[1], n[2]).normalize_or_zero()),
+            );
+        }
+        if has_uv {
+            mesh.uvs
+                .get_or_insert_with(Vec::new)
+                .extend(m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], t[1])));
+        }
+        mesh.indices.extend(
+            m.indices
+                .chunks_exact(3)
+                .map(|t| [base + t[0], base + t[1], base + t[2]]),
+        );
+    }
+    if parts.iter().all(|(_, m)| m.indices.is_empty()) {
+        return Err(Error::input(path, 1, "OBJ file has no faces"));
+    }
+    let mut out = Vec::new();
+    for (key, mut mesh) in parts {
+        // Mixed models (some with normals, some without): recompute all.
+        if mesh
+            .normals
+            .as_ref()
+            .is_some_and(|n| n.len() != mesh.positions.len())
+            || mesh.normals.is_none()
+        {
+            mesh.compute_vertex_normals();
+        }
+        if mesh
+            .uvs
+            .as_ref()
+            .is_some_and(|u| u.len() != mesh.positions.len())
+        {
+            mesh.uvs = None;
+        }
+        mesh.validate().map_err(|m| Error::input(path, 1, m))?;
+        let mat = key.map(|i| material_from_mtl(&mtls[i]));
+        out.push((mesh, mat));
+    }
+    Ok(out)
+}
+
+/// An MTL material as a plastic: Kd → colour, Ks → specular colour, Ns → exponent.
+fn material_from_mtl(m: &tobj::Material) -> Material {
+    let kd = m.diffuse.unwrap_or([0.8; 3]);
+    let ks = m.specular.unwrap_or([0.0; 3]);
+    let has_spec = ks.iter().any(|&v| v > 0.0);
+    Material {
+        name: m.name.clone(),
+        shader: if has_spec {
+            Shader::Plastic
+        } else {
+            Shader::Matte
+        },
+        color: Vec3::from(kd),
+        ka: 1.0,
+        kd: 1.0,
+        ks: if has_spec { 1.0 } else { 0.0 },
+        exponent: m.shininess.filter(|&n| n > 0.0).unwrap_or(10.0),
+        specular_color: Vec3::from(ks),
+    }
+}
+
+/// The first face line that refers to a vertex, texture coordinate or normal that
+/// does not exist (diagnostics only; tobj has done the real parsing).
+fn find_bad_index(path: &Path) -> Option<usize> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
+    for (i, line) in text.lines().enumerate() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => nv += 1,
+            Some("vt") => nt += 1,
+            Some("vn") => nn += 1,
+            Some("f") => {
+                for corner in it {
+                    for (k, part) in corner.split('/').enumerate() {
+                        let Ok(idx) = part.parse::<i64>() else {
+                            continue;
+                        };
+                        let count = [nv, nt, nn][k.min(2)];
+                        let ok = if idx > 0 {
+                            idx <= count
+                        } else {
+                            idx < 0 && -idx <= count
+                        };
+                        if !ok {
+                            return Some(i + 1);
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}

@@ -1,0 +1,728 @@
+//! TOML scene files → [`Scene`]. The format is documented in `docs/scene-format.md`.
+//!
+//! Parsing goes through plain serde structs whose leaves are `Spanned`, so every
+//! error — TOML syntax, an unknown key, a wrong type, a bad value found while
+//! validating — can name the line it comes from.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use glam::{Mat4, Vec3};
+use serde::{Deserialize, Deserializer};
+use toml::Spanned;
+
+use super::{HiderKind, ImageSettings, Object, RenderSettings, Scene, Shape, MAX_IMAGE_SIDE};
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::filter::FilterKind;
+use crate::geometry::bicubic::{Basis, BezierPatch};
+use crate::geometry::mesh::TriangleMesh;
+use crate::shading::{Light, LightKind, Material, Shader};
+
+/// A finite number (integer or float in the file).
+#[derive(Clone, Copy, Debug)]
+struct Num(f64);
+
+impl<'de> Deserialize<'de> for Num {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Num;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Num, E> {
+                Ok(Num(v as f64))
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Num, E> {
+                if v.is_finite() {
+                    Ok(Num(v))
+                } else {
+                    Err(E::custom(format!(
+                        "non-finite number {v} (numbers must be finite)"
+                    )))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+type V3 = [Num; 3];
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    image: Option<RawImage>,
+    render: Option<RawRender>,
+    camera: Option<Spanned<RawCamera>>,
+    #[serde(default)]
+    light: Vec<Spanned<RawLight>>,
+    #[serde(default)]
+    material: Vec<Spanned<RawMaterial>>,
+    #[serde(default)]
+    object: Vec<Spanned<RawObject>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawImage {
+    width: Option<Spanned<i64>>,
+    height: Option<Spanned<i64>>,
+    samples: Option<Spanned<i64>>,
+    background: Option<Spanned<V3>>,
+    filter: Option<Spanned<String>>,
+    filter_width: Option<Spanned<Num>>,
+    seed: Option<Spanned<i64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRender {
+    hider: Option<Spanned<String>>,
+    shading_rate: Option<Spanned<Num>>,
+    flatness: Option<Spanned<Num>>,
+    bucket_size: Option<Spanned<i64>>,
+    strip_height: Option<Spanned<i64>>,
+    patch_dice: Option<Spanned<i64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    eye: Spanned<V3>,
+    look_at: Spanned<V3>,
+    up: Option<Spanned<V3>>,
+    fov_y: Option<Spanned<Num>>,
+    near: Option<Spanned<Num>>,
+    far: Option<Spanned<Num>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLight {
+    #[serde(rename = "type")]
+    kind: Spanned<String>,
+    color: Option<Spanned<V3>>,
+    intensity: Option<Spanned<Num>>,
+    direction: Option<Spanned<V3>>,
+    position: Option<Spanned<V3>>,
+    c1: Option<Spanned<Num>>,
+    c2: Option<Spanned<Num>>,
+    c3: Option<Spanned<Num>>,
+    exponent: Option<Spanned<Num>>,
+    cone_deg: Option<Spanned<Num>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    name: Spanned<String>,
+    shader: Option<Spanned<String>>,
+    color: Option<Spanned<V3>>,
+    ka: Option<Spanned<Num>>,
+    kd: Option<Spanned<Num>>,
+    ks: Option<Spanned<Num>>,
+    roughness: Option<Spanned<Num>>,
+    exponent: Option<Spanned<Num>>,
+    specular_color: Option<Spanned<V3>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    #[serde(rename = "type")]
+    kind: Spanned<String>,
+    name: Option<String>,
+    file: Option<Spanned<String>>,
+    material: Option<Spanned<String>>,
+    two_sided: Option<bool>,
+    #[serde(default)]
+    transform: Vec<Spanned<RawTransform>>,
+    points: Option<Spanned<Vec<V3>>>,
+    basis: Option<Spanned<toml::Value>>,
+    vertices: Option<Spanned<Vec<V3>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTransform {
+    translate: Option<V3>,
+    rotate: Option<[Num; 4]>,
+    scale: Option<V3>,
+    matrix: Option<Vec<Num>>,
+}
+
+/// Error-reporting context: the file and its text.
+struct Ctx<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, span: Range<usize>, msg: impl Into<String>) -> Error {
+        Error::at_offset(self.path, self.text, span.start, msg)
+    }
+
+    fn folder(&self) -> PathBuf {
+        self.path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default()
+    }
+}
+
+fn v3(v: &V3) -> Vec3 {
+    Vec3::new(v[0].0 as f32, v[1].0 as f32, v[2].0 as f32)
+}
+
+fn f32_of(n: &Spanned<Num>) -> f32 {
+    n.get_ref().0 as f32
+}
+
+/// An integer key within [lo, hi].
+fn int_in(
+    c: &Ctx,
+    v: &Option<Spanned<i64>>,
+    key: &str,
+    lo: i64,
+    hi: i64,
+    default: i64,
+) -> Result<i64> {
+    match v {
+        None => Ok(default),
+        Some(s) => {
+            let x = *s.get_ref();
+            if x < lo || x > hi {
+                Err(c.err(
+                    s.span(),
+                    format!("{key} must be between {lo} and {hi}, got {x}"),
+                ))
+            } else {
+                Ok(x)
+            }
+        }
+    }
+}
+
+/// A number > 0 (or ≥ 0 with `allow_zero`).
+fn positive(
+    c: &Ctx,
+    v: &Option<Spanned<Num>>,
+    key: &str,
+    default: f32,
+    allow_zero: bool,
+) -> Result<f32> {
+    match v {
+        None => Ok(default),
+        Some(s) => {
+            let x = f32_of(s);
+            if x > 0.0 || (allow_zero && x == 0.0) {
+                Ok(x)
+            } else {
+                let what = if allow_zero { ">= 0" } else { "> 0" };
+                Err(c.err(s.span(), format!("{key} must be {what}, got {x}")))
+            }
+        }
+    }
+}
+
+fn color(c: &Ctx, v: &Option<Spanned<V3>>, key: &str, default: Vec3) -> Result<Vec3> {
+    match v {
+        None => Ok(default),
+        Some(s) => {
+            let col = v3(s.get_ref());
+            if col.min_element() < 0.0 {
+                return Err(c.err(s.span(), format!("{key} components must be >= 0")));
+            }
+            Ok(col)
+        }
+    }
+}
+
+pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
+    let c = Ctx { path, text };
+    let raw: RawScene = toml::from_str(text).map_err(|e| {
+        let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
+        // toml's message repeats the source excerpt; keep the first line only.
+        let msg = e
+            .message()
+            .lines()
+            .next()
+            .unwrap_or("invalid TOML")
+            .to_string();
+        Error::input(path, line, msg)
+    })?;
+
+    let image = parse_image(&c, raw.image.as_ref())?;
+    let render = parse_render(&c, raw.render.as_ref())?;
+    let camera = match &raw.camera {
+        None => return Err(Error::input(path, 1, "missing [camera] table")),
+        Some(cam) => parse_camera(&c, cam)?,
+    };
+    let lights = raw
+        .light
+        .iter()
+        .map(|l| parse_light(&c, l))
+        .collect::<Result<Vec<_>>>()?;
+    let mut materials = Vec::new();
+    for m in &raw.material {
+        let mat = parse_material(&c, m)?;
+        if materials.iter().any(|x: &Material| x.name == mat.name) {
+            return Err(c.err(
+                m.get_ref().name.span(),
+                format!("material \"{}\" defined twice", mat.name),
+            ));
+        }
+        materials.push(mat);
+    }
+    let mut objects = Vec::new();
+    for (i, o) in raw.object.iter().enumerate() {
+        parse_object(&c, o, i, &mut materials, &mut objects)?;
+    }
+    Ok(Scene {
+        image,
+        render,
+        camera,
+        lights,
+        materials,
+        objects,
+    })
+}
+
+fn parse_image(c: &Ctx, raw: Option<&RawImage>) -> Result<ImageSettings> {
+    let d = ImageSettings::default();
+    let Some(r) = raw else { return Ok(d) };
+    let max = i64::from(MAX_IMAGE_SIDE);
+    let filter = match &r.filter {
+        None => d.filter,
+        Some(s) => FilterKind::from_name(s.get_ref()).ok_or_else(|| {
+            c.err(
+                s.span(),
+                format!(
+                    "unknown filter \"{}\" (expected one of {})",
+                    s.get_ref(),
+                    FilterKind::NAMES.join(", ")
+                ),
+            )
+        })?,
+    };
+    let filter_width = positive(c, &r.filter_width, "filter_width", d.filter_width, false)?;
+    if filter_width > 32.0 {
+        let s = r.filter_width.as_ref().expect("set when > default");
+        return Err(c.err(
+            s.span(),
+            format!("filter_width must be at most 32 pixels, got {filter_width}"),
+        ));
+    }
+    Ok(ImageSettings {
+        width: int_in(c, &r.width, "width", 1, max, i64::from(d.width))? as u32,
+        height: int_in(c, &r.height, "height", 1, max, i64::from(d.height))? as u32,
+        samples: int_in(c, &r.samples, "samples", 1, 4096, i64::from(d.samples))? as u32,
+        background: color(c, &r.background, "background", d.background)?,
+        filter,
+        filter_width,
+        seed: int_in(c, &r.seed, "seed", 0, i64::MAX, 0)? as u64,
+    })
+}
+
+fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
+    let d = RenderSettings::default();
+    let Some(r) = raw else { return Ok(d) };
+    let hider = match &r.hider {
+        None => d.hider,
+        Some(s) => parse_hider(s.get_ref()).map_err(|m| c.err(s.span(), m))?,
+    };
+    Ok(RenderSettings {
+        hider,
+        shading_rate: positive(c, &r.shading_rate, "shading_rate", d.shading_rate, false)?,
+        flatness: positive(c, &r.flatness, "flatness", d.flatness, false)?,
+        bucket_size: int_in(
+            c,
+            &r.bucket_size,
+            "bucket_size",
+            1,
+            4096,
+            i64::from(d.bucket_size),
+        )? as u32,
+        strip_height: int_in(
+            c,
+            &r.strip_height,
+            "strip_height",
+            1,
+            65536,
+            i64::from(d.strip_height),
+        )? as u32,
+        patch_dice: int_in(
+            c,
+            &r.patch_dice,
+            "patch_dice",
+            1,
+            256,
+            i64::from(d.patch_dice),
+        )? as u32,
+    })
+}
+
+/// Parses a hider name (also used for the CLI's `--hider`).
+pub fn parse_hider(name: &str) -> std::result::Result<HiderKind, String> {
+    HiderKind::from_name(name).ok_or_else(|| {
+        format!(
+            "unknown hider \"{name}\" (expected one of {})",
+            HiderKind::NAMES.join(", ")
+        )
+    })
+}
+
+fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
+    let r = cam.get_ref();
+    let camera = Camera {
+        eye: v3(r.eye.get_ref()),
+        look_at: v3(r.look_at.get_ref()),
+        up: r.up.as_ref().map_or(Vec3::Y, |u| v3(u.get_ref())),
+        fov_y: r.fov_y.as_ref().map_or(45.0, f32_of),
+        near: r.near.as_ref().map_or(0.1, f32_of),
+        far: r.far.as_ref().map_or(1.0e4, f32_of),
+    };
+    camera.validate().map_err(|m| {
+        // Point at the key most likely at fault.
+        let span = if m.contains("near") || m.contains("far") {
+            r.near.as_ref().or(r.far.as_ref()).map(|s| s.span())
+        } else if m.contains("fov") {
+            r.fov_y.as_ref().map(|s| s.span())
+        } else if m.contains("up") {
+            r.up.as_ref().map(|s| s.span())
+        } else {
+            Some(r.look_at.span())
+        };
+        c.err(span.unwrap_or(cam.span()), m)
+    })?;
+    Ok(camera)
+}
+
+fn parse_light(c: &Ctx, l: &Spanned<RawLight>) -> Result<Light> {
+    let r = l.get_ref();
+    let color = color(c, &r.color, "color", Vec3::ONE)?;
+    let intensity = positive(c, &r.intensity, "intensity", 1.0, true)?;
+    let need = |v: &Option<Spanned<V3>>, key: &str| -> Result<Vec3> {
+        v.as_ref().map(|s| v3(s.get_ref())).ok_or_else(|| {
+            c.err(
+                r.kind.span(),
+                format!("{} light needs `{key}`", r.kind.get_ref()),
+            )
+        })
+    };
+    let unit = |v: &Option<Spanned<V3>>, key: &str| -> Result<Vec3> {
+        let d = need(v, key)?;
+        d.try_normalize().ok_or_else(|| {
+            c.err(
+                v.as_ref().expect("checked").span(),
+                format!("{key} must not be zero"),
+            )
+        })
+    };
+    let atten = [
+        positive(c, &r.c1, "c1", 1.0, true)?,
+        positive(c, &r.c2, "c2", 0.0, true)?,
+        positive(c, &r.c3, "c3", 0.0, true)?,
+    ];
+    let kind = match r.kind.get_ref().as_str() {
+        "ambient" => LightKind::Ambient,
+        "distant" => LightKind::Distant {
+            direction: unit(&r.direction, "direction")?,
+        },
+        "point" => LightKind::Point {
+            position: need(&r.position, "position")?,
+            c: atten,
+        },
+        "spot" => {
+            let cone = positive(c, &r.cone_deg, "cone_deg", 30.0, false)?;
+            if cone > 180.0 {
+                let s = r.cone_deg.as_ref().expect("set");
+                return Err(c.err(s.span(), "cone_deg must be at most 180"));
+            }
+            LightKind::Spot {
+                position: need(&r.position, "position")?,
+                direction: unit(&r.direction, "direction")?,
+                exponent: positive(c, &r.exponent, "exponent", 1.0, true)?,
+                cos_cone: cone.to_radians().cos(),
+                c: atten,
+            }
+        }
+        other => return Err(c.err(
+            r.kind.span(),
+            format!(
+                "unknown light type \"{other}\" (expected one of ambient, distant, point, spot)"
+            ),
+        )),
+    };
+    Ok(Light {
+        kind,
+        color,
+        intensity,
+    })
+}
+
+fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
+    let r = m.get_ref();
+    let d = Material::default_named(r.name.get_ref());
+    let shader = match r.shader.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+        None | Some(("plastic", _)) => Shader::Plastic,
+        Some(("matte", _)) => Shader::Matte,
+        Some(("constant", _)) => Shader::Constant,
+        Some((other, span)) => {
+            return Err(c.err(
+                span,
+                format!("unknown shader \"{other}\" (expected one of constant, matte, plastic)"),
+            ))
+        }
+    };
+    let exponent = match (&r.exponent, &r.roughness) {
+        (Some(_), Some(rs)) => {
+            return Err(c.err(rs.span(), "give either roughness or exponent, not both"))
+        }
+        (Some(_), None) => positive(c, &r.exponent, "exponent", d.exponent, false)?,
+        (None, Some(_)) => 1.0 / positive(c, &r.roughness, "roughness", 0.1, false)?,
+        (None, None) => d.exponent,
+    };
+    Ok(Material {
+        name: r.name.get_ref().clone(),
+        shader,
+        color: color(c, &r.color, "color", d.color)?,
+        ka: positive(c, &r.ka, "ka", d.ka, true)?,
+        kd: positive(c, &r.kd, "kd", d.kd, true)?,
+        ks: positive(c, &r.ks, "ks", d.ks, true)?,
+        exponent,
+        specular_color: color(c, &r.specular_color, "specular_color", d.specular_color)?,
+    })
+}
+
+/// Composes the object's transform list like RenderMan: each entry post-multiplies
+/// the current transform, so the *last* entry is applied to the points first.
+fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
+    let mut m = Mat4::IDENTITY;
+    for t in list {
+        let r = t.get_ref();
+        let given = r.translate.is_some() as u8
+            + r.rotate.is_some() as u8
+            + r.scale.is_some() as u8
+            + r.matrix.is_some() as u8;
+        if given != 1 {
+            return Err(c.err(
+                t.span(),
+                "each transform entry needs exactly one of translate, rotate, scale, matrix",
+            ));
+        }
+        let step = if let Some(v) = &r.translate {
+            Mat4::from_translation(v3(v))
+        } else if let Some(v) = &r.rotate {
+            let axis = Vec3::new(v[1].0 as f32, v[2].0 as f32, v[3].0 as f32);
+            let axis = axis
+                .try_normalize()
+                .ok_or_else(|| c.err(t.span(), "rotation axis must not be zero"))?;
+            Mat4::from_axis_angle(axis, (v[0].0 as f32).to_radians())
+        } else if let Some(v) = &r.scale {
+            let s = v3(v);
+            if s.x * s.y * s.z == 0.0 {
+                return Err(c.err(t.span(), "scale factors must not be zero"));
+            }
+            Mat4::from_scale(s)
+        } else {
+            let v = r.matrix.as_ref().expect("one is set");
+            if v.len() != 16 {
+                return Err(c.err(
+                    t.span(),
+                    format!("matrix needs 16 numbers, got {}", v.len()),
+                ));
+            }
+            // RenderMan order: row vectors, translation in elements 12..14, which is
+            // glam's column-major layout.
+            let a: Vec<f32> = v.iter().map(|n| n.0 as f32).collect();
+            let mm = Mat4::from_cols_slice(&a);
+            if mm.determinant() == 0.0 {
+                return Err(c.err(t.span(), "matrix is singular"));
+            }
+            mm
+        };
+        m *= step;
+    }
+    Ok(m)
+}
+
+fn parse_object(
+    c: &Ctx,
+    o: &Spanned<RawObject>,
+    index: usize,
+    materials: &mut Vec<Material>,
+    objects: &mut Vec<Object>,
+) -> Result<()> {
+    let r = o.get_ref();
+    let kind = r.kind.get_ref().as_str();
+    let xf = parse_transform(c, &r.transform)?;
+    let two_sided = r.two_sided.unwrap_or(true);
+    let name = r.name.clone().unwrap_or_else(|| format!("object{index}"));
+    let material = match &r.material {
+        Some(m) => Some(
+            materials
+                .iter()
+                .position(|x| &x.name == m.get_ref())
+                .ok_or_else(|| c.err(m.span(), format!("unknown material \"{}\"", m.get_ref())))?,
+        ),
+        None => None,
+    };
+    fn default_material(materials: &mut Vec<Material>) -> usize {
+        if let Some(i) = materials.iter().position(|m| m.name == "default") {
+            return i;
+        }
+        materials.push(Material::default_named("default"));
+        materials.len() - 1
+    }
+    let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
+        let f = r
+            .file
+            .as_ref()
+            .ok_or_else(|| c.err(r.kind.span(), format!("{what} object needs `file`")))?;
+        Ok((c.folder().join(f.get_ref()), f.span()))
+    };
+    // A file that cannot be read is reported at the scene's `file =` line.
+    let open_err = |e: Error, span: Range<usize>| match e {
+        Error::Io { path, source } => {
+            c.err(span, format!("cannot read {}: {source}", path.display()))
+        }
+        other => other,
+    };
+    match kind {
+        "mesh" => {
+            let (path, span) = file("mesh")?;
+            let parts = super::obj::load_obj(&path).map_err(|e| open_err(e, span))?;
+            for (k, (mut mesh, mtl)) in parts.into_iter().enumerate() {
+                mesh.transform(&xf);
+                let mat = match (material, mtl) {
+                    (Some(m), _) => m,
+                    (None, Some(mut m)) => {
+                        m.name = format!("{name}:{}", m.name);
+                        materials.push(m);
+                        materials.len() - 1
+                    }
+                    (None, None) => default_material(materials),
+                };
+                objects.push(Object {
+                    name: if k == 0 {
+                        name.clone()
+                    } else {
+                        format!("{name}.{k}")
+                    },
+                    shape: Shape::Mesh(mesh),
+                    material: mat,
+                    two_sided,
+                });
+            }
+        }
+        "patches" => {
+            let (path, span) = file("patches")?;
+            let patches = super::teaset::load_teaset(&path).map_err(|e| open_err(e, span))?;
+            let patches = patches.iter().map(|p| p.transform(&xf)).collect();
+            let material = material.unwrap_or_else(|| default_material(materials));
+            objects.push(Object {
+                name,
+                shape: Shape::Patches(patches),
+                material,
+                two_sided,
+            });
+        }
+        "bicubic" => {
+            let pts = r
+                .points
+                .as_ref()
+                .ok_or_else(|| c.err(r.kind.span(), "bicubic object needs `points`"))?;
+            if pts.get_ref().len() != 16 {
+                return Err(c.err(
+                    pts.span(),
+                    format!(
+                        "bicubic points needs 16 control points, got {}",
+                        pts.get_ref().len()
+                    ),
+                ));
+            }
+            let mut cp = [Vec3::ZERO; 16];
+            for (dst, p) in cp.iter_mut().zip(pts.get_ref()) {
+                *dst = v3(p);
+            }
+            let (ub, vb) = parse_basis(c, r.basis.as_ref())?;
+            let patch = BezierPatch::from_basis(&cp, &ub, &vb).transform(&xf);
+            let material = material.unwrap_or_else(|| default_material(materials));
+            objects.push(Object {
+                name,
+                shape: Shape::Patches(vec![patch]),
+                material,
+                two_sided,
+            });
+        }
+        "polygon" => {
+            let vs = r
+                .vertices
+                .as_ref()
+                .ok_or_else(|| c.err(r.kind.span(), "polygon object needs `vertices`"))?;
+            let n = vs.get_ref().len();
+            if n < 3 {
+                return Err(c.err(
+                    vs.span(),
+                    format!("polygon needs at least 3 vertices, got {n}"),
+                ));
+            }
+            // RenderMan `Polygon`: convex and planar, so a fan triangulates it.
+            let mut mesh = TriangleMesh {
+                positions: vs.get_ref().iter().map(v3).collect(),
+                indices: (1..n as u32 - 1).map(|k| [0, k, k + 1]).collect(),
+                ..Default::default()
+            };
+            mesh.transform(&xf);
+            mesh.compute_vertex_normals();
+            let material = material.unwrap_or_else(|| default_material(materials));
+            objects.push(Object {
+                name,
+                shape: Shape::Mesh(mesh),
+                material,
+                two_sided,
+            });
+        }
+        other => return Err(c.err(
+            r.kind.span(),
+            format!(
+                "unknown object type \"{other}\" (expected one of mesh, patches, bicubic, polygon)"
+            ),
+        )),
+    }
+    Ok(())
+}
+
+/// `basis = "bezier"` (both directions) or `basis = ["b-spline", "bezier"]` (u, v).
+fn parse_basis(c: &Ctx, v: Option<&Spanned<toml::Value>>) -> Result<(Basis, Basis)> {
+    let Some(v) = v else {
+        return Ok((Basis::BEZIER, Basis::BEZIER));
+    };
+    let one = |name: &toml::Value| -> Result<Basis> {
+        let s = name
+            .as_str()
+            .ok_or_else(|| c.err(v.span(), "basis names must be strings"))?;
+        Basis::by_name(s).ok_or_else(|| {
+            c.err(
+                v.span(),
+                format!("unknown basis \"{s}\" (expected one of bezier, b-spline, catmull-rom, hermite)"),
+            )
+        })
+    };
+    match v.get_ref() {
+        toml::Value::Array(a) if a.len() == 2 => Ok((one(&a[0])?, one(&a[1])?)),
+        toml::Value::Array(_) => {
+            Err(c.err(v.span(), "basis must be one name or a [u, v] pair of names"))
+        }
+        other => {
+            let b = one(other)?;
+            Ok((b, b))
+        }
+    }
+}

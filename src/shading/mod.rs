@@ -1,0 +1,215 @@
+//! Shading: lights, materials and the one batch interface every hider calls.
+//!
+//! A hider hands over a [`ShadeBatch`] — the visible points of one material in
+//! structure-of-arrays form (a run of samples or a grid of micropolygon vertices) —
+//! and gets colours back. Batching by material keeps the inner loops branch-free over
+//! plain arrays, which the compiler vectorises.
+//!
+//! The models are those of Foley et al. ch. 16: ambient + Lambert diffuse (Eq. 16.9)
+//! + a Blinn–Phong highlight (Eq. 16.15–16.17, the halfway vector form RenderMan's
+//! `specular()` uses), with light attenuation `f_att = min(1 / (c1 + c2·d + c3·d²), 1)`
+//! (Eq. 16.8) and Warn spotlights (§16.1.6).
+
+mod light;
+
+pub use light::{Light, LightKind};
+
+use glam::{Vec2, Vec3};
+
+/// How a material computes colour.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shader {
+    /// Emits `color` exactly, no lighting (RenderMan `constant`).
+    Constant,
+    /// `ka·ambient + kd·diffuse` (RenderMan `matte`).
+    Matte,
+    /// Matte plus a Blinn highlight of `specular_color` (RenderMan `plastic`).
+    Plastic,
+}
+
+/// A surface material (the scene's `[[material]]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub shader: Shader,
+    /// Surface colour Cs (linear RGB).
+    pub color: Vec3,
+    pub ka: f32,
+    pub kd: f32,
+    pub ks: f32,
+    /// Blinn exponent; RenderMan's `roughness` r gives exponent 1/r.
+    pub exponent: f32,
+    pub specular_color: Vec3,
+}
+
+impl Material {
+    /// RenderMan's default surface: matte-like plastic in white.
+    pub fn default_named(name: &str) -> Material {
+        Material {
+            name: name.to_string(),
+            shader: Shader::Plastic,
+            color: Vec3::ONE,
+            ka: 1.0,
+            kd: 0.5,
+            ks: 0.5,
+            exponent: 10.0,
+            specular_color: Vec3::ONE,
+        }
+    }
+}
+
+/// The visible points to shade, structure-of-arrays, all in world space.
+/// `n` are unit shading normals already turned to face the viewer.
+#[derive(Clone, Debug, Default)]
+pub struct ShadeBatch {
+    pub p: Vec<Vec3>,
+    pub n: Vec<Vec3>,
+    pub uv: Vec<Vec2>,
+}
+
+impl ShadeBatch {
+    pub fn clear(&mut self) {
+        self.p.clear();
+        self.n.clear();
+        self.uv.clear();
+    }
+
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+
+    pub fn push(&mut self, p: Vec3, n: Vec3, uv: Vec2) {
+        self.p.push(p);
+        self.n.push(n);
+        self.uv.push(uv);
+    }
+}
+
+/// Everything the shaders read besides the batch: lights and the eye.
+#[derive(Clone, Debug)]
+pub struct ShadingContext<'a> {
+    pub lights: &'a [Light],
+    pub eye: Vec3,
+}
+
+/// Shades `batch` with `material`, writing one linear RGB colour per point to `out`.
+///
+/// One material per call; hiders group their points by material first.
+pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out: &mut [Vec3]) {
+    let n = batch.len();
+    assert_eq!(out.len(), n, "one output per shaded point");
+    match material.shader {
+        Shader::Constant => out.fill(material.color),
+        Shader::Matte | Shader::Plastic => {
+            let specular = material.shader == Shader::Plastic && material.ks > 0.0;
+            let mut diffuse = vec![Vec3::ZERO; n];
+            let mut spec = vec![Vec3::ZERO; n];
+            let mut ambient = Vec3::ZERO;
+            for light in ctx.lights {
+                if let LightKind::Ambient = light.kind {
+                    ambient += light.radiance();
+                    continue;
+                }
+                for i in 0..n {
+                    let (l, cl) = light.illuminate(batch.p[i]);
+                    let nl = batch.n[i].dot(l);
+                    if nl <= 0.0 {
+                        continue;
+                    }
+                    diffuse[i] += cl * nl;
+                    if specular {
+                        let v = (ctx.eye - batch.p[i]).normalize_or_zero();
+                        let h = (l + v).normalize_or_zero();
+                        let nh = batch.n[i].dot(h).max(0.0);
+                        spec[i] += cl * nh.powf(material.exponent);
+                    }
+                }
+            }
+            let cs = material.color;
+            let amb = cs * ambient * material.ka;
+            for i in 0..n {
+                out[i] = amb + cs * diffuse[i] * material.kd;
+                if specular {
+                    out[i] += material.specular_color * spec[i] * material.ks;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn batch1(p: Vec3, n: Vec3) -> ShadeBatch {
+        let mut b = ShadeBatch::default();
+        b.push(p, n, Vec2::ZERO);
+        b
+    }
+
+    #[test]
+    fn constant_emits_its_colour_exactly() {
+        let m = Material {
+            shader: Shader::Constant,
+            color: Vec3::new(1.0, 0.25, 0.0),
+            ..Material::default_named("c")
+        };
+        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 3.0)];
+        let ctx = ShadingContext {
+            lights: &lights,
+            eye: Vec3::Z,
+        };
+        let mut out = [Vec3::ZERO];
+        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
+        assert_eq!(out[0], Vec3::new(1.0, 0.25, 0.0));
+    }
+
+    #[test]
+    fn lambert_follows_cosine_law() {
+        let m = Material {
+            shader: Shader::Matte,
+            kd: 1.0,
+            ka: 0.0,
+            ..Material::default_named("m")
+        };
+        // Light travelling along -z hits a +z-facing surface head-on, then at 60°.
+        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)];
+        let ctx = ShadingContext {
+            lights: &lights,
+            eye: Vec3::Z,
+        };
+        let mut out = [Vec3::ZERO];
+        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
+        assert!((out[0].x - 1.0).abs() < 1e-6);
+        let n = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
+        shade(&ctx, &m, &batch1(Vec3::ZERO, n), &mut out);
+        assert!((out[0].x - 0.5).abs() < 1e-6, "{}", out[0].x);
+    }
+
+    #[test]
+    fn blinn_highlight_peaks_at_mirror_direction() {
+        let m = Material {
+            shader: Shader::Plastic,
+            kd: 0.0,
+            ka: 0.0,
+            ks: 1.0,
+            exponent: 50.0,
+            ..Material::default_named("p")
+        };
+        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)];
+        let ctx = ShadingContext {
+            lights: &lights,
+            eye: Vec3::new(0.0, 0.0, 10.0),
+        };
+        let mut out = [Vec3::ZERO];
+        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
+        assert!((out[0].x - 1.0).abs() < 1e-5);
+        let tilted = Vec3::new(0.3, 0.0, 1.0).normalize();
+        shade(&ctx, &m, &batch1(Vec3::ZERO, tilted), &mut out);
+        assert!(out[0].x < 0.5);
+    }
+}

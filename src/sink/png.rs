@@ -1,0 +1,99 @@
+//! Streaming PNG output with the `png` crate's `StreamWriter`: rows are compressed
+//! and written as strips arrive; the image is never held whole.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::{srgb_encode, ImageInfo, PartialFile, Sink};
+use crate::error::{Error, Result};
+use crate::film::Strip;
+
+/// 8- or 16-bit sRGB-encoded RGB(A) PNG.
+pub struct PngSink {
+    path: PathBuf,
+    bit_depth: u8,
+    alpha: bool,
+    state: Option<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>,
+    row: Vec<u8>,
+}
+
+impl PngSink {
+    /// `bit_depth` is 8 or 16. With `alpha`, an A channel (coverage) is written.
+    pub fn new(path: &Path, bit_depth: u8, alpha: bool) -> PngSink {
+        assert!(bit_depth == 8 || bit_depth == 16);
+        PngSink {
+            path: path.to_path_buf(),
+            bit_depth,
+            alpha,
+            state: None,
+            row: Vec::new(),
+        }
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> Error {
+        Error::Render(format!("{}: PNG encoding: {e}", self.path.display()))
+    }
+}
+
+impl Sink for PngSink {
+    fn begin(&mut self, info: &ImageInfo) -> Result<()> {
+        let (partial, file) = PartialFile::create(&self.path)?;
+        let mut enc = png::Encoder::new(
+            BufWriter::with_capacity(1 << 20, file),
+            info.width,
+            info.height,
+        );
+        enc.set_color(if self.alpha {
+            png::ColorType::Rgba
+        } else {
+            png::ColorType::Rgb
+        });
+        enc.set_depth(if self.bit_depth == 16 {
+            png::BitDepth::Sixteen
+        } else {
+            png::BitDepth::Eight
+        });
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        enc.set_compression(png::Compression::Fast);
+        let writer = enc.write_header().map_err(|e| self.err(e))?;
+        let stream = writer.into_stream_writer().map_err(|e| self.err(e))?;
+        self.state = Some((partial, stream));
+        Ok(())
+    }
+
+    fn write_strip(&mut self, strip: &Strip) -> Result<()> {
+        let channels = if self.alpha { 4 } else { 3 };
+        let w = strip.width as usize;
+        for r in 0..strip.rows as usize {
+            self.row.clear();
+            for p in &strip.rgba[r * w..(r + 1) * w] {
+                for c in 0..channels {
+                    // Colour is sRGB-encoded; alpha is linear coverage.
+                    let v = if c == 3 {
+                        p[3].clamp(0.0, 1.0)
+                    } else {
+                        srgb_encode(p[c])
+                    };
+                    if self.bit_depth == 16 {
+                        let q = (v * 65535.0).round() as u16;
+                        self.row.extend_from_slice(&q.to_be_bytes());
+                    } else {
+                        self.row.push((v * 255.0).round() as u8);
+                    }
+                }
+            }
+            let (_, stream) = self.state.as_mut().expect("begin() first");
+            stream
+                .write_all(&self.row)
+                .map_err(|e| Error::io(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        let (partial, stream) = self.state.take().expect("begin() first");
+        stream.finish().map_err(|e| self.err(e))?;
+        partial.commit()
+    }
+}
