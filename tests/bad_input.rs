@@ -1,0 +1,172 @@
+//! Bad input gets a clear `file:line: message` error, exit code 2, and no output
+//! file (not even a `.partial`). One test per kind of bad input.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+
+/// Renders `scene_text` (as scene.toml, with `files` written beside it) and checks
+/// the failure: exit code 2, stderr naming `expect_file:expect_line`, containing
+/// `expect_msg`, and nothing written under the output name.
+fn fails(scene_text: &str, files: &[(&str, &str)], expect_file: &str, expect_line: usize, expect_msg: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write(dir.path(), "scene.toml", scene_text);
+    for (name, text) in files {
+        write(dir.path(), name, text);
+    }
+    let before = files_in(dir.path());
+    let out = dir.path().join("out.png");
+    let o = scanrender(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "exit code; stderr: {stderr}");
+    let want = format!("{expect_file}:{expect_line}: ");
+    assert!(stderr.contains(&want), "expected `{want}` in: {stderr}");
+    assert!(stderr.contains(expect_msg), "expected `{expect_msg}` in: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(files_in(dir.path()), before, "no file may be written");
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).expect("needle in text") + 1
+}
+
+#[test]
+fn toml_syntax_error() {
+    let s = square_scene("").replace("width = 32", "width = = 32");
+    fails(&s, &[], "scene.toml", 2, "");
+}
+
+#[test]
+fn unknown_key() {
+    let s = square_scene("").replace("width = 32", "widht = 32");
+    fails(&s, &[], "scene.toml", 2, "widht");
+}
+
+#[test]
+fn missing_key() {
+    let s = square_scene("").replace("eye = [0.0, 0.0, 5.0]\n", "");
+    fails(&s, &[], "scene.toml", line_of(&s, "[camera]"), "eye");
+}
+
+#[test]
+fn missing_camera_table() {
+    let s = "[image]\nwidth = 8\n";
+    fails(s, &[], "scene.toml", 1, "camera");
+}
+
+#[test]
+fn mistyped_key() {
+    let s = square_scene("").replace("samples = 4", "samples = \"four\"");
+    fails(&s, &[], "scene.toml", 4, "invalid type");
+}
+
+#[test]
+fn unknown_object_type() {
+    let s = square_scene("").replace("type = \"polygon\"", "type = \"meshh\"");
+    fails(&s, &[], "scene.toml", line_of(&s, "meshh"), "unknown object type \"meshh\"");
+}
+
+#[test]
+fn unknown_enum_values() {
+    let s = square_scene("").replace("[camera]", "filter = \"sinc\"\n\n[camera]");
+    fails(&s, &[], "scene.toml", line_of(&s, "sinc"), "unknown filter \"sinc\"");
+    let s = square_scene("[render]\nhider = \"raytrace\"\n");
+    fails(&s, &[], "scene.toml", line_of(&s, "raytrace"), "unknown hider");
+    let s = square_scene("").replace("shader = \"constant\"", "shader = \"glass\"");
+    fails(&s, &[], "scene.toml", line_of(&s, "glass"), "unknown shader");
+    let s = square_scene("[[light]]\ntype = \"area\"\n");
+    fails(&s, &[], "scene.toml", line_of(&s, "area"), "unknown light type");
+    let s = square_scene("").replace("material = \"white\"", "material = \"black\"");
+    fails(&s, &[], "scene.toml", line_of(&s, "\"black\""), "unknown material");
+}
+
+#[test]
+fn missing_obj_file() {
+    let s = square_scene("[[object]]\ntype = \"mesh\"\nfile = \"nothere.obj\"\n");
+    fails(&s, &[], "scene.toml", line_of(&s, "nothere.obj"), "cannot read");
+}
+
+#[test]
+fn malformed_obj_file() {
+    let s = square_scene("[[object]]\ntype = \"mesh\"\nfile = \"bad.obj\"\n");
+    let obj = "# a triangle\nv 0 0 0\nv 1 0 0\nv 0 x 0\nf 1 2 3\n";
+    fails(&s, &[("bad.obj", obj)], "bad.obj", 4, "malformed OBJ");
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n";
+    fails(&s, &[("bad.obj", obj)], "bad.obj", 5, "out of bounds");
+    fails(&s, &[("bad.obj", "v 0 0 0\n")], "bad.obj", 1, "no faces");
+}
+
+#[test]
+fn missing_patch_file() {
+    let s = square_scene("[[object]]\ntype = \"patches\"\nfile = \"teapot\"\n");
+    fails(&s, &[], "scene.toml", line_of(&s, "\"teapot\""), "cannot read");
+}
+
+#[test]
+fn malformed_patch_file() {
+    let s = square_scene("[[object]]\ntype = \"patches\"\nfile = \"p\"\n");
+    let idx: Vec<String> = (1..=16).map(|i| i.to_string()).collect();
+    let mut good = format!("1\n{}\n16\n", idx.join(","));
+    for i in 0..16 {
+        good += &format!("{},{},0\n", i % 4, i / 4);
+    }
+    let bad = good.replace("3,1,0", "3,1,nope");
+    fails(&s, &[("p", &bad)], "p", line_of(&bad, "nope"), "vertex");
+    let bad = good.replacen("1,2,3,", "1,2,", 1);
+    fails(&s, &[("p", &bad)], "p", 2, "16 vertex indices");
+}
+
+#[test]
+fn non_finite_numbers() {
+    let s = square_scene("").replace("fov_y = 40.0", "fov_y = nan");
+    fails(&s, &[], "scene.toml", line_of(&s, "nan"), "non-finite");
+    let s = square_scene("").replace("eye = [0.0, 0.0, 5.0]", "eye = [0.0, inf, 5.0]");
+    fails(&s, &[], "scene.toml", line_of(&s, "inf"), "non-finite");
+}
+
+#[test]
+fn zero_or_negative_sizes_and_samples() {
+    let s = square_scene("").replace("width = 32", "width = 0");
+    fails(&s, &[], "scene.toml", 2, "width must be between 1");
+    let s = square_scene("").replace("height = 24", "height = -5");
+    fails(&s, &[], "scene.toml", 3, "height must be between 1");
+    let s = square_scene("").replace("samples = 4", "samples = 0");
+    fails(&s, &[], "scene.toml", 4, "samples must be between 1");
+    let s = square_scene("").replace("[camera]", "filter_width = -1.0\n\n[camera]");
+    fails(&s, &[], "scene.toml", line_of(&s, "filter_width"), "filter_width must be > 0");
+}
+
+#[test]
+fn near_not_less_than_far() {
+    let s = square_scene("").replace("fov_y = 40.0", "fov_y = 40.0\nnear = 10.0\nfar = 1.0");
+    fails(&s, &[], "scene.toml", line_of(&s, "near = 10"), "near (10) must be less than far (1)");
+}
+
+#[test]
+fn absurd_dimensions() {
+    let s = square_scene("").replace("width = 32", "width = 2000000");
+    fails(&s, &[], "scene.toml", 2, "width must be between 1 and 1048576");
+}
+
+#[test]
+fn bad_command_line_overrides() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write(dir.path(), "scene.toml", &square_scene(""));
+    let out = dir.path().join("o.png");
+    let sc = scene.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["render", sc, "-o", o, "--samples", "0"],
+        vec!["render", sc, "-o", o, "--width", "0"],
+        vec!["render", sc, "-o", o, "--crop", "1,2,3"],
+        vec!["render", sc, "-o", o, "--crop", "10,5,0,4"],
+        vec!["render", sc, "-o", o, "--bit-depth", "12"],
+        vec!["render", sc, "-o", &format!("{o}.tiff")],
+        vec!["render", "/nonexistent/scene.toml", "-o", o],
+    ] {
+        let r = scanrender(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+        assert!(!out.exists() && !Path::new(&format!("{o}.partial")).exists());
+    }
+}

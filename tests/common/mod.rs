@@ -1,0 +1,63 @@
+//! Shared helpers for the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root (where Cargo.toml is).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Runs the `scanrender` binary with `args`.
+pub fn scanrender(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_scanrender"))
+        .args(args)
+        .output()
+        .expect("run scanrender")
+}
+
+/// Writes `text` as `name` in `dir` and returns the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A small valid scene: a constant-white square filling the middle of the frame
+/// over a contrasting background. `extra` is appended (more objects, tables).
+pub fn square_scene(extra: &str) -> String {
+    format!(
+        r#"[image]
+width = 32
+height = 24
+samples = 4
+background = [0.0, 0.0, 0.25]
+
+[camera]
+eye = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+
+[[material]]
+name = "white"
+shader = "constant"
+color = [1.0, 1.0, 1.0]
+
+[[object]]
+type = "polygon"
+vertices = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]]
+material = "white"
+{extra}"#
+    )
+}
+
+/// Files in `dir` (names only), sorted.
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
