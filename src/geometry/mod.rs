@@ -1,1 +1,4 @@
 //! Geometry: primitives in world space, knowing nothing of hiders.
+
+pub mod bicubic;
+pub mod patchmesh;
