@@ -23,6 +23,9 @@
 //!   property (cheap bounds), de Casteljau splitting, and flatness tests on the
 //!   control net — none of which hold for, e.g., B-spline control points.
 
+// Index loops mirror the matrix/tensor formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use glam::{DVec3, Mat4, Vec2, Vec3};
 
 pub use super::patchmesh::patch_mesh;
@@ -42,7 +45,7 @@ pub struct Basis {
 const SIXTH: f64 = 1.0 / 6.0;
 
 impl Basis {
-    /// Bezier basis (Foley Eq. 11.29; RISpec `RiBezierBasis`).
+    /// Bezier basis (Foley §11.2; RISpec 3.2 §5.3 `RiBezierBasis`).
     pub const BEZIER: Basis = Basis {
         m: [
             [-1.0, 3.0, -3.0, 1.0],
@@ -52,7 +55,7 @@ impl Basis {
         ],
         step: 3,
     };
-    /// Uniform cubic B-spline basis (Foley Eq. 11.34; RISpec `RiBSplineBasis`).
+    /// Uniform cubic B-spline basis (Foley §11.2; RISpec 3.2 §5.3 `RiBSplineBasis`).
     pub const BSPLINE: Basis = Basis {
         m: [
             [-SIXTH, 3.0 * SIXTH, -3.0 * SIXTH, SIXTH],
@@ -62,7 +65,7 @@ impl Basis {
         ],
         step: 1,
     };
-    /// Catmull-Rom basis (Foley Eq. 11.47; RISpec `RiCatmullRomBasis`).
+    /// Catmull-Rom basis (Foley §11.2; RISpec 3.2 §5.3 `RiCatmullRomBasis`).
     pub const CATMULL_ROM: Basis = Basis {
         m: [
             [-0.5, 1.5, -1.5, 0.5],
@@ -73,7 +76,7 @@ impl Basis {
         step: 1,
     };
     /// Hermite basis in RenderMan's geometry order `(P1, R1, P2, R2)`
-    /// (RISpec `RiHermiteBasis`). Note this is *not* Foley's Eq. 11.19 order
+    /// (RISpec `RiHermiteBasis`). Note this is *not* Foley's (§11.2) Hermite order
     /// `(P1, P4, R1, R4)`: RenderMan interleaves points and tangents so that a
     /// step of 2 makes neighbouring patches share a point/tangent pair.
     pub const HERMITE: Basis = Basis {
@@ -86,15 +89,28 @@ impl Basis {
         step: 2,
     };
 
+    /// Power basis (identity matrix; RISpec 3.2 §5.3 `RiPowerBasis`): the
+    /// "control points" are the polynomial coefficients `[a b c d]`.
+    pub const POWER: Basis = Basis {
+        m: [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        step: 4,
+    };
+
     /// Look up a standard basis by its RenderMan name (case-insensitive):
     /// `"bezier"`, `"b-spline"`/`"bspline"`, `"catmull-rom"`/`"catmullrom"`,
-    /// `"hermite"`. Each comes with its standard step.
+    /// `"hermite"`, `"power"`. Each comes with its standard step.
     pub fn by_name(name: &str) -> Option<Basis> {
         match name.to_ascii_lowercase().as_str() {
             "bezier" => Some(Self::BEZIER),
             "b-spline" | "bspline" => Some(Self::BSPLINE),
             "catmull-rom" | "catmullrom" => Some(Self::CATMULL_ROM),
             "hermite" => Some(Self::HERMITE),
+            "power" => Some(Self::POWER),
             _ => None,
         }
     }
@@ -108,7 +124,7 @@ impl Basis {
 
     /// The per-direction change-of-basis matrix `C = M_bez⁻¹ · M`, so that the
     /// Bezier control polygon of a curve with geometry `G` in this basis is
-    /// `C · G` (Foley §11.2.7: converting between bases).
+    /// `C · G` (Foley §11.2: converting between cubic bases).
     ///
     /// Entries are snapped to multiples of 2⁻⁴⁰. Why: for every standard basis
     /// the exact entries are rationals with tiny denominators (1/6, 2/3, …),
@@ -144,7 +160,7 @@ impl Basis {
 }
 
 /// Direct evaluation `P(s,t) = S · Mu · G · Mvᵀ · Tᵀ` of a 16-point patch in
-/// bases `(ub, vb)`, in f64 (Foley Eq. 11.73). This is the reference the Bezier
+/// bases `(ub, vb)`, in f64 (Foley §11.3, Eq. 11.73ff). This is the reference the Bezier
 /// conversion is tested against; renderers should convert once and use
 /// [`BezierPatch`] instead.
 pub fn eval_basis(cp: &[Vec3; 16], ub: &Basis, vb: &Basis, s: f64, t: f64) -> DVec3 {
@@ -395,7 +411,7 @@ impl BezierPatch {
         let diag = (hi - lo).as_dvec3().length();
         let far = lo.abs().max(hi.abs()).max_element() as f64;
         let floor = 1e-6 * (diag + far);
-        if !(diag > 0.0) || !diag.is_finite() {
+        if !diag.is_finite() || diag <= 0.0 {
             return None;
         }
         const REL: f64 = 1e-9;
@@ -447,8 +463,8 @@ impl BezierPatch {
         self.try_normal(s, t).unwrap_or(Vec3::Z)
     }
 
-    /// de Casteljau split at s = 1/2 into (left: s∈[0,½], right: s∈[½,1]).
-    /// Each half is reparameterised to [0,1]. The shared column is bitwise
+    /// de Casteljau split at s = 1/2 into (left: s∈ \[0,½\], right: s∈ \[½,1\]).
+    /// Each half is reparameterised to \[0,1\]. The shared column is bitwise
     /// identical in both halves.
     pub fn split_s(&self) -> (BezierPatch, BezierPatch) {
         let mut a = [Vec3::ZERO; 16];
@@ -461,7 +477,7 @@ impl BezierPatch {
         (BezierPatch { cp: a }, BezierPatch { cp: b })
     }
 
-    /// de Casteljau split at t = 1/2 into (bottom: t∈[0,½], top: t∈[½,1]).
+    /// de Casteljau split at t = 1/2 into (bottom: t∈ \[0,½\], top: t∈ \[½,1\]).
     pub fn split_t(&self) -> (BezierPatch, BezierPatch) {
         let mut a = [Vec3::ZERO; 16];
         let mut b = [Vec3::ZERO; 16];
@@ -487,7 +503,7 @@ impl BezierPatch {
     }
 
     /// Axis-aligned bound of the control hull. By the convex-hull property of
-    /// Bernstein polynomials (Foley §11.2.5) the surface lies inside it.
+    /// Bernstein polynomials (Foley §11.2) the surface lies inside it.
     pub fn bound(&self) -> (Vec3, Vec3) {
         let mut lo = self.cp[0];
         let mut hi = self.cp[0];
@@ -577,10 +593,11 @@ pub fn flatness_error_2d(cp: &[Vec2; 16]) -> (f32, f32) {
     (es.sqrt(), et.sqrt())
 }
 
-/// Screen-space flatness (Lane & Carpenter 1980, "A generalized scan line
-/// algorithm for the computer display of parametrically defined surfaces";
-/// Foley §15.9): given the 16 control points already projected to raster
-/// coordinates, report which directions fail tolerance `tol` (pixels).
+/// Screen-space flatness for Lane–Carpenter subdivision (Lane, Carpenter,
+/// Whitted & Blinn, "Scan line methods for displaying parametrically defined
+/// surfaces", CACM 23(1), 1980; Foley §15.9): given the 16 control points
+/// already projected to raster coordinates, report which directions fail
+/// tolerance `tol` (pixels).
 ///
 /// Criterion (slightly stronger than "boundary control points near their
 /// chords, interior ones near the bilinear surface at 1/3, 2/3", and it
@@ -694,6 +711,7 @@ mod tests {
             ("b-spline", Basis::BSPLINE),
             ("catmull-rom", Basis::CATMULL_ROM),
             ("hermite", Basis::HERMITE),
+            ("power", Basis::POWER),
             ("custom", custom_basis()),
         ];
         let mut rng = Rng(0x1234_5678_9abc_def1);
@@ -738,7 +756,8 @@ mod tests {
         assert_eq!(Basis::by_name("catmull-rom"), Some(Basis::CATMULL_ROM));
         assert_eq!(Basis::by_name("catmullrom"), Some(Basis::CATMULL_ROM));
         assert_eq!(Basis::by_name("hermite"), Some(Basis::HERMITE));
-        assert_eq!(Basis::by_name("power"), None);
+        assert_eq!(Basis::by_name("power"), Some(Basis::POWER));
+        assert_eq!(Basis::by_name("nurbs"), None);
         assert_eq!(Basis::BEZIER.step, 3);
         assert_eq!(Basis::BSPLINE.step, 1);
         assert_eq!(Basis::CATMULL_ROM.step, 1);
@@ -1261,6 +1280,31 @@ mod tests {
                 let (nx, ny) = noise[k];
                 if corner { base } else { base + Vec2::new(nx, ny) * (amp * tol) }
             });
+            if flatness_2d(&cp, tol).both() {
+                let err = bilinear_error(&cp);
+                prop_assert!(err <= tol as f64 * (1.0 + 1e-4) + 1e-3, "err {} tol {}", err, tol);
+            }
+        }
+
+        /// Same property when boundary control points slide *along* their
+        /// (straight) edges: the edges stay on their chords, yet the surface
+        /// moves away from the bilinear quad pointwise. A chord-distance-only
+        /// boundary test would call these flat and fail here.
+        #[test]
+        fn flat_verdict_bounds_distance_with_tangential_boundary_slide(
+            corners in prop::array::uniform4((0.0f32..500.0, 0.0f32..500.0)),
+            slide in prop::array::uniform8(-2.0f32..2.0),
+            tol in 0.1f32..4.0,
+        ) {
+            let c = corners.map(|(x, y)| Vec2::new(x, y));
+            let bil = |u: f32, v: f32| (c[0] * (1.0 - u) + c[1] * u) * (1.0 - v) + (c[2] * (1.0 - u) + c[3] * u) * v;
+            // The 8 non-corner boundary points with their edge direction.
+            let movers = [(1, c[1] - c[0]), (2, c[1] - c[0]), (13, c[3] - c[2]), (14, c[3] - c[2]),
+                (4, c[2] - c[0]), (8, c[2] - c[0]), (7, c[3] - c[1]), (11, c[3] - c[1])];
+            let mut cp: [Vec2; 16] = std::array::from_fn(|k| bil((k % 4) as f32 / 3.0, (k / 4) as f32 / 3.0));
+            for (m, (k, dir)) in movers.iter().enumerate() {
+                cp[*k] += dir.normalize_or_zero() * (slide[m] * tol);
+            }
             if flatness_2d(&cp, tol).both() {
                 let err = bilinear_error(&cp);
                 prop_assert!(err <= tol as f64 * (1.0 + 1e-4) + 1e-3, "err {} tol {}", err, tol);

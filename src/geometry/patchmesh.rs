@@ -5,6 +5,9 @@
 //! flatness) wants Bezier control points, and the expansion is exact (see
 //! [`BezierPatch::from_basis`]).
 
+// Index loops mirror the matrix formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 use glam::{DVec3, Vec3};
 
 use super::bicubic::{convert_g, Basis, BezierPatch};
@@ -160,6 +163,39 @@ mod tests {
             let p = patch_mesh(&cp, n, 7, &b, &Basis::BSPLINE, false, false).unwrap();
             assert_eq!(p.len(), np * 4, "{b:?}");
             assert_watertight(&p, np, 4, false, false);
+        }
+    }
+
+    /// Custom bases whose f64 change-of-basis product carries last-bit noise
+    /// (B-spline written as k/6.0; a cardinal spline, tension 0.3). Without the
+    /// coefficient snapping in `Basis::to_bezier_matrix` the shared edges
+    /// differ in the last bit (this test fails).
+    #[test]
+    fn custom_continuous_bases_are_bitwise_watertight() {
+        let d = |k: f64| k / 6.0;
+        let bs = Basis::custom(
+            [
+                [d(-1.0), d(3.0), d(-3.0), d(1.0)],
+                [d(3.0), d(-6.0), d(3.0), 0.0],
+                [d(-3.0), 0.0, d(3.0), 0.0],
+                [d(1.0), d(4.0), d(1.0), 0.0],
+            ],
+            1,
+        );
+        let a = 0.3;
+        let card = Basis::custom(
+            [
+                [-a, 2.0 - a, a - 2.0, a],
+                [2.0 * a, a - 3.0, 3.0 - 2.0 * a, -a],
+                [-a, 0.0, a, 0.0],
+                [0.0, 1.0, 0.0, 0.0],
+            ],
+            1,
+        );
+        let cp = grid(7, 7, 11);
+        for (ub, vb) in [(bs, bs), (card, card), (bs, card)] {
+            let p = patch_mesh(&cp, 7, 7, &ub, &vb, false, false).unwrap();
+            assert_watertight(&p, 4, 4, false, false);
         }
     }
 
