@@ -4,3 +4,4 @@
 
 pub mod bicubic;
 pub mod mesh;
+pub mod patchmesh;
