@@ -55,9 +55,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
-            // A missing input file is the user's mistake too.
-            Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => 2,
-            _ => 1,
+            Error::Io { .. } | Error::Render(_) => 1,
         }
     }
 }

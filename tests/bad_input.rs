@@ -9,7 +9,13 @@ use std::path::Path;
 /// Renders `scene_text` (as scene.toml, with `files` written beside it) and checks
 /// the failure: exit code 2, stderr naming `expect_file:expect_line`, containing
 /// `expect_msg`, and nothing written under the output name.
-fn fails(scene_text: &str, files: &[(&str, &str)], expect_file: &str, expect_line: usize, expect_msg: &str) {
+fn fails(
+    scene_text: &str,
+    files: &[(&str, &str)],
+    expect_file: &str,
+    expect_line: usize,
+    expect_msg: &str,
+) {
     let dir = tempfile::tempdir().unwrap();
     let scene = write(dir.path(), "scene.toml", scene_text);
     for (name, text) in files {
@@ -17,18 +23,30 @@ fn fails(scene_text: &str, files: &[(&str, &str)], expect_file: &str, expect_lin
     }
     let before = files_in(dir.path());
     let out = dir.path().join("out.png");
-    let o = scanrender(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
+    let o = scanrender(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "exit code; stderr: {stderr}");
     let want = format!("{expect_file}:{expect_line}: ");
     assert!(stderr.contains(&want), "expected `{want}` in: {stderr}");
-    assert!(stderr.contains(expect_msg), "expected `{expect_msg}` in: {stderr}");
+    assert!(
+        stderr.contains(expect_msg),
+        "expected `{expect_msg}` in: {stderr}"
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(files_in(dir.path()), before, "no file may be written");
 }
 
 fn line_of(text: &str, needle: &str) -> usize {
-    text.lines().position(|l| l.contains(needle)).expect("needle in text") + 1
+    text.lines()
+        .position(|l| l.contains(needle))
+        .expect("needle in text")
+        + 1
 }
 
 #[test]
@@ -64,27 +82,69 @@ fn mistyped_key() {
 #[test]
 fn unknown_object_type() {
     let s = square_scene("").replace("type = \"polygon\"", "type = \"meshh\"");
-    fails(&s, &[], "scene.toml", line_of(&s, "meshh"), "unknown object type \"meshh\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "meshh"),
+        "unknown object type \"meshh\"",
+    );
 }
 
 #[test]
 fn unknown_enum_values() {
     let s = square_scene("").replace("[camera]", "filter = \"sinc\"\n\n[camera]");
-    fails(&s, &[], "scene.toml", line_of(&s, "sinc"), "unknown filter \"sinc\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "sinc"),
+        "unknown filter \"sinc\"",
+    );
     let s = square_scene("[render]\nhider = \"raytrace\"\n");
-    fails(&s, &[], "scene.toml", line_of(&s, "raytrace"), "unknown hider");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "raytrace"),
+        "unknown hider",
+    );
     let s = square_scene("").replace("shader = \"constant\"", "shader = \"glass\"");
-    fails(&s, &[], "scene.toml", line_of(&s, "glass"), "unknown shader");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "glass"),
+        "unknown shader",
+    );
     let s = square_scene("[[light]]\ntype = \"area\"\n");
-    fails(&s, &[], "scene.toml", line_of(&s, "area"), "unknown light type");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "area"),
+        "unknown light type",
+    );
     let s = square_scene("").replace("material = \"white\"", "material = \"black\"");
-    fails(&s, &[], "scene.toml", line_of(&s, "\"black\""), "unknown material");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "\"black\""),
+        "unknown material",
+    );
 }
 
 #[test]
 fn missing_obj_file() {
     let s = square_scene("[[object]]\ntype = \"mesh\"\nfile = \"nothere.obj\"\n");
-    fails(&s, &[], "scene.toml", line_of(&s, "nothere.obj"), "cannot read");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "nothere.obj"),
+        "cannot read",
+    );
 }
 
 #[test]
@@ -100,7 +160,13 @@ fn malformed_obj_file() {
 #[test]
 fn missing_patch_file() {
     let s = square_scene("[[object]]\ntype = \"patches\"\nfile = \"teapot\"\n");
-    fails(&s, &[], "scene.toml", line_of(&s, "\"teapot\""), "cannot read");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "\"teapot\""),
+        "cannot read",
+    );
 }
 
 #[test]
@@ -134,19 +200,37 @@ fn zero_or_negative_sizes_and_samples() {
     let s = square_scene("").replace("samples = 4", "samples = 0");
     fails(&s, &[], "scene.toml", 4, "samples must be between 1");
     let s = square_scene("").replace("[camera]", "filter_width = -1.0\n\n[camera]");
-    fails(&s, &[], "scene.toml", line_of(&s, "filter_width"), "filter_width must be > 0");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "filter_width"),
+        "filter_width must be > 0",
+    );
 }
 
 #[test]
 fn near_not_less_than_far() {
     let s = square_scene("").replace("fov_y = 40.0", "fov_y = 40.0\nnear = 10.0\nfar = 1.0");
-    fails(&s, &[], "scene.toml", line_of(&s, "near = 10"), "near (10) must be less than far (1)");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "near = 10"),
+        "near (10) must be less than far (1)",
+    );
 }
 
 #[test]
 fn absurd_dimensions() {
     let s = square_scene("").replace("width = 32", "width = 2000000");
-    fails(&s, &[], "scene.toml", 2, "width must be between 1 and 1048576");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        2,
+        "width must be between 1 and 1048576",
+    );
 }
 
 #[test]
@@ -166,7 +250,12 @@ fn bad_command_line_overrides() {
         vec!["render", "/nonexistent/scene.toml", "-o", o],
     ] {
         let r = scanrender(&args);
-        assert_eq!(r.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&r.stderr));
+        assert_eq!(
+            r.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
         assert!(!out.exists() && !Path::new(&format!("{o}.partial")).exists());
     }
 }

@@ -137,7 +137,11 @@ impl Scene {
     /// Reads and validates a TOML scene file. Relative paths inside it resolve
     /// against the file's folder. Errors carry `file:line`.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?;
+        // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
+        // failure of the renderer.
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            crate::Error::Usage(format!("cannot read scene file {}: {e}", path.display()))
+        })?;
         parse::parse_scene(path, &text)
     }
 

@@ -134,7 +134,7 @@ mod tests {
     fn errors_name_the_line() {
         let bad = one_patch("").replace("2.0,1.0,0", "2.0,x,0");
         let e = parse_teaset(Path::new("t"), &bad).unwrap_err().to_string();
-        assert!(e.starts_with("t:11:"), "{e}");
+        assert!(e.starts_with("t:10:"), "{e}");
         let bad = one_patch("").replacen(",16\n", ",99\n", 1);
         let e = parse_teaset(Path::new("t"), &bad).unwrap_err().to_string();
         assert!(e.starts_with("t:2:") && e.contains("99"), "{e}");

@@ -1,0 +1,143 @@
+//! The library use: build a scene in code, render it into a custom sink, receive
+//! strips in order.
+
+use glam::Vec3;
+use scanrender::camera::Camera;
+use scanrender::film::Strip;
+use scanrender::geometry::mesh::TriangleMesh;
+use scanrender::scene::{ImageSettings, Object, RenderSettings, Shape};
+use scanrender::shading::{Light, Material, Shader};
+use scanrender::sink::{ImageInfo, Sink};
+use scanrender::{render, RenderOptions, Scene};
+
+/// A sink that only keeps a running sum per strip.
+#[derive(Default)]
+struct Summer {
+    began: Option<ImageInfo>,
+    next_row: u32,
+    sums: Vec<f64>,
+    finished: bool,
+}
+
+impl Sink for Summer {
+    fn begin(&mut self, info: &ImageInfo) -> scanrender::Result<()> {
+        self.began = Some(info.clone());
+        Ok(())
+    }
+    fn write_strip(&mut self, s: &Strip) -> scanrender::Result<()> {
+        assert_eq!(s.y0, self.next_row, "strips in order");
+        self.next_row += s.rows;
+        self.sums.push(s.rgba.iter().map(|p| f64::from(p[0])).sum());
+        Ok(())
+    }
+    fn finish(&mut self) -> scanrender::Result<()> {
+        self.finished = true;
+        Ok(())
+    }
+}
+
+#[test]
+fn scene_built_in_code_renders_into_a_custom_sink() {
+    let mut mesh = TriangleMesh {
+        positions: vec![
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        ],
+        indices: vec![[0, 1, 2]],
+        ..Default::default()
+    };
+    mesh.compute_vertex_normals();
+    let scene = Scene {
+        image: ImageSettings {
+            width: 40,
+            height: 30,
+            samples: 4,
+            ..Default::default()
+        },
+        render: RenderSettings {
+            strip_height: 8,
+            ..Default::default()
+        },
+        camera: Camera {
+            eye: Vec3::new(0.0, 0.0, 4.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y: 45.0,
+            near: 0.1,
+            far: 10.0,
+        },
+        lights: vec![Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)],
+        materials: vec![Material {
+            shader: Shader::Matte,
+            ka: 0.0,
+            kd: 1.0,
+            ..Material::default_named("m")
+        }],
+        objects: vec![Object {
+            name: "tri".into(),
+            shape: Shape::Mesh(mesh),
+            material: 0,
+            two_sided: false,
+        }],
+    };
+    let mut sink = Summer::default();
+    let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();
+    assert!(sink.finished);
+    assert_eq!(sink.began.unwrap().width, 40);
+    assert_eq!(sink.sums.len(), 4); // 30 rows in strips of 8
+    assert!(
+        sink.sums.iter().sum::<f64>() > 50.0,
+        "the lit triangle shows"
+    );
+    assert_eq!(stats.triangles_in, 1);
+}
+
+#[test]
+fn one_sided_objects_cull_back_faces() {
+    let mut mesh = TriangleMesh {
+        // Clockwise seen from the camera at +z: a back face.
+        positions: vec![
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+        ],
+        indices: vec![[0, 1, 2]],
+        ..Default::default()
+    };
+    mesh.compute_vertex_normals();
+    let mut scene = Scene {
+        image: ImageSettings {
+            width: 16,
+            height: 16,
+            samples: 1,
+            ..Default::default()
+        },
+        render: RenderSettings::default(),
+        camera: Camera {
+            eye: Vec3::new(0.0, 0.0, 4.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y: 45.0,
+            near: 0.1,
+            far: 10.0,
+        },
+        lights: vec![],
+        materials: vec![Material {
+            shader: Shader::Constant,
+            ..Material::default_named("c")
+        }],
+        objects: vec![Object {
+            name: "t".into(),
+            shape: Shape::Mesh(mesh),
+            material: 0,
+            two_sided: false,
+        }],
+    };
+    let mut sink = scanrender::sink::MemorySink::default();
+    render(&scene, &RenderOptions::default(), &mut sink).unwrap();
+    assert!(sink.rgba.iter().all(|p| p[3] == 0.0), "culled");
+    scene.objects[0].two_sided = true;
+    render(&scene, &RenderOptions::default(), &mut sink).unwrap();
+    assert!(sink.rgba.iter().any(|p| p[3] == 1.0), "two-sided shows");
+}
