@@ -133,8 +133,16 @@ pub struct Strip {
 }
 
 /// Filters the pixels of `tile` (which `samples` covers with `margin` to spare)
-/// into `out`, whose pixel (0, 0) is raster pixel (`out_x0`, `out_y0`) and whose rows
-/// are `out_stride` pixels long.
+/// into `out`, whose pixel (0, 0) is raster pixel `out_origin` and whose rows are
+/// `out_stride` pixels long.
+///
+/// The filter is separable and every stratum row of a pixel row shares one y (see
+/// [`crate::sampler`]), so the weighted sum factors exactly into a horizontal pass
+/// per stratum row followed by a vertical pass:
+/// `Σ_s wx(s)·wy(s)·c(s) = Σ_rows wy(row) · Σ_{s in row} wx(s)·c(s)`.
+/// That costs (2m+1)·(spp + sy) multiply-adds per pixel instead of (2m+1)²·spp.
+/// Both passes visit their terms in a fixed order, so a pixel's bits do not depend
+/// on the tile it is computed in.
 pub fn filter_tile(
     filter: &Filter,
     samples: &SampleBuffer,
@@ -152,51 +160,81 @@ pub fn filter_tile(
     let sx = samples.sx;
     let sy = spp / sx;
     let k = (2 * m + 1) as usize;
-    // Separable weights, computed once per sample rather than once per
-    // sample–pixel pair: wx[s·k + j] is the x weight of sample s (in column qx) for
-    // the target column px = qx + j − m. Likewise wy per stratum row.
+    let tw = tile.width();
+    // Horizontal pass: for each stratum row of the pixel rows tile.y0−m .. tile.y1+m
+    // and each target column, Σ wx·(r, g, b, a, 1) over the row's samples in the
+    // columns px−m ..= px+m.
+    let hrows = (tile.height() + 2 * m as usize) * sy;
+    let mut h = vec![[0f32; 5]; hrows * tw];
+    // x weights of one sample for its k possible target columns, computed once per
+    // sample: wx[j] is for target px = qx + j − m, dx = ox − ½ − (j − m).
     let mut wx = vec![0f32; samples.len() * k];
     for (s, &ox) in samples.ox.iter().enumerate() {
         for j in 0..k {
-            // dx = (qx + ox) − (px + ½) = ox − ½ − (j − m)
             wx[s * k + j] = filter.weight(ox - 0.5 - (j as i64 - m) as f32);
         }
     }
+    for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
+        for iy in 0..sy {
+            let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
+            for (col, px) in (tile.x0..tile.x1).enumerate() {
+                let mut acc = [0f32; 5];
+                for qx in px - m..=px + m {
+                    let j = (px - qx + m) as usize;
+                    let base = samples.pixel_index(qx, qy) + iy * sx;
+                    for s in base..base + sx {
+                        let w = wx[s * k + j];
+                        if w != 0.0 {
+                            let c = samples.color[s];
+                            acc[0] += w * c.x;
+                            acc[1] += w * c.y;
+                            acc[2] += w * c.z;
+                            acc[3] += w * samples.alpha[s];
+                            acc[4] += w;
+                        }
+                    }
+                }
+                hrow[col] = acc;
+            }
+        }
+    }
+    // y weights of each stratum row of the region for its k target rows.
     let mut wy = vec![0f32; samples.oy.len() * k];
     for (s, &oy) in samples.oy.iter().enumerate() {
         for j in 0..k {
             wy[s * k + j] = filter.weight(oy - 0.5 - (j as i64 - m) as f32);
         }
     }
+    // Vertical pass.
     for py in tile.y0..tile.y1 {
-        for px in tile.x0..tile.x1 {
-            let (mut c, mut a, mut wsum) = (Vec3::ZERO, 0f32, 0f32);
+        for (col, px) in (tile.x0..tile.x1).enumerate() {
+            let mut acc = [0f32; 5];
             for qy in py - m..=py + m {
-                let jy = (py - qy + m) as usize;
-                let row = (qy - r.y0) as usize;
-                for qx in px - m..=px + m {
-                    let jx = (px - qx + m) as usize;
-                    let base = samples.pixel_index(qx, qy);
-                    for i in 0..spp {
-                        let s = base + i;
-                        let w = wx[s * k + jx] * wy[(row * sy + i / sx) * k + jy];
-                        if w != 0.0 {
-                            c += samples.color[s] * w;
-                            a += samples.alpha[s] * w;
-                            wsum += w;
+                let j = (py - qy + m) as usize;
+                let ri = (qy - (tile.y0 - m)) as usize;
+                let orow = (qy - r.y0) as usize * sy;
+                for iy in 0..sy {
+                    let w = wy[(orow + iy) * k + j];
+                    if w != 0.0 {
+                        let hv = &h[(ri * sy + iy) * tw + col];
+                        for c in 0..5 {
+                            acc[c] += w * hv[c];
                         }
                     }
                 }
             }
             let own = samples.pixel_index(px, py);
+            let mut wsum = acc[4];
             if wsum.abs() < 1e-6 {
                 // A filter narrower than the sample spacing can miss every sample:
                 // fall back to the plain mean of the pixel's own samples.
-                c = Vec3::ZERO;
-                a = 0.0;
+                acc = [0.0; 5];
                 for s in own..own + spp {
-                    c += samples.color[s];
-                    a += samples.alpha[s];
+                    let c = samples.color[s];
+                    acc[0] += c.x;
+                    acc[1] += c.y;
+                    acc[2] += c.z;
+                    acc[3] += samples.alpha[s];
                 }
                 wsum = spp as f32;
             }
@@ -207,7 +245,7 @@ pub fn filter_tile(
             let o = (py - out_origin.1) as usize * out_stride + (px - out_origin.0) as usize;
             // Divide (not multiply by a reciprocal) so that a constant colour comes
             // out bit-exact: x / x == 1 but x · (1/x) need not be.
-            rgba[o] = [c.x / wsum, c.y / wsum, c.z / wsum, a / wsum];
+            rgba[o] = [acc[0] / wsum, acc[1] / wsum, acc[2] / wsum, acc[3] / wsum];
             z[o] = zmin;
         }
     }
@@ -256,5 +294,56 @@ mod tests {
         filter_tile(&f, &s, tile, (0, 0), 2, &mut rgba, &mut z);
         assert_eq!(rgba[0][0], 0.25);
         assert_eq!(rgba[1][0], 0.0);
+    }
+
+    #[test]
+    fn separable_passes_equal_the_direct_weighted_mean() {
+        let p = SamplePattern::new(6, 4);
+        let tile = Rect {
+            x0: -2,
+            y0: 3,
+            x1: 5,
+            y1: 7,
+        };
+        for kind in [
+            FilterKind::Gaussian,
+            FilterKind::CatmullRom,
+            FilterKind::Triangle,
+        ] {
+            let f = Filter::new(kind, 3.3);
+            let mut s = SampleBuffer::new(tile.grow(f.margin()), &p, Vec3::ZERO);
+            for k in 0..s.len() {
+                let v = ((k * 7919) % 101) as f32 / 100.0;
+                s.color[k] = Vec3::new(v, 1.0 - v, v * v);
+                s.alpha[k] = v;
+            }
+            let mut rgba = vec![[0.0; 4]; 28];
+            let mut z = vec![0.0; 28];
+            filter_tile(&f, &s, tile, (-2, 3), 7, &mut rgba, &mut z);
+            for py in tile.y0..tile.y1 {
+                for px in tile.x0..tile.x1 {
+                    let (mut acc, mut wsum) = ([0f64; 4], 0f64);
+                    for k in 0..s.len() {
+                        let (x, y) = s.position(k);
+                        let w = f64::from(f.weight((x - px as f64 - 0.5) as f32))
+                            * f64::from(f.weight((y - py as f64 - 0.5) as f32));
+                        let c = s.color[k];
+                        for (a, v) in acc.iter_mut().zip([c.x, c.y, c.z, s.alpha[k]]) {
+                            *a += w * f64::from(v);
+                        }
+                        wsum += w;
+                    }
+                    let got = rgba[((py - 3) * 7 + px + 2) as usize];
+                    for c in 0..4 {
+                        let want = acc[c] / wsum;
+                        assert!(
+                            (f64::from(got[c]) - want).abs() < 1e-4,
+                            "{kind:?} ({px},{py}) {c}: {} vs {want}",
+                            got[c]
+                        );
+                    }
+                }
+            }
+        }
     }
 }

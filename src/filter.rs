@@ -75,6 +75,7 @@ pub struct Filter {
     pub kind: FilterKind,
     pub width: f32,
     radius: f32,
+    inv_radius: f32,
     table: Box<[f32; TABLE + 2]>,
 }
 
@@ -90,6 +91,7 @@ impl Filter {
             kind,
             width,
             radius: width * 0.5,
+            inv_radius: 2.0 / width,
             table,
         }
     }
@@ -108,7 +110,7 @@ impl Filter {
     /// 1-D weight at signed distance `d` pixels from a pixel centre.
     #[inline]
     pub fn weight(&self, d: f32) -> f32 {
-        let x = d.abs() / self.radius;
+        let x = d.abs() * self.inv_radius;
         if x >= 1.0 {
             // The box includes its edge on one side only, so that a width-1 box gives
             // each sample to exactly one pixel.
