@@ -55,7 +55,7 @@ impl Camera {
                 self.fov_y
             ));
         }
-        if !(self.near > 0.0) {
+        if self.near.is_nan() || self.near <= 0.0 {
             return Err(format!("near must be > 0, got {}", self.near));
         }
         if self.near >= self.far {

@@ -35,6 +35,9 @@
 //! # Ok::<(), scanrender::Error>(())
 //! ```
 
+// Numeric kernels index several parallel arrays with one counter on purpose.
+#![allow(clippy::needless_range_loop)]
+
 pub mod camera;
 pub mod error;
 pub mod film;

@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use scanrender::film::{Rect, Strip};
 use scanrender::scene::{HiderKind, MAX_IMAGE_SIDE};
-use scanrender::sink::{exr::ExrSink, png::PngSink, ImageInfo, Sink};
+use scanrender::sink::{exr::ExrCompression, exr::ExrSink, png::PngSink, ImageInfo, Sink};
 use scanrender::{render, Error, RenderOptions, Result, Scene};
 
 #[derive(Parser)]
@@ -69,6 +69,9 @@ struct RenderArgs {
     /// EXR colour and alpha as 16-bit half floats (Z stays 32-bit).
     #[arg(long)]
     exr_half: bool,
+    /// EXR compression: none, rle, zips (zlib per line), zip (zlib per 16 lines), piz.
+    #[arg(long, default_value = "zips", value_parser = ["none", "rle", "zips", "zip", "piz"])]
+    exr_compression: String,
     /// Print stage times and counts to stderr.
     #[arg(long)]
     stats: bool,
@@ -77,7 +80,23 @@ struct RenderArgs {
     quiet: bool,
 }
 
+/// Strips and tiles are large, short-lived allocations made on many threads. glibc's
+/// malloc raises its mmap threshold after the first such free and from then on keeps
+/// freed strips in per-thread arenas, which showed up as ~25 MB of extra peak RSS on
+/// a 16384-wide image. A fixed 1 MiB threshold returns big blocks to the OS at once.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn limit_allocator_retention() {
+    // SAFETY: mallopt only adjusts allocator parameters; called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn limit_allocator_retention() {}
+
 fn main() -> ExitCode {
+    limit_allocator_retention();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -137,7 +156,11 @@ fn run_render(a: RenderArgs) -> Result<()> {
         .map(str::to_ascii_lowercase);
     let mut sink: Box<dyn Sink> = match ext.as_deref() {
         Some("png") => Box::new(PngSink::new(&a.output, a.bit_depth, a.alpha)),
-        Some("exr") => Box::new(ExrSink::new(&a.output, a.exr_half)),
+        Some("exr") => Box::new(ExrSink::new(
+            &a.output,
+            a.exr_half,
+            ExrCompression::from_name(&a.exr_compression).expect("clap checked the name"),
+        )),
         _ => {
             return Err(usage(format!(
                 "output {} must end in .png or .exr",
@@ -228,10 +251,11 @@ impl Sink for Progress<'_> {
         self.inner.begin(info)
     }
 
-    fn write_strip(&mut self, strip: &Strip) -> Result<()> {
+    fn write_strip(&mut self, strip: Strip) -> Result<()> {
+        let rows = strip.rows;
         self.inner.write_strip(strip)?;
         if let Some(b) = &self.bar {
-            b.inc(u64::from(strip.rows));
+            b.inc(u64::from(rows));
         }
         Ok(())
     }

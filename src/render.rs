@@ -8,7 +8,7 @@
 //! ```
 //!
 //! Strips are rendered in parallel on a rayon pool but handed to the sink strictly
-//! top to bottom. At most `2 × threads` strips are in flight, so memory is bounded by
+//! top to bottom. At most `threads + 1` strips are in flight, so memory is bounded by
 //! the strip size, never by the image size. Every pixel is a pure function of the
 //! scene, so the output is bit-identical for any thread count, strip height or tile
 //! size.
@@ -128,7 +128,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         .collect();
     let mut activator = Activator::new(&table, window.grow(filter.margin()), filter.margin());
 
-    let in_flight = 2 * threads;
+    // One strip per worker plus one ready for the sink keeps every core busy.
+    let in_flight = threads + 1;
     let result: Result<()> = pool.in_place_scope(|scope| {
         let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
         let job = &job;
@@ -156,7 +157,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             pending.insert(k, strip);
             while let Some(strip) = pending.remove(&next_write) {
                 let tw = Instant::now();
-                sink.write_strip(&strip)?;
+                sink.write_strip(strip)?;
                 stats.t_write += tw.elapsed();
                 next_write += 1;
                 if next_spawn < strips.len() {

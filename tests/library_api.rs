@@ -24,7 +24,7 @@ impl Sink for Summer {
         self.began = Some(info.clone());
         Ok(())
     }
-    fn write_strip(&mut self, s: &Strip) -> scanrender::Result<()> {
+    fn write_strip(&mut self, s: Strip) -> scanrender::Result<()> {
         assert_eq!(s.y0, self.next_row, "strips in order");
         self.next_row += s.rows;
         self.sums.push(s.rgba.iter().map(|p| f64::from(p[0])).sum());

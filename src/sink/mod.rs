@@ -32,7 +32,8 @@ pub trait Sink {
     /// Called once before any strip.
     fn begin(&mut self, info: &ImageInfo) -> Result<()>;
     /// Called for each strip, in order from the top; strips tile the output exactly.
-    fn write_strip(&mut self, strip: &Strip) -> Result<()>;
+    /// The strip is handed over, so a sink may keep or forward it without copying.
+    fn write_strip(&mut self, strip: Strip) -> Result<()>;
     /// Called once after the last strip.
     fn finish(&mut self) -> Result<()>;
 }
@@ -58,7 +59,7 @@ impl Sink for MemorySink {
         Ok(())
     }
 
-    fn write_strip(&mut self, strip: &Strip) -> Result<()> {
+    fn write_strip(&mut self, strip: Strip) -> Result<()> {
         self.strips.push((strip.y0, strip.rows));
         self.rgba.extend_from_slice(&strip.rgba);
         self.z.extend_from_slice(&strip.z);

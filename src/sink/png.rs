@@ -62,7 +62,7 @@ impl Sink for PngSink {
         Ok(())
     }
 
-    fn write_strip(&mut self, strip: &Strip) -> Result<()> {
+    fn write_strip(&mut self, strip: Strip) -> Result<()> {
         let channels = if self.alpha { 4 } else { 3 };
         let w = strip.width as usize;
         for r in 0..strip.rows as usize {
