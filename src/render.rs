@@ -18,9 +18,9 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::film::{filter_tile, Rect, SampleBuffer, Strip};
+use crate::film::{Rect, Strip};
 use crate::filter::Filter;
-use crate::hider::{reference::ReferenceHider, tiles, Hider, HiderContext};
+use crate::hider::{reference::ReferenceHider, Frame, Hider, HiderContext, StripPixels};
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PrimTable, WorldTriangles};
@@ -235,50 +235,25 @@ impl StripJob<'_> {
             strips: 1,
             ..Default::default()
         };
-        let m = self.filter.margin();
         let (w, rows) = (rect.width(), rect.height());
-        let mut rgba = vec![[0f32; 4]; w * rows];
-        let mut z = vec![f32::INFINITY; w * rows];
-        let tile_size = self.hider.tile_width(self.ctx.scene);
-        let tile_rects = tiles(rect, tile_size);
-        // Bin the active primitives into the tiles their bound (plus margin) meets.
-        let ts = i64::from(tile_size.max(1));
-        let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tile_rects.len()];
-        for &pi in active {
-            let (x0, _, x1, _) = self.ctx.table.tris[pi as usize].bound();
-            let lo = (x0.floor() as i64 - m - rect.x0).max(0) / ts;
-            let hi = (x1.floor() as i64 + m - rect.x0)
-                .min(w as i64 - 1)
-                .div_euclid(ts);
-            for b in lo..=hi {
-                bins[b as usize].push(pi);
-            }
-        }
-        let bg = self.ctx.scene.image.background;
-        for (tile, prims) in tile_rects.iter().zip(&bins) {
-            stats.tiles += 1;
-            let mut samples = SampleBuffer::new(tile.grow(m), &self.pattern, bg);
-            self.hider
-                .render_tile(self.ctx, prims, &mut samples, &mut stats);
-            let tf = Instant::now();
-            filter_tile(
-                self.filter,
-                &samples,
-                *tile,
-                (rect.x0, rect.y0),
-                w,
-                &mut rgba,
-                &mut z,
-            );
-            stats.t_filter += tf.elapsed();
-        }
+        let mut out = StripPixels {
+            rect,
+            rgba: vec![[0f32; 4]; w * rows],
+            z: vec![f32::INFINITY; w * rows],
+        };
+        let frame = Frame {
+            filter: self.filter,
+            pattern: &self.pattern,
+        };
+        self.hider
+            .render_strip(self.ctx, &frame, active, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
         let strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,
             width: w as u32,
             rows: rows as u32,
-            rgba,
-            z,
+            rgba: out.rgba,
+            z: out.z,
         };
         (strip, stats)
     }

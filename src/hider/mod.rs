@@ -10,8 +10,12 @@ pub mod reference;
 use glam::{Vec2, Vec3};
 
 use crate::camera::Projection;
-use crate::film::{Rect, SampleBuffer};
+use std::time::Instant;
+
+use crate::film::{filter_tile, Rect, SampleBuffer};
+use crate::filter::Filter;
 use crate::raster::TriSetup;
+use crate::sampler::SamplePattern;
 use crate::scene::Scene;
 use crate::screen::{PrimTable, WorldTriangles};
 use crate::shading::{shade, ShadeBatch, ShadingContext};
@@ -33,6 +37,59 @@ pub trait Hider: Sync {
         scene.render.bucket_size
     }
 
+    /// Renders one strip: fills every pixel of `out.rect` from the primitives the
+    /// strip scheduler found active (indices into `ctx.table.tris`, in table order).
+    ///
+    /// The default cuts the strip into tiles of [`Hider::tile_width`] columns, bins
+    /// the primitives into them, resolves each tile (plus the filter margin) with
+    /// [`Hider::render_tile`] and filters it. A hider with state that flows from
+    /// bucket to bucket along the strip (Reyes' forwarding of split primitives)
+    /// overrides this instead.
+    fn render_strip(
+        &self,
+        ctx: &HiderContext,
+        frame: &Frame,
+        active: &[u32],
+        out: &mut StripPixels,
+        stats: &mut Stats,
+    ) {
+        let rect = out.rect;
+        let m = frame.filter.margin();
+        let w = rect.width();
+        let tile_size = self.tile_width(ctx.scene);
+        let tile_rects = tiles(rect, tile_size);
+        // Bin the active primitives into the tiles their bound (plus margin) meets.
+        let ts = i64::from(tile_size.max(1));
+        let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tile_rects.len()];
+        for &pi in active {
+            let (x0, _, x1, _) = ctx.table.tris[pi as usize].bound();
+            let lo = (x0.floor() as i64 - m - rect.x0).max(0) / ts;
+            let hi = (x1.floor() as i64 + m - rect.x0)
+                .min(w as i64 - 1)
+                .div_euclid(ts);
+            for b in lo..=hi {
+                bins[b as usize].push(pi);
+            }
+        }
+        let bg = ctx.scene.image.background;
+        for (tile, prims) in tile_rects.iter().zip(&bins) {
+            stats.tiles += 1;
+            let mut samples = SampleBuffer::new(tile.grow(m), frame.pattern, bg);
+            self.render_tile(ctx, prims, &mut samples, stats);
+            let tf = Instant::now();
+            filter_tile(
+                frame.filter,
+                &samples,
+                *tile,
+                (rect.x0, rect.y0),
+                w,
+                &mut out.rgba,
+                &mut out.z,
+            );
+            stats.t_filter += tf.elapsed();
+        }
+    }
+
     /// Resolves the samples of `samples.rect` from the primitives `prims` (indices
     /// into `ctx.table.tris`, in table order) and shades the visible ones.
     fn render_tile(
@@ -42,6 +99,20 @@ pub trait Hider: Sync {
         samples: &mut SampleBuffer,
         stats: &mut Stats,
     );
+}
+
+/// The sampling and reconstruction settings of a render.
+pub struct Frame<'a> {
+    pub filter: &'a Filter,
+    pub pattern: &'a SamplePattern,
+}
+
+/// The finished pixels of one strip, filled in by [`Hider::render_strip`]:
+/// linear RGBA and nearest depth, row-major over `rect`.
+pub struct StripPixels {
+    pub rect: Rect,
+    pub rgba: Vec<[f32; 4]>,
+    pub z: Vec<f32>,
 }
 
 /// A visible sample waiting to be shaded: buffer index, primitive, position.
