@@ -105,6 +105,30 @@ impl Projection {
         (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
     }
 
+    /// The same mapping for an f64 camera-space point (patch subdivision works in
+    /// f64 so that chord-snapped vertices stay exactly consistent).
+    #[inline]
+    pub fn camera_to_raster_f64(&self, q: DVec3) -> (f64, f64) {
+        let d = -q.z;
+        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+    }
+
+    /// Homogeneous raster coordinates `(x·d, y·d)` of a camera-space point: linear in
+    /// the point, valid (as a plane test) even where d ≤ 0.
+    #[inline]
+    pub fn raster_homogeneous(&self, q: DVec3) -> (f64, f64) {
+        let d = -q.z;
+        (self.cx * d + self.sx * q.x, self.cy * d - self.sy * q.y)
+    }
+
+    /// Camera space → world space.
+    pub fn camera_to_world(&self, q: DVec3) -> DVec3 {
+        self.world_to_camera
+            .as_dmat4()
+            .inverse()
+            .transform_point3(q)
+    }
+
     /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.
     pub fn raster_to_camera(&self, x: f64, y: f64, d: f64) -> DVec3 {
         DVec3::new(

@@ -44,6 +44,7 @@ pub mod film;
 pub mod filter;
 pub mod geometry;
 pub mod hider;
+pub mod patchscan;
 pub mod raster;
 pub mod render;
 pub mod sampler;
