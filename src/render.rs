@@ -23,7 +23,7 @@ use crate::filter::Filter;
 use crate::hider::{reference::ReferenceHider, Frame, Hider, HiderContext, StripPixels};
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
-use crate::screen::{PrimTable, WorldTriangles};
+use crate::screen::{PatchTable, PrimTable, StripPrims, WorldTriangles};
 use crate::sink::{ImageInfo, Sink};
 use crate::stats::Stats;
 
@@ -73,6 +73,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let projection = scene.camera.projection(w, h);
     let world = WorldTriangles::from_scene(scene);
     let table = PrimTable::build(scene, &world, &projection);
+    let patches = PatchTable::build(scene, &projection);
     stats.triangles_in = world.meshes.iter().map(|m| m.indices.len() as u64).sum();
     stats.triangles_culled = table.culled;
     stats.triangles_clipped = table.clipped;
@@ -91,6 +92,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     };
     let job = StripJob {
         ctx: &ctx,
+        patches: &patches,
         hider: hider.as_ref(),
         filter: &filter,
         pattern,
@@ -126,7 +128,28 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             y1: (y + strip_h).min(window.y1),
         })
         .collect();
-    let mut activator = Activator::new(&table, window.grow(filter.margin()), filter.margin());
+    let region = window.grow(filter.margin());
+    let tri_bounds = table
+        .tris
+        .iter()
+        .map(|t| {
+            let (x0, y0, x1, y1) = t.bound();
+            [x0, y0, x1, y1]
+        })
+        .collect();
+    let mut tri_activator = Activator::new(tri_bounds, region, filter.margin());
+    let patch_bounds = patches
+        .patches
+        .iter()
+        .map(|p| [f64::NEG_INFINITY, p.ymin, f64::INFINITY, p.ymax])
+        .collect();
+    let mut patch_activator = Activator::new(patch_bounds, region, filter.margin());
+    let mut activate = |k: usize| {
+        (
+            tri_activator.active_for(strips[k]),
+            patch_activator.active_for(strips[k]),
+        )
+    };
 
     // One strip per worker plus one ready for the sink keeps every core busy.
     let in_flight = threads + 1;
@@ -134,17 +157,17 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
         let job = &job;
         let mut next_spawn = 0;
-        let spawn = |k: usize, active: Vec<u32>| {
+        let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
             let tx = tx.clone();
             let rect = strips[k];
             scope.spawn(move |_| {
-                let (strip, st) = job.run(rect, &active);
+                let (strip, st) = job.run(rect, &active, &active_patches);
                 // The receiver only goes away on an error; nothing to do then.
                 let _ = tx.send((k, strip, st));
             });
         };
         while next_spawn < strips.len().min(in_flight) {
-            spawn(next_spawn, activator.active_for(strips[next_spawn]));
+            spawn(next_spawn, activate(next_spawn));
             next_spawn += 1;
         }
         let mut pending = BTreeMap::new();
@@ -161,7 +184,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
                 stats.t_write += tw.elapsed();
                 next_write += 1;
                 if next_spawn < strips.len() {
-                    spawn(next_spawn, activator.active_for(strips[next_spawn]));
+                    spawn(next_spawn, activate(next_spawn));
                     next_spawn += 1;
                 }
             }
@@ -179,8 +202,9 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
 /// The active-primitive list, maintained incrementally as strips move down the
 /// image: primitives enter when the strip's sample rows reach their y-min and
 /// leave once the rows have passed their y-max.
-struct Activator<'a> {
-    table: &'a PrimTable,
+struct Activator {
+    /// Raster bounds (x0, y0, x1, y1) of the table's primitives, sorted by y0.
+    bounds: Vec<[f64; 4]>,
     /// Sample region of the whole render (window plus margin), for x culling.
     region: Rect,
     margin: i64,
@@ -188,10 +212,10 @@ struct Activator<'a> {
     active: Vec<u32>,
 }
 
-impl<'a> Activator<'a> {
-    fn new(table: &'a PrimTable, region: Rect, margin: i64) -> Self {
+impl Activator {
+    fn new(bounds: Vec<[f64; 4]>, region: Rect, margin: i64) -> Self {
         Activator {
-            table,
+            bounds,
             region,
             margin,
             next: 0,
@@ -202,19 +226,26 @@ impl<'a> Activator<'a> {
     /// Primitives whose bound meets the sample rows of `strip` (strip ± margin).
     /// Strips must be asked for top to bottom.
     fn active_for(&mut self, strip: Rect) -> Vec<u32> {
-        let (sy0, sy1) = (strip.y0 - self.margin, strip.y1 + self.margin);
-        let tris = &self.table.tris;
-        while self.next < tris.len() && (tris[self.next].bound().1.floor() as i64) < sy1 {
-            let (x0, _, x1, y1) = tris[self.next].bound();
-            let outside_x =
-                (x1.floor() as i64) < self.region.x0 || (x0.floor() as i64) >= self.region.x1;
-            if !outside_x && (y1.floor() as i64) >= self.region.y0 {
+        let (sy0, sy1) = (
+            (strip.y0 - self.margin) as f64,
+            (strip.y1 + self.margin) as f64,
+        );
+        let (rx0, ry0, rx1) = (
+            self.region.x0 as f64,
+            self.region.y0 as f64,
+            self.region.x1 as f64,
+        );
+        let b = &self.bounds;
+        // Pixel rows [sy0, sy1) hold samples with y in [sy0, sy1): a bound reaches
+        // them iff y0 < sy1 and y1 >= sy0.
+        while self.next < b.len() && b[self.next][1] < sy1 {
+            let [x0, _, x1, y1] = b[self.next];
+            if x1 >= rx0 && x0 < rx1 && y1 >= ry0 {
                 self.active.push(self.next as u32);
             }
             self.next += 1;
         }
-        self.active
-            .retain(|&i| (tris[i as usize].bound().3.floor() as i64) >= sy0);
+        self.active.retain(|&i| b[i as usize][3] >= sy0);
         self.active.clone()
     }
 }
@@ -222,6 +253,7 @@ impl<'a> Activator<'a> {
 /// What every strip worker shares.
 struct StripJob<'a> {
     ctx: &'a HiderContext<'a>,
+    patches: &'a PatchTable,
     hider: &'a dyn Hider,
     filter: &'a Filter,
     pattern: SamplePattern,
@@ -229,12 +261,37 @@ struct StripJob<'a> {
 }
 
 impl StripJob<'_> {
-    /// Renders the pixels of `rect` (one strip) from its active primitives.
-    fn run(&self, rect: Rect, active: &[u32]) -> (Strip, Stats) {
+    /// Renders the pixels of `rect` (one strip) from its active triangles and
+    /// patches.
+    fn run(&self, rect: Rect, active: &[u32], active_patches: &[u32]) -> (Strip, Stats) {
         let mut stats = Stats {
             strips: 1,
             ..Default::default()
         };
+        // The strip's own primitive table: the active triangles, plus the quads of
+        // the active patches subdivided for this strip's rows only.
+        let tp = Instant::now();
+        let g = self.ctx;
+        let region = rect.grow(self.filter.margin());
+        let prims = StripPrims::build(
+            g.scene,
+            g.projection,
+            g.table,
+            active,
+            self.patches,
+            active_patches,
+            region,
+        );
+        stats.patch_splits += prims.patch_stats.splits;
+        stats.patch_quads += prims.patch_stats.quads;
+        stats.t_subdivide += tp.elapsed();
+        let ctx = HiderContext {
+            scene: g.scene,
+            world: &prims.world,
+            table: &prims.table,
+            projection: g.projection,
+        };
+        let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());
         let mut out = StripPixels {
             rect,
@@ -246,7 +303,7 @@ impl StripJob<'_> {
             pattern: &self.pattern,
         };
         self.hider
-            .render_strip(self.ctx, &frame, active, &mut out, &mut stats);
+            .render_strip(&ctx, &frame, &all, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
         let strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,

@@ -9,14 +9,21 @@
 //!
 //! Clipping creates new vertices; each screen vertex keeps its barycentric coordinates
 //! in the *source* triangle, so shading interpolates the original attributes.
+//!
+//! Bicubic patches are not diced here: they wait in a [`PatchTable`] (sorted the same
+//! way, by the y-min of their projected control hull) and are subdivided lazily, per
+//! strip, by [`crate::patchscan`]; the quads that come out join a strip-local copy of
+//! this table ([`StripPrims`]).
 
 use std::borrow::Cow;
 
-use glam::{Vec2, Vec3};
+use glam::{DVec3, Vec2};
 
 use crate::camera::Projection;
+use crate::film::Rect;
 use crate::geometry::mesh::TriangleMesh;
-use crate::scene::{Object, Scene, Shape};
+use crate::patchscan::{to_camera, DPatch, PatchScan, PatchStats, Quad};
+use crate::scene::{Scene, Shape};
 
 /// A projected triangle. Raster coordinates in f64 (the exact edge tests read them),
 /// depths are camera-space distances along the view axis (> near).
@@ -27,9 +34,13 @@ pub struct ScreenTri {
     pub z: [f32; 3],
     /// Barycentric coordinates of each vertex in the source triangle.
     pub bary: [[f32; 3]; 3],
-    /// Index of the source object in the scene and of the triangle within it.
+    /// Index of the source object in the scene and of the triangle within the
+    /// object's (possibly strip-local) mesh.
     pub object: u32,
     pub tri: u32,
+    /// A key unique to the source triangle and stable across strips: hiders break
+    /// exact depth ties by it, so a tie resolves the same way in every strip.
+    pub key: u64,
 }
 
 impl ScreenTri {
@@ -45,64 +56,40 @@ fn min_max(v: &[f64; 3]) -> (f64, f64) {
     (v[0].min(v[1]).min(v[2]), v[0].max(v[1]).max(v[2]))
 }
 
-/// World-space triangles the hiders shade from, one list per object (patches are
-/// diced uniformly for the triangle hiders).
+/// World-space triangles the hiders shade from, one mesh per object. Mesh objects
+/// are borrowed from the scene; patch objects get a strip-local mesh of the quads
+/// their subdivision produced for that strip.
 #[derive(Debug)]
 pub struct WorldTriangles<'a> {
     pub meshes: Vec<Cow<'a, TriangleMesh>>,
 }
 
 impl<'a> WorldTriangles<'a> {
+    /// The scene's meshes; patch objects start empty.
     pub fn from_scene(scene: &'a Scene) -> Self {
         let meshes = scene
             .objects
             .iter()
-            .map(|o| object_mesh(o, scene.render.patch_dice))
+            .map(|o| match &o.shape {
+                Shape::Mesh(m) => Cow::Borrowed(m),
+                Shape::Patches(_) => Cow::Owned(TriangleMesh::default()),
+            })
             .collect();
         WorldTriangles { meshes }
     }
 }
 
-/// The triangle mesh of an object: meshes as they are, patches diced into an
-/// n×n grid of quads each (two triangles per quad), with true surface normals.
-fn object_mesh(o: &Object, n: u32) -> Cow<'_, TriangleMesh> {
-    match &o.shape {
-        Shape::Mesh(m) => Cow::Borrowed(m),
-        Shape::Patches(patches) => {
-            let n = n.max(1);
-            let row = n + 1;
-            let mut m = TriangleMesh::default();
-            let mut normals = Vec::new();
-            let mut uvs = Vec::new();
-            for p in patches {
-                let base = m.positions.len() as u32;
-                for j in 0..=n {
-                    for i in 0..=n {
-                        let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
-                        m.positions.push(p.eval(s, t));
-                        normals.push(p.normal(s, t));
-                        uvs.push(Vec2::new(s, t));
-                    }
-                }
-                for j in 0..n {
-                    for i in 0..n {
-                        let a = base + j * row + i;
-                        m.indices.push([a, a + 1, a + row + 1]);
-                        m.indices.push([a, a + row + 1, a + row]);
-                    }
-                }
-            }
-            m.normals = Some(normals);
-            m.uvs = Some(uvs);
-            Cow::Owned(m)
-        }
-    }
+/// Keys of mesh triangles: object and triangle index. Patch quads set the top bit.
+fn mesh_key(object: u32, tri: u32) -> u64 {
+    (u64::from(object) << 32) | u64::from(tri)
 }
 
+const PATCH_KEY: u64 = 1 << 63;
+
 /// The projected, sorted primitive table.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub struct PrimTable {
-    /// Sorted by y-min (then by object/triangle, for determinism).
+    /// Sorted by y-min (then by key, for determinism).
     pub tris: Vec<ScreenTri>,
     /// Triangles dropped entirely (outside near/far, degenerate or back-facing).
     pub culled: u64,
@@ -110,60 +97,72 @@ pub struct PrimTable {
 }
 
 impl PrimTable {
-    /// Projects every triangle of `world` through `proj`. Back faces of one-sided
+    /// Projects every mesh triangle of `world` through `proj`. Back faces of one-sided
     /// objects are culled; degenerate (zero-area) projections dropped.
     pub fn build(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
         let mut table = PrimTable::default();
         for (oi, (obj, mesh)) in scene.objects.iter().zip(&world.meshes).enumerate() {
-            let cam: Vec<Vec3> = mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
+            if !matches!(obj.shape, Shape::Mesh(_)) {
+                continue;
+            }
+            let m = proj.world_to_camera.as_dmat4();
+            let cam: Vec<DVec3> = mesh
+                .positions
+                .iter()
+                .map(|&p| m.transform_point3(p.as_dvec3()))
+                .collect();
             for (ti, t) in mesh.indices.iter().enumerate() {
                 let v = t.map(|i| cam[i as usize]);
-                table.add(proj, obj.two_sided, oi as u32, ti as u32, v);
+                let (o, ti) = (oi as u32, ti as u32);
+                table.add(proj, obj.two_sided, o, ti, mesh_key(o, ti), v);
             }
         }
-        table.tris.sort_by(|a, b| {
-            let ka = (a.bound().1, a.object, a.tri);
-            let kb = (b.bound().1, b.object, b.tri);
-            ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
-        });
+        table.sort();
         table
     }
 
-    fn add(&mut self, proj: &Projection, two_sided: bool, object: u32, tri: u32, v: [Vec3; 3]) {
+    /// Sorts by y-min, ties by key.
+    pub fn sort(&mut self) {
+        self.tris
+            .sort_by(|a, b| a.bound().1.total_cmp(&b.bound().1).then(a.key.cmp(&b.key)));
+    }
+
+    /// Adds a camera-space triangle: clipped to [near, far], projected, culled if
+    /// back-facing on a one-sided object or degenerate.
+    pub fn add(
+        &mut self,
+        proj: &Projection,
+        two_sided: bool,
+        object: u32,
+        tri: u32,
+        key: u64,
+        v: [DVec3; 3],
+    ) {
+        let (near, far) = (f64::from(proj.near), f64::from(proj.far));
         // Depths d = -z. Trivially reject outside [near, far].
         let d = v.map(|p| -p.z);
-        if d.iter().all(|&d| d < proj.near) || d.iter().all(|&d| d > proj.far) {
+        if d.iter().all(|&d| d < near) || d.iter().all(|&d| d > far) {
             self.culled += 1;
             return;
         }
-        let inside = d.iter().all(|&d| d >= proj.near && d <= proj.far);
+        let inside = d.iter().all(|&d| d >= near && d <= far);
         let bary = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let id = (object, tri, key);
         if inside {
-            self.push(
-                proj,
-                two_sided,
-                object,
-                tri,
-                &[(v[0], bary[0]), (v[1], bary[1]), (v[2], bary[2])],
-            );
+            let tri = [(v[0], bary[0]), (v[1], bary[1]), (v[2], bary[2])];
+            self.push(proj, two_sided, id, &tri);
             return;
         }
         self.clipped += 1;
-        let mut poly: Vec<(Vec3, [f32; 3])> = (0..3).map(|i| (v[i], bary[i])).collect();
-        poly = clip(&poly, |p| -p.z - proj.near);
-        poly = clip(&poly, |p| proj.far + p.z);
+        let mut poly: Vec<(DVec3, [f32; 3])> = (0..3).map(|i| (v[i], bary[i])).collect();
+        poly = clip(&poly, |p| -p.z - near);
+        poly = clip(&poly, |p| far + p.z);
         if poly.len() < 3 {
             self.culled += 1;
             return;
         }
         for k in 1..poly.len() - 1 {
-            self.push(
-                proj,
-                two_sided,
-                object,
-                tri,
-                &[poly[0], poly[k], poly[k + 1]],
-            );
+            self.push(proj, two_sided, id, &[poly[0], poly[k], poly[k + 1]]);
         }
     }
 
@@ -171,11 +170,10 @@ impl PrimTable {
         &mut self,
         proj: &Projection,
         two_sided: bool,
-        object: u32,
-        tri: u32,
-        v: &[(Vec3, [f32; 3]); 3],
+        (object, tri, key): (u32, u32, u64),
+        v: &[(DVec3, [f32; 3]); 3],
     ) {
-        let r = v.map(|(p, _)| proj.camera_to_raster(p));
+        let r = v.map(|(p, _)| proj.camera_to_raster_f64(p));
         let x = r.map(|r| r.0);
         let y = r.map(|r| r.1);
         let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
@@ -188,16 +186,183 @@ impl PrimTable {
         self.tris.push(ScreenTri {
             x,
             y,
-            z: v.map(|(p, _)| -p.z),
+            z: v.map(|(p, _)| (-p.z) as f32),
             bary: v.map(|(_, b)| b),
             object,
             tri,
+            key,
         });
     }
 }
 
+/// One bicubic patch waiting for the scan: camera-space control net, source object
+/// and patch, and the raster y range of its control hull.
+#[derive(Clone, Debug)]
+pub struct TablePatch {
+    pub cp: DPatch,
+    pub object: u32,
+    /// Index of the patch within its object.
+    pub index: u32,
+    pub ymin: f64,
+    pub ymax: f64,
+}
+
+/// All patches of the scene, sorted by the y-min of their projected control hull
+/// (−∞ for hulls crossing the near plane, which cannot be projected).
+#[derive(Debug, Default)]
+pub struct PatchTable {
+    pub patches: Vec<TablePatch>,
+}
+
+impl PatchTable {
+    pub fn build(scene: &Scene, proj: &Projection) -> PatchTable {
+        let near = f64::from(proj.near);
+        let mut patches = Vec::new();
+        for (oi, o) in scene.objects.iter().enumerate() {
+            let Shape::Patches(ps) = &o.shape else {
+                continue;
+            };
+            for (pi, p) in ps.iter().enumerate() {
+                let cp = to_camera(p, proj);
+                let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+                if cp.cp.iter().any(|q| -q.z < near) {
+                    (ymin, ymax) = (f64::NEG_INFINITY, f64::INFINITY);
+                } else {
+                    for q in &cp.cp {
+                        let y = proj.camera_to_raster_f64(*q).1;
+                        ymin = ymin.min(y);
+                        ymax = ymax.max(y);
+                    }
+                }
+                patches.push(TablePatch {
+                    cp,
+                    object: oi as u32,
+                    index: pi as u32,
+                    ymin,
+                    ymax,
+                });
+            }
+        }
+        patches.sort_by(|a, b| a.ymin.total_cmp(&b.ymin));
+        PatchTable { patches }
+    }
+
+    /// Global id of a patch (for quad keys): its position in the table.
+    pub fn len(&self) -> usize {
+        self.patches.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.patches.is_empty()
+    }
+}
+
+/// The primitives of one strip: the strip's active mesh triangles plus the quads its
+/// patch subdivision produced, with the strip-local meshes those quads shade from.
+pub struct StripPrims<'a> {
+    pub table: PrimTable,
+    pub world: WorldTriangles<'a>,
+    pub patch_stats: PatchStats,
+}
+
+impl<'a> StripPrims<'a> {
+    /// Gathers the strip's primitives: `active` mesh triangles of the global table,
+    /// and every active patch subdivided (Lane–Carpenter, `flatness` pixels) within
+    /// the sample `region`.
+    pub fn build(
+        scene: &'a Scene,
+        proj: &Projection,
+        global: &PrimTable,
+        active: &[u32],
+        patches: &PatchTable,
+        active_patches: &[u32],
+        region: Rect,
+    ) -> StripPrims<'a> {
+        let mut world = WorldTriangles::from_scene(scene);
+        let mut table = PrimTable {
+            tris: active.iter().map(|&i| global.tris[i as usize]).collect(),
+            ..Default::default()
+        };
+        let mut patch_stats = PatchStats::default();
+        if !active_patches.is_empty() {
+            let bounds = [
+                region.x0 as f64,
+                region.y0 as f64,
+                region.x1 as f64,
+                region.y1 as f64,
+            ];
+            let mut scan = PatchScan::new(proj, f64::from(scene.render.flatness), bounds);
+            for &i in active_patches {
+                scan.add(patches.patches[i as usize].cp, i);
+            }
+            let mut quads = Vec::new();
+            scan.finish(&mut quads);
+            patch_stats = scan.stats;
+            for q in &quads {
+                let tp = &patches.patches[q.patch as usize];
+                let obj = &scene.objects[tp.object as usize];
+                let Shape::Patches(src) = &obj.shape else {
+                    unreachable!("patch objects only")
+                };
+                let mesh = world.meshes[tp.object as usize].to_mut();
+                add_quad(
+                    &mut table,
+                    mesh,
+                    proj,
+                    q,
+                    &src[tp.index as usize],
+                    tp.object,
+                    obj.two_sided,
+                );
+            }
+            table.sort();
+        }
+        StripPrims {
+            table,
+            world,
+            patch_stats,
+        }
+    }
+}
+
+/// A flat patch piece into the strip's tables: four vertices (world position, true
+/// surface normal from the patch derivatives, (s, t) as texture coordinates) and
+/// two triangles split along the (s0,t0)–(s1,t1) diagonal.
+fn add_quad(
+    table: &mut PrimTable,
+    mesh: &mut TriangleMesh,
+    proj: &Projection,
+    q: &Quad,
+    patch: &crate::geometry::bicubic::BezierPatch,
+    object: u32,
+    two_sided: bool,
+) {
+    let base = mesh.positions.len() as u32;
+    let normals = mesh.normals.get_or_insert_with(Vec::new);
+    let uvs = mesh.uvs.get_or_insert_with(Vec::new);
+    for k in 0..4 {
+        let st = q.st[k];
+        normals.push(patch.normal(st.x as f32, st.y as f32));
+        uvs.push(Vec2::new(st.x as f32, st.y as f32));
+        mesh.positions.push(proj.camera_to_world(q.p[k]).as_vec3());
+    }
+    for (half, tri) in [[0u32, 1, 2], [0, 2, 3]].into_iter().enumerate() {
+        let ti = mesh.indices.len() as u32;
+        mesh.indices.push(tri.map(|i| base + i));
+        let key = PATCH_KEY | (q.key << 1) | half as u64;
+        table.add(
+            proj,
+            two_sided,
+            object,
+            ti,
+            key,
+            tri.map(|i| q.p[i as usize]),
+        );
+    }
+}
+
 /// Sutherland–Hodgman against one plane: keeps points with `dist(p) ≥ 0`.
-fn clip(poly: &[(Vec3, [f32; 3])], dist: impl Fn(Vec3) -> f32) -> Vec<(Vec3, [f32; 3])> {
+fn clip(poly: &[(DVec3, [f32; 3])], dist: impl Fn(DVec3) -> f64) -> Vec<(DVec3, [f32; 3])> {
     let mut out = Vec::with_capacity(poly.len() + 1);
     for i in 0..poly.len() {
         let (a, ba) = poly[i];
@@ -208,7 +373,8 @@ fn clip(poly: &[(Vec3, [f32; 3])], dist: impl Fn(Vec3) -> f32) -> Vec<(Vec3, [f3
         }
         if (da >= 0.0) != (db >= 0.0) {
             let t = da / (da - db);
-            let lerp = |u: f32, v: f32| u + (v - u) * t;
+            let tf = t as f32;
+            let lerp = |u: f32, v: f32| u + (v - u) * tf;
             out.push((
                 a.lerp(b, t),
                 [lerp(ba[0], bb[0]), lerp(ba[1], bb[1]), lerp(ba[2], bb[2])],
@@ -225,15 +391,16 @@ mod tests {
     #[test]
     fn clipping_keeps_the_part_in_front_of_near() {
         let poly = vec![
-            (Vec3::new(0.0, 0.0, -2.0), [1.0, 0.0, 0.0]),
-            (Vec3::new(1.0, 0.0, -2.0), [0.0, 1.0, 0.0]),
-            (Vec3::new(0.0, 0.0, 2.0), [0.0, 0.0, 1.0]),
+            (DVec3::new(0.0, 0.0, -2.0), [1.0, 0.0, 0.0]),
+            (DVec3::new(1.0, 0.0, -2.0), [0.0, 1.0, 0.0]),
+            (DVec3::new(0.0, 0.0, 2.0), [0.0, 0.0, 1.0]),
         ];
         let out = clip(&poly, |p| -p.z - 1.0);
         assert_eq!(out.len(), 4);
         for (p, b) in &out {
             assert!(-p.z >= 1.0 - 1e-6);
             // Barycentrics reproduce the point.
+            let b = b.map(f64::from);
             let q = poly[0].0 * b[0] + poly[1].0 * b[1] + poly[2].0 * b[2];
             assert!((q - *p).length() < 1e-5);
         }

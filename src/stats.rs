@@ -16,11 +16,16 @@ pub struct Stats {
     pub samples: u64,
     pub samples_covered: u64,
     pub points_shaded: u64,
+    /// Lane–Carpenter patch pieces split, and flat quads produced (summed over
+    /// strips: a patch crossing strips is subdivided in each).
+    pub patch_splits: u64,
+    pub patch_quads: u64,
     pub strips: u64,
     pub tiles: u64,
     pub pixels: u64,
     pub t_load: Duration,
     pub t_project: Duration,
+    pub t_subdivide: Duration,
     pub t_hide: Duration,
     pub t_shade: Duration,
     pub t_filter: Duration,
@@ -36,6 +41,9 @@ impl Stats {
         self.samples += o.samples;
         self.samples_covered += o.samples_covered;
         self.points_shaded += o.points_shaded;
+        self.patch_splits += o.patch_splits;
+        self.patch_quads += o.patch_quads;
+        self.t_subdivide += o.t_subdivide;
         self.strips += o.strips;
         self.tiles += o.tiles;
         self.pixels += o.pixels;
@@ -55,6 +63,7 @@ impl fmt::Display for Stats {
         )?;
         writeln!(f, "  load     {:10.3}", s(self.t_load))?;
         writeln!(f, "  project  {:10.3}", s(self.t_project))?;
+        writeln!(f, "  subdiv   {:10.3}", s(self.t_subdivide))?;
         writeln!(f, "  hide     {:10.3}", s(self.t_hide))?;
         writeln!(f, "  shade    {:10.3}", s(self.t_shade))?;
         writeln!(f, "  filter   {:10.3}", s(self.t_filter))?;
@@ -64,6 +73,8 @@ impl fmt::Display for Stats {
         writeln!(f, "  triangles          {:>14}", self.triangles_in)?;
         writeln!(f, "  triangles culled   {:>14}", self.triangles_culled)?;
         writeln!(f, "  triangles clipped  {:>14}", self.triangles_clipped)?;
+        writeln!(f, "  patch splits       {:>14}", self.patch_splits)?;
+        writeln!(f, "  patch quads        {:>14}", self.patch_quads)?;
         writeln!(f, "  strips             {:>14}", self.strips)?;
         writeln!(f, "  tiles              {:>14}", self.tiles)?;
         writeln!(f, "  triangle×tile      {:>14}", self.triangle_tiles)?;

@@ -51,7 +51,13 @@ impl Hider for ReferenceHider {
                         }
                         let z = setup.depth(x, y);
                         let cur = samples.depth[s];
-                        if z < cur || (z == cur && pi < id[s]) {
+                        // Exact ties go to the smaller stable key, whatever
+                        // the order the triangles come in.
+                        if z < cur
+                            || (z == cur
+                                && id[s] != u32::MAX
+                                && tri.key < ctx.table.tris[id[s] as usize].key)
+                        {
                             samples.depth[s] = z;
                             id[s] = pi;
                         }

@@ -85,8 +85,6 @@ pub struct RenderSettings {
     pub bucket_size: u32,
     /// Rows per output strip.
     pub strip_height: u32,
-    /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
-    pub patch_dice: u32,
 }
 
 impl Default for RenderSettings {
@@ -97,7 +95,6 @@ impl Default for RenderSettings {
             flatness: 0.5,
             bucket_size: 16,
             strip_height: 16,
-            patch_dice: 16,
         }
     }
 }
@@ -158,18 +155,6 @@ impl Scene {
             .map(|o| match &o.shape {
                 Shape::Mesh(m) => m.bytes(),
                 Shape::Patches(p) => std::mem::size_of_val(p.as_slice()),
-            })
-            .sum()
-    }
-
-    /// Total number of triangles the triangle hiders will see (patches diced uniformly).
-    pub fn triangle_count(&self) -> usize {
-        let d = self.render.patch_dice as usize;
-        self.objects
-            .iter()
-            .map(|o| match &o.shape {
-                Shape::Mesh(m) => m.indices.len(),
-                Shape::Patches(p) => p.len() * d * d * 2,
             })
             .sum()
     }

@@ -87,7 +87,6 @@ struct RawRender {
     flatness: Option<Spanned<Num>>,
     bucket_size: Option<Spanned<i64>>,
     strip_height: Option<Spanned<i64>>,
-    patch_dice: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -355,14 +354,6 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
             1,
             65536,
             i64::from(d.strip_height),
-        )? as u32,
-        patch_dice: int_in(
-            c,
-            &r.patch_dice,
-            "patch_dice",
-            1,
-            256,
-            i64::from(d.patch_dice),
         )? as u32,
     })
 }
