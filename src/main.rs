@@ -46,7 +46,7 @@ struct RenderArgs {
     #[arg(long)]
     samples: Option<u32>,
     /// Override [render] hider.
-    #[arg(long, value_parser = ["reference"])]
+    #[arg(long, value_parser = ["scanline", "reference"])]
     hider: Option<String>,
     /// Override [image] seed.
     #[arg(long)]
@@ -69,6 +69,12 @@ struct RenderArgs {
     /// EXR colour and alpha as 16-bit half floats (Z stays 32-bit).
     #[arg(long)]
     exr_half: bool,
+    /// Scan-line hider: disable depth coherence (for measurement; same image).
+    #[arg(long)]
+    no_depth_coherence: bool,
+    /// Scan-line hider: disable invisibility coherence (for measurement; same image).
+    #[arg(long)]
+    no_invisibility_coherence: bool,
     /// Print stage times and counts to stderr.
     #[arg(long)]
     stats: bool,
@@ -182,6 +188,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
             return Err(usage("--strip-height must be at least 1"));
         }
         scene.render.strip_height = h;
+    }
+    if a.no_depth_coherence {
+        scene.render.depth_coherence = false;
+    }
+    if a.no_invisibility_coherence {
+        scene.render.invisibility_coherence = false;
     }
     let crop = a.crop.as_deref().map(parse_crop).transpose()?;
     let load_time = t0.elapsed();

@@ -19,6 +19,20 @@ pub struct Stats {
     pub strips: u64,
     pub tiles: u64,
     pub pixels: u64,
+    /// Scan-line hider: edges entered into edge tables.
+    pub edges: u64,
+    /// Scan-line hider: spans (runs between active edges) walked.
+    pub spans: u64,
+    /// Scan-line hider: plane (1/z) evaluations made to order polygons.
+    pub depth_evals: u64,
+    /// Evaluations skipped by reusing the previous sub-scanline's order (Romney).
+    pub depth_evals_saved_depth_coherence: u64,
+    /// Evaluations skipped because polygons were in the invisible table (Crocker).
+    pub depth_evals_saved_invisibility: u64,
+    /// Polygon × sub-scanline entries in the invisible table.
+    pub invisible_polygon_lines: u64,
+    /// Sub-scanlines redone after an invisible polygon proved visible.
+    pub line_redos: u64,
     pub t_load: Duration,
     pub t_project: Duration,
     pub t_hide: Duration,
@@ -39,6 +53,13 @@ impl Stats {
         self.strips += o.strips;
         self.tiles += o.tiles;
         self.pixels += o.pixels;
+        self.edges += o.edges;
+        self.spans += o.spans;
+        self.depth_evals += o.depth_evals;
+        self.depth_evals_saved_depth_coherence += o.depth_evals_saved_depth_coherence;
+        self.depth_evals_saved_invisibility += o.depth_evals_saved_invisibility;
+        self.invisible_polygon_lines += o.invisible_polygon_lines;
+        self.line_redos += o.line_redos;
         self.t_hide += o.t_hide;
         self.t_shade += o.t_shade;
         self.t_filter += o.t_filter;
@@ -71,6 +92,23 @@ impl fmt::Display for Stats {
         writeln!(f, "  samples            {:>14}", self.samples)?;
         writeln!(f, "  samples covered    {:>14}", self.samples_covered)?;
         writeln!(f, "  points shaded      {:>14}", self.points_shaded)?;
+        if self.edges > 0 {
+            writeln!(f, "  edges              {:>14}", self.edges)?;
+            writeln!(f, "  spans              {:>14}", self.spans)?;
+            writeln!(f, "  depth evaluations  {:>14}", self.depth_evals)?;
+            writeln!(
+                f,
+                "  avoided (depth coh){:>14}",
+                self.depth_evals_saved_depth_coherence
+            )?;
+            writeln!(
+                f,
+                "  avoided (invis coh){:>14}",
+                self.depth_evals_saved_invisibility
+            )?;
+            writeln!(f, "  invisible poly×line{:>14}", self.invisible_polygon_lines)?;
+            writeln!(f, "  line redos         {:>14}", self.line_redos)?;
+        }
         write!(f, "  pixels             {:>14}", self.pixels)
     }
 }

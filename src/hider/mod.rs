@@ -6,6 +6,7 @@
 //! only what is visible, through [`crate::shading::shade`], in batches.
 
 pub mod reference;
+pub mod scanline;
 
 use glam::{Vec2, Vec3};
 
@@ -13,8 +14,8 @@ use crate::camera::Projection;
 use crate::film::{Rect, SampleBuffer};
 use crate::raster::TriSetup;
 use crate::scene::Scene;
-use crate::screen::{PrimTable, WorldTriangles};
-use crate::shading::{shade, ShadeBatch, ShadingContext};
+use crate::screen::{PrimTable, ScreenTri, WorldTriangles};
+use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
 use crate::stats::Stats;
 
 /// Everything read-only a hider needs during a render.
@@ -54,6 +55,10 @@ pub struct Hit {
 /// Shades visible samples: interpolates the source triangle's attributes
 /// perspective-correctly at each sample, groups the points by material and calls the
 /// batch shader once per material. Writes colour and alpha into `samples`.
+///
+/// Materials with [`Interpolation::Gouraud`] are lit at the three vertices of each
+/// visible triangle (one batch per material, through the same [`shade`]) and the
+/// colours interpolated perspective-correctly at the samples (Foley §16.2.4).
 pub fn shade_hits(
     ctx: &HiderContext,
     hits: &mut [Hit],
@@ -82,7 +87,46 @@ pub fn shade_hits(
                 .iter()
                 .take_while(|h| mat_of(h) == mat)
                 .count();
+        let material = &scene.materials[mat];
         batch.clear();
+        if material.interpolation == Interpolation::Gouraud {
+            // Vertex colours of every distinct visible triangle, in one batch.
+            let mut prims: Vec<u32> = hits[start..end].iter().map(|h| h.prim).collect();
+            prims.sort_unstable();
+            prims.dedup();
+            for &pi in &prims {
+                let tri = &ctx.table.tris[pi as usize];
+                for k in 0..3 {
+                    let (p, n, uv) = surface_point(ctx, tri, tri.bary[k]);
+                    batch.push(p, n, uv);
+                }
+            }
+            out.clear();
+            out.resize(batch.len(), Vec3::ZERO);
+            shade(&sctx, material, &batch, &mut out);
+            stats.points_shaded += batch.len() as u64;
+            let mut cached: Option<(u32, TriSetup, usize)> = None;
+            for h in &hits[start..end] {
+                let (setup, slot) = match cached {
+                    Some((p, s, slot)) if p == h.prim => (s, slot),
+                    _ => {
+                        let tri = &ctx.table.tris[h.prim as usize];
+                        let s = TriSetup::new(&tri.x, &tri.y, &tri.z)
+                            .expect("visible triangles have area");
+                        let slot = prims.binary_search(&h.prim).expect("collected above");
+                        cached = Some((h.prim, s, slot));
+                        (s, slot)
+                    }
+                };
+                let (x, y) = samples.position(h.sample as usize);
+                let b = setup.perspective_bary(x, y);
+                let c = &out[3 * slot..3 * slot + 3];
+                samples.color[h.sample as usize] = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
+                samples.alpha[h.sample as usize] = 1.0;
+            }
+            start = end;
+            continue;
+        }
         let mut cached: Option<(u32, TriSetup)> = None;
         for h in &hits[start..end] {
             let tri = &ctx.table.tris[h.prim as usize];
@@ -104,33 +148,12 @@ pub fn shade_hits(
                     w[j] += b[k] * tri.bary[k][j];
                 }
             }
-            let mesh = &ctx.world.meshes[tri.object as usize];
-            let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
-            let pv = idx.map(|i| mesh.positions[i]);
-            let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
-            let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
-            let mut n = match &mesh.normals {
-                Some(ns) => {
-                    (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]).normalize_or_zero()
-                }
-                None => ng.normalize_or_zero(),
-            };
-            if n == Vec3::ZERO {
-                n = ng.normalize_or_zero();
-            }
-            // faceforward(N, I) with the geometric normal as reference (RenderMan).
-            if ng.dot(p - ctx.projection.eye) > 0.0 {
-                n = -n;
-            }
-            let uv = match &mesh.uvs {
-                Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
-                None => Vec2::new(w[1], w[2]),
-            };
+            let (p, n, uv) = surface_point(ctx, tri, w);
             batch.push(p, n, uv);
         }
         out.clear();
         out.resize(batch.len(), Vec3::ZERO);
-        shade(&sctx, &scene.materials[mat], &batch, &mut out);
+        shade(&sctx, material, &batch, &mut out);
         for (h, c) in hits[start..end].iter().zip(&out) {
             samples.color[h.sample as usize] = *c;
             samples.alpha[h.sample as usize] = 1.0;
@@ -138,6 +161,32 @@ pub fn shade_hits(
         stats.points_shaded += (end - start) as u64;
         start = end;
     }
+}
+
+/// Position, viewer-facing shading normal and texture coordinates of the point with
+/// barycentrics `w` in the source triangle of `tri`.
+fn surface_point(ctx: &HiderContext, tri: &ScreenTri, w: [f32; 3]) -> (Vec3, Vec3, Vec2) {
+    let mesh = &ctx.world.meshes[tri.object as usize];
+    let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
+    let pv = idx.map(|i| mesh.positions[i]);
+    let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
+    let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
+    let mut n = match &mesh.normals {
+        Some(ns) => (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]).normalize_or_zero(),
+        None => ng.normalize_or_zero(),
+    };
+    if n == Vec3::ZERO {
+        n = ng.normalize_or_zero();
+    }
+    // faceforward(N, I) with the geometric normal as reference (RenderMan).
+    if ng.dot(p - ctx.projection.eye) > 0.0 {
+        n = -n;
+    }
+    let uv = match &mesh.uvs {
+        Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
+        None => Vec2::new(w[1], w[2]),
+    };
+    (p, n, uv)
 }
 
 /// Tiles of `width` columns covering the strip `rect` (the last one clipped); each

@@ -12,6 +12,7 @@ use std::time::Instant;
 use super::{shade_hits, Hider, HiderContext, Hit};
 use crate::film::SampleBuffer;
 use crate::raster::TriSetup;
+use crate::screen::PrimTable;
 use crate::stats::Stats;
 
 pub struct ReferenceHider;
@@ -25,40 +26,8 @@ impl Hider for ReferenceHider {
         stats: &mut Stats,
     ) {
         let t0 = Instant::now();
-        let r = samples.rect;
-        let spp = samples.spp;
         let n = samples.len();
-        let mut id = vec![u32::MAX; n];
-        for &pi in prims {
-            let tri = &ctx.table.tris[pi as usize];
-            let Some(setup) = TriSetup::new(&tri.x, &tri.y, &tri.z) else {
-                continue;
-            };
-            stats.triangle_tiles += 1;
-            let (bx0, by0, bx1, by1) = tri.bound();
-            let x0 = (bx0.floor() as i64).max(r.x0);
-            let x1 = (bx1.floor() as i64 + 1).min(r.x1);
-            let y0 = (by0.floor() as i64).max(r.y0);
-            let y1 = (by1.floor() as i64 + 1).min(r.y1);
-            for py in y0..y1 {
-                for px in x0..x1 {
-                    let base = samples.pixel_index(px, py);
-                    for s in base..base + spp {
-                        let (x, y) = samples.position(s);
-                        stats.sample_tests += 1;
-                        if !setup.covers(x, y) {
-                            continue;
-                        }
-                        let z = setup.depth(x, y);
-                        let cur = samples.depth[s];
-                        if z < cur || (z == cur && pi < id[s]) {
-                            samples.depth[s] = z;
-                            id[s] = pi;
-                        }
-                    }
-                }
-            }
-        }
+        let id = visible_ids(ctx.table, prims, samples, stats);
         let mut hits: Vec<Hit> = id
             .iter()
             .enumerate()
@@ -75,4 +44,50 @@ impl Hider for ReferenceHider {
         shade_hits(ctx, &mut hits, samples, stats);
         stats.t_shade += t1.elapsed();
     }
+}
+
+/// The visibility pass alone: fills `samples.depth` and returns the visible
+/// primitive of every sample (`u32::MAX` for none). Other hiders are tested against
+/// this, sample by sample.
+pub fn visible_ids(
+    table: &PrimTable,
+    prims: &[u32],
+    samples: &mut SampleBuffer,
+    stats: &mut Stats,
+) -> Vec<u32> {
+        let r = samples.rect;
+    let spp = samples.spp;
+    let n = samples.len();
+    let mut id = vec![u32::MAX; n];
+    for &pi in prims {
+        let tri = &table.tris[pi as usize];
+        let Some(setup) = TriSetup::new(&tri.x, &tri.y, &tri.z) else {
+            continue;
+        };
+        stats.triangle_tiles += 1;
+        let (bx0, by0, bx1, by1) = tri.bound();
+        let x0 = (bx0.floor() as i64).max(r.x0);
+        let x1 = (bx1.floor() as i64 + 1).min(r.x1);
+        let y0 = (by0.floor() as i64).max(r.y0);
+        let y1 = (by1.floor() as i64 + 1).min(r.y1);
+        for py in y0..y1 {
+            for px in x0..x1 {
+                let base = samples.pixel_index(px, py);
+                for s in base..base + spp {
+                    let (x, y) = samples.position(s);
+                    stats.sample_tests += 1;
+                    if !setup.covers(x, y) {
+                        continue;
+                    }
+                    let z = setup.depth(x, y);
+                    let cur = samples.depth[s];
+                    if z < cur || (z == cur && pi < id[s]) {
+                        samples.depth[s] = z;
+                        id[s] = pi;
+                    }
+                }
+            }
+        }
+    }
+    id
 }

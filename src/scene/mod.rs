@@ -30,14 +30,18 @@ pub const MAX_IMAGE_SIDE: u32 = 1 << 20;
 pub enum HiderKind {
     /// Brute-force per-sample z-buffer over triangles: the correctness oracle.
     Reference,
+    /// Scan-line engine of Foley et al. §15.6 (edge, active-edge and polygon tables,
+    /// depth and invisibility coherence): the default.
+    Scanline,
 }
 
 impl HiderKind {
-    pub const NAMES: &'static [&'static str] = &["reference"];
+    pub const NAMES: &'static [&'static str] = &["scanline", "reference"];
 
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "reference" => Some(HiderKind::Reference),
+            "scanline" => Some(HiderKind::Scanline),
             _ => None,
         }
     }
@@ -87,17 +91,23 @@ pub struct RenderSettings {
     pub strip_height: u32,
     /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
     pub patch_dice: u32,
+    /// Scan-line hider: reuse the previous sub-scanline's depth order (Romney).
+    pub depth_coherence: bool,
+    /// Scan-line hider: skip polygons hidden on the previous sub-scanline (Crocker).
+    pub invisibility_coherence: bool,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {
-            hider: HiderKind::Reference,
+            hider: HiderKind::Scanline,
             shading_rate: 1.0,
             flatness: 0.5,
             bucket_size: 16,
             strip_height: 16,
             patch_dice: 16,
+            depth_coherence: true,
+            invisibility_coherence: true,
         }
     }
 }

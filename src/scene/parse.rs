@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::filter::FilterKind;
 use crate::geometry::bicubic::{Basis, BezierPatch};
 use crate::geometry::mesh::TriangleMesh;
-use crate::shading::{Light, LightKind, Material, Shader};
+use crate::shading::{Interpolation, Light, LightKind, Material, Shader};
 
 /// A finite number (integer or float in the file).
 #[derive(Clone, Copy, Debug)]
@@ -88,6 +88,8 @@ struct RawRender {
     bucket_size: Option<Spanned<i64>>,
     strip_height: Option<Spanned<i64>>,
     patch_dice: Option<Spanned<i64>>,
+    depth_coherence: Option<bool>,
+    invisibility_coherence: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -129,6 +131,9 @@ struct RawMaterial {
     roughness: Option<Spanned<Num>>,
     exponent: Option<Spanned<Num>>,
     specular_color: Option<Spanned<V3>>,
+    shading: Option<Spanned<String>>,
+    checker_scale: Option<Spanned<Num>>,
+    color2: Option<Spanned<V3>>,
 }
 
 #[derive(Deserialize)]
@@ -364,6 +369,8 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
             256,
             i64::from(d.patch_dice),
         )? as u32,
+        depth_coherence: r.depth_coherence.unwrap_or(d.depth_coherence),
+        invisibility_coherence: r.invisibility_coherence.unwrap_or(d.invisibility_coherence),
     })
 }
 
@@ -473,10 +480,24 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
         None | Some(("plastic", _)) => Shader::Plastic,
         Some(("matte", _)) => Shader::Matte,
         Some(("constant", _)) => Shader::Constant,
+        Some(("checker", _)) => Shader::Checker,
         Some((other, span)) => {
             return Err(c.err(
                 span,
-                format!("unknown shader \"{other}\" (expected one of constant, matte, plastic)"),
+                format!(
+                    "unknown shader \"{other}\" (expected one of constant, matte, plastic, checker)"
+                ),
+            ))
+        }
+    };
+    let interpolation = match r.shading.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+        None => d.interpolation,
+        Some(("phong", _)) => Interpolation::Phong,
+        Some(("gouraud", _)) => Interpolation::Gouraud,
+        Some((other, span)) => {
+            return Err(c.err(
+                span,
+                format!("unknown shading \"{other}\" (expected phong or gouraud)"),
             ))
         }
     };
@@ -497,6 +518,9 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
         ks: positive(c, &r.ks, "ks", d.ks, true)?,
         exponent,
         specular_color: color(c, &r.specular_color, "specular_color", d.specular_color)?,
+        interpolation,
+        checker_scale: positive(c, &r.checker_scale, "checker_scale", d.checker_scale, false)?,
+        color2: color(c, &r.color2, "color2", d.color2)?,
     })
 }
 

@@ -25,6 +25,18 @@ pub enum Shader {
     Matte,
     /// Matte plus a Blinn highlight of `specular_color` (RenderMan `plastic`).
     Plastic,
+    /// Unlit procedural checkerboard in texture space: `color` where
+    /// ⌊u·f⌋ + ⌊v·f⌋ is even, `color2` where odd (f = `checker_scale`).
+    Checker,
+}
+
+/// Where lighting is evaluated (Foley §16.2.4–16.2.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interpolation {
+    /// Normals interpolated, lighting at every shaded point.
+    Phong,
+    /// Lighting at the vertices, colours interpolated.
+    Gouraud,
 }
 
 /// A surface material (the scene's `[[material]]`).
@@ -40,6 +52,12 @@ pub struct Material {
     /// Blinn exponent; RenderMan's `roughness` r gives exponent 1/r.
     pub exponent: f32,
     pub specular_color: Vec3,
+    /// Phong or Gouraud (scene key `shading`).
+    pub interpolation: Interpolation,
+    /// Checker frequency in texture space (`checker` shader).
+    pub checker_scale: f32,
+    /// Second checker colour.
+    pub color2: Vec3,
 }
 
 impl Material {
@@ -54,6 +72,9 @@ impl Material {
             ks: 0.5,
             exponent: 10.0,
             specular_color: Vec3::ONE,
+            interpolation: Interpolation::Phong,
+            checker_scale: 8.0,
+            color2: Vec3::ZERO,
         }
     }
 }
@@ -104,6 +125,17 @@ pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out:
     assert_eq!(out.len(), n, "one output per shaded point");
     match material.shader {
         Shader::Constant => out.fill(material.color),
+        Shader::Checker => {
+            let f = material.checker_scale;
+            for (o, uv) in out.iter_mut().zip(&batch.uv) {
+                let k = (uv.x * f).floor() as i64 + (uv.y * f).floor() as i64;
+                *o = if k & 1 == 0 {
+                    material.color
+                } else {
+                    material.color2
+                };
+            }
+        }
         Shader::Matte | Shader::Plastic => {
             let specular = material.shader == Shader::Plastic && material.ks > 0.0;
             let mut diffuse = vec![Vec3::ZERO; n];
