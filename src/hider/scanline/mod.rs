@@ -38,9 +38,11 @@ use aet::ActiveEdges;
 use span::{SpanWalk, EXACT, NONE};
 use tables::{EdgeTable, PolyTable};
 
-/// Upper bound on the samples of one tile (each costs ~40 bytes with the filter's
-/// weights), which caps the memory of wide tiles on very wide images.
-pub const MAX_TILE_SAMPLES: usize = 1 << 19;
+/// Upper bound on the samples of one tile. Each costs ~40 bytes with the filter's
+/// weights; 128 Ki samples (~5 MB) keeps the filter's three-row working set in
+/// cache and bounds the memory of wide tiles on very wide images. At 4096 pixels and
+/// 4 samples that is strips of three ~1800-pixel tiles.
+pub const MAX_TILE_SAMPLES: usize = 1 << 17;
 
 /// Which coherences the engine uses (neither changes the image).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

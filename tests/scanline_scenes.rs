@@ -1,0 +1,201 @@
+//! Whole-scene tests of the scan-line hider: coherence never changes the image,
+//! threads and strips never change it, the clipped-cube case of Foley Fig. 15.40(c),
+//! and perspective-correct texture coordinates against the reference hider.
+
+use std::path::Path;
+
+use scanrender::film::Rect;
+use scanrender::hider::{reference, scanline};
+use scanrender::sampler::SamplePattern;
+use scanrender::scene::HiderKind;
+use scanrender::screen::{PrimTable, WorldTriangles};
+use scanrender::sink::MemorySink;
+use scanrender::{render, RenderOptions, Scene, Stats};
+
+fn run(scene: &Scene, threads: usize) -> (MemorySink, Stats) {
+    let mut sink = MemorySink::default();
+    let st = render(
+        scene,
+        &RenderOptions {
+            threads,
+            crop: None,
+        },
+        &mut sink,
+    )
+    .expect("renders");
+    (sink, st)
+}
+
+fn same(a: &MemorySink, b: &MemorySink) -> bool {
+    a.rgba.len() == b.rgba.len()
+        && a.rgba.iter().zip(&b.rgba).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits))
+        && a.z.iter().zip(&b.z).all(|(p, q)| p.to_bits() == q.to_bits())
+}
+
+/// The bunny at 160²: depth and invisibility coherence each avoid work and change
+/// nothing; nor do threads or strip height.
+#[test]
+fn bunny_coherence_threads_and_strips_leave_the_image_unchanged() {
+    let mut scene = Scene::load(Path::new("scenes/bunny.toml")).unwrap();
+    scene.render.hider = HiderKind::Scanline;
+    scene.image.width = 160;
+    scene.image.height = 160;
+    let (base, st) = run(&scene, 2);
+    assert!(st.depth_evals_saved_depth_coherence > 0, "{st}");
+    assert!(st.depth_evals_saved_invisibility > 0, "{st}");
+    for (depth, invis) in [(false, true), (true, false), (false, false)] {
+        let mut s = scene.clone();
+        s.render.depth_coherence = depth;
+        s.render.invisibility_coherence = invis;
+        let (img, st2) = run(&s, 1);
+        assert!(same(&base, &img), "coherence depth={depth} invis={invis}");
+        if !depth {
+            assert_eq!(st2.depth_evals_saved_depth_coherence, 0);
+        }
+        if !invis {
+            assert_eq!(st2.depth_evals_saved_invisibility, 0);
+        }
+    }
+    for strip in [1, 7, 64] {
+        let mut s = scene.clone();
+        s.render.strip_height = strip;
+        assert!(same(&base, &run(&s, 1).0), "strip height {strip}");
+    }
+}
+
+/// Per-sample visible primitive of both hiders over a whole scene, tile by tile
+/// like the scheduler (16-row strips plus a one-pixel margin).
+fn ids_both(scene: &Scene, coh: scanline::Coherence) -> (Vec<u32>, Vec<u32>, Stats) {
+    let proj = scene.camera.projection(scene.image.width, scene.image.height);
+    let world = WorldTriangles::from_scene(scene);
+    let table = PrimTable::build(scene, &world, &proj);
+    let prims: Vec<u32> = (0..table.tris.len() as u32).collect();
+    let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
+    let (mut ra, mut rb, mut st) = (Vec::new(), Vec::new(), Stats::default());
+    for y in (0..scene.image.height as i64).step_by(16) {
+        let rect = Rect {
+            x0: 0,
+            y0: y,
+            x1: scene.image.width as i64,
+            y1: (y + 16).min(scene.image.height as i64),
+        }
+        .grow(1);
+        let mut a = scanrender::film::SampleBuffer::new(rect, &pattern, glam::Vec3::ZERO);
+        let mut b = a.clone();
+        ra.extend(reference::visible_ids(&table, &prims, &mut a, &mut st));
+        rb.extend(scanline::visible_ids(&table, &prims, &mut b, coh, &mut st));
+    }
+    (ra, rb, st)
+}
+
+/// Foley Fig. 15.40(c): a cube whose front face is cut away by the near plane. The
+/// inner faces are hidden by the front face on the lines above the cut and must be
+/// promoted from the invisible table as soon as the front face ends.
+#[test]
+fn cube_with_clipped_front_face_renders_like_the_reference() {
+    let text = r#"
+        [image]
+        width = 96
+        height = 96
+        samples = 4
+        [camera]
+        eye = [0.0, 0.0, 1.6]
+        look_at = [0.0, 0.3, -1.0]
+        fov_y = 70.0
+        near = 0.6
+        [[light]]
+        type = "ambient"
+        [[object]]
+        type = "polygon"
+        vertices = [[-1,-1,1],[1,-1,1],[1,1,1],[-1,1,1]]
+        [[object]]
+        type = "polygon"
+        vertices = [[-1,-1,-1],[-1,1,-1],[1,1,-1],[1,-1,-1]]
+        [[object]]
+        type = "polygon"
+        vertices = [[-1,-1,-1],[1,-1,-1],[1,-1,1],[-1,-1,1]]
+        [[object]]
+        type = "polygon"
+        vertices = [[-1,1,-1],[-1,1,1],[1,1,1],[1,1,-1]]
+        [[object]]
+        type = "polygon"
+        vertices = [[-1,-1,-1],[-1,-1,1],[-1,1,1],[-1,1,-1]]
+        [[object]]
+        type = "polygon"
+        vertices = [[1,-1,-1],[1,1,-1],[1,1,1],[1,-1,1]]
+    "#;
+    let scene = Scene::from_toml_str(Path::new("cube.toml"), text).unwrap();
+    let coh = scanline::Coherence {
+        depth: true,
+        invisibility: true,
+    };
+    let (a, b, st) = ids_both(&scene, coh);
+    let differ = a.iter().zip(&b).filter(|(p, q)| p != q).count();
+    assert_eq!(differ, 0, "{differ} samples differ; {st}");
+    // The case must actually have exercised the invisible table and its promotion.
+    assert!(st.invisible_polygon_lines > 0, "{st}");
+    assert!(st.line_redos > 0, "{st}");
+    // And the near plane must really have cut the front face.
+    let proj = scene.camera.projection(96, 96);
+    let world = WorldTriangles::from_scene(&scene);
+    assert!(PrimTable::build(&scene, &world, &proj).clipped > 0);
+}
+
+fn psnr(a: &MemorySink, b: &MemorySink) -> f64 {
+    let mut se = 0.0;
+    for (p, q) in a.rgba.iter().zip(&b.rgba) {
+        for c in 0..3 {
+            let d = f64::from(p[c].clamp(0.0, 1.0)) - f64::from(q[c].clamp(0.0, 1.0));
+            se += d * d;
+        }
+    }
+    let mse = se / (3 * a.rgba.len()) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (1.0 / mse).log10()
+    }
+}
+
+/// A checkerboard from interpolated texture coordinates on a plane receding to the
+/// horizon: perspective-correct interpolation must match the reference per sample.
+#[test]
+fn checkerboard_to_the_horizon_matches_the_reference() {
+    let text = r#"
+        [image]
+        width = 128
+        height = 96
+        samples = 4
+        background = [0.2, 0.3, 0.8]
+        [render]
+        shading_rate = 0.25
+        [camera]
+        eye = [0.0, 1.0, 0.0]
+        look_at = [0.0, 0.9, -10.0]
+        fov_y = 60.0
+        near = 0.1
+        far = 10000.0
+        [[material]]
+        name = "check"
+        shader = "checker"
+        checker_scale = 200.0
+        color = [1.0, 1.0, 1.0]
+        color2 = [0.0, 0.0, 0.0]
+        [[object]]
+        type = "polygon"
+        material = "check"
+        vertices = [[-500, 0, 5], [500, 0, 5], [500, 0, -2000], [-500, 0, -2000]]
+    "#;
+    let mut scene = Scene::from_toml_str(Path::new("checker.toml"), text).unwrap();
+    scene.render.hider = HiderKind::Reference;
+    let (r, _) = run(&scene, 2);
+    scene.render.hider = HiderKind::Scanline;
+    let (s, _) = run(&scene, 2);
+    let p = psnr(&r, &s);
+    eprintln!("checker PSNR per-sample shading: {p:.1} dB");
+    assert!(p >= 45.0, "PSNR {p:.1} dB");
+    // Shading once per pixel per triangle (the default) is an approximation: report it.
+    scene.render.shading_rate = 1.0;
+    let (s1, _) = run(&scene, 2);
+    eprintln!("checker PSNR per-pixel shading: {:.1} dB", psnr(&r, &s1));
+}
