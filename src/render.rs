@@ -20,7 +20,9 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::film::{filter_tile, Rect, SampleBuffer, Strip};
 use crate::filter::Filter;
-use crate::hider::{reference::ReferenceHider, scanline::ScanlineHider, tiles, Hider, HiderContext};
+use crate::hider::{
+    reference::ReferenceHider, scanline::ScanlineHider, tiles, Hider, HiderContext,
+};
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PrimTable, WorldTriangles};
@@ -82,7 +84,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
-        HiderKind::Scanline => Box::new(ScanlineHider::default()),
+        HiderKind::Scanline => Box::new(ScanlineHider),
     };
     let ctx = HiderContext {
         scene,

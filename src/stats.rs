@@ -106,7 +106,11 @@ impl fmt::Display for Stats {
                 "  avoided (invis coh){:>14}",
                 self.depth_evals_saved_invisibility
             )?;
-            writeln!(f, "  invisible poly×line{:>14}", self.invisible_polygon_lines)?;
+            writeln!(
+                f,
+                "  invisible poly×line{:>14}",
+                self.invisible_polygon_lines
+            )?;
             writeln!(f, "  line redos         {:>14}", self.line_redos)?;
         }
         write!(f, "  pixels             {:>14}", self.pixels)

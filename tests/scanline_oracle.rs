@@ -76,9 +76,17 @@ fn scene(seed: u64, pattern: &SamplePattern) -> PrimTable {
                 4 if k > 0 => {
                     let (x, y, _) = v_prev(&verts, k);
                     if rng.below(2) == 0 {
-                        (rng.range(-6.0, W as f64 + 6.0), y + rng.range(-1e-6, 1e-6), z)
+                        (
+                            rng.range(-6.0, W as f64 + 6.0),
+                            y + rng.range(-1e-6, 1e-6),
+                            z,
+                        )
                     } else {
-                        (x + rng.range(-1e-6, 1e-6), rng.range(-6.0, H as f64 + 6.0), z)
+                        (
+                            x + rng.range(-1e-6, 1e-6),
+                            rng.range(-6.0, H as f64 + 6.0),
+                            z,
+                        )
                     }
                 }
                 _ => (
@@ -159,7 +167,11 @@ fn compare(table: &PrimTable, pattern: &SamplePattern, strip: i64, coh: Coherenc
                 }
             } else if ra[k] != u32::MAX {
                 // Same primitive: the depth must be the oracle's to the bit.
-                assert_eq!(a.depth[k].to_bits(), b.depth[k].to_bits(), "depth of sample {k}");
+                assert_eq!(
+                    a.depth[k].to_bits(),
+                    b.depth[k].to_bits(),
+                    "depth of sample {k}"
+                );
             }
         }
         y += strip;

@@ -28,8 +28,14 @@ fn run(scene: &Scene, threads: usize) -> (MemorySink, Stats) {
 
 fn same(a: &MemorySink, b: &MemorySink) -> bool {
     a.rgba.len() == b.rgba.len()
-        && a.rgba.iter().zip(&b.rgba).all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits))
-        && a.z.iter().zip(&b.z).all(|(p, q)| p.to_bits() == q.to_bits())
+        && a.rgba
+            .iter()
+            .zip(&b.rgba)
+            .all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits))
+        && a.z
+            .iter()
+            .zip(&b.z)
+            .all(|(p, q)| p.to_bits() == q.to_bits())
 }
 
 /// The bunny at 160²: depth and invisibility coherence each avoid work and change
@@ -66,7 +72,9 @@ fn bunny_coherence_threads_and_strips_leave_the_image_unchanged() {
 /// Per-sample visible primitive of both hiders over a whole scene, tile by tile
 /// like the scheduler (16-row strips plus a one-pixel margin).
 fn ids_both(scene: &Scene, coh: scanline::Coherence) -> (Vec<u32>, Vec<u32>, Stats) {
-    let proj = scene.camera.projection(scene.image.width, scene.image.height);
+    let proj = scene
+        .camera
+        .projection(scene.image.width, scene.image.height);
     let world = WorldTriangles::from_scene(scene);
     let table = PrimTable::build(scene, &world, &proj);
     let prims: Vec<u32> = (0..table.tris.len() as u32).collect();

@@ -59,6 +59,7 @@ pub struct Hit {
 /// Materials with [`Interpolation::Gouraud`] are lit at the three vertices of each
 /// visible triangle (one batch per material, through the same [`shade`]) and the
 /// colours interpolated perspective-correctly at the samples (Foley §16.2.4).
+#[allow(clippy::needless_range_loop)] // the 3×3 barycentric map reads best indexed
 pub fn shade_hits(
     ctx: &HiderContext,
     hits: &mut [Hit],

@@ -49,13 +49,14 @@ impl Hider for ReferenceHider {
 /// The visibility pass alone: fills `samples.depth` and returns the visible
 /// primitive of every sample (`u32::MAX` for none). Other hiders are tested against
 /// this, sample by sample.
+#[allow(clippy::needless_range_loop)] // s indexes four parallel buffers
 pub fn visible_ids(
     table: &PrimTable,
     prims: &[u32],
     samples: &mut SampleBuffer,
     stats: &mut Stats,
 ) -> Vec<u32> {
-        let r = samples.rect;
+    let r = samples.rect;
     let spp = samples.spp;
     let n = samples.len();
     let mut id = vec![u32::MAX; n];

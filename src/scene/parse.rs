@@ -459,12 +459,14 @@ fn parse_light(c: &Ctx, l: &Spanned<RawLight>) -> Result<Light> {
                 c: atten,
             }
         }
-        other => return Err(c.err(
-            r.kind.span(),
-            format!(
+        other => {
+            return Err(c.err(
+                r.kind.span(),
+                format!(
                 "unknown light type \"{other}\" (expected one of ambient, distant, point, spot)"
             ),
-        )),
+            ))
+        }
     };
     Ok(Light {
         kind,
@@ -713,12 +715,14 @@ fn parse_object(
                 two_sided,
             });
         }
-        other => return Err(c.err(
-            r.kind.span(),
-            format!(
+        other => {
+            return Err(c.err(
+                r.kind.span(),
+                format!(
                 "unknown object type \"{other}\" (expected one of mesh, patches, bicubic, polygon)"
             ),
-        )),
+            ))
+        }
     }
     Ok(())
 }

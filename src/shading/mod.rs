@@ -6,7 +6,7 @@
 //! plain arrays, which the compiler vectorises.
 //!
 //! The models are those of Foley et al. ch. 16: ambient + Lambert diffuse (Eq. 16.9)
-//! + a Blinn–Phong highlight (Eq. 16.15–16.17, the halfway vector form RenderMan's
+//! plus a Blinn–Phong highlight (Eq. 16.15–16.17, the halfway vector form RenderMan's
 //! `specular()` uses), with light attenuation `f_att = min(1 / (c1 + c2·d + c3·d²), 1)`
 //! (Eq. 16.8) and Warn spotlights (§16.1.6).
 

@@ -51,7 +51,10 @@ pub(crate) fn profile(
 pub(crate) fn hidden(pt: &PolyTable, p: u32, prof: &[f32], rect: Rect) -> bool {
     let pi = p as usize;
     let slack = 1e-6 * (1.0 + pt.xl[pi].abs().max(pt.xr[pi].abs()));
-    let (xl, xr) = (pt.xl[pi] - slack - rect.x0 as f64, pt.xr[pi] + slack - rect.x0 as f64);
+    let (xl, xr) = (
+        pt.xl[pi] - slack - rect.x0 as f64,
+        pt.xr[pi] + slack - rect.x0 as f64,
+    );
     if xl < 0.0 || xr >= rect.width() as f64 {
         // Part of the extent lies outside the tile, where nothing is known.
         return false;

@@ -61,7 +61,9 @@ impl Hider for ScanlineHider {
         let m = Filter::new(scene.image.filter, scene.image.filter_width).margin() as usize;
         let rows = scene.render.strip_height as usize + 2 * m;
         let per_col = rows * scene.image.samples as usize;
-        let cols = (MAX_TILE_SAMPLES / per_col.max(1)).saturating_sub(2 * m).max(16);
+        let cols = (MAX_TILE_SAMPLES / per_col.max(1))
+            .saturating_sub(2 * m)
+            .max(16);
         cols.min(scene.image.width as usize) as u32
     }
 
@@ -178,7 +180,6 @@ fn resolve(
     for (l, &y) in lines.iter().enumerate() {
         let line = l as u32;
         let (row, iy) = (l / sy, l % sy);
-        let py = r.y0 + row as i64;
         let line_base = row * w * spp + iy * sx;
         aet.advance(&et, line, y);
         // Each active polygon's extent on this line, from its two active edges.
@@ -205,7 +206,7 @@ fn resolve(
             walk.walk(
                 &mut pt, &mut et, &aet.ids, &aet.xs, line, y, coh.depth, stats,
             );
-            fill_line(&walk, &pt, samples, &mut ids, line_base, py, y);
+            fill_line(&walk, &pt, samples, &mut ids, line_base, y);
             if !coh.invisibility {
                 break;
             }
@@ -247,19 +248,17 @@ fn fill_line(
     samples: &mut SampleBuffer,
     ids: &mut [u32],
     line_base: usize,
-    py: i64,
     y: f64,
 ) {
     let r = samples.rect;
     let (spp, sx) = (samples.spp, samples.sx);
-    let _ = py;
     let segs = &walk.segs;
     let mut s = 0;
     for col in 0..r.width() {
         let px = (r.x0 + col as i64) as f64;
         let base = line_base + col * spp;
-        for k in base..base + sx {
-            let x = px + f64::from(samples.ox[k]);
+        for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
+            let x = px + f64::from(ox);
             while x >= segs[s].end {
                 s += 1;
             }

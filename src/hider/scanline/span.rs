@@ -141,7 +141,11 @@ impl SpanWalk {
                 self.key ^= pt.key[pi];
                 if pt.inside[pi] {
                     pt.inside[pi] = false;
-                    let at = self.inset.iter().position(|&q| q == p).expect("in the list");
+                    let at = self
+                        .inset
+                        .iter()
+                        .position(|&q| q == p)
+                        .expect("in the list");
                     self.inset.swap_remove(at);
                     if p == self.vis {
                         left_vis = true;

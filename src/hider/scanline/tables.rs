@@ -150,9 +150,8 @@ impl PolyTable {
         let (hx, hy) = ((0.5 * (x1 - x0)).max(0.0), (0.5 * (y1 - y0)).max(0.0));
         let (vi, qi) = (v as usize, q as usize);
         let (wv, wq) = (self.w(v, cx, cy), self.w(q, cx, cy));
-        let dmin = (wv - wq)
-            - (self.a[vi] - self.a[qi]).abs() * hx
-            - (self.b[vi] - self.b[qi]).abs() * hy;
+        let dmin =
+            (wv - wq) - (self.a[vi] - self.a[qi]).abs() * hx - (self.b[vi] - self.b[qi]).abs() * hy;
         // 1e-6 relative is far above both f64 rounding and the f32 rounding of the
         // oracle's depths, so the order is the oracle's too.
         dmin > 1e-6 * (wv.abs() + wq.abs())
@@ -210,9 +209,8 @@ impl EdgeTable {
             self.x0.push(top.0);
             self.y0.push(top.1);
             self.dxdy.push((bot.0 - top.0) / (bot.1 - top.1));
-            self.eps.push(
-                EDGE_SLACK * (1.0 + top.0.abs() + bot.0.abs() + top.1.abs() + bot.1.abs()),
-            );
+            self.eps
+                .push(EDGE_SLACK * (1.0 + top.0.abs() + bot.0.abs() + top.1.abs() + bot.1.abs()));
             self.poly.push(p);
             self.first.push(first);
             self.last.push(last);

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Scan-line hider benchmarks (docs/benchmarks.md, "Scan-line hider").
+# Usage: bench/scanline.sh [RUNS]   (default 5; release build; run from the repo root)
+# Prints markdown tables: speed vs Mesa llvmpipe and the reference hider (medians of
+# RUNS back-to-back rounds, whole process), thread scaling, RMSE vs samples, peak RSS.
+set -euo pipefail
+RUNS=${1:-5}
+cargo build --release -q
+BIN=target/release/scanrender
+OUT=$(mktemp -d)
+MESH=scenes/data/stanford-bunny.obj
+PEER=/work/shared/peers/gl_render.py
+now() { date +%s.%N; }
+t() { local a b; a=$(now); "$@" >/dev/null 2>&1; b=$(now); echo "$b - $a" | bc -l; }
+median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+R4096="render scenes/bunny.toml --width 4096 --height 4096 --samples 4 -q"
+: >"$OUT/peer"; : >"$OUT/scan2"; : >"$OUT/scan1"; : >"$OUT/ref2"
+for i in $(seq "$RUNS"); do
+  t python3 "$PEER" "$MESH" 4096 4096 4 "$OUT/peer.png" >>"$OUT/peer"
+  t $BIN $R4096 --hider scanline --threads 2 -o "$OUT/s.png" >>"$OUT/scan2"
+  t $BIN $R4096 --hider scanline --threads 1 -o "$OUT/s1.png" >>"$OUT/scan1"
+  t $BIN $R4096 --hider reference --threads 2 -o "$OUT/r.png" >>"$OUT/ref2"
+done
+P=$(median <"$OUT/peer"); S2=$(median <"$OUT/scan2"); S1=$(median <"$OUT/scan1"); R2=$(median <"$OUT/ref2")
+echo "### Speed: bunny 4096², 4 samples, whole process, medians of $RUNS rounds"
+echo
+echo "| run | median (s) |"
+echo "|---|---|"
+echo "| Mesa llvmpipe (gl_render.py, MSAA 4) | $P |"
+echo "| scanrender scanline, 2 threads | $S2 |"
+echo "| scanrender scanline, 1 thread | $S1 |"
+echo "| scanrender reference, 2 threads | $R2 |"
+echo
+printf 'scanline / llvmpipe = %.2f×; reference / scanline = %.2f×; 1 thread / 2 threads = %.2f×\n\n' \
+  "$(echo "$S2/$P" | bc -l)" "$(echo "$R2/$S2" | bc -l)" "$(echo "$S1/$S2" | bc -l)"
+
+echo "### Error vs samples: bunny 512², RMSE vs a 256-sample render (EXR, sRGB-encoded 0..1, peers/compare.py)"
+echo
+$BIN render scenes/bunny.toml --width 512 --height 512 --samples 256 --hider scanline -q -o "$OUT/gt.exr"
+echo "| samples | RMSE | time (s) |"
+echo "|---|---|---|"
+for n in 1 4 16 64; do
+  tt=$(t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --hider scanline -q -o "$OUT/n$n.exr")
+  e=$(python3 /work/shared/peers/compare.py "$OUT/gt.exr" "$OUT/n$n.exr" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
+  echo "| $n | $e | $tt |"
+done
+echo
+
+echo "### Memory: bunny 16384², 4 samples, peak RSS (/usr/bin/time -v)"
+echo
+/usr/bin/time -v $BIN render scenes/bunny.toml --width 16384 --height 16384 --samples 4 --hider scanline -q --stats -o "$OUT/big.png" 2>"$OUT/big.txt" || true
+RSS=$(grep "Maximum resident" "$OUT/big.txt" | awk '{print $NF}')
+GEO=$(grep "geometry bytes" "$OUT/big.txt" | awk '{print $NF}')
+WALL=$(grep "Elapsed (wall" "$OUT/big.txt" | awk '{print $NF}')
+echo "peak RSS $((RSS / 1024)) MB; mesh footprint $((GEO / 1048576)) MB; wall $WALL"
+rm -rf "$OUT"
