@@ -16,6 +16,7 @@ median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a
 R4096="render scenes/bunny.toml --width 4096 --height 4096 --samples 4 -q"
 : >"$OUT/peer"; : >"$OUT/scan2"; : >"$OUT/scan1"; : >"$OUT/ref2"
 for i in $(seq "$RUNS"); do
+  [ "${SKIP_SPEED:-}" ] && break
   t python3 "$PEER" "$MESH" 4096 4096 4 "$OUT/peer.png" >>"$OUT/peer"
   t $BIN $R4096 --hider scanline --threads 2 -o "$OUT/s.png" >>"$OUT/scan2"
   t $BIN $R4096 --hider scanline --threads 1 -o "$OUT/s1.png" >>"$OUT/scan1"
@@ -34,14 +35,14 @@ echo
 printf 'scanline / llvmpipe = %.2f×; reference / scanline = %.2f×; 1 thread / 2 threads = %.2f×\n\n' \
   "$(echo "$S2/$P" | bc -l)" "$(echo "$R2/$S2" | bc -l)" "$(echo "$S1/$S2" | bc -l)"
 
-echo "### Error vs samples: bunny 512², RMSE vs a 256-sample render (EXR, sRGB-encoded 0..1, peers/compare.py)"
+echo "### Error vs samples: bunny 512², RMSE vs a 256-sample render (16-bit PNG, 0..1, peers/compare.py)"
 echo
-$BIN render scenes/bunny.toml --width 512 --height 512 --samples 256 --hider scanline -q -o "$OUT/gt.exr"
+$BIN render scenes/bunny.toml --width 512 --height 512 --samples 256 --hider scanline --bit-depth 16 -q -o "$OUT/gt.png"
 echo "| samples | RMSE | time (s) |"
 echo "|---|---|---|"
 for n in 1 4 16 64; do
-  tt=$(t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --hider scanline -q -o "$OUT/n$n.exr")
-  e=$(python3 /work/shared/peers/compare.py "$OUT/gt.exr" "$OUT/n$n.exr" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
+  tt=$(t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --hider scanline --bit-depth 16 -q -o "$OUT/n$n.png")
+  e=$(python3 /work/shared/peers/compare.py "$OUT/gt.png" "$OUT/n$n.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
   echo "| $n | $e | $tt |"
 done
 echo
