@@ -20,7 +20,9 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::film::{Rect, Strip};
 use crate::filter::Filter;
-use crate::hider::{reference::ReferenceHider, Frame, Hider, HiderContext, StripPixels};
+use crate::hider::{
+    reference::ReferenceHider, scanline::ScanlineHider, Frame, Hider, HiderContext, StripPixels,
+};
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PatchTable, PrimTable, StripPrims, WorldTriangles};
@@ -83,6 +85,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
+        HiderKind::Scanline => Box::new(ScanlineHider),
     };
     let ctx = HiderContext {
         scene,
