@@ -60,30 +60,47 @@ impl SampleBuffer {
     /// A buffer for `rect` with every sample's position filled in and its value set
     /// to `background` (alpha 0, depth +∞).
     pub fn new(rect: Rect, pattern: &SamplePattern, background: Vec3) -> Self {
+        let mut b = SampleBuffer {
+            rect,
+            spp: pattern.spp as usize,
+            ox: Vec::new(),
+            oy: Vec::new(),
+            sx: pattern.sx as usize,
+            color: Vec::new(),
+            alpha: Vec::new(),
+            depth: Vec::new(),
+        };
+        b.reset(rect, pattern, background);
+        b
+    }
+
+    /// Re-targets the buffer at `rect`, keeping its allocations (hiders reuse one
+    /// buffer per thread across tiles: fresh multi-megabyte buffers per tile cost
+    /// more in page faults than the filter costs in arithmetic).
+    pub fn reset(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
         let spp = pattern.spp as usize;
         let n = rect.width() * rect.height() * spp;
-        let mut ox = Vec::with_capacity(n);
-        let mut oy = Vec::with_capacity(rect.height() * pattern.sy as usize);
+        self.rect = rect;
+        self.spp = spp;
+        self.sx = pattern.sx as usize;
+        self.ox.clear();
+        self.oy.clear();
         for py in rect.y0..rect.y1 {
             for iy in 0..pattern.sy {
-                oy.push(pattern.row_offset(py, iy));
+                self.oy.push(pattern.row_offset(py, iy));
             }
             for px in rect.x0..rect.x1 {
                 for i in 0..pattern.spp {
-                    ox.push(pattern.col_offset(px, py, i));
+                    self.ox.push(pattern.col_offset(px, py, i));
                 }
             }
         }
-        SampleBuffer {
-            rect,
-            spp,
-            ox,
-            oy,
-            sx: pattern.sx as usize,
-            color: vec![background; n],
-            alpha: vec![0.0; n],
-            depth: vec![f32::INFINITY; n],
-        }
+        self.color.clear();
+        self.color.resize(n, background);
+        self.alpha.clear();
+        self.alpha.resize(n, 0.0);
+        self.depth.clear();
+        self.depth.resize(n, f32::INFINITY);
     }
 
     pub fn len(&self) -> usize {
@@ -141,8 +158,9 @@ pub struct Strip {
 /// per stratum row followed by a vertical pass:
 /// `Σ_s wx(s)·wy(s)·c(s) = Σ_rows wy(row) · Σ_{s in row} wx(s)·c(s)`.
 /// That costs (2m+1)·(spp + sy) multiply-adds per pixel instead of (2m+1)²·spp.
-/// Both passes visit their terms in a fixed order, so a pixel's bits do not depend
-/// on the tile it is computed in.
+/// Both passes add their terms in a fixed order (source column, then sample index;
+/// source row, then stratum row), so a pixel's bits do not depend on the tile it is
+/// computed in.
 pub fn filter_tile(
     filter: &Filter,
     samples: &SampleBuffer,
@@ -152,6 +170,25 @@ pub fn filter_tile(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<Vec<[f32; 5]>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    SCRATCH.with(|h| {
+        filter_with(filter, samples, tile, out_origin, out_stride, rgba, z, &mut h.borrow_mut())
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn filter_with(
+    filter: &Filter,
+    samples: &SampleBuffer,
+    tile: Rect,
+    out_origin: (i64, i64),
+    out_stride: usize,
+    rgba: &mut [[f32; 4]],
+    z: &mut [f32],
+    h: &mut Vec<[f32; 5]>,
+) {
     let m = filter.margin();
     let r = samples.rect;
     debug_assert!(r.x0 <= tile.x0 - m && r.x1 >= tile.x1 + m);
@@ -159,68 +196,68 @@ pub fn filter_tile(
     let spp = samples.spp;
     let sx = samples.sx;
     let sy = spp / sx;
-    let k = (2 * m + 1) as usize;
     let tw = tile.width();
-    // Horizontal pass: for each stratum row of the pixel rows tile.y0−m .. tile.y1+m
-    // and each target column, Σ wx·(r, g, b, a, 1) over the row's samples in the
-    // columns px−m ..= px+m.
+    let rw = r.width();
+    // Horizontal pass, in scatter form: every sample of a stratum row adds
+    // w·(r, g, b, a, 1) to the (at most 2m+1) target columns within the filter's
+    // radius. Targets receive their terms in increasing source column, then sample
+    // order — the same order whatever the tile.
     let hrows = (tile.height() + 2 * m as usize) * sy;
-    let mut h = vec![[0f32; 5]; hrows * tw];
-    // x weights of one sample for its k possible target columns, computed once per
-    // sample: wx[j] is for target px = qx + j − m, dx = ox − ½ − (j − m).
-    let mut wx = vec![0f32; samples.len() * k];
-    for (s, &ox) in samples.ox.iter().enumerate() {
-        for j in 0..k {
-            wx[s * k + j] = filter.weight(ox - 0.5 - (j as i64 - m) as f32);
-        }
-    }
+    h.clear();
+    h.resize(hrows * tw, [0.0; 5]);
     for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
+        let row_start = ((qy - r.y0) as usize) * rw * spp;
         for iy in 0..sy {
             let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
-            for (col, px) in (tile.x0..tile.x1).enumerate() {
-                let mut acc = [0f32; 5];
-                for qx in px - m..=px + m {
-                    let j = (px - qx + m) as usize;
-                    let base = samples.pixel_index(qx, qy) + iy * sx;
-                    for s in base..base + sx {
-                        let w = wx[s * k + j];
-                        if w != 0.0 {
-                            let c = samples.color[s];
-                            acc[0] += w * c.x;
-                            acc[1] += w * c.y;
-                            acc[2] += w * c.z;
-                            acc[3] += w * samples.alpha[s];
-                            acc[4] += w;
-                        }
+            for qx in tile.x0 - m..tile.x1 + m {
+                let first = row_start + (qx - r.x0) as usize * spp + iy * sx;
+                let ox = &samples.ox[first..first + sx];
+                let col = &samples.color[first..first + sx];
+                let alpha = &samples.alpha[first..first + sx];
+                // Target columns px = qx + j − m that lie in the tile.
+                let j0 = (tile.x0 - (qx - m)).max(0);
+                let j1 = (tile.x1 - (qx - m)).min(2 * m + 1);
+                for j in j0..j1 {
+                    let tgt = &mut hrow[(qx - m + j - tile.x0) as usize];
+                    let off = (j - m) as f32;
+                    for k in 0..sx {
+                        // dx = (qx + ox) − (px + ½) with px = qx + j − m.
+                        // Zero weights are added too: cheaper than a branch that
+                        // mispredicts half the time, and adding +0 changes no bits.
+                        let w = filter.weight(ox[k] - 0.5 - off);
+                        let c = col[k];
+                        tgt[0] += w * c.x;
+                        tgt[1] += w * c.y;
+                        tgt[2] += w * c.z;
+                        tgt[3] += w * alpha[k];
+                        tgt[4] += w;
                     }
                 }
-                hrow[col] = acc;
             }
         }
     }
-    // y weights of each stratum row of the region for its k target rows.
-    let mut wy = vec![0f32; samples.oy.len() * k];
-    for (s, &oy) in samples.oy.iter().enumerate() {
-        for j in 0..k {
-            wy[s * k + j] = filter.weight(oy - 0.5 - (j as i64 - m) as f32);
-        }
-    }
     // Vertical pass.
+    let mut wys: Vec<(usize, f32)> = Vec::with_capacity((2 * m as usize + 1) * sy);
     for py in tile.y0..tile.y1 {
+        let orow = (py - out_origin.1) as usize * out_stride;
+        // The y weights of the contributing stratum rows, in source order.
+        wys.clear();
+        for qy in py - m..=py + m {
+            let ri = (qy - (tile.y0 - m)) as usize;
+            let oy = &samples.oy[(qy - r.y0) as usize * sy..(qy - r.y0) as usize * sy + sy];
+            for iy in 0..sy {
+                let w = filter.weight(oy[iy] - 0.5 - (py - qy) as f32);
+                if w != 0.0 {
+                    wys.push(((ri * sy + iy) * tw, w));
+                }
+            }
+        }
         for (col, px) in (tile.x0..tile.x1).enumerate() {
             let mut acc = [0f32; 5];
-            for qy in py - m..=py + m {
-                let j = (py - qy + m) as usize;
-                let ri = (qy - (tile.y0 - m)) as usize;
-                let orow = (qy - r.y0) as usize * sy;
-                for iy in 0..sy {
-                    let w = wy[(orow + iy) * k + j];
-                    if w != 0.0 {
-                        let hv = &h[(ri * sy + iy) * tw + col];
-                        for c in 0..5 {
-                            acc[c] += w * hv[c];
-                        }
-                    }
+            for &(base, w) in wys.iter() {
+                let hv = &h[base + col];
+                for c in 0..5 {
+                    acc[c] += w * hv[c];
                 }
             }
             let own = samples.pixel_index(px, py);
@@ -242,7 +279,7 @@ pub fn filter_tile(
                 .iter()
                 .copied()
                 .fold(f32::INFINITY, f32::min);
-            let o = (py - out_origin.1) as usize * out_stride + (px - out_origin.0) as usize;
+            let o = orow + (px - out_origin.0) as usize;
             // Divide (not multiply by a reciprocal) so that a constant colour comes
             // out bit-exact: x / x == 1 but x · (1/x) need not be.
             rgba[o] = [acc[0] / wsum, acc[1] / wsum, acc[2] / wsum, acc[3] / wsum];

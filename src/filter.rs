@@ -87,6 +87,8 @@ impl Filter {
         for (i, t) in table.iter_mut().enumerate().take(TABLE + 1) {
             *t = kind.profile(i as f64 / TABLE as f64) as f32;
         }
+        // Guard entry so that the interpolation at x = 1 reads in bounds.
+        table[TABLE + 1] = table[TABLE];
         Filter {
             kind,
             width,
@@ -108,22 +110,24 @@ impl Filter {
     }
 
     /// 1-D weight at signed distance `d` pixels from a pixel centre.
+    ///
+    /// The support is half-open, [−radius, radius): a width-1 box then gives every
+    /// sample to exactly one pixel. Written without data-dependent branches — the
+    /// filter loop calls this for every sample/pixel pair, and whether a jittered
+    /// sample falls inside the support is a coin toss the branch predictor loses.
     #[inline]
     pub fn weight(&self, d: f32) -> f32 {
-        let x = d.abs() * self.inv_radius;
-        if x >= 1.0 {
-            // The box includes its edge on one side only, so that a width-1 box gives
-            // each sample to exactly one pixel.
-            return if self.kind == FilterKind::Box && d == -self.radius {
-                1.0
-            } else {
-                0.0
-            };
-        }
+        let x = (d.abs() * self.inv_radius).min(1.0);
         let f = x * TABLE as f32;
-        let i = f as usize;
+        let i = (f as usize).min(TABLE);
         let t = f - i as f32;
-        self.table[i] + (self.table[i + 1] - self.table[i]) * t
+        let v = self.table[i] + (self.table[i + 1] - self.table[i]) * t;
+        let inside = (d >= -self.radius) & (d < self.radius);
+        if inside {
+            v
+        } else {
+            0.0
+        }
     }
 }
 

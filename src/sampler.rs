@@ -31,12 +31,18 @@ fn mix(mut z: u64) -> u64 {
 }
 
 /// Hash of up to four integers and a seed to a uniform number in [0, 1), 24 bits.
+/// The inputs are spread by odd multipliers and summed, then go through two rounds
+/// of the finaliser (one round alone leaves visible correlation between neighbouring
+/// pixels; two pass the uniformity and independence tests below).
 #[inline]
 fn unit(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> f32 {
-    let mut h = mix(seed ^ 0x9e37_79b9_7f4a_7c15);
-    h = mix(h ^ (a as u64));
-    h = mix(h ^ (b as u64).rotate_left(21));
-    h = mix(h ^ c.rotate_left(42) ^ axis);
+    let h = seed
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        .wrapping_add((a as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f))
+        .wrapping_add((b as u64).wrapping_mul(0x1656_67b1_9e37_79f9))
+        .wrapping_add(c.wrapping_mul(0x27d4_eb2f_1656_67c5))
+        .wrapping_add(axis.wrapping_mul(0xd6e8_feb8_6659_fd93));
+    let h = mix(mix(h));
     (h >> 40) as f32 * (1.0 / 16_777_216.0)
 }
 
@@ -128,6 +134,34 @@ mod tests {
             a.position(10, 20, 1).0 - 10.0,
             a.position(11, 20, 1).0 - 11.0
         );
+    }
+
+    #[test]
+    fn neighbouring_jitters_are_uncorrelated() {
+        // Correlation of the x jitter of horizontally adjacent pixels, and of two
+        // sample indices in one pixel, over 10^4 pairs: |r| well below 0.05.
+        let p = SamplePattern::new(4, 11);
+        let corr = |f: &dyn Fn(i64, i64) -> (f32, f32)| {
+            let (mut sa, mut sb, mut sab, mut saa, mut sbb, mut n) = (0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
+            for py in 0..100 {
+                for px in 0..100 {
+                    let (a, b) = f(px, py);
+                    let (a, b) = (f64::from(a), f64::from(b));
+                    sa += a;
+                    sb += b;
+                    sab += a * b;
+                    saa += a * a;
+                    sbb += b * b;
+                    n += 1.0;
+                }
+            }
+            let cov = sab / n - sa / n * sb / n;
+            cov / ((saa / n - (sa / n).powi(2)) * (sbb / n - (sb / n).powi(2))).sqrt()
+        };
+        let r1 = corr(&|x, y| (p.col_offset(x, y, 0), p.col_offset(x + 1, y, 0)));
+        let r2 = corr(&|x, y| (p.col_offset(x, y, 0), p.col_offset(x, y, 2)));
+        let r3 = corr(&|x, y| (p.row_offset(y, 0), p.col_offset(x, y, 0)));
+        assert!(r1.abs() < 0.05 && r2.abs() < 0.05 && r3.abs() < 0.05, "{r1} {r2} {r3}");
     }
 
     #[test]

@@ -73,22 +73,35 @@ pub trait Hider: Sync {
             }
         }
         let bg = ctx.scene.image.background;
-        for (tile, prims) in tile_rects.iter().zip(&bins) {
-            stats.tiles += 1;
-            let mut samples = SampleBuffer::new(tile.grow(m), frame.pattern, bg);
-            self.render_tile(ctx, prims, &mut samples, stats);
-            let tf = Instant::now();
-            filter_tile(
-                frame.filter,
-                &samples,
-                *tile,
-                (rect.x0, rect.y0),
-                w,
-                &mut out.rgba,
-                &mut out.z,
-            );
-            stats.t_filter += tf.elapsed();
+        thread_local! {
+            // One sample buffer per worker thread, reused by every tile it renders.
+            static SAMPLES: std::cell::RefCell<Option<SampleBuffer>> = const { std::cell::RefCell::new(None) };
         }
+        SAMPLES.with(|cell| {
+            let mut cell = cell.borrow_mut();
+            for (tile, prims) in tile_rects.iter().zip(&bins) {
+                stats.tiles += 1;
+                let samples = match cell.as_mut() {
+                    Some(b) => {
+                        b.reset(tile.grow(m), frame.pattern, bg);
+                        b
+                    }
+                    None => cell.insert(SampleBuffer::new(tile.grow(m), frame.pattern, bg)),
+                };
+                self.render_tile(ctx, prims, samples, stats);
+                let tf = Instant::now();
+                filter_tile(
+                    frame.filter,
+                    samples,
+                    *tile,
+                    (rect.x0, rect.y0),
+                    w,
+                    &mut out.rgba,
+                    &mut out.z,
+                );
+                stats.t_filter += tf.elapsed();
+            }
+        });
     }
 
     /// Resolves the samples of `samples.rect` from the primitives `prims` (indices

@@ -116,6 +116,78 @@ impl Drop for PartialFile {
     }
 }
 
+/// Linear → quantised sRGB code values, by table: the thresholds in linear space
+/// where the code steps up, so that encoding a value is a binary search (no `powf`
+/// per channel in the writer thread, which is the one serial stage of a render).
+/// Code `k` covers the linear values whose sRGB encoding rounds to `k`.
+pub struct SrgbQuantizer {
+    /// `thresholds[k]` is the smallest linear value encoded as code `k + 1`.
+    thresholds: Vec<f32>,
+    /// For 8-bit output, a direct table over [0, 1] in `BUCKETS` equal buckets: the
+    /// code at the bucket's start, and the one threshold inside it (thresholds are
+    /// further apart than a bucket), so a code is two loads and a compare.
+    bucket_code: Vec<u32>,
+    bucket_step: Vec<f32>,
+}
+
+const BUCKETS: usize = 1 << 16;
+
+impl SrgbQuantizer {
+    /// For codes 0 ..= `max` (255 or 65535).
+    pub fn new(max: u32) -> Self {
+        let thresholds = (0..max)
+            .map(|k| {
+                // The code steps from k to k+1 where srgb(v)·max crosses k + ½.
+                let e = (f64::from(k) + 0.5) / f64::from(max);
+                let lin = if e <= 0.040_45 { e / 12.92 } else { ((e + 0.055) / 1.055).powf(2.4) };
+                // The smallest f32 that really encodes to k + 1 (the f64 threshold
+                // rounded either way).
+                let mut t = lin as f32;
+                while t > 0.0 && (srgb_encode(f32::from_bits(t.to_bits() - 1)) * max as f32).round() as u32 > k {
+                    t = f32::from_bits(t.to_bits() - 1);
+                }
+                while (srgb_encode(t) * max as f32).round() as u32 <= k {
+                    t = f32::from_bits(t.to_bits() + 1);
+                }
+                t
+            })
+            .collect::<Vec<f32>>();
+        let mut q = SrgbQuantizer { thresholds, bucket_code: Vec::new(), bucket_step: Vec::new() };
+        // Two thresholds in one bucket would break the table; 8-bit codes are at
+        // least 1/3300 apart in linear terms, 16-bit ones are not.
+        let spaced = q.thresholds.windows(2).all(|w| w[1] - w[0] > 1.0 / BUCKETS as f32);
+        if spaced {
+            for b in 0..BUCKETS {
+                let lo = b as f32 / BUCKETS as f32;
+                let hi = (b + 1) as f32 / BUCKETS as f32;
+                let code = q.search(lo);
+                q.bucket_code.push(code);
+                let next = q.thresholds.get(code as usize).copied().unwrap_or(f32::INFINITY);
+                q.bucket_step.push(if next < hi { next } else { f32::INFINITY });
+            }
+        }
+        q
+    }
+
+    fn search(&self, v: f32) -> u32 {
+        self.thresholds.partition_point(|&t| t <= v) as u32
+    }
+
+    /// The code of linear value `v` (clamped to [0, 1]; NaN → 0).
+    #[inline]
+    pub fn code(&self, v: f32) -> u32 {
+        if self.bucket_code.is_empty() {
+            return self.search(v);
+        }
+        let c = v.clamp(0.0, 1.0); // NaN stays NaN and indexes bucket 0 below
+        let b = ((c * BUCKETS as f32) as usize).min(BUCKETS - 1);
+        if c.is_nan() {
+            return 0;
+        }
+        self.bucket_code[b] + u32::from(c >= self.bucket_step[b])
+    }
+}
+
 /// Linear → sRGB transfer function (IEC 61966-2-1).
 #[inline]
 pub fn srgb_encode(v: f32) -> f32 {
@@ -124,5 +196,27 @@ pub fn srgb_encode(v: f32) -> f32 {
         12.92 * v
     } else {
         1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantizer_matches_the_transfer_function() {
+        for max in [255u32, 65535] {
+            let q = SrgbQuantizer::new(max);
+            let direct = |v: f32| (srgb_encode(v) * max as f32).round() as u32;
+            for i in 0..=20_000 {
+                let v = i as f32 / 20_000.0;
+                assert_eq!(q.code(v), direct(v), "max {max}, v {v}");
+            }
+            assert_eq!(q.code(1.0), max);
+            assert_eq!(q.code(2.0), max);
+            assert_eq!(q.code(0.0), 0);
+            assert_eq!(q.code(-1.0), 0);
+            assert_eq!(q.code(f32::NAN), 0);
+        }
     }
 }

@@ -5,7 +5,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::{srgb_encode, ImageInfo, PartialFile, Sink};
+use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 
@@ -16,6 +16,7 @@ pub struct PngSink {
     alpha: bool,
     state: Option<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>,
     row: Vec<u8>,
+    quant: SrgbQuantizer,
 }
 
 impl PngSink {
@@ -28,6 +29,7 @@ impl PngSink {
             alpha,
             state: None,
             row: Vec::new(),
+            quant: SrgbQuantizer::new(if bit_depth == 16 { 65535 } else { 255 }),
         }
     }
 
@@ -68,18 +70,18 @@ impl Sink for PngSink {
         for r in 0..strip.rows as usize {
             self.row.clear();
             for p in &strip.rgba[r * w..(r + 1) * w] {
+                let max = if self.bit_depth == 16 { 65535.0 } else { 255.0 };
                 for c in 0..channels {
                     // Colour is sRGB-encoded; alpha is linear coverage.
-                    let v = if c == 3 {
-                        p[3].clamp(0.0, 1.0)
+                    let q = if c == 3 {
+                        (p[3].clamp(0.0, 1.0) * max).round() as u32
                     } else {
-                        srgb_encode(p[c])
+                        self.quant.code(p[c])
                     };
                     if self.bit_depth == 16 {
-                        let q = (v * 65535.0).round() as u16;
-                        self.row.extend_from_slice(&q.to_be_bytes());
+                        self.row.extend_from_slice(&(q as u16).to_be_bytes());
                     } else {
-                        self.row.push((v * 255.0).round() as u8);
+                        self.row.push(q as u8);
                     }
                 }
             }
