@@ -8,7 +8,7 @@
 //! strip computes it: margins are recomputed by neighbours instead of exchanged, which
 //! keeps tiles independent (and parallel) without a seam.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 use crate::filter::Filter;
 use crate::sampler::SamplePattern;
@@ -171,11 +171,19 @@ pub fn filter_tile(
     z: &mut [f32],
 ) {
     thread_local! {
-        static SCRATCH: std::cell::RefCell<Vec<[f32; 5]>> = const { std::cell::RefCell::new(Vec::new()) };
+        static SCRATCH: std::cell::RefCell<Vec<(Vec4, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     SCRATCH.with(|h| {
         filter_with(filter, samples, tile, out_origin, out_stride, rgba, z, &mut h.borrow_mut())
     })
+}
+
+/// Exact floor of a small float as an integer, without `f32::floor` (a library
+/// call on baseline x86-64): truncate, then step down where truncation rounded up.
+#[inline]
+fn floor_i(x: f32) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f32) > x)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -187,7 +195,7 @@ fn filter_with(
     out_stride: usize,
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
-    h: &mut Vec<[f32; 5]>,
+    h: &mut Vec<(Vec4, f32)>,
 ) {
     let m = filter.margin();
     let r = samples.rect;
@@ -199,12 +207,15 @@ fn filter_with(
     let tw = tile.width();
     let rw = r.width();
     // Horizontal pass, in scatter form: every sample of a stratum row adds
-    // w·(r, g, b, a, 1) to the (at most 2m+1) target columns within the filter's
-    // radius. Targets receive their terms in increasing source column, then sample
-    // order — the same order whatever the tile.
+    // w·(r, g, b, a, 1) to the target columns within the filter's radius — only
+    // those, found by arithmetic (for a support of integer width their number is the
+    // same for every sample, so the loop is perfectly predictable). Targets receive
+    // their terms in increasing source column, then sample order — the same order
+    // whatever the tile.
+    let radius = filter.radius();
     let hrows = (tile.height() + 2 * m as usize) * sy;
     h.clear();
-    h.resize(hrows * tw, [0.0; 5]);
+    h.resize(hrows * tw, (Vec4::ZERO, 0.0));
     for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
         let row_start = ((qy - r.y0) as usize) * rw * spp;
         for iy in 0..sy {
@@ -214,52 +225,48 @@ fn filter_with(
                 let ox = &samples.ox[first..first + sx];
                 let col = &samples.color[first..first + sx];
                 let alpha = &samples.alpha[first..first + sx];
-                // Target columns px = qx + j − m that lie in the tile.
-                let j0 = (tile.x0 - (qx - m)).max(0);
-                let j1 = (tile.x1 - (qx - m)).min(2 * m + 1);
-                for j in j0..j1 {
-                    let tgt = &mut hrow[(qx - m + j - tile.x0) as usize];
-                    let off = (j - m) as f32;
-                    for k in 0..sx {
-                        // dx = (qx + ox) − (px + ½) with px = qx + j − m.
-                        // Zero weights are added too: cheaper than a branch that
-                        // mispredicts half the time, and adding +0 changes no bits.
-                        let w = filter.weight(ox[k] - 0.5 - off);
-                        let c = col[k];
-                        tgt[0] += w * c.x;
-                        tgt[1] += w * c.y;
-                        tgt[2] += w * c.z;
-                        tgt[3] += w * alpha[k];
-                        tgt[4] += w;
+                for k in 0..sx {
+                    // (r, g, b, a) as one SIMD vector: the accumulation is four lanes
+                    // of exactly the scalar arithmetic, in the same order.
+                    let c = col[k].extend(alpha[k]);
+                    // dx = (qx + ox) − (px + ½) = ox − ½ − dj for px = qx + dj; the
+                    // support [−r, r) holds dj ∈ (ox − ½ − r, ox − ½ + r].
+                    let e = ox[k] - 0.5;
+                    let lo = (floor_i(e - radius) + 1).max(tile.x0 - qx);
+                    let hi = floor_i(e + radius).min(tile.x1 - 1 - qx);
+                    for dj in lo..=hi {
+                        let w = filter.weight(e - dj as f32);
+                        let tgt = &mut hrow[(qx + dj - tile.x0) as usize];
+                        tgt.0 += c * w;
+                        tgt.1 += w;
                     }
                 }
             }
         }
     }
-    // Vertical pass.
-    let mut wys: Vec<(usize, f32)> = Vec::with_capacity((2 * m as usize + 1) * sy);
+    // Vertical pass, a row at a time: for each contributing stratum row (in source
+    // order), add w_y times its horizontal sums to the row accumulator.
+    let mut acc_row: Vec<(Vec4, f32)> = vec![(Vec4::ZERO, 0.0); tw];
     for py in tile.y0..tile.y1 {
         let orow = (py - out_origin.1) as usize * out_stride;
-        // The y weights of the contributing stratum rows, in source order.
-        wys.clear();
+        acc_row.fill((Vec4::ZERO, 0.0));
         for qy in py - m..=py + m {
             let ri = (qy - (tile.y0 - m)) as usize;
             let oy = &samples.oy[(qy - r.y0) as usize * sy..(qy - r.y0) as usize * sy + sy];
             for iy in 0..sy {
                 let w = filter.weight(oy[iy] - 0.5 - (py - qy) as f32);
                 if w != 0.0 {
-                    wys.push(((ri * sy + iy) * tw, w));
+                    let hrow = &h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
+                    for (a, hv) in acc_row.iter_mut().zip(hrow) {
+                        a.0 += hv.0 * w;
+                        a.1 += hv.1 * w;
+                    }
                 }
             }
         }
         for (col, px) in (tile.x0..tile.x1).enumerate() {
-            let mut acc = [0f32; 5];
-            for &(base, w) in wys.iter() {
-                let hv = &h[base + col];
-                for c in 0..5 {
-                    acc[c] += w * hv[c];
-                }
-            }
+            let (a4, aw) = acc_row[col];
+            let mut acc = [a4.x, a4.y, a4.z, a4.w, aw];
             let own = samples.pixel_index(px, py);
             let mut wsum = acc[4];
             if wsum.abs() < 1e-6 {

@@ -17,6 +17,11 @@ pub(crate) struct ActiveEdges {
     pub xs: Vec<f64>,
     /// Next unread position in the edge table's bucket order.
     next: usize,
+    /// Scratch: the edges entering on this line, and the merge output.
+    new_ids: Vec<u32>,
+    new_xs: Vec<f64>,
+    merge_ids: Vec<u32>,
+    merge_xs: Vec<f64>,
 }
 
 impl ActiveEdges {
@@ -32,28 +37,72 @@ impl ActiveEdges {
             }
         }
         self.ids.truncate(k);
-        // Enter the edges of this line's bucket (at the end; the sort places them).
+        self.xs.clear();
+        self.xs.extend(self.ids.iter().map(|&e| et.x_at(e, y)));
+        // The survivors are nearly sorted (they only move where edges crossed):
+        // insertion sort on (x, id), a total order, so the AET of a line is a pure
+        // function of the line whatever the previous order was.
+        insertion_sort(&mut self.ids, &mut self.xs);
+        // The edges of this line's bucket are sorted on their own and merged in:
+        // appending them and insertion-sorting would move each one across the whole
+        // table (quadratic on lines where many edges start).
+        self.new_ids.clear();
+        self.new_xs.clear();
         while self.next < et.order.len() && et.first[et.order[self.next] as usize] <= line {
             let e = et.order[self.next];
             if et.last[e as usize] > line {
-                self.ids.push(e);
+                self.new_ids.push(e);
+                self.new_xs.push(et.x_at(e, y));
             }
             self.next += 1;
         }
-        self.xs.clear();
-        self.xs.extend(self.ids.iter().map(|&e| et.x_at(e, y)));
-        // Insertion sort on (x, id): a total order, so the AET of a line is a pure
-        // function of the line whatever the previous order was.
-        for i in 1..self.ids.len() {
-            let (e, x) = (self.ids[i], self.xs[i]);
-            let mut j = i;
-            while j > 0 && (self.xs[j - 1] > x || (self.xs[j - 1] == x && self.ids[j - 1] > e)) {
-                self.ids[j] = self.ids[j - 1];
-                self.xs[j] = self.xs[j - 1];
-                j -= 1;
-            }
-            self.ids[j] = e;
-            self.xs[j] = x;
+        if self.new_ids.is_empty() {
+            return;
         }
+        insertion_sort(&mut self.new_ids, &mut self.new_xs);
+        let (old_ids, old_xs) = (std::mem::take(&mut self.ids), std::mem::take(&mut self.xs));
+        let (mut i, mut j) = (0, 0);
+        let mut ids = std::mem::take(&mut self.merge_ids);
+        let mut xs = std::mem::take(&mut self.merge_xs);
+        ids.clear();
+        xs.clear();
+        while i < old_ids.len() || j < self.new_ids.len() {
+            let take_old = j == self.new_ids.len()
+                || (i < old_ids.len()
+                    && before(old_xs[i], old_ids[i], self.new_xs[j], self.new_ids[j]));
+            if take_old {
+                ids.push(old_ids[i]);
+                xs.push(old_xs[i]);
+                i += 1;
+            } else {
+                ids.push(self.new_ids[j]);
+                xs.push(self.new_xs[j]);
+                j += 1;
+            }
+        }
+        self.ids = ids;
+        self.xs = xs;
+        self.merge_ids = old_ids;
+        self.merge_xs = old_xs;
+    }
+}
+
+/// The AET order: by x, then by edge id.
+#[inline]
+fn before(xa: f64, a: u32, xb: f64, b: u32) -> bool {
+    xa < xb || (xa == xb && a < b)
+}
+
+fn insertion_sort(ids: &mut [u32], xs: &mut [f64]) {
+    for i in 1..ids.len() {
+        let (e, x) = (ids[i], xs[i]);
+        let mut j = i;
+        while j > 0 && before(x, e, xs[j - 1], ids[j - 1]) {
+            ids[j] = ids[j - 1];
+            xs[j] = xs[j - 1];
+            j -= 1;
+        }
+        ids[j] = e;
+        xs[j] = x;
     }
 }
