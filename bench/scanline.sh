@@ -13,17 +13,21 @@ PEER=/work/shared/peers/gl_render.py
 now() { date +%s.%N; }
 t() { local a b; a=$(now); "$@" >/dev/null 2>&1; b=$(now); echo "$b - $a" | bc -l; }
 median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
-R4096="render scenes/bunny.toml --width 4096 --height 4096 --samples 4 -q"
-: >"$OUT/peer"; : >"$OUT/scan2"; : >"$OUT/scan1"; : >"$OUT/ref2"
+# A width-1 box filter is what an MSAA resolve computes: the like-for-like setting
+# against the peer's MSAA 4. (The scene's default gaussian is timed separately.)
+R4096="render scenes/bunny.toml --width 4096 --height 4096 --samples 4 --filter box --filter-width 1 -q"
+G4096="render scenes/bunny.toml --width 4096 --height 4096 --samples 4 -q"
+: >"$OUT/peer"; : >"$OUT/scan2"; : >"$OUT/scan1"; : >"$OUT/ref2"; : >"$OUT/gauss2"
 for i in $(seq "$RUNS"); do
   [ "${SKIP_SPEED:-}" ] && break
   t python3 "$PEER" "$MESH" 4096 4096 4 "$OUT/peer.png" >>"$OUT/peer"
   t $BIN $R4096 --hider scanline --threads 2 -o "$OUT/s.png" >>"$OUT/scan2"
   t $BIN $R4096 --hider scanline --threads 1 -o "$OUT/s1.png" >>"$OUT/scan1"
   t $BIN $R4096 --hider reference --threads 2 -o "$OUT/r.png" >>"$OUT/ref2"
+  t $BIN $G4096 --hider scanline --threads 2 -o "$OUT/g.png" >>"$OUT/gauss2"
 done
-P=$(median <"$OUT/peer"); S2=$(median <"$OUT/scan2"); S1=$(median <"$OUT/scan1"); R2=$(median <"$OUT/ref2")
-echo "### Speed: bunny 4096², 4 samples, whole process, medians of $RUNS rounds"
+P=$(median <"$OUT/peer"); S2=$(median <"$OUT/scan2"); S1=$(median <"$OUT/scan1"); R2=$(median <"$OUT/ref2"); G2=$(median <"$OUT/gauss2")
+echo "### Speed: bunny 4096², 4 samples, box filter width 1 (= MSAA resolve), whole process, medians of $RUNS rounds"
 echo
 echo "| run | median (s) |"
 echo "|---|---|"
@@ -31,10 +35,12 @@ echo "| Mesa llvmpipe (gl_render.py, MSAA 4) | $P |"
 echo "| scanrender scanline, 2 threads | $S2 |"
 echo "| scanrender scanline, 1 thread | $S1 |"
 echo "| scanrender reference, 2 threads | $R2 |"
+echo "| scanrender scanline, 2 threads, gaussian width 2 (scene default) | $G2 |"
 echo
 printf 'scanline / llvmpipe = %.2f×; reference / scanline = %.2f×; 1 thread / 2 threads = %.2f×\n\n' \
   "$(echo "$S2/$P" | bc -l)" "$(echo "$R2/$S2" | bc -l)" "$(echo "$S1/$S2" | bc -l)"
 
+[ "${ONLY_SPEED:-}" ] && { rm -rf "$OUT"; exit 0; }
 echo "### Error vs samples: bunny 512², RMSE vs a 256-sample render (16-bit PNG, 0..1, peers/compare.py)"
 echo
 $BIN render scenes/bunny.toml --width 512 --height 512 --samples 256 --hider scanline --bit-depth 16 -q -o "$OUT/gt.png"

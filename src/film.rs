@@ -10,7 +10,7 @@
 
 use glam::{Vec3, Vec4};
 
-use crate::filter::Filter;
+use crate::filter::{Filter, FilterKind};
 use crate::sampler::SamplePattern;
 
 /// A rectangle of pixels [x0, x1) × [y0, y1) in full-image raster coordinates.
@@ -174,8 +174,47 @@ pub fn filter_tile(
         static SCRATCH: std::cell::RefCell<Vec<(Vec4, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     SCRATCH.with(|h| {
-        filter_with(filter, samples, tile, out_origin, out_stride, rgba, z, &mut h.borrow_mut())
+        filter_with(
+            filter,
+            samples,
+            tile,
+            out_origin,
+            out_stride,
+            rgba,
+            z,
+            &mut h.borrow_mut(),
+        )
     })
+}
+
+/// The width-1 box filter (what MSAA resolves with): every sample lies inside its
+/// own pixel's support and no other's, so a pixel is the plain mean of its samples.
+fn box1(
+    samples: &SampleBuffer,
+    tile: Rect,
+    out_origin: (i64, i64),
+    out_stride: usize,
+    rgba: &mut [[f32; 4]],
+    z: &mut [f32],
+) {
+    let spp = samples.spp;
+    let n = spp as f32;
+    for py in tile.y0..tile.y1 {
+        let orow = (py - out_origin.1) as usize * out_stride;
+        for px in tile.x0..tile.x1 {
+            let own = samples.pixel_index(px, py);
+            let mut acc = Vec4::ZERO;
+            let mut zmin = f32::INFINITY;
+            for s in own..own + spp {
+                acc += samples.color[s].extend(samples.alpha[s]);
+                zmin = zmin.min(samples.depth[s]);
+            }
+            let o = orow + (px - out_origin.0) as usize;
+            // Divide, so a constant colour stays exact (see filter_with).
+            rgba[o] = [acc.x / n, acc.y / n, acc.z / n, acc.w / n];
+            z[o] = zmin;
+        }
+    }
 }
 
 /// Exact floor of a small float as an integer, without `f32::floor` (a library
@@ -199,6 +238,10 @@ fn filter_with(
 ) {
     let m = filter.margin();
     let r = samples.rect;
+    if filter.kind == FilterKind::Box && filter.width == 1.0 {
+        box1(samples, tile, out_origin, out_stride, rgba, z);
+        return;
+    }
     debug_assert!(r.x0 <= tile.x0 - m && r.x1 >= tile.x1 + m);
     debug_assert!(r.y0 <= tile.y0 - m && r.y1 >= tile.y1 + m);
     let spp = samples.spp;

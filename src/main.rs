@@ -48,6 +48,12 @@ struct RenderArgs {
     /// Override [render] hider.
     #[arg(long, value_parser = ["scanline", "reference"])]
     hider: Option<String>,
+    /// Override [image] filter: box, triangle, gaussian, catmull-rom, mitchell.
+    #[arg(long, value_parser = ["box", "triangle", "gaussian", "catmull-rom", "mitchell"])]
+    filter: Option<String>,
+    /// Override [image] filter_width (pixels).
+    #[arg(long)]
+    filter_width: Option<f32>,
     /// Override [image] seed.
     #[arg(long)]
     seed: Option<u64>,
@@ -202,6 +208,16 @@ fn run_render(a: RenderArgs) -> Result<()> {
     if let Some(h) = &a.hider {
         scene.render.hider =
             HiderKind::from_name(h).ok_or_else(|| usage(format!("unknown hider {h}")))?;
+    }
+    if let Some(f) = &a.filter {
+        scene.image.filter =
+            scanrender::filter::FilterKind::from_name(f).expect("clap checked the name");
+    }
+    if let Some(w) = a.filter_width {
+        if !(w > 0.0 && w <= 32.0) {
+            return Err(usage(format!("--filter-width must be in (0, 32], got {w}")));
+        }
+        scene.image.filter_width = w;
     }
     if let Some(s) = a.seed {
         scene.image.seed = s;

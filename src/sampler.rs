@@ -142,7 +142,8 @@ mod tests {
         // sample indices in one pixel, over 10^4 pairs: |r| well below 0.05.
         let p = SamplePattern::new(4, 11);
         let corr = |f: &dyn Fn(i64, i64) -> (f32, f32)| {
-            let (mut sa, mut sb, mut sab, mut saa, mut sbb, mut n) = (0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
+            let (mut sa, mut sb, mut sab, mut saa, mut sbb, mut n) =
+                (0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
             for py in 0..100 {
                 for px in 0..100 {
                     let (a, b) = f(px, py);
@@ -161,7 +162,10 @@ mod tests {
         let r1 = corr(&|x, y| (p.col_offset(x, y, 0), p.col_offset(x + 1, y, 0)));
         let r2 = corr(&|x, y| (p.col_offset(x, y, 0), p.col_offset(x, y, 2)));
         let r3 = corr(&|x, y| (p.row_offset(y, 0), p.col_offset(x, y, 0)));
-        assert!(r1.abs() < 0.05 && r2.abs() < 0.05 && r3.abs() < 0.05, "{r1} {r2} {r3}");
+        assert!(
+            r1.abs() < 0.05 && r2.abs() < 0.05 && r3.abs() < 0.05,
+            "{r1} {r2} {r3}"
+        );
     }
 
     #[test]

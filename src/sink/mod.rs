@@ -139,11 +139,18 @@ impl SrgbQuantizer {
             .map(|k| {
                 // The code steps from k to k+1 where srgb(v)·max crosses k + ½.
                 let e = (f64::from(k) + 0.5) / f64::from(max);
-                let lin = if e <= 0.040_45 { e / 12.92 } else { ((e + 0.055) / 1.055).powf(2.4) };
+                let lin = if e <= 0.040_45 {
+                    e / 12.92
+                } else {
+                    ((e + 0.055) / 1.055).powf(2.4)
+                };
                 // The smallest f32 that really encodes to k + 1 (the f64 threshold
                 // rounded either way).
                 let mut t = lin as f32;
-                while t > 0.0 && (srgb_encode(f32::from_bits(t.to_bits() - 1)) * max as f32).round() as u32 > k {
+                while t > 0.0
+                    && (srgb_encode(f32::from_bits(t.to_bits() - 1)) * max as f32).round() as u32
+                        > k
+                {
                     t = f32::from_bits(t.to_bits() - 1);
                 }
                 while (srgb_encode(t) * max as f32).round() as u32 <= k {
@@ -152,18 +159,30 @@ impl SrgbQuantizer {
                 t
             })
             .collect::<Vec<f32>>();
-        let mut q = SrgbQuantizer { thresholds, bucket_code: Vec::new(), bucket_step: Vec::new() };
+        let mut q = SrgbQuantizer {
+            thresholds,
+            bucket_code: Vec::new(),
+            bucket_step: Vec::new(),
+        };
         // Two thresholds in one bucket would break the table; 8-bit codes are at
         // least 1/3300 apart in linear terms, 16-bit ones are not.
-        let spaced = q.thresholds.windows(2).all(|w| w[1] - w[0] > 1.0 / BUCKETS as f32);
+        let spaced = q
+            .thresholds
+            .windows(2)
+            .all(|w| w[1] - w[0] > 1.0 / BUCKETS as f32);
         if spaced {
             for b in 0..BUCKETS {
                 let lo = b as f32 / BUCKETS as f32;
                 let hi = (b + 1) as f32 / BUCKETS as f32;
                 let code = q.search(lo);
                 q.bucket_code.push(code);
-                let next = q.thresholds.get(code as usize).copied().unwrap_or(f32::INFINITY);
-                q.bucket_step.push(if next < hi { next } else { f32::INFINITY });
+                let next = q
+                    .thresholds
+                    .get(code as usize)
+                    .copied()
+                    .unwrap_or(f32::INFINITY);
+                q.bucket_step
+                    .push(if next < hi { next } else { f32::INFINITY });
             }
         }
         q
