@@ -154,8 +154,13 @@ pub fn shade_hits(
         return;
     }
     let scene = ctx.scene;
-    // Group by material (stable, so the order inside a group stays the sample order).
-    hits.sort_by_key(|h| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material);
+    // Group by material (stable, so the order inside a group stays the sample order);
+    // most tiles see one material, and then there is nothing to sort.
+    let mat_of = |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
+    let first = mat_of(&hits[0]);
+    if hits.iter().any(|h| mat_of(h) != first) {
+        hits.sort_by_cached_key(mat_of);
+    }
     let sctx = ShadingContext {
         lights: &scene.lights,
         eye: ctx.projection.eye,
@@ -164,8 +169,6 @@ pub fn shade_hits(
     let mut out = Vec::new();
     let mut start = 0;
     while start < hits.len() {
-        let mat_of =
-            |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
         let mat = mat_of(&hits[start]);
         let end = start
             + hits[start..]

@@ -141,6 +141,16 @@ pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out:
             let mut diffuse = vec![Vec3::ZERO; n];
             let mut spec = vec![Vec3::ZERO; n];
             let mut ambient = Vec3::ZERO;
+            // The view vector depends on the point only: once per point, not per light.
+            let view: Vec<Vec3> = if specular {
+                batch
+                    .p
+                    .iter()
+                    .map(|&p| (ctx.eye - p).normalize_or_zero())
+                    .collect()
+            } else {
+                Vec::new()
+            };
             for light in ctx.lights {
                 if let LightKind::Ambient = light.kind {
                     ambient += light.radiance();
@@ -154,8 +164,7 @@ pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out:
                     }
                     diffuse[i] += cl * nl;
                     if specular {
-                        let v = (ctx.eye - batch.p[i]).normalize_or_zero();
-                        let h = (l + v).normalize_or_zero();
+                        let h = (l + view[i]).normalize_or_zero();
                         let nh = batch.n[i].dot(h).max(0.0);
                         spec[i] += cl * nh.powf(material.exponent);
                     }
