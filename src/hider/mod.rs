@@ -154,13 +154,12 @@ pub fn shade_hits(
         return;
     }
     let scene = ctx.scene;
-    // Group by material (stable, so the order inside a group stays the sample order);
-    // most tiles see one material, and then there is nothing to sort.
+    // Group by material;
+    // Then by primitive, so each triangle is set up once (hits arrive in sample order,
+    // which hops between triangles). Every hit writes only its own sample, so the
+    // order changes no result.
     let mat_of = |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
-    let first = mat_of(&hits[0]);
-    if hits.iter().any(|h| mat_of(h) != first) {
-        hits.sort_by_cached_key(mat_of);
-    }
+    hits.sort_unstable_by_key(|h| (mat_of(h), h.prim, h.sample));
     let sctx = ShadingContext {
         lights: &scene.lights,
         eye: ctx.projection.eye,
