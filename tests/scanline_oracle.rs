@@ -9,7 +9,7 @@ use std::cell::RefCell;
 
 use glam::Vec3;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use scanrender::film::{Rect, SampleBuffer};
 use scanrender::hider::reference;
 use scanrender::hider::scanline::{self, Coherence};
@@ -183,10 +183,21 @@ fn compare(table: &PrimTable, pattern: &SamplePattern, strip: i64, coh: Coherenc
 
 fn run(cases: u32) {
     let tally = RefCell::new(Tally::default());
-    let mut runner = TestRunner::new(Config {
-        cases,
-        ..Config::default()
-    });
+    // A fixed generator seed: CI must see the same 500 scenes every run (set
+    // SCANRENDER_ORACLE_SEED to explore others).
+    let seed: u64 = std::env::var("SCANRENDER_ORACLE_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0x5ca1_ab1e);
+    let mut seed_bytes = [0u8; 32];
+    seed_bytes[..8].copy_from_slice(&seed.to_le_bytes());
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases,
+            ..Config::default()
+        },
+        TestRng::from_seed(RngAlgorithm::ChaCha, &seed_bytes),
+    );
     runner
         .run(&(any::<u64>(), 1u32..4, 1i64..9), |(seed, spp_k, strip)| {
             let spp = [1, 4, 4, 2][spp_k as usize];
