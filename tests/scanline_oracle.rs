@@ -159,8 +159,13 @@ fn compare(table: &PrimTable, pattern: &SamplePattern, strip: i64, coh: Coherenc
                 t.mismatches += 1;
                 if a.depth[k] != b.depth[k] || ra[k] == u32::MAX || rb[k] == u32::MAX {
                     t.non_tie += 1;
+                    if std::env::var("SCANRENDER_ORACLE_DUMP").is_ok() && t.non_tie == 1 {
+                        for (i, tri) in table.tris.iter().enumerate() {
+                            eprintln!("tri {i}: {tri:?}");
+                        }
+                    }
                     eprintln!(
-                        "sample {k} at {:?}: reference {} (z {}) vs scanline {} (z {})",
+                        "{coh:?} strip {strip}: sample {k} at {:?}: reference {} (z {}) vs scanline {} (z {})",
                         a.position(k),
                         ra[k],
                         a.depth[k],

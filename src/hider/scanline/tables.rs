@@ -101,11 +101,14 @@ impl PolyTable {
     /// tie-break (smaller stable key).
     #[inline]
     pub fn nearer(&self, p: u32, wp: f64, q: u32, wq: f64) -> bool {
-        if wp != wq {
+        // Values within rounding of each other are ties: coplanar polygons (shared
+        // or duplicated faces) then go to the oracle's tie-break instead of to
+        // whichever plane rounded nearer.
+        if (wp - wq).abs() > 1e-12 * wp.abs().max(wq.abs()) {
             return wp > wq;
         }
         let (ap, aq) = (self.a[p as usize], self.a[q as usize]);
-        if ap != aq {
+        if (ap - aq).abs() > 1e-9 * ap.abs().max(aq.abs()) {
             return ap > aq;
         }
         self.tie[p as usize] < self.tie[q as usize]
@@ -123,11 +126,11 @@ impl PolyTable {
         }
         let d0 = (self.c[vi] - self.c[qi]) + (self.b[vi] - self.b[qi]) * y;
         let xc = d0 / da;
-        if xc > x {
-            xc
-        } else {
-            f64::INFINITY
-        }
+        // q approaches faster, so it overtakes v at xc. A crossing at or before x
+        // means q is nearer already — only possible when v was chosen by a rounding
+        // of a near tie (e.g. two polygons meeting at a shared vertex right at x):
+        // report it as a crossing at x, so the samples there are settled exactly.
+        xc.max(x)
     }
 
     /// Half-width of the window around a penetration split at `xc` inside which the
