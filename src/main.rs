@@ -46,7 +46,7 @@ struct RenderArgs {
     #[arg(long)]
     samples: Option<u32>,
     /// Override [render] hider.
-    #[arg(long, value_parser = ["reference"])]
+    #[arg(long, value_parser = ["reference", "reyes"])]
     hider: Option<String>,
     /// Override [image] seed.
     #[arg(long)]
@@ -72,6 +72,15 @@ struct RenderArgs {
     /// EXR compression: none, rle, zips (zlib per line), zip (zlib per 16 lines), piz.
     #[arg(long, default_value = "zips", value_parser = ["none", "rle", "zips", "zip", "piz"])]
     exr_compression: String,
+    /// Reyes: disable occlusion culling (for measuring it; the picture is unchanged).
+    #[arg(long)]
+    no_occlusion_culling: bool,
+    /// Override [render] shading_rate (micropolygon area in pixels, Reyes).
+    #[arg(long)]
+    shading_rate: Option<f32>,
+    /// Override [render] bucket_size.
+    #[arg(long)]
+    bucket_size: Option<u32>,
     /// Print stage times and counts to stderr.
     #[arg(long)]
     stats: bool,
@@ -206,6 +215,21 @@ fn run_render(a: RenderArgs) -> Result<()> {
         }
         scene.render.strip_height = h;
     }
+    if a.no_occlusion_culling {
+        scene.render.occlusion_culling = false;
+    }
+    if let Some(r) = a.shading_rate {
+        if !(r > 0.0 && r.is_finite()) {
+            return Err(usage(format!("--shading-rate must be > 0, got {r}")));
+        }
+        scene.render.shading_rate = r;
+    }
+    if let Some(b) = a.bucket_size {
+        if b == 0 || b > 4096 {
+            return Err(usage(format!("--bucket-size must be in 1..=4096, got {b}")));
+        }
+        scene.render.bucket_size = b;
+    }
     let crop = a.crop.as_deref().map(parse_crop).transpose()?;
     let load_time = t0.elapsed();
 
@@ -221,6 +245,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
     };
     let mut stats = render(&scene, &opts, &mut progress)?;
     stats.t_load = load_time;
+    if stats.reyes_eye_dropped > 0 {
+        eprintln!(
+            "warning: {} primitive pieces spanning the eye plane were dropped after the eye-split limit",
+            stats.reyes_eye_dropped
+        );
+    }
     if a.stats {
         eprintln!("{stats}");
         eprintln!("  geometry bytes     {:>14}", scene.geometry_bytes());

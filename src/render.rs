@@ -20,7 +20,9 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::film::{Rect, Strip};
 use crate::filter::Filter;
-use crate::hider::{reference::ReferenceHider, Frame, Hider, HiderContext, StripPixels};
+use crate::hider::{
+    reference::ReferenceHider, reyes::ReyesHider, Frame, Hider, HiderContext, StripPixels,
+};
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PrimTable, WorldTriangles};
@@ -71,8 +73,18 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
 
     let t0 = Instant::now();
     let projection = scene.camera.projection(w, h);
-    let world = WorldTriangles::from_scene(scene);
-    let table = PrimTable::build(scene, &world, &projection);
+    // The Reyes hider dices the scene's own surfaces; it needs no triangle table.
+    let reyes = scene.render.hider == HiderKind::Reyes;
+    let world = if reyes {
+        WorldTriangles { meshes: Vec::new() }
+    } else {
+        WorldTriangles::from_scene(scene)
+    };
+    let table = if reyes {
+        PrimTable::default()
+    } else {
+        PrimTable::build(scene, &world, &projection)
+    };
     stats.triangles_in = world.meshes.iter().map(|m| m.indices.len() as u64).sum();
     stats.triangles_culled = table.culled;
     stats.triangles_clipped = table.clipped;
@@ -82,6 +94,12 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
+        HiderKind::Reyes => {
+            let t = Instant::now();
+            let h = ReyesHider::new(scene, &projection, window.grow(filter.margin()));
+            stats.t_project += t.elapsed();
+            Box::new(h)
+        }
     };
     let ctx = HiderContext {
         scene,

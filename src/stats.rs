@@ -26,6 +26,28 @@ pub struct Stats {
     pub t_filter: Duration,
     pub t_write: Duration,
     pub t_total: Duration,
+    // --- Reyes hider (src/hider/reyes); zero for the other hiders. ---
+    /// Primitives (patches, triangles as bilinear patches) taken up by strips.
+    pub reyes_prims: u64,
+    /// Splits made (each makes two children).
+    pub reyes_split: u64,
+    /// Primitives culled against the frustum (hull outside a side, near or far plane).
+    pub reyes_culled: u64,
+    /// Splits of primitives spanning the eye plane, and pieces dropped at the limit.
+    pub reyes_eye_split: u64,
+    pub reyes_eye_dropped: u64,
+    /// Primitives and grids skipped in a bucket because they lay behind its z-buffer.
+    pub reyes_prims_occluded: u64,
+    pub reyes_grids_occluded: u64,
+    pub reyes_grids: u64,
+    pub reyes_upolys: u64,
+    /// Micropolygon triangles culled: back-facing or zero-area, per bucket.
+    pub reyes_upolys_culled: u64,
+    pub reyes_upolys_shaded: u64,
+    /// Micropolygon × bucket pairs sampled.
+    pub reyes_upolys_sampled: u64,
+    pub t_reyes_split: Duration,
+    pub t_reyes_dice: Duration,
 }
 
 impl Stats {
@@ -43,6 +65,20 @@ impl Stats {
         self.t_shade += o.t_shade;
         self.t_filter += o.t_filter;
         self.t_write += o.t_write;
+        self.reyes_prims += o.reyes_prims;
+        self.reyes_split += o.reyes_split;
+        self.reyes_culled += o.reyes_culled;
+        self.reyes_eye_split += o.reyes_eye_split;
+        self.reyes_eye_dropped += o.reyes_eye_dropped;
+        self.reyes_prims_occluded += o.reyes_prims_occluded;
+        self.reyes_grids_occluded += o.reyes_grids_occluded;
+        self.reyes_grids += o.reyes_grids;
+        self.reyes_upolys += o.reyes_upolys;
+        self.reyes_upolys_culled += o.reyes_upolys_culled;
+        self.reyes_upolys_shaded += o.reyes_upolys_shaded;
+        self.reyes_upolys_sampled += o.reyes_upolys_sampled;
+        self.t_reyes_split += o.t_reyes_split;
+        self.t_reyes_dice += o.t_reyes_dice;
     }
 }
 
@@ -71,6 +107,24 @@ impl fmt::Display for Stats {
         writeln!(f, "  samples            {:>14}", self.samples)?;
         writeln!(f, "  samples covered    {:>14}", self.samples_covered)?;
         writeln!(f, "  points shaded      {:>14}", self.points_shaded)?;
-        write!(f, "  pixels             {:>14}", self.pixels)
+        write!(f, "  pixels             {:>14}", self.pixels)?;
+        if self.reyes_prims > 0 {
+            writeln!(f)?;
+            writeln!(f, "reyes (strips re-derive shared primitives, so counts include repeats):")?;
+            writeln!(f, "  split    {:10.3} s   dice {:10.3} s", s(self.t_reyes_split), s(self.t_reyes_dice))?;
+            writeln!(f, "  primitives         {:>14}", self.reyes_prims)?;
+            writeln!(f, "  prims split        {:>14}", self.reyes_split)?;
+            writeln!(f, "  prims culled       {:>14}", self.reyes_culled)?;
+            writeln!(f, "  eye splits         {:>14}", self.reyes_eye_split)?;
+            writeln!(f, "  eye-split dropped  {:>14}", self.reyes_eye_dropped)?;
+            writeln!(f, "  prims occluded     {:>14}", self.reyes_prims_occluded)?;
+            writeln!(f, "  grids diced        {:>14}", self.reyes_grids)?;
+            writeln!(f, "  grids occluded     {:>14}", self.reyes_grids_occluded)?;
+            writeln!(f, "  upolys created     {:>14}", self.reyes_upolys)?;
+            writeln!(f, "  upolys shaded      {:>14}", self.reyes_upolys_shaded)?;
+            writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
+            write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
+        }
+        Ok(())
     }
 }

@@ -6,6 +6,7 @@
 //! only what is visible, through [`crate::shading::shade`], in batches.
 
 pub mod reference;
+pub mod reyes;
 
 use glam::{Vec2, Vec3};
 

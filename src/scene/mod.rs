@@ -30,14 +30,17 @@ pub const MAX_IMAGE_SIDE: u32 = 1 << 20;
 pub enum HiderKind {
     /// Brute-force per-sample z-buffer over triangles: the correctness oracle.
     Reference,
+    /// Reyes: bound/split/dice into shaded micropolygon grids, bucketed z-buffer.
+    Reyes,
 }
 
 impl HiderKind {
-    pub const NAMES: &'static [&'static str] = &["reference"];
+    pub const NAMES: &'static [&'static str] = &["reference", "reyes"];
 
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "reference" => Some(HiderKind::Reference),
+            "reyes" => Some(HiderKind::Reyes),
             _ => None,
         }
     }
@@ -87,6 +90,11 @@ pub struct RenderSettings {
     pub strip_height: u32,
     /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
     pub patch_dice: u32,
+    /// Reyes: Gouraud (`true`, "smooth") or flat colour per micropolygon.
+    pub reyes_smooth: bool,
+    /// Reyes: skip grids hidden behind what a bucket already holds (no effect on
+    /// the picture; off only to measure it).
+    pub occlusion_culling: bool,
 }
 
 impl Default for RenderSettings {
@@ -98,6 +106,8 @@ impl Default for RenderSettings {
             bucket_size: 16,
             strip_height: 16,
             patch_dice: 16,
+            reyes_smooth: true,
+            occlusion_culling: true,
         }
     }
 }

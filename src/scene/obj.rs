@@ -182,6 +182,7 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
         ks: if has_spec { 1.0 } else { 0.0 },
         exponent: m.shininess.filter(|&n| n > 0.0).unwrap_or(10.0),
         specular_color: Vec3::from(ks),
+        opacity: 1.0,
     }
 }
 

@@ -88,6 +88,8 @@ struct RawRender {
     bucket_size: Option<Spanned<i64>>,
     strip_height: Option<Spanned<i64>>,
     patch_dice: Option<Spanned<i64>>,
+    reyes_interpolation: Option<Spanned<String>>,
+    occlusion_culling: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -129,6 +131,7 @@ struct RawMaterial {
     roughness: Option<Spanned<Num>>,
     exponent: Option<Spanned<Num>>,
     specular_color: Option<Spanned<V3>>,
+    opacity: Option<Spanned<Num>>,
 }
 
 #[derive(Deserialize)]
@@ -364,6 +367,20 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
             256,
             i64::from(d.patch_dice),
         )? as u32,
+        reyes_smooth: match &r.reyes_interpolation {
+            None => d.reyes_smooth,
+            Some(s) => match s.get_ref().as_str() {
+                "smooth" => true,
+                "flat" => false,
+                other => {
+                    return Err(c.err(
+                        s.span(),
+                        format!("unknown reyes_interpolation \"{other}\" (expected smooth or flat)"),
+                    ))
+                }
+            },
+        },
+        occlusion_culling: r.occlusion_culling.unwrap_or(d.occlusion_culling),
     })
 }
 
@@ -499,6 +516,16 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
         ks: positive(c, &r.ks, "ks", d.ks, true)?,
         exponent,
         specular_color: color(c, &r.specular_color, "specular_color", d.specular_color)?,
+        opacity: match &r.opacity {
+            None => d.opacity,
+            Some(o) => {
+                let v = positive(c, &r.opacity, "opacity", 1.0, true)?;
+                if v > 1.0 {
+                    return Err(c.err(o.span(), format!("opacity must be in [0, 1], got {v}")));
+                }
+                v
+            }
+        },
     })
 }
 

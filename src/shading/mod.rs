@@ -40,6 +40,9 @@ pub struct Material {
     /// Blinn exponent; RenderMan's `roughness` r gives exponent 1/r.
     pub exponent: f32,
     pub specular_color: Vec3,
+    /// Opacity in [0, 1] (RenderMan Os, grey); 1 = opaque. Only the Reyes hider
+    /// composites partial opacity; the triangle hiders treat every surface as opaque.
+    pub opacity: f32,
 }
 
 impl Material {
@@ -54,6 +57,7 @@ impl Material {
             ks: 0.5,
             exponent: 10.0,
             specular_color: Vec3::ONE,
+            opacity: 1.0,
         }
     }
 }

@@ -1,0 +1,561 @@
+//! Bound / split / dice decisions (Cook, Carpenter & Catmull 1987, §3; Foley et al.
+//! §16.14.3).
+//!
+//! Every primitive is a bicubic Bézier patch in *camera space* (triangles are
+//! degree-elevated degenerate bilinear patches, see [`super::ReyesHider::new`]). Bézier
+//! patches are affinely invariant, so transforming the control points transforms the
+//! surface exactly, and the convex hull of the control points bounds it (Foley §11.2).
+//!
+//! ## Crack-free dicing: canonical per-edge rates (after DiagSplit)
+//!
+//! Two neighbours diced at different rates leave cracks unless their shared edge ends
+//! up with the *same* vertices on both sides. We guarantee that by making everything
+//! that happens to an edge a pure function of the edge's own data, evaluated in a
+//! canonical direction (Fisher et al. 2009, "DiagSplit"):
+//!
+//! 1. An edge is *fine* if its projected control polygon needs ≤ [`MAX_EDGE`] segments
+//!    of √shading_rate pixels. Fineness is computed from the edge's four points in a
+//!    canonical order (lexicographically smaller endpoint first), so both neighbours
+//!    get the same number.
+//! 2. A fine edge is *frozen* at once, before any split: its tessellation (the curve,
+//!    its canonical endpoints and segment count `e`) is fixed. Later splits of the
+//!    primitive cut a frozen edge only *at one of its vertices*, so the union of the
+//!    pieces' segments is always the frozen polyline.
+//! 3. An edge that is not fine forces the primitive to split across it, at the
+//!    parametric midpoint (de Casteljau; [`split_curve`] is bitwise symmetric under
+//!    reversal). Both neighbours therefore cut it the same way, until it is fine.
+//! 4. At dicing, the grid's boundary vertices are *snapped* onto the frozen vertices
+//!    (grid vertex `i` of `n` → edge vertex `round(i·k/n)`, `k ≤ n`), which may make
+//!    some boundary micropolygons degenerate but makes the grid's boundary exactly
+//!    the frozen polyline. Corner points are shared endpoints of frozen edges.
+//!
+//! The positions along an edge never depend on the interior of either primitive, so
+//! the guarantee survives displacement as long as displacement of an edge vertex is
+//! computed from that vertex's edge data (position and a canonical edge normal), not
+//! from the primitive it happens to be diced with.
+
+use std::cmp::Ordering;
+
+use glam::Vec3;
+
+use crate::camera::Projection;
+use crate::geometry::bicubic::BezierPatch;
+
+/// Most segments a frozen edge may have (√ of the default grid size).
+pub const MAX_EDGE: u32 = 16;
+/// Splits allowed while a primitive spans the eye plane (RenderMan's eyesplits).
+pub const EYE_SPLIT_LIMIT: u32 = 10;
+/// Hard limit on split depth; guarantees termination on pathological input.
+pub const MAX_DEPTH: u32 = 48;
+
+/// Cubic Bézier point (Bernstein form). Exact at the ends.
+#[inline]
+pub fn bez(p: &[Vec3; 4], t: f32) -> Vec3 {
+    let u = 1.0 - t;
+    let b = [u * u * u, 3.0 * u * u * t, 3.0 * u * t * t, t * t * t];
+    p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + p[3] * b[3]
+}
+
+/// de Casteljau split at ½. `(a + b)·½` is commutative in IEEE arithmetic, so a curve
+/// and its reversal split into bitwise-identical pieces (same as
+/// `geometry::bicubic`'s patch splits).
+#[inline]
+pub fn split_curve(p: [Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
+    let p01 = (p[0] + p[1]) * 0.5;
+    let p12 = (p[1] + p[2]) * 0.5;
+    let p23 = (p[2] + p[3]) * 0.5;
+    let p012 = (p01 + p12) * 0.5;
+    let p123 = (p12 + p23) * 0.5;
+    let m = (p012 + p123) * 0.5;
+    ([p[0], p01, p012, m], [m, p123, p23, p[3]])
+}
+
+/// Total order on points (for canonical edge directions).
+#[inline]
+fn cmp_pt(a: Vec3, b: Vec3) -> Ordering {
+    a.x.total_cmp(&b.x)
+        .then(a.y.total_cmp(&b.y))
+        .then(a.z.total_cmp(&b.z))
+}
+
+/// The camera bound to the image, with the Reyes depth planes.
+pub struct View<'a> {
+    pub proj: &'a Projection,
+    /// Below this depth a point is too close to the eye plane to project (½ near).
+    pub eye_d: f32,
+    /// √shading_rate: micropolygon side in pixels.
+    pub side: f64,
+}
+
+impl View<'_> {
+    /// Segments of √shading_rate pixels the projected polygon `p` needs, or `None`
+    /// if a point is not safely in front of the eye.
+    pub fn rate(&self, p: &[Vec3; 4]) -> Option<u32> {
+        let mut len = 0.0;
+        let mut prev = (0.0, 0.0);
+        for (k, q) in p.iter().enumerate() {
+            if !(-q.z >= self.eye_d) {
+                return None;
+            }
+            let r = self.proj.camera_to_raster(*q);
+            if k > 0 {
+                len += ((r.0 - prev.0).powi(2) + (r.1 - prev.1).powi(2)).sqrt();
+            }
+            prev = r;
+        }
+        let n = (len / self.side).ceil();
+        Some(if n.is_finite() { n.clamp(1.0, 1e6) as u32 } else { 1_000_000 })
+    }
+}
+
+/// One side of a primitive, oriented along the primitive's increasing parameter.
+#[derive(Clone, Copy, Debug)]
+pub struct Edge {
+    /// The curve: in the primitive's direction while unfrozen, canonical once frozen.
+    pub cp: [Vec3; 4],
+    /// Endpoints (start, end) in the primitive's direction.
+    pub a: Vec3,
+    pub b: Vec3,
+    pub frozen: bool,
+    /// Frozen: canonical endpoints, segment count, this piece's canonical vertex
+    /// range [j0, j1] and whether the primitive runs against the canonical direction.
+    fa: Vec3,
+    fb: Vec3,
+    e: u32,
+    j0: u32,
+    j1: u32,
+    rev: bool,
+}
+
+impl Edge {
+    pub fn new(cp: [Vec3; 4]) -> Edge {
+        Edge {
+            cp,
+            a: cp[0],
+            b: cp[3],
+            frozen: false,
+            fa: cp[0],
+            fb: cp[3],
+            e: 0,
+            j0: 0,
+            j1: 0,
+            rev: false,
+        }
+    }
+
+    /// Would the canonical direction run from `b` to `a`?
+    fn reversed(&self) -> bool {
+        match cmp_pt(self.b, self.a) {
+            Ordering::Less => true,
+            Ordering::Greater => false,
+            Ordering::Equal => cmp_pt(self.cp[2], self.cp[1]) == Ordering::Less,
+        }
+    }
+
+    /// The edge's polygon (a, cp1, cp2, b) in canonical order.
+    fn canonical(&self) -> ([Vec3; 4], bool) {
+        let rev = self.reversed();
+        if rev {
+            ([self.b, self.cp[2], self.cp[1], self.a], true)
+        } else {
+            ([self.a, self.cp[1], self.cp[2], self.b], false)
+        }
+    }
+
+    /// Segments needed (from the canonical polygon); `None` if not projectable.
+    pub fn rate(&self, view: &View) -> Option<u32> {
+        if self.frozen {
+            return Some(self.count());
+        }
+        view.rate(&self.canonical().0)
+    }
+
+    /// Freezes a fine edge at `e` segments.
+    pub fn freeze(&mut self, e: u32) {
+        let (poly, rev) = self.canonical();
+        self.cp = [poly[0], poly[1], poly[2], poly[3]];
+        self.fa = poly[0];
+        self.fb = poly[3];
+        self.e = e;
+        self.j0 = 0;
+        self.j1 = e;
+        self.rev = rev;
+        self.frozen = true;
+    }
+
+    /// Segments of this (frozen) piece.
+    #[inline]
+    pub fn count(&self) -> u32 {
+        self.j1 - self.j0
+    }
+
+    /// Vertex `q` ∈ [0, count] of a frozen edge, in the primitive's direction.
+    #[inline]
+    pub fn vertex(&self, q: u32) -> Vec3 {
+        let c = if self.rev { self.j1 - q } else { self.j0 + q };
+        if c == 0 {
+            self.fa
+        } else if c == self.e {
+            self.fb
+        } else {
+            bez(&self.cp, c as f32 / self.e as f32)
+        }
+    }
+
+    /// Cuts the edge in two (in the primitive's direction) and returns the cut
+    /// point: at the parametric midpoint while unfrozen, at the middle vertex once
+    /// frozen (a one-segment piece gives a zero-length first half).
+    pub fn split(&self) -> (Edge, Edge, Vec3) {
+        if self.frozen {
+            let k = self.count();
+            let q = k / 2;
+            let m = self.vertex(q);
+            let (mut first, mut second) = (*self, *self);
+            if self.rev {
+                first.j0 = self.j1 - q;
+                second.j1 = self.j1 - q;
+            } else {
+                first.j1 = self.j0 + q;
+                second.j0 = self.j0 + q;
+            }
+            first.b = m;
+            second.a = m;
+            (first, second, m)
+        } else {
+            let (l, r) = split_curve(self.cp);
+            let m = l[3];
+            let mut first = Edge::new(l);
+            first.a = self.a;
+            first.b = m;
+            let mut second = Edge::new(r);
+            second.a = m;
+            second.b = self.b;
+            (first, second, m)
+        }
+    }
+}
+
+/// Split direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dir {
+    S,
+    T,
+}
+
+/// What to do with a primitive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Decision {
+    /// Outside the viewing volume (or the strip).
+    Cull,
+    /// Still spanning the eye plane after the eye-split limit.
+    EyeDrop,
+    Split { dir: Dir, eye: bool },
+    Dice { nu: u32, nv: u32 },
+}
+
+/// A piece of a source primitive: its camera-space patch over the sub-domain `dom`,
+/// its four edges and its identity (source index and binary split path) for
+/// deterministic tie-breaking.
+#[derive(Clone, Debug)]
+pub struct Prim {
+    pub patch: BezierPatch,
+    /// 0: t = 0 (s increasing), 1: s = 1 (t increasing), 2: t = 1 (s increasing),
+    /// 3: s = 0 (t increasing).
+    pub edges: [Edge; 4],
+    pub src: u32,
+    /// [s0, s1, t0, t1] within the source primitive.
+    pub dom: [f32; 4],
+    pub path: u64,
+    pub depth: u32,
+    pub eyesplits: u32,
+}
+
+/// Screen bound (x0, y0, x1, y1) of raster points, and minimum depth.
+#[derive(Clone, Copy, Debug)]
+pub struct Bound {
+    pub x0: f64,
+    pub y0: f64,
+    pub x1: f64,
+    pub y1: f64,
+    pub zmin: f32,
+}
+
+/// An axis-aligned raster-space region as four camera-space half-spaces through the
+/// eye, valid for points on either side of the eye plane.
+#[derive(Clone, Copy, Debug)]
+pub struct Frustum {
+    /// (a, b, c): inside iff a·x + b·y + c·d ≥ 0 with d = −z.
+    planes: [[f64; 3]; 4],
+    near: f32,
+    far: f32,
+}
+
+impl Frustum {
+    /// The pyramid through raster region [x0, x1] × [y0, y1].
+    pub fn new(proj: &Projection, x0: f64, y0: f64, x1: f64, y1: f64) -> Frustum {
+        let s = proj.pixel_scale();
+        let (cx, cy) = proj.camera_to_raster(Vec3::new(0.0, 0.0, -1.0));
+        // raster x = cx + s·x/d ≥ x0  ⇔  s·x + (cx − x0)·d ≥ 0  (d > 0), etc.
+        Frustum {
+            planes: [
+                [s, 0.0, cx - x0],
+                [-s, 0.0, x1 - cx],
+                [0.0, -s, cy - y0],
+                [0.0, s, y1 - cy],
+            ],
+            near: proj.near,
+            far: proj.far,
+        }
+    }
+
+    /// Is the convex hull of `cp` wholly outside?
+    pub fn outside(&self, cp: &[Vec3]) -> bool {
+        if cp.iter().all(|p| -p.z < self.near) || cp.iter().all(|p| -p.z > self.far) {
+            return true;
+        }
+        self.planes.iter().any(|pl| {
+            cp.iter().all(|p| {
+                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) < 0.0
+            })
+        })
+    }
+}
+
+impl Prim {
+    /// A whole source primitive.
+    pub fn new(patch: BezierPatch, src: u32) -> Prim {
+        let edges = [
+            Edge::new(patch.row(0)),
+            Edge::new(patch.col(3)),
+            Edge::new(patch.row(3)),
+            Edge::new(patch.col(0)),
+        ];
+        Prim {
+            patch,
+            edges,
+            src,
+            dom: [0.0, 1.0, 0.0, 1.0],
+            path: 1,
+            depth: 0,
+            eyesplits: 0,
+        }
+    }
+
+    /// Raster bound of the control hull; `None` if it reaches the eye plane.
+    pub fn bound(&self, view: &View) -> Option<Bound> {
+        hull_bound(view, &self.patch.cp)
+    }
+
+    /// The split/dice decision. A pure function of the primitive (so every strip
+    /// that meets it decides alike); freezes the edges that are fine as a side effect.
+    pub fn decide(&mut self, view: &View, frustum: &Frustum, max_grid: u32) -> Decision {
+        if frustum.outside(&self.patch.cp) {
+            return Decision::Cull;
+        }
+        // Freeze fine edges first, so that a fine edge is never cut at a midpoint.
+        let mut rates = [u32::MAX; 4];
+        for (k, e) in self.edges.iter_mut().enumerate() {
+            if e.frozen {
+                rates[k] = e.count();
+                continue;
+            }
+            if let Some(r) = e.rate(view) {
+                if r <= MAX_EDGE {
+                    e.freeze(r);
+                }
+                rates[k] = r;
+            }
+        }
+        let projectable = self.patch.cp.iter().all(|p| -p.z >= view.eye_d);
+        if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
+            return Decision::EyeDrop;
+        }
+        if self.depth >= MAX_DEPTH {
+            // Pathological (e.g. NaN control points): give up on this piece.
+            return Decision::Cull;
+        }
+        // An edge that is not fine must be cut: split across the worst one.
+        let worst = (0..4)
+            .filter(|&k| !self.edges[k].frozen)
+            .max_by_key(|&k| (rates[k], std::cmp::Reverse(k)));
+        if let Some(k) = worst {
+            let dir = if k % 2 == 0 { Dir::S } else { Dir::T };
+            return Decision::Split {
+                dir,
+                eye: !projectable,
+            };
+        }
+        if !projectable {
+            // Fine edges but a bulge behind the eye plane: split the longer side.
+            let (lo, hi) = self.patch.bound();
+            let ext = hi - lo;
+            let d_s = (self.patch.cp[3] - self.patch.cp[0]).length()
+                + (self.patch.cp[15] - self.patch.cp[12]).length();
+            let d_t = (self.patch.cp[12] - self.patch.cp[0]).length()
+                + (self.patch.cp[15] - self.patch.cp[3]).length();
+            let dir = if d_s >= d_t || ext.max_element() == 0.0 {
+                Dir::S
+            } else {
+                Dir::T
+            };
+            return Decision::Split { dir, eye: true };
+        }
+        // Interior rates from every row and column of the control net.
+        let mut row_len = [0u32; 4];
+        let mut col_len = [0u32; 4];
+        for j in 0..4 {
+            row_len[j] = view.rate(&self.patch.row(j)).unwrap_or(u32::MAX);
+            col_len[j] = view.rate(&self.patch.col(j)).unwrap_or(u32::MAX);
+        }
+        let nu = row_len
+            .iter()
+            .copied()
+            .max()
+            .unwrap()
+            .max(self.edges[0].count())
+            .max(self.edges[2].count())
+            .max(1);
+        let nv = col_len
+            .iter()
+            .copied()
+            .max()
+            .unwrap()
+            .max(self.edges[1].count())
+            .max(self.edges[3].count())
+            .max(1);
+        if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
+            let dir = if nu >= nv { Dir::S } else { Dir::T };
+            return Decision::Split { dir, eye: false };
+        }
+        // Micropolygons of very different sizes in one grid (rows or columns whose
+        // lengths differ a lot): split across the variation.
+        let uneven = |l: &[u32; 4]| {
+            let (mn, mx) = (*l.iter().min().unwrap(), *l.iter().max().unwrap());
+            mx > 8 && mx > 4 * mn
+        };
+        if nu * nv > 16 {
+            if uneven(&row_len) && nv > 1 {
+                return Decision::Split {
+                    dir: Dir::T,
+                    eye: false,
+                };
+            }
+            if uneven(&col_len) && nu > 1 {
+                return Decision::Split {
+                    dir: Dir::S,
+                    eye: false,
+                };
+            }
+        }
+        Decision::Dice { nu, nv }
+    }
+
+    /// The two halves (de Casteljau at ½) with their edges: the cut edges split as in
+    /// [`Edge::split`], a new shared inner edge between the halves.
+    pub fn split(&self, dir: Dir, eye: bool) -> (Prim, Prim) {
+        let [e0, e1, e2, e3] = self.edges;
+        let [s0, s1, t0, t1] = self.dom;
+        let mk = |patch: BezierPatch, edges: [Edge; 4], dom: [f32; 4], bit: u64| Prim {
+            patch,
+            edges,
+            src: self.src,
+            dom,
+            path: self.path.wrapping_mul(2) | bit,
+            depth: self.depth + 1,
+            eyesplits: self.eyesplits + u32::from(eye),
+        };
+        match dir {
+            Dir::S => {
+                let (l, r) = self.patch.split_s();
+                let (b1, b2, mb) = e0.split();
+                let (u1, u2, mt) = e2.split();
+                let mut inner = Edge::new(l.col(3));
+                inner.a = mb;
+                inner.b = mt;
+                let sm = 0.5 * (s0 + s1);
+                (
+                    mk(l, [b1, inner, u1, e3], [s0, sm, t0, t1], 0),
+                    mk(r, [b2, e1, u2, inner], [sm, s1, t0, t1], 1),
+                )
+            }
+            Dir::T => {
+                let (b, t) = self.patch.split_t();
+                let (l1, l2, ml) = e3.split();
+                let (r1, r2, mr) = e1.split();
+                let mut inner = Edge::new(b.row(3));
+                inner.a = ml;
+                inner.b = mr;
+                let tm = 0.5 * (t0 + t1);
+                (
+                    mk(b, [e0, r1, inner, l1], [s0, s1, t0, tm], 0),
+                    mk(t, [inner, r2, e2, l2], [s0, s1, tm, t1], 1),
+                )
+            }
+        }
+    }
+}
+
+/// Raster bound of points that all lie in front of the eye plane.
+pub fn hull_bound(view: &View, pts: &[Vec3]) -> Option<Bound> {
+    let mut b = Bound {
+        x0: f64::INFINITY,
+        y0: f64::INFINITY,
+        x1: f64::NEG_INFINITY,
+        y1: f64::NEG_INFINITY,
+        zmin: f32::INFINITY,
+    };
+    for p in pts {
+        let d = -p.z;
+        if !(d >= view.eye_d) {
+            return None;
+        }
+        let (x, y) = view.proj.camera_to_raster(*p);
+        b.x0 = b.x0.min(x);
+        b.x1 = b.x1.max(x);
+        b.y0 = b.y0.min(y);
+        b.y1 = b.y1.max(y);
+        b.zmin = b.zmin.min(d);
+    }
+    Some(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reversed_edges_freeze_to_the_same_vertices() {
+        let cp = [
+            Vec3::new(0.0, 0.0, -3.0),
+            Vec3::new(0.3, 0.1, -3.1),
+            Vec3::new(0.7, -0.2, -2.9),
+            Vec3::new(1.0, 0.05, -3.0),
+        ];
+        let mut a = Edge::new(cp);
+        let mut b = Edge::new([cp[3], cp[2], cp[1], cp[0]]);
+        a.freeze(7);
+        b.freeze(7);
+        for q in 0..=7 {
+            assert_eq!(a.vertex(q), b.vertex(7 - q));
+        }
+        // Cutting both at their middle vertex yields pieces with matching vertices.
+        let (a1, a2, ma) = a.split();
+        let (b1, b2, mb) = b.split();
+        assert_eq!(a.vertex(a1.count()), ma);
+        let all_a: Vec<Vec3> = (0..=a1.count())
+            .map(|q| a1.vertex(q))
+            .chain((1..=a2.count()).map(|q| a2.vertex(q)))
+            .collect();
+        let mut all_b: Vec<Vec3> = (0..=b1.count())
+            .map(|q| b1.vertex(q))
+            .chain((1..=b2.count()).map(|q| b2.vertex(q)))
+            .collect();
+        all_b.reverse();
+        assert_eq!(all_a, all_b);
+        let _ = mb;
+        // Unfrozen edges cut at bitwise-identical midpoints.
+        let (_, _, m1) = Edge::new(cp).split();
+        let (_, _, m2) = Edge::new([cp[3], cp[2], cp[1], cp[0]]).split();
+        assert_eq!(m1, m2);
+    }
+}

@@ -1,0 +1,399 @@
+//! The per-bucket jittered subpixel z-buffer (Cook et al. 1987 §4, "visibility";
+//! Cook 1986 for the stochastic sample positions).
+//!
+//! Samples are the project's [`SampleBuffer`] over the bucket plus the filter margin,
+//! so their positions are the same ones every other hider uses and the margins are
+//! recomputed identically by neighbouring buckets. Each micropolygon is tested as two
+//! triangles with [`crate::raster`]'s canonical edge functions and top-left rule, so a
+//! sample on an edge shared by two micropolygons (bitwise-identical vertices, which
+//! the dicer guarantees also across grids) belongs to exactly one of them.
+//!
+//! Nearest wins; equal depths go to the smaller (source, split path, micropolygon)
+//! key so the result does not depend on the order grids arrive. Partially opaque
+//! grids leave fragments that [`ZBuffer::resolve`] sorts by depth and composites front
+//! to back over the nearest opaque surface.
+//!
+//! For occlusion culling the buffer keeps the farthest opaque depth of each 4×4-pixel
+//! tile (a one-level hierarchical z, Greene et al. 1993), recomputed lazily.
+
+use glam::Vec3;
+
+use super::grid::Grid;
+use crate::film::{Rect, SampleBuffer};
+use crate::raster::TriSetup;
+use crate::stats::Stats;
+
+const TILE: i64 = 4;
+
+type Key = (u32, u64, u32);
+
+/// A partially transparent surface sample.
+#[derive(Clone, Copy, Debug)]
+struct Frag {
+    sample: u32,
+    z: f32,
+    key: Key,
+    c: Vec3,
+    a: f32,
+}
+
+pub struct ZBuffer {
+    pub s: SampleBuffer,
+    key: Vec<Key>,
+    frags: Vec<Frag>,
+    tiles_x: usize,
+    tile_zmax: Vec<f32>,
+    dirty: Vec<bool>,
+    near: f32,
+    far: f32,
+}
+
+impl ZBuffer {
+    pub fn new(s: SampleBuffer, near: f32, far: f32) -> ZBuffer {
+        let r = s.rect;
+        let tiles_x = (r.width() as i64 + TILE - 1) as usize / TILE as usize;
+        let tiles_y = (r.height() as i64 + TILE - 1) as usize / TILE as usize;
+        let n = s.len();
+        ZBuffer {
+            s,
+            key: vec![(u32::MAX, u64::MAX, u32::MAX); n],
+            frags: Vec::new(),
+            tiles_x,
+            tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
+            dirty: vec![false; tiles_x * tiles_y],
+            near,
+            far,
+        }
+    }
+
+    pub fn rect(&self) -> Rect {
+        self.s.rect
+    }
+
+    /// Pixel range [px0, px1] × [py0, py1] of a raster bound within the buffer.
+    fn pixels(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> Option<(i64, i64, i64, i64)> {
+        let r = self.s.rect;
+        let px0 = (x0.floor() as i64).max(r.x0);
+        let px1 = (x1.floor() as i64).min(r.x1 - 1);
+        let py0 = (y0.floor() as i64).max(r.y0);
+        let py1 = (y1.floor() as i64).min(r.y1 - 1);
+        (px0 <= px1 && py0 <= py1).then_some((px0, px1, py0, py1))
+    }
+
+    /// Does everything in the buffer's part of the bound lie nearer than `zmin`?
+    /// (Then nothing with that bound can win a sample here.)
+    pub fn occluded(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, zmin: f32) -> bool {
+        let Some((px0, px1, py0, py1)) = self.pixels(x0, y0, x1, y1) else {
+            return true;
+        };
+        let r = self.s.rect;
+        let (tx0, tx1) = ((px0 - r.x0) / TILE, (px1 - r.x0) / TILE);
+        let (ty0, ty1) = ((py0 - r.y0) / TILE, (py1 - r.y0) / TILE);
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                let t = ty as usize * self.tiles_x + tx as usize;
+                if self.dirty[t] {
+                    self.tile_zmax[t] = self.tile_max(tx, ty);
+                    self.dirty[t] = false;
+                }
+                if self.tile_zmax[t] >= zmin {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn tile_max(&self, tx: i64, ty: i64) -> f32 {
+        let r = self.s.rect;
+        let spp = self.s.spp;
+        let mut m = f32::NEG_INFINITY;
+        for py in (r.y0 + ty * TILE)..(r.y0 + (ty + 1) * TILE).min(r.y1) {
+            let a = self.s.pixel_index(r.x0 + tx * TILE, py);
+            let b = self.s.pixel_index((r.x0 + (tx + 1) * TILE).min(r.x1) - 1, py) + spp;
+            for &d in &self.s.depth[a..b] {
+                m = m.max(d);
+            }
+        }
+        m
+    }
+
+    /// Samples the micropolygons of `g` (shaded) into the buffer.
+    pub fn sample_grid(&mut self, g: &Grid, smooth: bool, stats: &mut Stats) {
+        let r = self.s.rect;
+        let (rx0, ry0, rx1, ry1) = (r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64);
+        let spp = self.s.spp;
+        let sx = self.s.sx;
+        let sy = spp / sx;
+        let w = r.width();
+        let opaque = g.opacity >= 1.0;
+        let row = g.nu + 1;
+        for j in 0..g.nv {
+            for i in 0..g.nu {
+                let v = [
+                    j * row + i,
+                    j * row + i + 1,
+                    (j + 1) * row + i + 1,
+                    (j + 1) * row + i,
+                ];
+                let xs = v.map(|k| g.x[k]);
+                let ys = v.map(|k| g.y[k]);
+                let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
+                let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
+                let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
+                let qy1 = ys[0].max(ys[1]).max(ys[2]).max(ys[3]);
+                if qx1 < rx0 || qy1 < ry0 || qx0 >= rx1 || qy0 >= ry1 {
+                    continue;
+                }
+                stats.reyes_upolys_sampled += 1;
+                let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
+                let quad = (j * g.nu + i) as u32;
+                for (t, tri) in [[0usize, 1, 2], [0, 2, 3]].iter().enumerate() {
+                    let tx = tri.map(|k| xs[k]);
+                    let ty = tri.map(|k| ys[k]);
+                    let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
+                    // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
+                    if area2 == 0.0 || !area2.is_finite() || (!g.two_sided && area2 > 0.0) {
+                        stats.reyes_upolys_culled += 1;
+                        continue;
+                    }
+                    let tz = tri.map(|k| g.z[v[k]]);
+                    let Some(setup) = TriSetup::new(&tx, &ty, &tz) else {
+                        continue;
+                    };
+                    let key = (g.src, g.path, quad * 2 + t as u32);
+                    let cols = tri.map(|k| g.c[v[k]]);
+                    let Some((px0, px1, py0, py1)) = self.pixels(
+                        tx[0].min(tx[1]).min(tx[2]),
+                        ty[0].min(ty[1]).min(ty[2]),
+                        tx[0].max(tx[1]).max(tx[2]),
+                        ty[0].max(ty[1]).max(ty[2]),
+                    ) else {
+                        continue;
+                    };
+                    for py in py0..=py1 {
+                        let prow = (py - r.y0) as usize;
+                        for px in px0..=px1 {
+                            let base = (prow * w + (px - r.x0) as usize) * spp;
+                            let mut touched = false;
+                            for k in base..base + spp {
+                                let x = px as f64 + f64::from(self.s.ox[k]);
+                                let y = py as f64
+                                    + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
+                                stats.sample_tests += 1;
+                                if !setup.covers(x, y) {
+                                    continue;
+                                }
+                                let z = setup.depth(x, y);
+                                // Hither/yon clip per sample.
+                                if !(z >= self.near && z <= self.far) {
+                                    continue;
+                                }
+                                let cur = self.s.depth[k];
+                                if !(z < cur || (z == cur && key < self.key[k])) {
+                                    continue;
+                                }
+                                let c = if smooth {
+                                    let l = setup.screen_bary(x, y);
+                                    cols[0] * l[0] as f32 + cols[1] * l[1] as f32 + cols[2] * l[2] as f32
+                                } else {
+                                    flat
+                                };
+                                if opaque {
+                                    self.s.depth[k] = z;
+                                    self.key[k] = key;
+                                    self.s.color[k] = c;
+                                    self.s.alpha[k] = 1.0;
+                                    touched = true;
+                                } else {
+                                    self.frags.push(Frag {
+                                        sample: k as u32,
+                                        z,
+                                        key,
+                                        c,
+                                        a: g.opacity,
+                                    });
+                                }
+                            }
+                            if touched {
+                                let t = ((py - r.y0) / TILE) as usize * self.tiles_x
+                                    + ((px - r.x0) / TILE) as usize;
+                                self.dirty[t] = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Composites the transparent fragments (front to back, in front of the opaque
+    /// surface) and counts the samples.
+    pub fn resolve(&mut self, stats: &mut Stats) {
+        stats.samples += self.s.len() as u64;
+        stats.samples_covered += self.s.alpha.iter().filter(|&&a| a > 0.0).count() as u64;
+        if self.frags.is_empty() {
+            return;
+        }
+        self.frags.sort_by(|a, b| {
+            a.sample
+                .cmp(&b.sample)
+                .then(a.z.total_cmp(&b.z))
+                .then(a.key.cmp(&b.key))
+        });
+        let mut i = 0;
+        while i < self.frags.len() {
+            let k = self.frags[i].sample as usize;
+            let opaque_z = self.s.depth[k];
+            let mut acc = Vec3::ZERO;
+            let mut t = 1.0f32;
+            let mut zmin = opaque_z;
+            while i < self.frags.len() && self.frags[i].sample as usize == k {
+                let f = self.frags[i];
+                if f.z < opaque_z {
+                    acc += f.c * (f.a * t);
+                    t *= 1.0 - f.a;
+                    zmin = zmin.min(f.z);
+                }
+                i += 1;
+            }
+            // Behind the fragments: the opaque surface, or the background (alpha 0).
+            self.s.color[k] = acc + self.s.color[k] * t;
+            self.s.alpha[k] = 1.0 - t * (1.0 - self.s.alpha[k]);
+            self.s.depth[k] = zmin;
+        }
+        self.frags.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::SamplePattern;
+
+    /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`.
+    fn lattice_grid(n: usize, off: f64, skew: bool) -> Grid {
+        let mut g = Grid {
+            nu: n,
+            nv: n,
+            x: Vec::new(),
+            y: Vec::new(),
+            z: Vec::new(),
+            p: Vec::new(),
+            n: Vec::new(),
+            uv: Vec::new(),
+            c: Vec::new(),
+            shaded: true,
+            src: 0,
+            path: 1,
+            object: 0,
+            two_sided: true,
+            opacity: 1.0,
+            x0: 0.0,
+            y0: 0.0,
+            x1: n as f64,
+            y1: n as f64,
+            zmin: 1.0,
+        };
+        for j in 0..=n {
+            for i in 0..=n {
+                // Skewed interior vertices still pass through lattice points.
+                let dx = if skew && i > 0 && i < n && j % 2 == 1 { 0.5 } else { 0.0 };
+                g.x.push(i as f64 + off + dx);
+                g.y.push(j as f64 + off);
+                g.z.push(1.0 + 0.01 * (i + j) as f32);
+                g.c.push(Vec3::ONE);
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn every_lattice_sample_is_covered_exactly_once() {
+        // Samples at every quarter pixel; micropolygon edges (vertical, horizontal
+        // and diagonal) run exactly through them.
+        let p = SamplePattern::new(16, 1);
+        let rect = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 8,
+            y1: 8,
+        };
+        for skew in [false, true] {
+            let mut s = SampleBuffer::new(rect, &p, Vec3::ZERO);
+            for k in 0..s.ox.len() {
+                s.ox[k] = ((k % 16) % 4) as f32 * 0.25;
+            }
+            for k in 0..s.oy.len() {
+                s.oy[k] = (k % 4) as f32 * 0.25;
+            }
+            // Split the lattice between two grids sharing a column of vertices.
+            let mut zb = ZBuffer::new(s, 0.1, 100.0);
+            let mut count = vec![0u32; zb.s.len()];
+            let g = lattice_grid(8, 0.0, skew);
+            let mut st = Stats::default();
+            // Count coverage: sample each micropolygon triangle separately by giving
+            // every grid the farthest possible depth order check disabled.
+            for j in 0..g.nv {
+                for i in 0..g.nu {
+                    let mut one = lattice_grid(8, 0.0, skew);
+                    one.nu = 1;
+                    one.nv = 1;
+                    let row = g.nu + 1;
+                    let v = [j * row + i, j * row + i + 1, (j + 1) * row + i, (j + 1) * row + i + 1];
+                    one.x = v.iter().map(|&k| g.x[k]).collect();
+                    one.y = v.iter().map(|&k| g.y[k]).collect();
+                    one.z = vec![1.0; 4];
+                    one.c = vec![Vec3::ONE; 4];
+                    one.path = (j * g.nu + i) as u64;
+                    zb.s.depth.fill(f32::INFINITY);
+                    zb.s.alpha.fill(0.0);
+                    zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
+                    zb.sample_grid(&one, true, &mut st);
+                    for k in 0..count.len() {
+                        if zb.s.alpha[k] > 0.0 {
+                            count[k] += 1;
+                        }
+                    }
+                }
+            }
+            for (k, &c) in count.iter().enumerate() {
+                assert_eq!(c, 1, "skew {skew}: sample {k} at {:?} covered {c}×", zb.s.position(k));
+            }
+        }
+    }
+
+    #[test]
+    fn transparent_fragments_composite_front_to_back() {
+        let p = SamplePattern::new(1, 1);
+        let rect = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 2,
+            y1: 2,
+        };
+        let s = SampleBuffer::new(rect, &p, Vec3::ZERO);
+        let mut zb = ZBuffer::new(s, 0.1, 100.0);
+        let mut st = Stats::default();
+        let mut back = lattice_grid(2, -0.5, false);
+        back.nu = 1;
+        back.nv = 1;
+        back.x = vec![-1.0, 3.0, -1.0, 3.0];
+        back.y = vec![-1.0, -1.0, 3.0, 3.0];
+        back.z = vec![5.0; 4];
+        back.c = vec![Vec3::new(0.0, 0.0, 1.0); 4];
+        let mut front = back.clone();
+        front.z = vec![2.0; 4];
+        front.c = vec![Vec3::new(1.0, 0.0, 0.0); 4];
+        front.opacity = 0.25;
+        front.path = 2;
+        // Order must not matter.
+        zb.sample_grid(&front, true, &mut st);
+        zb.sample_grid(&back, true, &mut st);
+        zb.resolve(&mut st);
+        let c = zb.s.color[0];
+        assert!((c.x - 0.25).abs() < 1e-6 && (c.z - 0.75).abs() < 1e-6, "{c:?}");
+        assert_eq!(zb.s.alpha[0], 1.0);
+        assert_eq!(zb.s.depth[0], 2.0);
+    }
+}
