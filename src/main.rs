@@ -46,7 +46,7 @@ struct RenderArgs {
     #[arg(long)]
     samples: Option<u32>,
     /// Override [render] hider.
-    #[arg(long, value_parser = ["reference", "reyes"])]
+    #[arg(long, value_parser = ["scanline", "reference", "reyes"])]
     hider: Option<String>,
     /// Override [image] seed.
     #[arg(long)]
@@ -81,6 +81,12 @@ struct RenderArgs {
     /// Override [render] bucket_size.
     #[arg(long)]
     bucket_size: Option<u32>,
+    /// Scan-line hider: disable depth coherence (for measurement; same image).
+    #[arg(long)]
+    no_depth_coherence: bool,
+    /// Scan-line hider: disable invisibility coherence (for measurement; same image).
+    #[arg(long)]
+    no_invisibility_coherence: bool,
     /// Print stage times and counts to stderr.
     #[arg(long)]
     stats: bool,
@@ -229,6 +235,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
             return Err(usage(format!("--bucket-size must be in 1..=4096, got {b}")));
         }
         scene.render.bucket_size = b;
+    }
+    if a.no_depth_coherence {
+        scene.render.depth_coherence = false;
+    }
+    if a.no_invisibility_coherence {
+        scene.render.invisibility_coherence = false;
     }
     let crop = a.crop.as_deref().map(parse_crop).transpose()?;
     let load_time = t0.elapsed();

@@ -32,15 +32,19 @@ pub enum HiderKind {
     Reference,
     /// Reyes: bound/split/dice into shaded micropolygon grids, bucketed z-buffer.
     Reyes,
+    /// Scan-line engine of Foley et al. §15.6 (edge, active-edge and polygon tables,
+    /// depth and invisibility coherence): the default.
+    Scanline,
 }
 
 impl HiderKind {
-    pub const NAMES: &'static [&'static str] = &["reference", "reyes"];
+    pub const NAMES: &'static [&'static str] = &["scanline", "reference", "reyes"];
 
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "reference" => Some(HiderKind::Reference),
             "reyes" => Some(HiderKind::Reyes),
+            "scanline" => Some(HiderKind::Scanline),
             _ => None,
         }
     }
@@ -95,12 +99,16 @@ pub struct RenderSettings {
     /// Reyes: skip grids hidden behind what a bucket already holds (no effect on
     /// the picture; off only to measure it).
     pub occlusion_culling: bool,
+    /// Scan-line hider: reuse the previous sub-scanline's depth order (Romney).
+    pub depth_coherence: bool,
+    /// Scan-line hider: skip polygons hidden on the previous sub-scanline (Crocker).
+    pub invisibility_coherence: bool,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {
-            hider: HiderKind::Reference,
+            hider: HiderKind::Scanline,
             shading_rate: 1.0,
             flatness: 0.5,
             bucket_size: 16,
@@ -108,6 +116,8 @@ impl Default for RenderSettings {
             patch_dice: 16,
             reyes_smooth: true,
             occlusion_culling: true,
+            depth_coherence: true,
+            invisibility_coherence: true,
         }
     }
 }
@@ -168,18 +178,6 @@ impl Scene {
             .map(|o| match &o.shape {
                 Shape::Mesh(m) => m.bytes(),
                 Shape::Patches(p) => std::mem::size_of_val(p.as_slice()),
-            })
-            .sum()
-    }
-
-    /// Total number of triangles the triangle hiders will see (patches diced uniformly).
-    pub fn triangle_count(&self) -> usize {
-        let d = self.render.patch_dice as usize;
-        self.objects
-            .iter()
-            .map(|o| match &o.shape {
-                Shape::Mesh(m) => m.indices.len(),
-                Shape::Patches(p) => p.len() * d * d * 2,
             })
             .sum()
     }

@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::filter::FilterKind;
 use crate::geometry::bicubic::{Basis, BezierPatch};
 use crate::geometry::mesh::TriangleMesh;
-use crate::shading::{Light, LightKind, Material, Shader};
+use crate::shading::{Interpolation, Light, LightKind, Material, Shader};
 
 /// A finite number (integer or float in the file).
 #[derive(Clone, Copy, Debug)]
@@ -90,6 +90,8 @@ struct RawRender {
     patch_dice: Option<Spanned<i64>>,
     reyes_interpolation: Option<Spanned<String>>,
     occlusion_culling: Option<bool>,
+    depth_coherence: Option<bool>,
+    invisibility_coherence: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -132,6 +134,9 @@ struct RawMaterial {
     exponent: Option<Spanned<Num>>,
     specular_color: Option<Spanned<V3>>,
     opacity: Option<Spanned<Num>>,
+    shading: Option<Spanned<String>>,
+    checker_scale: Option<Spanned<Num>>,
+    color2: Option<Spanned<V3>>,
 }
 
 #[derive(Deserialize)]
@@ -375,12 +380,16 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
                 other => {
                     return Err(c.err(
                         s.span(),
-                        format!("unknown reyes_interpolation \"{other}\" (expected smooth or flat)"),
+                        format!(
+                            "unknown reyes_interpolation \"{other}\" (expected smooth or flat)"
+                        ),
                     ))
                 }
             },
         },
         occlusion_culling: r.occlusion_culling.unwrap_or(d.occlusion_culling),
+        depth_coherence: r.depth_coherence.unwrap_or(d.depth_coherence),
+        invisibility_coherence: r.invisibility_coherence.unwrap_or(d.invisibility_coherence),
     })
 }
 
@@ -492,10 +501,24 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
         None | Some(("plastic", _)) => Shader::Plastic,
         Some(("matte", _)) => Shader::Matte,
         Some(("constant", _)) => Shader::Constant,
+        Some(("checker", _)) => Shader::Checker,
         Some((other, span)) => {
             return Err(c.err(
                 span,
-                format!("unknown shader \"{other}\" (expected one of constant, matte, plastic)"),
+                format!(
+                    "unknown shader \"{other}\" (expected one of constant, matte, plastic, checker)"
+                ),
+            ))
+        }
+    };
+    let interpolation = match r.shading.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+        None => d.interpolation,
+        Some(("phong", _)) => Interpolation::Phong,
+        Some(("gouraud", _)) => Interpolation::Gouraud,
+        Some((other, span)) => {
+            return Err(c.err(
+                span,
+                format!("unknown shading \"{other}\" (expected phong or gouraud)"),
             ))
         }
     };
@@ -526,6 +549,9 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
                 v
             }
         },
+        interpolation,
+        checker_scale: positive(c, &r.checker_scale, "checker_scale", d.checker_scale, false)?,
+        color2: color(c, &r.color2, "color2", d.color2)?,
     })
 }
 

@@ -138,9 +138,13 @@ impl Layout {
     fn range(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> Option<Range> {
         let (r, m, b) = (self.rect, self.margin, self.size);
         let bx0 = (x0.floor() as i64 - r.x0 - m).div_euclid(b).max(0);
-        let bx1 = (x1.floor() as i64 - r.x0 + m).div_euclid(b).min(self.nbx - 1);
+        let bx1 = (x1.floor() as i64 - r.x0 + m)
+            .div_euclid(b)
+            .min(self.nbx - 1);
         let by0 = (y0.floor() as i64 - r.y0 - m).div_euclid(b).max(0);
-        let by1 = (y1.floor() as i64 - r.y0 + m).div_euclid(b).min(self.nby - 1);
+        let by1 = (y1.floor() as i64 - r.y0 + m)
+            .div_euclid(b)
+            .min(self.nby - 1);
         (bx0 <= bx1 && by0 <= by1).then_some(Range { bx0, bx1, by0, by1 })
     }
 
@@ -255,7 +259,9 @@ fn run(
     let idx = |bx: i64, by: i64| (by * layout.nbx + bx) as usize;
     let prim_range = |p: &Prim| -> Option<(Range, f32, Option<super::prim::Bound>)> {
         match p.bound(&view) {
-            Some(b) => layout.range(b.x0, b.y0, b.x1, b.y1).map(|rg| (rg, b.zmin, Some(b))),
+            Some(b) => layout
+                .range(b.x0, b.y0, b.x1, b.y1)
+                .map(|rg| (rg, b.zmin, Some(b))),
             None => Some((layout.all(), f32::NEG_INFINITY, None)),
         }
     };

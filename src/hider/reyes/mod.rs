@@ -134,7 +134,8 @@ impl ReyesHider {
                     }
                 }
                 Shape::Mesh(mesh) => {
-                    let cam: Vec<Vec3> = mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
+                    let cam: Vec<Vec3> =
+                        mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
                     for (ti, t) in mesh.indices.iter().enumerate() {
                         let [a, b, c] = t.map(|i| cam[i as usize]);
                         add(

@@ -104,7 +104,11 @@ impl View<'_> {
             prev = r;
         }
         let n = (len / self.side).ceil();
-        Some(if n.is_finite() { n.clamp(1.0, 1e6) as u32 } else { 1_000_000 })
+        Some(if n.is_finite() {
+            n.clamp(1.0, 1e6) as u32
+        } else {
+            1_000_000
+        })
     }
 }
 
@@ -249,8 +253,14 @@ pub enum Decision {
     Cull,
     /// Still spanning the eye plane after the eye-split limit.
     EyeDrop,
-    Split { dir: Dir, eye: bool },
-    Dice { nu: u32, nv: u32 },
+    Split {
+        dir: Dir,
+        eye: bool,
+    },
+    Dice {
+        nu: u32,
+        nv: u32,
+    },
 }
 
 /// A piece of a source primitive: its camera-space patch over the sub-domain `dom`,

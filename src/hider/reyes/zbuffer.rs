@@ -110,7 +110,10 @@ impl ZBuffer {
         let mut m = f32::NEG_INFINITY;
         for py in (r.y0 + ty * TILE)..(r.y0 + (ty + 1) * TILE).min(r.y1) {
             let a = self.s.pixel_index(r.x0 + tx * TILE, py);
-            let b = self.s.pixel_index((r.x0 + (tx + 1) * TILE).min(r.x1) - 1, py) + spp;
+            let b = self
+                .s
+                .pixel_index((r.x0 + (tx + 1) * TILE).min(r.x1) - 1, py)
+                + spp;
             for &d in &self.s.depth[a..b] {
                 m = m.max(d);
             }
@@ -151,7 +154,8 @@ impl ZBuffer {
                 for (t, tri) in [[0usize, 1, 2], [0, 2, 3]].iter().enumerate() {
                     let tx = tri.map(|k| xs[k]);
                     let ty = tri.map(|k| ys[k]);
-                    let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
+                    let area2 =
+                        (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
                     // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
                     if area2 == 0.0 || !area2.is_finite() || (!g.two_sided && area2 > 0.0) {
                         stats.reyes_upolys_culled += 1;
@@ -178,8 +182,8 @@ impl ZBuffer {
                             let mut touched = false;
                             for k in base..base + spp {
                                 let x = px as f64 + f64::from(self.s.ox[k]);
-                                let y = py as f64
-                                    + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
+                                let y =
+                                    py as f64 + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
                                 stats.sample_tests += 1;
                                 if !setup.covers(x, y) {
                                     continue;
@@ -195,7 +199,9 @@ impl ZBuffer {
                                 }
                                 let c = if smooth {
                                     let l = setup.screen_bary(x, y);
-                                    cols[0] * l[0] as f32 + cols[1] * l[1] as f32 + cols[2] * l[2] as f32
+                                    cols[0] * l[0] as f32
+                                        + cols[1] * l[1] as f32
+                                        + cols[2] * l[2] as f32
                                 } else {
                                     flat
                                 };
@@ -298,7 +304,11 @@ mod tests {
         for j in 0..=n {
             for i in 0..=n {
                 // Skewed interior vertices still pass through lattice points.
-                let dx = if skew && i > 0 && i < n && j % 2 == 1 { 0.5 } else { 0.0 };
+                let dx = if skew && i > 0 && i < n && j % 2 == 1 {
+                    0.5
+                } else {
+                    0.0
+                };
                 g.x.push(i as f64 + off + dx);
                 g.y.push(j as f64 + off);
                 g.z.push(1.0 + 0.01 * (i + j) as f32);
@@ -340,7 +350,12 @@ mod tests {
                     one.nu = 1;
                     one.nv = 1;
                     let row = g.nu + 1;
-                    let v = [j * row + i, j * row + i + 1, (j + 1) * row + i, (j + 1) * row + i + 1];
+                    let v = [
+                        j * row + i,
+                        j * row + i + 1,
+                        (j + 1) * row + i,
+                        (j + 1) * row + i + 1,
+                    ];
                     one.x = v.iter().map(|&k| g.x[k]).collect();
                     one.y = v.iter().map(|&k| g.y[k]).collect();
                     one.z = vec![1.0; 4];
@@ -358,7 +373,12 @@ mod tests {
                 }
             }
             for (k, &c) in count.iter().enumerate() {
-                assert_eq!(c, 1, "skew {skew}: sample {k} at {:?} covered {c}×", zb.s.position(k));
+                assert_eq!(
+                    c,
+                    1,
+                    "skew {skew}: sample {k} at {:?} covered {c}×",
+                    zb.s.position(k)
+                );
             }
         }
     }
@@ -392,7 +412,10 @@ mod tests {
         zb.sample_grid(&back, true, &mut st);
         zb.resolve(&mut st);
         let c = zb.s.color[0];
-        assert!((c.x - 0.25).abs() < 1e-6 && (c.z - 0.75).abs() < 1e-6, "{c:?}");
+        assert!(
+            (c.x - 0.25).abs() < 1e-6 && (c.z - 0.75).abs() < 1e-6,
+            "{c:?}"
+        );
         assert_eq!(zb.s.alpha[0], 1.0);
         assert_eq!(zb.s.depth[0], 2.0);
     }
