@@ -61,3 +61,30 @@ pub fn files_in(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// sRGB-encoded PSNR (dB) between two same-sized linear RGBA images (RGB only),
+/// as `../shared/peers/compare.py` measures PNGs.
+pub fn psnr_srgb(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let enc = |c: f32| {
+        let c = f64::from(c.clamp(0.0, 1.0));
+        if c <= 0.003_130_8 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        }
+    };
+    let mut se = 0.0;
+    for (p, q) in a.iter().zip(b) {
+        for c in 0..3 {
+            let d = enc(p[c]) - enc(q[c]);
+            se += d * d;
+        }
+    }
+    let mse = se / (a.len() * 3) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (1.0 / mse).log10()
+    }
+}

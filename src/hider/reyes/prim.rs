@@ -44,7 +44,7 @@ use crate::geometry::bicubic::BezierPatch;
 /// Most segments a frozen edge may have (√ of the default grid size).
 pub const MAX_EDGE: u32 = 16;
 /// Splits allowed while a primitive spans the eye plane (RenderMan's eyesplits).
-pub const EYE_SPLIT_LIMIT: u32 = 10;
+pub const EYE_SPLIT_LIMIT: u32 = 16;
 /// Hard limit on split depth; guarantees termination on pathological input.
 pub const MAX_DEPTH: u32 = 48;
 
@@ -94,7 +94,8 @@ impl View<'_> {
         let mut len = 0.0;
         let mut prev = (0.0, 0.0);
         for (k, q) in p.iter().enumerate() {
-            if !(-q.z >= self.eye_d) {
+            // NaN-safe: a NaN depth is not projectable either.
+            if (-q.z).is_nan() || -q.z < self.eye_d {
                 return None;
             }
             let r = self.proj.camera_to_raster(*q);
@@ -351,15 +352,40 @@ impl Prim {
         }
     }
 
-    /// Raster bound of the control hull; `None` if it reaches the eye plane.
+    /// Points whose convex hull contains everything this piece can dice into: the
+    /// patch's control points plus its edges' endpoints and frozen edge curves.
+    /// Snapped boundary vertices lie on frozen edges whose vertex cuts need not
+    /// match the patch's parametric splits, so they may fall slightly outside the
+    /// patch hull; the bound must still hold them, or a bucket would miss them.
+    /// A child's hull set lies inside its parent's, so bounds only shrink.
+    pub fn hull(&self) -> ([Vec3; 40], usize) {
+        let mut pts = [Vec3::ZERO; 40];
+        pts[..16].copy_from_slice(&self.patch.cp);
+        let mut n = 16;
+        for e in &self.edges {
+            pts[n] = e.a;
+            pts[n + 1] = e.b;
+            n += 2;
+            if e.frozen {
+                pts[n..n + 4].copy_from_slice(&e.cp);
+                n += 4;
+            }
+        }
+        (pts, n)
+    }
+
+    /// Raster bound of [`Prim::hull`]; `None` if it reaches the eye plane.
     pub fn bound(&self, view: &View) -> Option<Bound> {
-        hull_bound(view, &self.patch.cp)
+        let (pts, n) = self.hull();
+        hull_bound(view, &pts[..n])
     }
 
     /// The split/dice decision. A pure function of the primitive (so every strip
     /// that meets it decides alike); freezes the edges that are fine as a side effect.
     pub fn decide(&mut self, view: &View, frustum: &Frustum, max_grid: u32) -> Decision {
-        if frustum.outside(&self.patch.cp) {
+        // (Freezing below only adds points already in this set.)
+        let (pts, n) = self.hull();
+        if frustum.outside(&pts[..n]) {
             return Decision::Cull;
         }
         // Freeze fine edges first, so that a fine edge is never cut at a midpoint.
@@ -376,7 +402,7 @@ impl Prim {
                 rates[k] = r;
             }
         }
-        let projectable = self.patch.cp.iter().all(|p| -p.z >= view.eye_d);
+        let projectable = pts[..n].iter().all(|p| -p.z >= view.eye_d);
         if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
             return Decision::EyeDrop;
         }
@@ -384,31 +410,24 @@ impl Prim {
             // Pathological (e.g. NaN control points): give up on this piece.
             return Decision::Cull;
         }
+        if !projectable {
+            // Eye split: halve the longer side (camera-space chords) so the piece
+            // shrinks in both directions until it is in front of the eye plane or
+            // outside the frustum. Cutting non-fine edges at midpoints is always
+            // allowed, so this keeps the edge guarantees.
+            let c = &self.patch.cp;
+            let d_s = (c[3] - c[0]).length() + (c[15] - c[12]).length();
+            let d_t = (c[12] - c[0]).length() + (c[15] - c[3]).length();
+            let dir = if d_s >= d_t { Dir::S } else { Dir::T };
+            return Decision::Split { dir, eye: true };
+        }
         // An edge that is not fine must be cut: split across the worst one.
         let worst = (0..4)
             .filter(|&k| !self.edges[k].frozen)
             .max_by_key(|&k| (rates[k], std::cmp::Reverse(k)));
         if let Some(k) = worst {
             let dir = if k % 2 == 0 { Dir::S } else { Dir::T };
-            return Decision::Split {
-                dir,
-                eye: !projectable,
-            };
-        }
-        if !projectable {
-            // Fine edges but a bulge behind the eye plane: split the longer side.
-            let (lo, hi) = self.patch.bound();
-            let ext = hi - lo;
-            let d_s = (self.patch.cp[3] - self.patch.cp[0]).length()
-                + (self.patch.cp[15] - self.patch.cp[12]).length();
-            let d_t = (self.patch.cp[12] - self.patch.cp[0]).length()
-                + (self.patch.cp[15] - self.patch.cp[3]).length();
-            let dir = if d_s >= d_t || ext.max_element() == 0.0 {
-                Dir::S
-            } else {
-                Dir::T
-            };
-            return Decision::Split { dir, eye: true };
+            return Decision::Split { dir, eye: false };
         }
         // Interior rates from every row and column of the control net.
         let mut row_len = [0u32; 4];
@@ -516,7 +535,7 @@ pub fn hull_bound(view: &View, pts: &[Vec3]) -> Option<Bound> {
     };
     for p in pts {
         let d = -p.z;
-        if !(d >= view.eye_d) {
+        if d.is_nan() || d < view.eye_d {
             return None;
         }
         let (x, y) = view.proj.camera_to_raster(*p);

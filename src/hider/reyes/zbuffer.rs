@@ -190,7 +190,7 @@ impl ZBuffer {
                                 }
                                 let z = setup.depth(x, y);
                                 // Hither/yon clip per sample.
-                                if !(z >= self.near && z <= self.far) {
+                                if z.is_nan() || z < self.near || z > self.far {
                                     continue;
                                 }
                                 let cur = self.s.depth[k];

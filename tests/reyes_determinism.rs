@@ -1,0 +1,87 @@
+//! Reyes: the image is bit-identical for any bucket size, strip height and thread
+//! count (acceptance 3), including partially transparent surfaces.
+
+mod common;
+
+use glam::Vec3;
+use scanrender::geometry::mesh::TriangleMesh;
+use scanrender::scene::{HiderKind, Object, Shape};
+use scanrender::shading::Material;
+use scanrender::sink::MemorySink;
+use scanrender::{render, RenderOptions, Scene};
+
+fn scene() -> Scene {
+    let mut s = Scene::load(&common::root().join("scenes/teapot-patches.toml")).unwrap();
+    s.image.width = 83;
+    s.image.height = 61;
+    s.image.samples = 4;
+    s.render.hider = HiderKind::Reyes;
+    // A half-transparent quad (two triangles) across the teapot.
+    s.materials.push(Material {
+        opacity: 0.5,
+        color: Vec3::new(0.2, 0.4, 1.0),
+        ..Material::default_named("glass")
+    });
+    let mesh = TriangleMesh {
+        positions: vec![
+            Vec3::new(-2.5, 0.5, 2.0),
+            Vec3::new(1.0, 0.5, 2.5),
+            Vec3::new(1.0, 2.5, 2.5),
+            Vec3::new(-2.5, 2.5, 2.0),
+        ],
+        normals: None,
+        uvs: None,
+        indices: vec![[0, 1, 2], [0, 2, 3]],
+    };
+    s.objects.push(Object {
+        name: "glass".into(),
+        shape: Shape::Mesh(mesh),
+        material: s.materials.len() - 1,
+        two_sided: true,
+    });
+    s
+}
+
+fn bits(scene: &Scene, threads: usize) -> Vec<u32> {
+    let mut sink = MemorySink::default();
+    render(
+        scene,
+        &RenderOptions {
+            threads,
+            crop: None,
+        },
+        &mut sink,
+    )
+    .unwrap();
+    sink.rgba
+        .iter()
+        .flatten()
+        .chain(&sink.z)
+        .map(|v| v.to_bits())
+        .collect()
+}
+
+#[test]
+fn bucket_size_strips_and_threads_do_not_change_a_bit() {
+    let base = scene();
+    let want = bits(&base, 1);
+    assert!(want.iter().any(|&b| b != want[0]), "image is not blank");
+    for (threads, strip, bucket) in [(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)] {
+        let mut s = base.clone();
+        s.render.strip_height = strip;
+        s.render.bucket_size = bucket;
+        assert!(
+            bits(&s, threads) == want,
+            "threads {threads}, strip {strip}, bucket {bucket} changed the image"
+        );
+    }
+}
+
+#[test]
+fn occlusion_culling_does_not_change_a_bit() {
+    let base = scene();
+    let want = bits(&base, 2);
+    let mut s = base.clone();
+    s.render.occlusion_culling = false;
+    assert!(bits(&s, 2) == want);
+}
