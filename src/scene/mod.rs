@@ -30,17 +30,20 @@ pub const MAX_IMAGE_SIDE: u32 = 1 << 20;
 pub enum HiderKind {
     /// Brute-force per-sample z-buffer over triangles: the correctness oracle.
     Reference,
+    /// Reyes: bound/split/dice into shaded micropolygon grids, bucketed z-buffer.
+    Reyes,
     /// Scan-line engine of Foley et al. §15.6 (edge, active-edge and polygon tables,
     /// depth and invisibility coherence): the default.
     Scanline,
 }
 
 impl HiderKind {
-    pub const NAMES: &'static [&'static str] = &["scanline", "reference"];
+    pub const NAMES: &'static [&'static str] = &["scanline", "reference", "reyes"];
 
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "reference" => Some(HiderKind::Reference),
+            "reyes" => Some(HiderKind::Reyes),
             "scanline" => Some(HiderKind::Scanline),
             _ => None,
         }
@@ -89,6 +92,13 @@ pub struct RenderSettings {
     pub bucket_size: u32,
     /// Rows per output strip.
     pub strip_height: u32,
+    /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
+    pub patch_dice: u32,
+    /// Reyes: Gouraud (`true`, "smooth") or flat colour per micropolygon.
+    pub reyes_smooth: bool,
+    /// Reyes: skip grids hidden behind what a bucket already holds (no effect on
+    /// the picture; off only to measure it).
+    pub occlusion_culling: bool,
     /// Scan-line hider: reuse the previous sub-scanline's depth order (Romney).
     pub depth_coherence: bool,
     /// Scan-line hider: skip polygons hidden on the previous sub-scanline (Crocker).
@@ -103,6 +113,9 @@ impl Default for RenderSettings {
             flatness: 0.5,
             bucket_size: 16,
             strip_height: 16,
+            patch_dice: 16,
+            reyes_smooth: true,
+            occlusion_culling: true,
             depth_coherence: true,
             invisibility_coherence: true,
         }

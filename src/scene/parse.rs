@@ -87,6 +87,9 @@ struct RawRender {
     flatness: Option<Spanned<Num>>,
     bucket_size: Option<Spanned<i64>>,
     strip_height: Option<Spanned<i64>>,
+    patch_dice: Option<Spanned<i64>>,
+    reyes_interpolation: Option<Spanned<String>>,
+    occlusion_culling: Option<bool>,
     depth_coherence: Option<bool>,
     invisibility_coherence: Option<bool>,
 }
@@ -130,6 +133,7 @@ struct RawMaterial {
     roughness: Option<Spanned<Num>>,
     exponent: Option<Spanned<Num>>,
     specular_color: Option<Spanned<V3>>,
+    opacity: Option<Spanned<Num>>,
     shading: Option<Spanned<String>>,
     checker_scale: Option<Spanned<Num>>,
     color2: Option<Spanned<V3>>,
@@ -360,6 +364,30 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
             65536,
             i64::from(d.strip_height),
         )? as u32,
+        patch_dice: int_in(
+            c,
+            &r.patch_dice,
+            "patch_dice",
+            1,
+            256,
+            i64::from(d.patch_dice),
+        )? as u32,
+        reyes_smooth: match &r.reyes_interpolation {
+            None => d.reyes_smooth,
+            Some(s) => match s.get_ref().as_str() {
+                "smooth" => true,
+                "flat" => false,
+                other => {
+                    return Err(c.err(
+                        s.span(),
+                        format!(
+                            "unknown reyes_interpolation \"{other}\" (expected smooth or flat)"
+                        ),
+                    ))
+                }
+            },
+        },
+        occlusion_culling: r.occlusion_culling.unwrap_or(d.occlusion_culling),
         depth_coherence: r.depth_coherence.unwrap_or(d.depth_coherence),
         invisibility_coherence: r.invisibility_coherence.unwrap_or(d.invisibility_coherence),
     })
@@ -511,6 +539,16 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
         ks: positive(c, &r.ks, "ks", d.ks, true)?,
         exponent,
         specular_color: color(c, &r.specular_color, "specular_color", d.specular_color)?,
+        opacity: match &r.opacity {
+            None => d.opacity,
+            Some(o) => {
+                let v = positive(c, &r.opacity, "opacity", 1.0, true)?;
+                if v > 1.0 {
+                    return Err(c.err(o.span(), format!("opacity must be in [0, 1], got {v}")));
+                }
+                v
+            }
+        },
         interpolation,
         checker_scale: positive(c, &r.checker_scale, "checker_scale", d.checker_scale, false)?,
         color2: color(c, &r.color2, "color2", d.color2)?,
