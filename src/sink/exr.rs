@@ -267,7 +267,7 @@ impl<'w, W: ChunksWriter> Compressor<'w, W> {
 impl Sink for ExrSink {
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         let (partial, file) = PartialFile::create(&self.path)?;
-        let (tx, rx) = sync_channel::<Strip>(1);
+        let (tx, rx) = sync_channel::<Strip>(0);
         let (half, compression) = (self.half, self.compression);
         let info = info.clone();
         let worker = std::thread::Builder::new()

@@ -38,11 +38,11 @@ use aet::ActiveEdges;
 use span::{SpanWalk, EXACT, NONE};
 use tables::{EdgeTable, PolyTable};
 
-/// Upper bound on the samples of one tile. Each costs ~40 bytes with the filter's
-/// weights; 128 Ki samples (~5 MB) keeps the filter's three-row working set in
-/// cache and bounds the memory of wide tiles on very wide images. At 4096 pixels and
-/// 4 samples that is strips of three ~1800-pixel tiles.
-pub const MAX_TILE_SAMPLES: usize = 1 << 17;
+/// Upper bound on the samples of one tile. Each costs ~24 bytes in the sample
+/// buffer plus ~32 bytes per stratum-row pixel in the filter's scratch; 32 Ki samples
+/// (~2 MB a thread) keeps that in cache and bounds the memory of wide tiles on very
+/// wide images (at 4 samples and 16-row strips: tiles of ~450 pixels).
+pub const MAX_TILE_SAMPLES: usize = 1 << 15;
 
 /// Which coherences the engine uses (neither changes the image).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
