@@ -276,15 +276,24 @@ impl<'a> PatchScan<'a> {
     }
 
     /// Files a piece in the table, or drops it if it cannot be visible in the region.
+    ///
+    /// The bound is that of the control hull *and* the drawn corners: a corner snapped
+    /// onto a chord can lie up to tol/2 outside the piece's own hull (it is on the
+    /// chord, not on the curve), and every vertex the piece's descendants draw lies in
+    /// the convex hull of the two (their control points are in this hull, their
+    /// snapped vertices on chords between these corners). Bounding the hull alone
+    /// culled pieces whose drawn quad still reached into the region, leaving holes.
     fn push(&mut self, mut piece: Piece) {
         let near = f64::from(self.proj.near);
         let far = f64::from(self.proj.far);
-        let c = &piece.cp.cp;
-        if c.iter().all(|p| -p.z < near) || c.iter().all(|p| -p.z > far) {
+        let mut pts = [DVec3::ZERO; 20];
+        pts[..16].copy_from_slice(&piece.cp.cp);
+        pts[16..].copy_from_slice(&piece.corner);
+        if pts.iter().all(|p| -p.z < near) || pts.iter().all(|p| -p.z > far) {
             self.stats.culled += 1;
             return;
         }
-        let projected: Option<Vec<DVec2>> = c.iter().map(|&p| self.raster(p)).collect();
+        let projected: Option<Vec<DVec2>> = pts.iter().map(|&p| self.raster(p)).collect();
         match projected {
             Some(r) => {
                 let (mut x0, mut y0, mut x1, mut y1) = (
@@ -310,7 +319,7 @@ impl<'a> PatchScan<'a> {
             None => {
                 // Crosses the near plane: cull against the side planes of the view
                 // in camera space, else keep it at the top of the table.
-                if self.outside_sides(c) {
+                if self.outside_sides(&pts) {
                     self.stats.culled += 1;
                     return;
                 }
@@ -328,7 +337,7 @@ impl<'a> PatchScan<'a> {
 
     /// Is the hull wholly beyond one of the four side planes of the region's view
     /// pyramid (tested on the raster mapping, which is linear in x/d and y/d)?
-    fn outside_sides(&self, c: &[DVec3; 16]) -> bool {
+    fn outside_sides(&self, c: &[DVec3]) -> bool {
         let [rx0, ry0, rx1, ry1] = self.region;
         // Raster x = cx + k·x/d > rx1  ⇔  cx·d + k·x − rx1·d > 0 for d > 0; the
         // expression is linear in the point, so it is valid for points behind the
