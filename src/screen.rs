@@ -372,12 +372,20 @@ fn clip(poly: &[(DVec3, [f32; 3])], dist: impl Fn(DVec3) -> f64) -> Vec<(DVec3, 
             out.push((a, ba));
         }
         if (da >= 0.0) != (db >= 0.0) {
-            let t = da / (da - db);
+            // Interpolate from the lexicographically smaller end, so that the two
+            // triangles sharing this edge (which see it in opposite directions) get
+            // the same crossing point to the bit: no crack along the near plane.
+            let ((p, bp, dp), (q, bq, dq)) = if (b.x, b.y, b.z) < (a.x, a.y, a.z) {
+                ((b, bb, db), (a, ba, da))
+            } else {
+                ((a, ba, da), (b, bb, db))
+            };
+            let t = dp / (dp - dq);
             let tf = t as f32;
             let lerp = |u: f32, v: f32| u + (v - u) * tf;
             out.push((
-                a.lerp(b, t),
-                [lerp(ba[0], bb[0]), lerp(ba[1], bb[1]), lerp(ba[2], bb[2])],
+                p.lerp(q, t),
+                [lerp(bp[0], bq[0]), lerp(bp[1], bq[1]), lerp(bp[2], bq[2])],
             ));
         }
     }
