@@ -294,6 +294,10 @@ struct Progress<'a> {
 }
 
 impl Sink for Progress<'_> {
+    fn encoder(&self) -> Option<scanrender::sink::StripEncoder> {
+        self.inner.encoder()
+    }
+
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         if self.show {
             let bar = ProgressBar::new(u64::from(info.height));

@@ -27,7 +27,7 @@ use crate::hider::{
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PatchTable, PrimTable, StripPrims, WorldTriangles};
-use crate::sink::{ImageInfo, Sink};
+use crate::sink::{ImageInfo, Sink, StripEncoder};
 use crate::stats::Stats;
 
 /// How to run a render (everything that does not change the picture, plus the crop).
@@ -116,15 +116,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         table: &table,
         projection: &projection,
     };
-    let job = StripJob {
-        ctx: &ctx,
-        patches: &patches,
-        hider: hider.as_ref(),
-        filter: &filter,
-        pattern,
-        window,
-    };
-
     sink.begin(&ImageInfo {
         width: window.width() as u32,
         height: window.height() as u32,
@@ -132,6 +123,16 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         full_height: h,
         origin: (window.x0 as u32, window.y0 as u32),
     })?;
+    let encoder = sink.encoder();
+    let job = StripJob {
+        ctx: &ctx,
+        encoder: encoder.as_ref(),
+        patches: &patches,
+        hider: hider.as_ref(),
+        filter: &filter,
+        pattern,
+        window,
+    };
 
     let threads = if opts.threads == 0 {
         rayon::current_num_threads().max(1)
@@ -279,6 +280,7 @@ impl Activator {
 /// What every strip worker shares.
 struct StripJob<'a> {
     ctx: &'a HiderContext<'a>,
+    encoder: Option<&'a StripEncoder>,
     patches: &'a PatchTable,
     hider: &'a dyn Hider,
     filter: &'a Filter,
@@ -331,13 +333,21 @@ impl StripJob<'_> {
         self.hider
             .render_strip(&ctx, &frame, &all, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
-        let strip = Strip {
+        let mut strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,
             width: w as u32,
             rows: rows as u32,
             rgba: out.rgba,
             z: out.z,
+            encoded: Vec::new(),
         };
+        if let Some(encode) = self.encoder {
+            let te = Instant::now();
+            strip.encoded = encode(&strip);
+            strip.rgba = Vec::new();
+            strip.z = Vec::new();
+            stats.t_encode += te.elapsed();
+        }
         (strip, stats)
     }
 }

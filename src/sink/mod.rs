@@ -10,6 +10,7 @@ pub mod png;
 
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use crate::error::{Error, Result};
 use crate::film::Strip;
@@ -27,8 +28,20 @@ pub struct ImageInfo {
     pub origin: (u32, u32),
 }
 
+/// Converts a finished strip into a sink's bytes. Runs on the worker threads, so
+/// that per-pixel encoding work (quantising, sRGB) scales with the render instead of
+/// serialising in the thread that writes.
+pub type StripEncoder = Arc<dyn Fn(&Strip) -> Vec<u8> + Send + Sync>;
+
 /// A consumer of finished strips.
 pub trait Sink {
+    /// An encoder to run on the worker threads (called once, after `begin`). When
+    /// given, every strip arrives with [`Strip::encoded`] filled in and its pixels
+    /// dropped.
+    fn encoder(&self) -> Option<StripEncoder> {
+        None
+    }
+
     /// Called once before any strip.
     fn begin(&mut self, info: &ImageInfo) -> Result<()>;
     /// Called for each strip, in order from the top; strips tile the output exactly.

@@ -5,7 +5,9 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer};
+use std::sync::Arc;
+
+use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer, StripEncoder};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 
@@ -16,7 +18,7 @@ pub struct PngSink {
     alpha: bool,
     state: Option<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>,
     row: Vec<u8>,
-    quant: SrgbQuantizer,
+    quant: Arc<SrgbQuantizer>,
 }
 
 impl PngSink {
@@ -29,7 +31,11 @@ impl PngSink {
             alpha,
             state: None,
             row: Vec::new(),
-            quant: SrgbQuantizer::new(if bit_depth == 16 { 65535 } else { 255 }),
+            quant: Arc::new(SrgbQuantizer::new(if bit_depth == 16 {
+                65535
+            } else {
+                255
+            })),
         }
     }
 
@@ -64,32 +70,29 @@ impl Sink for PngSink {
         Ok(())
     }
 
+    fn encoder(&self) -> Option<StripEncoder> {
+        let (quant, bit_depth, alpha) = (self.quant.clone(), self.bit_depth, self.alpha);
+        Some(Arc::new(move |strip: &Strip| {
+            let mut bytes = Vec::new();
+            encode_rows(&quant, bit_depth, alpha, strip, &mut bytes);
+            bytes
+        }))
+    }
+
     fn write_strip(&mut self, strip: Strip) -> Result<()> {
-        let channels = if self.alpha { 4 } else { 3 };
-        let w = strip.width as usize;
-        for r in 0..strip.rows as usize {
-            self.row.clear();
-            for p in &strip.rgba[r * w..(r + 1) * w] {
-                let max = if self.bit_depth == 16 { 65535.0 } else { 255.0 };
-                for c in 0..channels {
-                    // Colour is sRGB-encoded; alpha is linear coverage.
-                    let q = if c == 3 {
-                        (p[3].clamp(0.0, 1.0) * max).round() as u32
-                    } else {
-                        self.quant.code(p[c])
-                    };
-                    if self.bit_depth == 16 {
-                        self.row.extend_from_slice(&(q as u16).to_be_bytes());
-                    } else {
-                        self.row.push(q as u8);
-                    }
-                }
-            }
-            let (_, stream) = self.state.as_mut().expect("begin() first");
-            stream
-                .write_all(&self.row)
-                .map_err(|e| Error::io(&self.path, e))?;
-        }
+        let bytes = if strip.encoded.is_empty() {
+            let mut row = std::mem::take(&mut self.row);
+            row.clear();
+            encode_rows(&self.quant, self.bit_depth, self.alpha, &strip, &mut row);
+            row
+        } else {
+            strip.encoded
+        };
+        let (_, stream) = self.state.as_mut().expect("begin() first");
+        stream
+            .write_all(&bytes)
+            .map_err(|e| Error::io(&self.path, e))?;
+        self.row = bytes;
         Ok(())
     }
 
@@ -97,5 +100,34 @@ impl Sink for PngSink {
         let (partial, stream) = self.state.take().expect("begin() first");
         stream.finish().map_err(|e| self.err(e))?;
         partial.commit()
+    }
+}
+
+/// The PNG bytes of a strip's rows: sRGB-quantised colour, linear alpha, big-endian
+/// for 16 bits.
+fn encode_rows(
+    quant: &SrgbQuantizer,
+    bit_depth: u8,
+    alpha: bool,
+    strip: &Strip,
+    out: &mut Vec<u8>,
+) {
+    let channels = if alpha { 4 } else { 3 };
+    let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
+    out.reserve(strip.rgba.len() * channels * usize::from(bit_depth / 8));
+    for p in &strip.rgba {
+        for c in 0..channels {
+            // Colour is sRGB-encoded; alpha is linear coverage.
+            let q = if c == 3 {
+                (p[3].clamp(0.0, 1.0) * max).round() as u32
+            } else {
+                quant.code(p[c])
+            };
+            if bit_depth == 16 {
+                out.extend_from_slice(&(q as u16).to_be_bytes());
+            } else {
+                out.push(q as u8);
+            }
+        }
     }
 }
