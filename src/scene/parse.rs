@@ -153,6 +153,10 @@ struct RawObject {
     points: Option<Spanned<Vec<V3>>>,
     basis: Option<Spanned<toml::Value>>,
     vertices: Option<Spanned<Vec<V3>>>,
+    nu: Option<Spanned<i64>>,
+    nv: Option<Spanned<i64>>,
+    uwrap: Option<bool>,
+    vwrap: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -716,6 +720,43 @@ fn parse_object(
                 two_sided,
             });
         }
+        "patchmesh" => {
+            // RenderMan `PatchMesh "bicubic" nu uwrap nv vwrap`: an nu×nv grid of
+            // control points (u fastest), cut into patches by the bases' steps.
+            let pts = r
+                .points
+                .as_ref()
+                .ok_or_else(|| c.err(r.kind.span(), "patchmesh object needs `points`"))?;
+            let need = |v: &Option<Spanned<i64>>, key: &str| -> Result<usize> {
+                let v = v
+                    .as_ref()
+                    .ok_or_else(|| c.err(r.kind.span(), format!("patchmesh object needs `{key}`")))?;
+                usize::try_from(*v.get_ref())
+                    .ok()
+                    .filter(|&n| (1..=1 << 16).contains(&n))
+                    .ok_or_else(|| c.err(v.span(), format!("{key} must be between 1 and 65536")))
+            };
+            let (nu, nv) = (need(&r.nu, "nu")?, need(&r.nv, "nv")?);
+            let cp: Vec<Vec3> = pts.get_ref().iter().map(v3).collect();
+            if cp.len() != nu * nv {
+                return Err(c.err(
+                    pts.span(),
+                    format!("patchmesh needs nu × nv = {} points, got {}", nu * nv, cp.len()),
+                ));
+            }
+            let (ub, vb) = parse_basis(c, r.basis.as_ref())?;
+            let (uwrap, vwrap) = (r.uwrap.unwrap_or(false), r.vwrap.unwrap_or(false));
+            let patches = crate::geometry::patchmesh::patch_mesh(&cp, nu, nv, &ub, &vb, uwrap, vwrap)
+                .map_err(|m| c.err(r.kind.span(), format!("patchmesh: {m}")))?;
+            let patches = patches.iter().map(|p| p.transform(&xf)).collect();
+            let material = material.unwrap_or_else(|| default_material(materials));
+            objects.push(Object {
+                name,
+                shape: Shape::Patches(patches),
+                material,
+                two_sided,
+            });
+        }
         "polygon" => {
             let vs = r
                 .vertices
@@ -748,7 +789,7 @@ fn parse_object(
             return Err(c.err(
                 r.kind.span(),
                 format!(
-                "unknown object type \"{other}\" (expected one of mesh, patches, bicubic, polygon)"
+                "unknown object type \"{other}\" (expected one of mesh, patches, bicubic, patchmesh, polygon)"
             ),
             ))
         }
