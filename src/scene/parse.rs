@@ -639,6 +639,17 @@ fn parse_object(
         materials.push(Material::default_named("default"));
         materials.len() - 1
     }
+    // A patch object: the patches (world space) with the object's material.
+    let push_patches =
+        |objects: &mut Vec<Object>, materials: &mut Vec<Material>, patches: Vec<BezierPatch>| {
+            let material = material.unwrap_or_else(|| default_material(materials));
+            objects.push(Object {
+                name: name.clone(),
+                shape: Shape::Patches(patches),
+                material,
+                two_sided,
+            });
+        };
     let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
         let f = r
             .file
@@ -684,13 +695,7 @@ fn parse_object(
             let (path, span) = file("patches")?;
             let patches = super::teaset::load_teaset(&path).map_err(|e| open_err(e, span))?;
             let patches = patches.iter().map(|p| p.transform(&xf)).collect();
-            let material = material.unwrap_or_else(|| default_material(materials));
-            objects.push(Object {
-                name,
-                shape: Shape::Patches(patches),
-                material,
-                two_sided,
-            });
+            push_patches(objects, materials, patches);
         }
         "bicubic" => {
             let pts = r
@@ -712,13 +717,7 @@ fn parse_object(
             }
             let (ub, vb) = parse_basis(c, r.basis.as_ref())?;
             let patch = BezierPatch::from_basis(&cp, &ub, &vb).transform(&xf);
-            let material = material.unwrap_or_else(|| default_material(materials));
-            objects.push(Object {
-                name,
-                shape: Shape::Patches(vec![patch]),
-                material,
-                two_sided,
-            });
+            push_patches(objects, materials, vec![patch]);
         }
         "patchmesh" => {
             // RenderMan `PatchMesh "bicubic" nu uwrap nv vwrap`: an nu×nv grid of
@@ -749,13 +748,7 @@ fn parse_object(
             let patches = crate::geometry::patchmesh::patch_mesh(&cp, nu, nv, &ub, &vb, uwrap, vwrap)
                 .map_err(|m| c.err(r.kind.span(), format!("patchmesh: {m}")))?;
             let patches = patches.iter().map(|p| p.transform(&xf)).collect();
-            let material = material.unwrap_or_else(|| default_material(materials));
-            objects.push(Object {
-                name,
-                shape: Shape::Patches(patches),
-                material,
-                two_sided,
-            });
+            push_patches(objects, materials, patches);
         }
         "polygon" => {
             let vs = r
