@@ -105,6 +105,22 @@ impl DPatch {
         (DPatch { cp: l }, DPatch { cp: r })
     }
 
+    /// The surface point at (s, t), in f64 (Bernstein form).
+    pub fn eval(&self, s: f64, t: f64) -> DVec3 {
+        let b = |x: f64| {
+            let y = 1.0 - x;
+            [y * y * y, 3.0 * y * y * x, 3.0 * y * x * x, x * x * x]
+        };
+        let (bs, bt) = (b(s), b(t));
+        let mut acc = DVec3::ZERO;
+        for v in 0..4 {
+            for u in 0..4 {
+                acc += self.cp[4 * v + u] * (bs[u] * bt[v]);
+            }
+        }
+        acc
+    }
+
     /// Control points of edge `e` (0 bottom t=0, 1 right s=1, 2 top t=1, 3 left
     /// s=0), each in increasing parameter order.
     fn edge(&self, e: usize) -> [DVec3; 4] {
@@ -759,18 +775,7 @@ mod tests {
     }
 
     fn eval_d(p: &DPatch, s: f64, t: f64) -> DVec3 {
-        let b = |x: f64| {
-            let y = 1.0 - x;
-            [y * y * y, 3.0 * y * y * x, 3.0 * y * x * x, x * x * x]
-        };
-        let (bs, bt) = (b(s), b(t));
-        let mut acc = DVec3::ZERO;
-        for v in 0..4 {
-            for u in 0..4 {
-                acc += p.cp[4 * v + u] * (bs[u] * bt[v]);
-            }
-        }
-        acc
+        p.eval(s, t)
     }
 
     #[test]

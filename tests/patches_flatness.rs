@@ -24,18 +24,7 @@ use scanrender::scene::Shape;
 use scanrender::Scene;
 
 fn eval(p: &DPatch, s: f64, t: f64) -> DVec3 {
-    let b = |x: f64| {
-        let y = 1.0 - x;
-        [y * y * y, 3.0 * y * y * x, 3.0 * y * x * x, x * x * x]
-    };
-    let (bs, bt) = (b(s), b(t));
-    let mut acc = DVec3::ZERO;
-    for v in 0..4 {
-        for u in 0..4 {
-            acc += p.cp[4 * v + u] * (bs[u] * bt[v]);
-        }
-    }
-    acc
+    p.eval(s, t)
 }
 
 fn raster(proj: &Projection, p: DVec3) -> DVec2 {

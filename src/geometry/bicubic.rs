@@ -225,7 +225,7 @@ fn bern1_d(t: f64) -> [f64; 2] {
 /// bitwise-identical points: two patches that share an edge with opposite
 /// orientation still produce the same edge pieces (no cracks from rounding).
 #[inline]
-fn split_curve(p: [Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
+pub fn split_curve(p: [Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
     let p01 = (p[0] + p[1]) * 0.5;
     let p12 = (p[1] + p[2]) * 0.5;
     let p23 = (p[2] + p[3]) * 0.5;

@@ -56,19 +56,9 @@ pub fn bez(p: &[Vec3; 4], t: f32) -> Vec3 {
     p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + p[3] * b[3]
 }
 
-/// de Casteljau split at ½. `(a + b)·½` is commutative in IEEE arithmetic, so a curve
-/// and its reversal split into bitwise-identical pieces (same as
-/// `geometry::bicubic`'s patch splits).
-#[inline]
-pub fn split_curve(p: [Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
-    let p01 = (p[0] + p[1]) * 0.5;
-    let p12 = (p[1] + p[2]) * 0.5;
-    let p23 = (p[2] + p[3]) * 0.5;
-    let p012 = (p01 + p12) * 0.5;
-    let p123 = (p12 + p23) * 0.5;
-    let m = (p012 + p123) * 0.5;
-    ([p[0], p01, p012, m], [m, p123, p23, p[3]])
-}
+/// de Casteljau split at ½, shared with the patch code (bitwise symmetric under
+/// reversal, so neighbours split shared edges identically).
+pub use crate::geometry::bicubic::split_curve;
 
 /// Total order on points (for canonical edge directions).
 #[inline]
