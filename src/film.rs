@@ -84,14 +84,17 @@ impl SampleBuffer {
         self.spp = spp;
         self.sx = pattern.sx as usize;
         self.ox.clear();
+        self.ox.resize(n, 0.0);
         self.oy.clear();
-        for py in rect.y0..rect.y1 {
+        let w = rect.width();
+        for (r, py) in (rect.y0..rect.y1).enumerate() {
             for iy in 0..pattern.sy {
                 self.oy.push(pattern.row_offset(py, iy));
             }
-            for px in rect.x0..rect.x1 {
-                for i in 0..pattern.spp {
-                    self.ox.push(pattern.col_offset(px, py, i));
+            let row = &mut self.ox[r * w * spp..(r + 1) * w * spp];
+            for (px, pix) in (rect.x0..rect.x1).zip(row.chunks_exact_mut(spp)) {
+                for (i, o) in pix.iter_mut().enumerate() {
+                    *o = pattern.col_offset(px, py, i as u32);
                 }
             }
         }

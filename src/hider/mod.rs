@@ -155,12 +155,14 @@ pub fn shade_hits(
         return;
     }
     let scene = ctx.scene;
-    // Group by material;
-    // Then by primitive, so each triangle is set up once (hits arrive in sample order,
-    // which hops between triangles). Every hit writes only its own sample, so the
-    // order changes no result.
+    // Group by material (stable: within a material the hits keep their sample
+    // order, in which neighbouring hits mostly share a triangle). Most tiles see one
+    // material, and then nothing is sorted — a full sort cost as much as shading.
     let mat_of = |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
-    hits.sort_unstable_by_key(|h| (mat_of(h), h.prim, h.sample));
+    let first = mat_of(&hits[0]);
+    if hits.iter().any(|h| mat_of(h) != first) {
+        hits.sort_by_cached_key(mat_of);
+    }
     let sctx = ShadingContext {
         lights: &scene.lights,
         eye: ctx.projection.eye,
@@ -215,15 +217,18 @@ pub fn shade_hits(
             start = end;
             continue;
         }
-        let mut cached: Option<(u32, TriSetup)> = None;
+        // A small direct-mapped cache of triangle setups: hits in sample order revisit
+        // the few triangles of the last pixels over and over.
+        let mut cache: [(u32, Option<TriSetup>); 64] = [(u32::MAX, None); 64];
         for h in &hits[start..end] {
             let tri = &ctx.table.tris[h.prim as usize];
-            let setup = match cached {
-                Some((p, s)) if p == h.prim => s,
+            let slot = &mut cache[(h.prim & 63) as usize];
+            let setup = match slot {
+                (p, Some(s)) if *p == h.prim => *s,
                 _ => {
                     let s =
                         TriSetup::new(&tri.x, &tri.y, &tri.z).expect("visible triangles have area");
-                    cached = Some((h.prim, s));
+                    *slot = (h.prim, Some(s));
                     s
                 }
             };

@@ -211,11 +211,9 @@ impl SrgbQuantizer {
         if self.bucket_code.is_empty() {
             return self.search(v);
         }
-        let c = v.clamp(0.0, 1.0); // NaN stays NaN and indexes bucket 0 below
+        // NaN survives the clamp, casts to bucket 0 and fails the comparison: code 0.
+        let c = v.clamp(0.0, 1.0);
         let b = ((c * BUCKETS as f32) as usize).min(BUCKETS - 1);
-        if c.is_nan() {
-            return 0;
-        }
         self.bucket_code[b] + u32::from(c >= self.bucket_step[b])
     }
 }

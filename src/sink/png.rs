@@ -113,9 +113,16 @@ fn encode_rows(
     out: &mut Vec<u8>,
 ) {
     let channels = if alpha { 4 } else { 3 };
+    let bytes = usize::from(bit_depth / 8);
     let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
-    out.reserve(strip.rgba.len() * channels * usize::from(bit_depth / 8));
-    for p in &strip.rgba {
+    let start = out.len();
+    out.resize(start + strip.rgba.len() * channels * bytes, 0);
+    let dst = &mut out[start..];
+    for (p, px) in strip
+        .rgba
+        .iter()
+        .zip(dst.chunks_exact_mut(channels * bytes))
+    {
         for c in 0..channels {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {
@@ -123,10 +130,10 @@ fn encode_rows(
             } else {
                 quant.code(p[c])
             };
-            if bit_depth == 16 {
-                out.extend_from_slice(&(q as u16).to_be_bytes());
+            if bytes == 2 {
+                px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
             } else {
-                out.push(q as u8);
+                px[c] = q as u8;
             }
         }
     }
