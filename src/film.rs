@@ -150,9 +150,9 @@ pub struct Strip {
     pub rgba: Vec<[f32; 4]>,
     /// Camera-space depth of the nearest sample in each pixel, +∞ if none hit.
     pub z: Vec<f32>,
-    /// The sink's own encoding of the strip, made on the worker thread that rendered
-    /// it when the sink provides a [`crate::sink::StripEncoder`]; `rgba` and `z` are
-    /// then dropped (empty), so strips waiting for the sink hold only the bytes.
+    /// The sink's own encoding of the strip, made tile by tile on the worker thread
+    /// that rendered it when the sink provides a [`crate::sink::StripEncoder`]; `rgba`
+    /// and `z` are then empty, and the strip never existed as floats in full.
     pub encoded: Vec<u8>,
 }
 

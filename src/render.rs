@@ -321,11 +321,7 @@ impl StripJob<'_> {
         };
         let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());
-        let mut out = StripPixels {
-            rect,
-            rgba: vec![[0f32; 4]; w * rows],
-            z: vec![f32::INFINITY; w * rows],
-        };
+        let mut out = StripPixels::new(rect, self.encoder.cloned());
         let frame = Frame {
             filter: self.filter,
             pattern: &self.pattern,
@@ -333,21 +329,22 @@ impl StripJob<'_> {
         self.hider
             .render_strip(&ctx, &frame, &all, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
-        let mut strip = Strip {
+        let strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,
             width: w as u32,
             rows: rows as u32,
-            rgba: out.rgba,
-            z: out.z,
-            encoded: Vec::new(),
+            rgba: if out.encoder.is_some() {
+                Vec::new()
+            } else {
+                out.rgba
+            },
+            z: if out.encoder.is_some() {
+                Vec::new()
+            } else {
+                out.z
+            },
+            encoded: out.encoded,
         };
-        if let Some(encode) = self.encoder {
-            let te = Instant::now();
-            strip.encoded = encode(&strip);
-            strip.rgba = Vec::new();
-            strip.z = Vec::new();
-            stats.t_encode += te.elapsed();
-        }
         (strip, stats)
     }
 }

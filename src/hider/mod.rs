@@ -21,6 +21,7 @@ use crate::sampler::SamplePattern;
 use crate::scene::Scene;
 use crate::screen::{PrimTable, ScreenTri, WorldTriangles};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
+use crate::sink::StripEncoder;
 use crate::stats::Stats;
 
 /// Everything read-only a hider needs during a render.
@@ -91,15 +92,7 @@ pub trait Hider: Sync {
                 };
                 self.render_tile(ctx, prims, samples, stats);
                 let tf = Instant::now();
-                filter_tile(
-                    frame.filter,
-                    samples,
-                    *tile,
-                    (rect.x0, rect.y0),
-                    w,
-                    &mut out.rgba,
-                    &mut out.z,
-                );
+                out.commit(frame.filter, samples, *tile);
                 stats.t_filter += tf.elapsed();
             }
         });
@@ -126,8 +119,79 @@ pub struct Frame<'a> {
 /// linear RGBA and nearest depth, row-major over `rect`.
 pub struct StripPixels {
     pub rect: Rect,
+    /// The strip's pixels, row-major over `rect` — unless the sink encodes, in which
+    /// case these are a tile-sized scratch and the pixels live in `encoded`.
     pub rgba: Vec<[f32; 4]>,
     pub z: Vec<f32>,
+    pub encoder: Option<StripEncoder>,
+    pub encoded: Vec<u8>,
+}
+
+impl StripPixels {
+    /// Storage for the strip `rect`: full-size floats, or, with an encoder, the
+    /// encoded bytes plus a scratch for one tile.
+    pub fn new(rect: Rect, encoder: Option<StripEncoder>) -> Self {
+        let n = rect.width() * rect.height();
+        match encoder {
+            None => StripPixels {
+                rect,
+                rgba: vec![[0.0; 4]; n],
+                z: vec![f32::INFINITY; n],
+                encoder: None,
+                encoded: Vec::new(),
+            },
+            Some(e) => StripPixels {
+                rect,
+                rgba: Vec::new(),
+                z: Vec::new(),
+                encoded: vec![0; n * e.bytes_per_pixel],
+                encoder: Some(e),
+            },
+        }
+    }
+
+    /// Filters the pixels of `tile` (a part of the strip) from `samples` and stores
+    /// them: straight into the strip's floats, or through the encoder into its bytes.
+    pub fn commit(&mut self, filter: &Filter, samples: &SampleBuffer, tile: Rect) {
+        let rect = self.rect;
+        let Some(enc) = &self.encoder else {
+            filter_tile(
+                filter,
+                samples,
+                tile,
+                (rect.x0, rect.y0),
+                rect.width(),
+                &mut self.rgba,
+                &mut self.z,
+            );
+            return;
+        };
+        let (tw, th) = (tile.width(), tile.height());
+        self.rgba.clear();
+        self.rgba.resize(tw * th, [0.0; 4]);
+        self.z.clear();
+        self.z.resize(tw * th, f32::INFINITY);
+        filter_tile(
+            filter,
+            samples,
+            tile,
+            (tile.x0, tile.y0),
+            tw,
+            &mut self.rgba,
+            &mut self.z,
+        );
+        let bpp = enc.bytes_per_pixel;
+        let w = rect.width();
+        for r in 0..th {
+            let row = (tile.y0 - rect.y0) as usize + r;
+            let start = (row * w + (tile.x0 - rect.x0) as usize) * bpp;
+            (enc.encode)(
+                &self.rgba[r * tw..(r + 1) * tw],
+                &self.z[r * tw..(r + 1) * tw],
+                &mut self.encoded[start..start + tw * bpp],
+            );
+        }
+    }
 }
 
 /// A visible sample waiting to be shaded: buffer index, primitive, position.

@@ -28,10 +28,17 @@ pub struct ImageInfo {
     pub origin: (u32, u32),
 }
 
-/// Converts a finished strip into a sink's bytes. Runs on the worker threads, so
-/// that per-pixel encoding work (quantising, sRGB) scales with the render instead of
-/// serialising in the thread that writes.
-pub type StripEncoder = Arc<dyn Fn(&Strip) -> Vec<u8> + Send + Sync>;
+/// Converts finished pixels into a sink's bytes, a run of pixels at a time: linear
+/// RGBA and depth in, `bytes_per_pixel` bytes per pixel out. Runs on the worker
+/// threads as tiles finish, so per-pixel encoding work (quantising, sRGB) scales with
+/// the render, and a strip in flight holds only its encoded bytes (3 B a pixel for
+/// 8-bit RGB instead of 20 B of floats).
+#[derive(Clone)]
+pub struct StripEncoder {
+    pub bytes_per_pixel: usize,
+    #[allow(clippy::type_complexity)]
+    pub encode: Arc<dyn Fn(&[[f32; 4]], &[f32], &mut [u8]) + Send + Sync>,
+}
 
 /// A consumer of finished strips.
 pub trait Sink {

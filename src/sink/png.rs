@@ -72,11 +72,13 @@ impl Sink for PngSink {
 
     fn encoder(&self) -> Option<StripEncoder> {
         let (quant, bit_depth, alpha) = (self.quant.clone(), self.bit_depth, self.alpha);
-        Some(Arc::new(move |strip: &Strip| {
-            let mut bytes = Vec::new();
-            encode_rows(&quant, bit_depth, alpha, strip, &mut bytes);
-            bytes
-        }))
+        let channels = if alpha { 4 } else { 3 };
+        Some(StripEncoder {
+            bytes_per_pixel: channels * usize::from(bit_depth / 8),
+            encode: Arc::new(move |rgba: &[[f32; 4]], _z: &[f32], out: &mut [u8]| {
+                encode_pixels(&quant, bit_depth, alpha, rgba, out)
+            }),
+        })
     }
 
     fn write_strip(&mut self, strip: Strip) -> Result<()> {
@@ -103,8 +105,7 @@ impl Sink for PngSink {
     }
 }
 
-/// The PNG bytes of a strip's rows: sRGB-quantised colour, linear alpha, big-endian
-/// for 16 bits.
+/// The PNG bytes of a whole strip (when the renderer did not encode it already).
 fn encode_rows(
     quant: &SrgbQuantizer,
     bit_depth: u8,
@@ -113,16 +114,27 @@ fn encode_rows(
     out: &mut Vec<u8>,
 ) {
     let channels = if alpha { 4 } else { 3 };
+    let start = out.len();
+    out.resize(
+        start + strip.rgba.len() * channels * usize::from(bit_depth / 8),
+        0,
+    );
+    encode_pixels(quant, bit_depth, alpha, &strip.rgba, &mut out[start..]);
+}
+
+/// The PNG bytes of a run of pixels: sRGB-quantised colour, linear alpha, big-endian
+/// for 16 bits. `out` holds exactly the run's bytes.
+fn encode_pixels(
+    quant: &SrgbQuantizer,
+    bit_depth: u8,
+    alpha: bool,
+    rgba: &[[f32; 4]],
+    out: &mut [u8],
+) {
+    let channels = if alpha { 4 } else { 3 };
     let bytes = usize::from(bit_depth / 8);
     let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
-    let start = out.len();
-    out.resize(start + strip.rgba.len() * channels * bytes, 0);
-    let dst = &mut out[start..];
-    for (p, px) in strip
-        .rgba
-        .iter()
-        .zip(dst.chunks_exact_mut(channels * bytes))
-    {
+    for (p, px) in rgba.iter().zip(out.chunks_exact_mut(channels * bytes)) {
         for c in 0..channels {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {

@@ -23,7 +23,7 @@ use super::grid::{DiceCtx, Grid};
 use super::prim::{Decision, Frustum, Prim, View};
 use super::ReyesHider;
 use super::MAX_GRID;
-use crate::film::{filter_tile, Rect, SampleBuffer};
+use crate::film::{Rect, SampleBuffer};
 use crate::hider::{Frame, HiderContext, StripPixels};
 use crate::shading::ShadeBatch;
 use crate::stats::Stats;
@@ -170,7 +170,6 @@ pub fn render_strip(
     let rect = out.rect;
     let m = frame.filter.margin();
     let bg = ctx.scene.image.background;
-    let w = rect.width();
     let layout = Layout::new(rect, m, i64::from(ctx.scene.render.bucket_size));
     run(
         h,
@@ -179,15 +178,7 @@ pub fn render_strip(
         |r| SampleBuffer::new(r, frame.pattern, bg),
         |tile, zb, stats| {
             let tf = Instant::now();
-            filter_tile(
-                frame.filter,
-                &zb.s,
-                tile,
-                (rect.x0, rect.y0),
-                w,
-                &mut out.rgba,
-                &mut out.z,
-            );
+            out.commit(frame.filter, &zb.s, tile);
             stats.t_filter += tf.elapsed();
         },
         stats,
