@@ -23,13 +23,7 @@ fn fails(
     }
     let before = files_in(dir.path());
     let out = dir.path().join("out.png");
-    let o = scanrender(&[
-        "render",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = render_cli(&scene, &out, &["--quiet"]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "exit code; stderr: {stderr}");
     let want = format!("{expect_file}:{expect_line}: ");

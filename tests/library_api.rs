@@ -36,18 +36,36 @@ impl Sink for Summer {
     }
 }
 
-#[test]
-fn scene_built_in_code_renders_into_a_custom_sink() {
+/// A camera on +z looking at the origin.
+fn front_camera() -> Camera {
+    Camera {
+        eye: Vec3::new(0.0, 0.0, 4.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_y: 45.0,
+        near: 0.1,
+        far: 10.0,
+    }
+}
+
+/// A one-triangle mesh with computed normals.
+fn triangle(v: [Vec3; 3]) -> TriangleMesh {
     let mut mesh = TriangleMesh {
-        positions: vec![
-            Vec3::new(-1.0, -1.0, 0.0),
-            Vec3::new(1.0, -1.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-        ],
+        positions: v.to_vec(),
         indices: vec![[0, 1, 2]],
         ..Default::default()
     };
     mesh.compute_vertex_normals();
+    mesh
+}
+
+#[test]
+fn scene_built_in_code_renders_into_a_custom_sink() {
+    let mesh = triangle([
+        Vec3::new(-1.0, -1.0, 0.0),
+        Vec3::new(1.0, -1.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+    ]);
     let scene = Scene {
         image: ImageSettings {
             width: 40,
@@ -59,14 +77,7 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
             strip_height: 8,
             ..Default::default()
         },
-        camera: Camera {
-            eye: Vec3::new(0.0, 0.0, 4.0),
-            look_at: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y: 45.0,
-            near: 0.1,
-            far: 10.0,
-        },
+        camera: front_camera(),
         lights: vec![Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)],
         materials: vec![Material {
             shader: Shader::Matte,
@@ -95,17 +106,12 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
 
 #[test]
 fn one_sided_objects_cull_back_faces() {
-    let mut mesh = TriangleMesh {
-        // Clockwise seen from the camera at +z: a back face.
-        positions: vec![
-            Vec3::new(-1.0, -1.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(1.0, -1.0, 0.0),
-        ],
-        indices: vec![[0, 1, 2]],
-        ..Default::default()
-    };
-    mesh.compute_vertex_normals();
+    // Clockwise seen from the camera at +z: a back face.
+    let mesh = triangle([
+        Vec3::new(-1.0, -1.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(1.0, -1.0, 0.0),
+    ]);
     let mut scene = Scene {
         image: ImageSettings {
             width: 16,
@@ -114,14 +120,7 @@ fn one_sided_objects_cull_back_faces() {
             ..Default::default()
         },
         render: RenderSettings::default(),
-        camera: Camera {
-            eye: Vec3::new(0.0, 0.0, 4.0),
-            look_at: Vec3::ZERO,
-            up: Vec3::Y,
-            fov_y: 45.0,
-            near: 0.1,
-            far: 10.0,
-        },
+        camera: front_camera(),
         lights: vec![],
         materials: vec![Material {
             shader: Shader::Constant,

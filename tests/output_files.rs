@@ -13,15 +13,9 @@ fn render_ok(
     let dir = tempfile::tempdir().unwrap();
     let scene = write(dir.path(), "scene.toml", scene_text);
     let out = dir.path().join(out_name);
-    let mut args = vec![
-        "render",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
+    let mut args = vec!["--quiet"];
     args.extend_from_slice(extra);
-    let o = scanrender(&args);
+    let o = render_cli(&scene, &out, &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!dir.path().join(format!("{out_name}.partial")).exists());
     (dir, out)
@@ -111,13 +105,7 @@ fn failed_write_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write(dir.path(), "scene.toml", &square_scene(""));
     let out = dir.path().join("no/such/dir/out.png");
-    let o = scanrender(&[
-        "render",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = render_cli(&scene, &out, &["--quiet"]);
     assert_eq!(
         o.status.code(),
         Some(1),
@@ -132,13 +120,7 @@ fn stats_report_stages_and_counts() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write(dir.path(), "scene.toml", &square_scene(""));
     let out = dir.path().join("o.png");
-    let o = scanrender(&[
-        "render",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--stats",
-    ]);
+    let o = render_cli(&scene, &out, &["--stats"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success());
     for key in [

@@ -17,6 +17,18 @@ pub fn scanrender(args: &[&str]) -> Output {
         .expect("run scanrender")
 }
 
+/// Runs `scanrender render SCENE -o OUT` with `extra` arguments.
+pub fn render_cli(scene: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    scanrender(&args)
+}
+
 /// Writes `text` as `name` in `dir` and returns the path.
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
