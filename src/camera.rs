@@ -5,7 +5,7 @@
 //! z so that nearer means smaller. Raster space has x to the right and y **down**, in
 //! pixels, with pixel (i, j) covering [i, i+1)×[j, j+1).
 
-use glam::{DVec3, Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 
 /// A validated perspective camera.
 #[derive(Clone, Debug)]
@@ -31,6 +31,8 @@ pub struct Projection {
     sy: f64,
     cx: f64,
     cy: f64,
+    /// Camera → world, f64, inverted once here rather than per point.
+    camera_to_world: DMat4,
     pub eye: Vec3,
 }
 
@@ -84,6 +86,7 @@ impl Camera {
             sy: s,
             cx: w * 0.5,
             cy: h * 0.5,
+            camera_to_world: world_to_camera.as_dmat4().inverse(),
             eye: self.eye,
         }
     }
@@ -123,10 +126,7 @@ impl Projection {
 
     /// Camera space → world space.
     pub fn camera_to_world(&self, q: DVec3) -> DVec3 {
-        self.world_to_camera
-            .as_dmat4()
-            .inverse()
-            .transform_point3(q)
+        self.camera_to_world.transform_point3(q)
     }
 
     /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.

@@ -106,7 +106,12 @@ impl Filter {
     /// lie in [q, q+1), so they can touch pixel p's centre region iff
     /// |q − p| < radius + ½.
     pub fn margin(&self) -> i64 {
-        ((f64::from(self.radius) + 0.5).ceil() as i64 - 1).max(0)
+        Self::margin_for(self.width)
+    }
+
+    /// The margin of a filter of full width `width` (without building its table).
+    pub fn margin_for(width: f32) -> i64 {
+        ((f64::from(width) * 0.5 + 0.5).ceil() as i64 - 1).max(0)
     }
 
     /// 1-D weight at signed distance `d` pixels from a pixel centre.

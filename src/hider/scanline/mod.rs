@@ -58,7 +58,7 @@ impl Hider for ScanlineHider {
     /// Wide tiles: the whole strip, so each sub-scanline is walked once per strip,
     /// unless that would exceed [`MAX_TILE_SAMPLES`].
     fn tile_width(&self, scene: &Scene) -> u32 {
-        let m = Filter::new(scene.image.filter, scene.image.filter_width).margin() as usize;
+        let m = Filter::margin_for(scene.image.filter_width) as usize;
         let rows = scene.render.strip_height as usize + 2 * m;
         let per_col = rows * scene.image.samples as usize;
         let cols = (MAX_TILE_SAMPLES / per_col.max(1))
