@@ -92,11 +92,7 @@ impl SampleBuffer {
                 self.oy.push(pattern.row_offset(py, iy));
             }
             let row = &mut self.ox[r * w * spp..(r + 1) * w * spp];
-            for (px, pix) in (rect.x0..rect.x1).zip(row.chunks_exact_mut(spp)) {
-                for (i, o) in pix.iter_mut().enumerate() {
-                    *o = pattern.col_offset(px, py, i as u32);
-                }
-            }
+            pattern.row_offsets(rect.x0, py, row);
         }
         self.color.clear();
         self.color.resize(n, background);
@@ -206,20 +202,41 @@ fn box1(
 ) {
     let spp = samples.spp;
     let n = spp as f32;
+    let (pow2, inv) = (spp.is_power_of_two(), 1.0 / n);
+    let tw = tile.width();
     for py in tile.y0..tile.y1 {
-        let orow = (py - out_origin.1) as usize * out_stride;
-        for px in tile.x0..tile.x1 {
-            let own = samples.pixel_index(px, py);
-            let mut acc = Vec4::ZERO;
+        let orow = (py - out_origin.1) as usize * out_stride + (tile.x0 - out_origin.0) as usize;
+        let own = samples.pixel_index(tile.x0, py);
+        let run = own..own + tw * spp;
+        // Whole rows as exact chunks of `spp`: no per-sample bounds checks, and the
+        // channels summed in plain lanes (the same additions in the same order).
+        let pixels = samples.color[run.clone()]
+            .chunks_exact(spp)
+            .zip(samples.alpha[run.clone()].chunks_exact(spp))
+            .zip(samples.depth[run].chunks_exact(spp));
+        for (((col, alpha), depth), (o, zo)) in pixels.zip(
+            rgba[orow..orow + tw]
+                .iter_mut()
+                .zip(z[orow..orow + tw].iter_mut()),
+        ) {
+            let mut acc = Vec3::ZERO;
+            let mut a = 0f32;
             let mut zmin = f32::INFINITY;
-            for s in own..own + spp {
-                acc += samples.color[s].extend(samples.alpha[s]);
-                zmin = zmin.min(samples.depth[s]);
+            for ((c, al), d) in col.iter().zip(alpha).zip(depth) {
+                acc += *c;
+                a += al;
+                // Depths are never NaN, so this is `f32::min`.
+                zmin = if *d < zmin { *d } else { zmin };
             }
-            let o = orow + (px - out_origin.0) as usize;
-            // Divide, so a constant colour stays exact (see filter_with).
-            rgba[o] = [acc.x / n, acc.y / n, acc.z / n, acc.w / n];
-            z[o] = zmin;
+            let acc = acc.extend(a);
+            // Divide, so a constant colour stays exact (see filter_with); for a
+            // power-of-two count the reciprocal is exact and the product identical.
+            *o = if pow2 {
+                (acc * inv).to_array()
+            } else {
+                [acc.x / n, acc.y / n, acc.z / n, acc.w / n]
+            };
+            *zo = zmin;
         }
     }
 }

@@ -110,12 +110,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         }
         HiderKind::Scanline => Box::new(ScanlineHider),
     };
-    let ctx = HiderContext {
-        scene,
-        world: &world,
-        table: &table,
-        projection: &projection,
-    };
     sink.begin(&ImageInfo {
         width: window.width() as u32,
         height: window.height() as u32,
@@ -124,6 +118,14 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         origin: (window.x0 as u32, window.y0 as u32),
     })?;
     let encoder = sink.encoder();
+    let ctx = HiderContext {
+        scene,
+        world: &world,
+        table: &table,
+        projection: &projection,
+        // Strips a sink receives as floats may be read for z; encoded ones say.
+        needs_depth: encoder.as_ref().map_or(true, |e| e.uses_depth),
+    };
     let job = StripJob {
         ctx: &ctx,
         encoder: encoder.as_ref(),
@@ -318,6 +320,7 @@ impl StripJob<'_> {
             world: &prims.world,
             table: &prims.table,
             projection: g.projection,
+            needs_depth: g.needs_depth,
         };
         let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());

@@ -13,6 +13,8 @@
 //!
 //! Sample `i` of a pixel is stratum `(ix, iy) = (i % sx, i / sx)`.
 
+use glam::{IVec4, Vec4};
+
 /// The sampling pattern of a render.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SamplePattern {
@@ -30,21 +32,33 @@ fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Hash of up to four integers and a seed to a uniform number in [0, 1), 24 bits.
+/// Hash of up to four integers and a seed to 64 well-mixed bits.
 /// The inputs are spread by odd multipliers and summed, then go through two rounds
 /// of the finaliser (one round alone leaves visible correlation between neighbouring
 /// pixels; two pass the uniformity and independence tests below).
 #[inline]
-fn unit(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> f32 {
+fn hash(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> u64 {
     let h = seed
         .wrapping_mul(0x9e37_79b9_7f4a_7c15)
         .wrapping_add((a as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f))
         .wrapping_add((b as u64).wrapping_mul(0x1656_67b1_9e37_79f9))
         .wrapping_add(c.wrapping_mul(0x27d4_eb2f_1656_67c5))
         .wrapping_add(axis.wrapping_mul(0xd6e8_feb8_6659_fd93));
-    let h = mix(mix(h));
-    (h >> 40) as f32 * (1.0 / 16_777_216.0)
+    mix(mix(h))
 }
+
+/// [`hash`] as a uniform number in [0, 1), 24 bits.
+#[inline]
+fn unit(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> f32 {
+    (hash(seed, a, b, c, axis) >> 40) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// The largest f32 below 1: offsets never reach the next pixel, whatever rounding
+/// a very wide stratum grid (thousands of columns) brings.
+const BELOW_ONE: f32 = 1.0 - f32::EPSILON / 2.0;
+
+/// Samples of a pixel that share one x-jitter hash (16 bits each).
+pub const LANES: u32 = 4;
 
 impl SamplePattern {
     /// `spp` ≥ 1 samples per pixel.
@@ -72,8 +86,58 @@ impl SamplePattern {
     /// x offset in [0, 1) of sample `i` of pixel (px, py).
     #[inline]
     pub fn col_offset(&self, px: i64, py: i64, i: u32) -> f32 {
+        let h = self.pixel_hash(px, py, i / LANES);
+        self.lane_offset(h, i)
+    }
+
+    /// The x offsets of all samples of the pixels (x0, py), (x0 + 1, py), …, written
+    /// to `out` (`spp` per pixel); equal to [`col_offset`](Self::col_offset) for
+    /// each sample, but with one hash per [`LANES`] samples and the four lanes of a
+    /// hash converted as one SIMD vector (the same IEEE operations per lane, so the
+    /// same bits).
+    pub fn row_offsets(&self, x0: i64, py: i64, out: &mut [f32]) {
+        let spp = self.spp as usize;
+        let groups = spp.div_ceil(LANES as usize);
+        // Stratum column of every sample, padded to whole groups.
+        let ix: Vec<Vec4> = (0..groups as u32)
+            .map(|g| {
+                Vec4::from_array(std::array::from_fn(|l| {
+                    ((g * LANES + l as u32) % self.sx) as f32
+                }))
+            })
+            .collect();
+        let inv = Vec4::splat(1.0 / self.sx as f32);
+        let below = Vec4::splat(BELOW_ONE);
+        for (px, pix) in (x0..).zip(out.chunks_exact_mut(spp)) {
+            for (g, chunk) in pix.chunks_mut(LANES as usize).enumerate() {
+                let h = self.pixel_hash(px, py, g as u32);
+                let bits = IVec4::new(
+                    (h & 0xffff) as i32,
+                    ((h >> 16) & 0xffff) as i32,
+                    ((h >> 32) & 0xffff) as i32,
+                    (h >> 48) as i32,
+                );
+                let o = ((ix[g] + bits.as_vec4() * (1.0 / 65_536.0)) * inv).min(below);
+                chunk.copy_from_slice(&o.to_array()[..chunk.len()]);
+            }
+        }
+    }
+
+    /// One 64-bit hash serves [`LANES`] samples of a pixel (16 bits of jitter each:
+    /// 1/65536 of a stratum, far below any filter's resolution). Hashing per sample
+    /// was the single largest cost of preparing a sample buffer.
+    #[inline]
+    fn pixel_hash(&self, px: i64, py: i64, group: u32) -> u64 {
+        hash(self.seed, px, py, u64::from(group), 2)
+    }
+
+    #[inline]
+    fn lane_offset(&self, h: u64, i: u32) -> f32 {
         let ix = i % self.sx;
-        (ix as f32 + unit(self.seed, px, py, u64::from(i), 2)) / self.sx as f32
+        let bits = (h >> (16 * (i % LANES))) & 0xffff;
+        // A multiply by 1/sx, not a division (which dominated the buffer set-up);
+        // still below ix + 1 for every sx, as the stratum test checks.
+        ((ix as f32 + bits as f32 * (1.0 / 65_536.0)) * (1.0 / self.sx as f32)).min(BELOW_ONE)
     }
 
     /// Absolute raster position of sample `i` of pixel (px, py), in f64 (exact: the
@@ -117,6 +181,37 @@ mod tests {
                     assert!((0.0..1.0).contains(&fx) && (0.0..1.0).contains(&fy));
                     assert_eq!((fx * 4.0) as u32, i % 4);
                     assert_eq!((fy * 4.0) as u32, i / 4);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_stratum_count_keeps_samples_in_their_strata() {
+        for spp in [2, 3, 5, 6, 7, 9, 12, 25, 49, 100, 255, 7919] {
+            let p = SamplePattern::new(spp, 9);
+            for px in 0..200 {
+                for i in 0..spp {
+                    let o = p.col_offset(px, 3, i);
+                    assert!((0.0..1.0).contains(&o), "spp {spp}: {o}");
+                    if p.sx <= 256 {
+                        assert_eq!((o * p.sx as f32) as u32, i % p.sx, "spp {spp} i {i}: {o}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batched_offsets_equal_single_ones() {
+        for spp in [1, 2, 4, 5, 9, 16, 64] {
+            let p = SamplePattern::new(spp, 5);
+            let mut out = vec![0f32; 3 * spp as usize];
+            for (px, py) in [(0, 0), (-3, 7), (1 << 20, 9)] {
+                p.row_offsets(px, py, &mut out);
+                for (k, &o) in out.iter().enumerate() {
+                    let (dx, i) = ((k / spp as usize) as i64, (k % spp as usize) as u32);
+                    assert_eq!(o, p.col_offset(px + dx, py, i), "spp {spp} i {i}");
                 }
             }
         }

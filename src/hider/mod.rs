@@ -30,6 +30,10 @@ pub struct HiderContext<'a> {
     pub world: &'a WorldTriangles<'a>,
     pub table: &'a PrimTable,
     pub projection: &'a Projection,
+    /// Whether the output uses depth. When false a hider need not write
+    /// `SampleBuffer::depth` for samples whose visibility it settles otherwise
+    /// (the pixels' `z` is then unspecified).
+    pub needs_depth: bool,
 }
 
 /// A visible-surface algorithm.
@@ -323,27 +327,49 @@ pub fn shade_hits(
 /// Position, viewer-facing shading normal and texture coordinates of the point with
 /// barycentrics `w` in the source triangle of `tri`.
 fn surface_point(ctx: &HiderContext, tri: &ScreenTri, w: [f32; 3]) -> (Vec3, Vec3, Vec2) {
+    let r = raw_point(ctx, tri, w);
+    let mut n = match r.n {
+        Some(n) => n.normalize_or_zero(),
+        None => r.ng.normalize_or_zero(),
+    };
+    if n == Vec3::ZERO {
+        n = r.ng.normalize_or_zero();
+    }
+    // faceforward(N, I) with the geometric normal as reference (RenderMan).
+    if r.ng.dot(r.p - ctx.projection.eye) > 0.0 {
+        n = -n;
+    }
+    (r.p, n, r.uv)
+}
+
+/// The source-triangle attributes of a point, before normalisation: what both the
+/// per-sample path ([`surface_point`]) and the scan-line hider's attribute planes
+/// interpolate.
+pub(crate) struct RawPoint {
+    pub p: Vec3,
+    /// Interpolated vertex normal (unnormalised), if the mesh has normals.
+    pub n: Option<Vec3>,
+    /// The source triangle's geometric normal (unnormalised).
+    pub ng: Vec3,
+    pub uv: Vec2,
+}
+
+#[inline]
+pub(crate) fn raw_point(ctx: &HiderContext, tri: &ScreenTri, w: [f32; 3]) -> RawPoint {
     let mesh = &ctx.world.meshes[tri.object as usize];
     let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
     let pv = idx.map(|i| mesh.positions[i]);
     let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
     let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
-    let mut n = match &mesh.normals {
-        Some(ns) => (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]).normalize_or_zero(),
-        None => ng.normalize_or_zero(),
-    };
-    if n == Vec3::ZERO {
-        n = ng.normalize_or_zero();
-    }
-    // faceforward(N, I) with the geometric normal as reference (RenderMan).
-    if ng.dot(p - ctx.projection.eye) > 0.0 {
-        n = -n;
-    }
+    let n = mesh
+        .normals
+        .as_ref()
+        .map(|ns| ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]);
     let uv = match &mesh.uvs {
         Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
         None => Vec2::new(w[1], w[2]),
     };
-    (p, n, uv)
+    RawPoint { p, n, ng, uv }
 }
 
 /// Tiles of `width` columns covering the strip `rect` (the last one clipped); each

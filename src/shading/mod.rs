@@ -142,44 +142,42 @@ pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out:
         }
         Shader::Matte | Shader::Plastic => {
             let specular = material.shader == Shader::Plastic && material.ks > 0.0;
-            let mut diffuse = vec![Vec3::ZERO; n];
-            let mut spec = vec![Vec3::ZERO; n];
-            let mut ambient = Vec3::ZERO;
-            // The view vector depends on the point only: once per point, not per light.
-            let view: Vec<Vec3> = if specular {
-                batch
-                    .p
-                    .iter()
-                    .map(|&p| (ctx.eye - p).normalize_or_zero())
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            for light in ctx.lights {
-                if let LightKind::Ambient = light.kind {
-                    ambient += light.radiance();
-                    continue;
-                }
-                for i in 0..n {
-                    let (l, cl) = light.illuminate(batch.p[i]);
-                    let nl = batch.n[i].dot(l);
+            let ambient: Vec3 = ctx
+                .lights
+                .iter()
+                .filter(|l| matches!(l.kind, LightKind::Ambient))
+                .fold(Vec3::ZERO, |a, l| a + l.radiance());
+            let cs = material.color;
+            let amb = cs * ambient * material.ka;
+            // Point by point, lights in scene order: no per-batch temporaries (their
+            // allocation cost page faults on every tile).
+            for i in 0..n {
+                let (p, nn) = (batch.p[i], batch.n[i]);
+                let view = if specular {
+                    (ctx.eye - p).normalize_or_zero()
+                } else {
+                    Vec3::ZERO
+                };
+                let (mut diffuse, mut spec) = (Vec3::ZERO, Vec3::ZERO);
+                for light in ctx.lights {
+                    if let LightKind::Ambient = light.kind {
+                        continue;
+                    }
+                    let (l, cl) = light.illuminate(p);
+                    let nl = nn.dot(l);
                     if nl <= 0.0 {
                         continue;
                     }
-                    diffuse[i] += cl * nl;
+                    diffuse += cl * nl;
                     if specular {
-                        let h = (l + view[i]).normalize_or_zero();
-                        let nh = batch.n[i].dot(h).max(0.0);
-                        spec[i] += cl * nh.powf(material.exponent);
+                        let h = (l + view).normalize_or_zero();
+                        let nh = nn.dot(h).max(0.0);
+                        spec += cl * nh.powf(material.exponent);
                     }
                 }
-            }
-            let cs = material.color;
-            let amb = cs * ambient * material.ka;
-            for i in 0..n {
-                out[i] = amb + cs * diffuse[i] * material.kd;
+                out[i] = amb + cs * diffuse * material.kd;
                 if specular {
-                    out[i] += material.specular_color * spec[i] * material.ks;
+                    out[i] += material.specular_color * spec * material.ks;
                 }
             }
         }

@@ -36,6 +36,10 @@ pub struct ImageInfo {
 #[derive(Clone)]
 pub struct StripEncoder {
     pub bytes_per_pixel: usize,
+    /// Whether `encode` reads the depth argument. When it does not (and the sink
+    /// has no other use for the strip's floats), hiders may skip computing depth
+    /// for the samples beyond what visibility itself needs.
+    pub uses_depth: bool,
     #[allow(clippy::type_complexity)]
     pub encode: Arc<dyn Fn(&[[f32; 4]], &[f32], &mut [u8]) + Send + Sync>,
 }
@@ -146,11 +150,11 @@ pub struct SrgbQuantizer {
     /// For 8-bit output, a direct table over [0, 1] in `BUCKETS` equal buckets: the
     /// code at the bucket's start, and the one threshold inside it (thresholds are
     /// further apart than a bucket), so a code is two loads and a compare.
-    bucket_code: Vec<u32>,
-    bucket_step: Vec<f32>,
+    /// (threshold, code) per bucket, side by side so a lookup is one load.
+    buckets: Vec<(f32, u32)>,
 }
 
-const BUCKETS: usize = 1 << 16;
+const BUCKETS: usize = 1 << 12;
 
 impl SrgbQuantizer {
     /// For codes 0 ..= `max` (255 or 65535).
@@ -181,8 +185,7 @@ impl SrgbQuantizer {
             .collect::<Vec<f32>>();
         let mut q = SrgbQuantizer {
             thresholds,
-            bucket_code: Vec::new(),
-            bucket_step: Vec::new(),
+            buckets: Vec::new(),
         };
         // Two thresholds in one bucket would break the table; 8-bit codes are at
         // least 1/3300 apart in linear terms, 16-bit ones are not.
@@ -195,14 +198,14 @@ impl SrgbQuantizer {
                 let lo = b as f32 / BUCKETS as f32;
                 let hi = (b + 1) as f32 / BUCKETS as f32;
                 let code = q.search(lo);
-                q.bucket_code.push(code);
+
                 let next = q
                     .thresholds
                     .get(code as usize)
                     .copied()
                     .unwrap_or(f32::INFINITY);
-                q.bucket_step
-                    .push(if next < hi { next } else { f32::INFINITY });
+                q.buckets
+                    .push((if next < hi { next } else { f32::INFINITY }, code));
             }
         }
         q
@@ -215,13 +218,14 @@ impl SrgbQuantizer {
     /// The code of linear value `v` (clamped to [0, 1]; NaN → 0).
     #[inline]
     pub fn code(&self, v: f32) -> u32 {
-        if self.bucket_code.is_empty() {
+        if self.buckets.is_empty() {
             return self.search(v);
         }
         // NaN survives the clamp, casts to bucket 0 and fails the comparison: code 0.
         let c = v.clamp(0.0, 1.0);
         let b = ((c * BUCKETS as f32) as usize).min(BUCKETS - 1);
-        self.bucket_code[b] + u32::from(c >= self.bucket_step[b])
+        let (step, code) = self.buckets[b];
+        code + u32::from(c >= step)
     }
 }
 

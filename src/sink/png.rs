@@ -74,6 +74,7 @@ impl Sink for PngSink {
         let (quant, bit_depth, alpha) = (self.quant.clone(), self.bit_depth, self.alpha);
         let channels = if alpha { 4 } else { 3 };
         Some(StripEncoder {
+            uses_depth: false,
             bytes_per_pixel: channels * usize::from(bit_depth / 8),
             encode: Arc::new(move |rgba: &[[f32; 4]], _z: &[f32], out: &mut [u8]| {
                 encode_pixels(&quant, bit_depth, alpha, rgba, out)
@@ -131,18 +132,33 @@ fn encode_pixels(
     rgba: &[[f32; 4]],
     out: &mut [u8],
 ) {
-    let channels = if alpha { 4 } else { 3 };
-    let bytes = usize::from(bit_depth / 8);
-    let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
-    for (p, px) in rgba.iter().zip(out.chunks_exact_mut(channels * bytes)) {
-        for c in 0..channels {
+    // One monomorphic loop per layout: the per-channel branches on depth and alpha
+    // cost as much as the table lookups.
+    match (bit_depth, alpha) {
+        (8, false) => encode_as::<3, 1>(quant, rgba, out),
+        (8, true) => encode_as::<4, 1>(quant, rgba, out),
+        (_, false) => encode_as::<3, 2>(quant, rgba, out),
+        (_, true) => encode_as::<4, 2>(quant, rgba, out),
+    }
+}
+
+/// `C` channels of `B` bytes each.
+#[inline]
+fn encode_as<const C: usize, const B: usize>(
+    quant: &SrgbQuantizer,
+    rgba: &[[f32; 4]],
+    out: &mut [u8],
+) {
+    let max = if B == 2 { 65535.0 } else { 255.0 };
+    for (p, px) in rgba.iter().zip(out.chunks_exact_mut(C * B)) {
+        for c in 0..C {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {
                 (p[3].clamp(0.0, 1.0) * max).round() as u32
             } else {
                 quant.code(p[c])
             };
-            if bytes == 2 {
+            if B == 2 {
                 px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
             } else {
                 px[c] = q as u8;

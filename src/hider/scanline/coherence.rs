@@ -1,6 +1,6 @@
 //! Invisibility coherence (Crocker 1984; Foley et al. §15.6).
 //!
-//! After each sub-scanline the farthest visible depth is kept per block of
+//! While each sub-scanline is filled, the farthest visible depth is kept per block of
 //! [`BLOCK`] pixels (+∞ where any sample saw background). A polygon whose *nearest*
 //! depth lies behind that profile over its whole x-extent on the next sub-scanline
 //! probably stays hidden there: it goes into the invisible table, and the span walk
@@ -13,6 +13,7 @@
 //! cover, so leaving it out cannot change a single sample: the image is the same with
 //! the coherence off.
 
+use super::span::{Seg, EXACT, NONE};
 use super::tables::PolyTable;
 use crate::film::Rect;
 
@@ -23,26 +24,48 @@ pub(crate) const BLOCK: usize = 8;
 /// oracle's f32 depths, so "behind by the margin" means behind at every sample.
 const MARGIN: f32 = 1e-6;
 
-/// Farthest depth per block of one sub-scanline.
-pub(crate) fn profile(
-    depth: &[f32],
+/// Folds the pure spans of one sub-scanline into its profile `prof` without
+/// per-sample depths: depth along a span is monotone (1/z is affine in x), so the
+/// farthest of a span's samples in a block is at most the farther of the plane's
+/// depths at the ends of the span's part in that block. The plane differs from the
+/// samples' f32 depths by far less than [`MARGIN`], so the profile stays an upper
+/// bound of what the samples hold. Background spans mark their blocks +∞.
+pub(crate) fn profile_from_segments(
+    pt: &PolyTable,
+    segs: &[Seg],
     rect: Rect,
-    spp: usize,
-    line_base: usize,
-    sx: usize,
-    out: &mut Vec<f32>,
+    y: f64,
+    prof: &mut [f32],
 ) {
-    let w = rect.width();
-    out.clear();
-    for b0 in (0..w).step_by(BLOCK) {
-        let mut m = 0f32;
-        for col in b0..(b0 + BLOCK).min(w) {
-            let k = line_base + col * spp;
-            for &d in &depth[k..k + sx] {
-                m = m.max(d);
+    let (x0, x1) = (rect.x0 as f64, rect.x1 as f64);
+    let mut a = x0;
+    for seg in segs {
+        let b = seg.end.min(x1);
+        if b > a {
+            let (c0, c1) = (
+                (a - x0) as usize / BLOCK,
+                ((b - x0) as usize / BLOCK).min(prof.len() - 1),
+            );
+            if seg.kind == NONE {
+                prof[c0..=c1].fill(f32::INFINITY);
+            } else if seg.kind & EXACT == 0 {
+                for c in c0..=c1 {
+                    let lo = a.max(x0 + (c * BLOCK) as f64);
+                    let hi = b.min(x0 + ((c + 1) * BLOCK) as f64);
+                    let (wl, wh) = (pt.w(seg.kind, lo, y), pt.w(seg.kind, hi, y));
+                    let far = if wl > 0.0 && wh > 0.0 {
+                        (1.0 / wl.min(wh)) as f32
+                    } else {
+                        f32::INFINITY
+                    };
+                    prof[c] = prof[c].max(far);
+                }
             }
         }
-        out.push(m);
+        a = a.max(b);
+        if a >= x1 {
+            break;
+        }
     }
 }
 

@@ -22,12 +22,14 @@
 
 mod aet;
 mod coherence;
+mod shade;
 mod span;
 mod tables;
 
+use std::cell::RefCell;
 use std::time::Instant;
 
-use super::{shade_hits, Hider, HiderContext, Hit};
+use super::{Hider, HiderContext};
 use crate::film::SampleBuffer;
 use crate::filter::Filter;
 use crate::scene::Scene;
@@ -35,6 +37,7 @@ use crate::screen::PrimTable;
 use crate::stats::Stats;
 
 use aet::ActiveEdges;
+use shade::PolyHit;
 use span::{SpanWalk, EXACT, NONE};
 use tables::{EdgeTable, PolyTable};
 
@@ -79,46 +82,48 @@ impl Hider for ScanlineHider {
             depth: ctx.scene.render.depth_coherence,
             invisibility: ctx.scene.render.invisibility_coherence,
         };
-        let (ids, pt) = resolve(ctx.table, prims, samples, coh, stats);
-        let spp = samples.spp;
-        let per_pixel = ctx.scene.render.shading_rate >= 1.0;
-        let mut hits = Vec::new();
-        let mut covered = 0u64;
-        for (pix, chunk) in ids.chunks_exact(spp).enumerate() {
-            for (i, &p) in chunk.iter().enumerate() {
-                if p == NONE {
-                    continue;
-                }
-                covered += 1;
-                if per_pixel && chunk[..i].contains(&p) {
-                    continue;
-                }
-                hits.push(Hit {
-                    sample: (pix * spp + i) as u32,
-                    prim: pt.prim[p as usize],
-                });
-            }
+        thread_local! {
+            // Per-worker buffers reused tile after tile: allocating them afresh
+            // cost page faults and copies on every tile.
+            static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
         }
-        stats.samples += ids.len() as u64;
-        stats.samples_covered += covered;
-        let t1 = Instant::now();
-        stats.t_hide += t1 - t0;
-        shade_hits(ctx, &mut hits, samples, stats);
-        if per_pixel {
-            for (pix, chunk) in ids.chunks_exact(spp).enumerate() {
-                for (i, &p) in chunk.iter().enumerate() {
-                    if p == NONE {
+        SCRATCH.with(|sc| {
+            let sc = &mut *sc.borrow_mut();
+            resolve(ctx.table, prims, samples, coh, ctx.needs_depth, stats, sc);
+            let spp = samples.spp;
+            let per_pixel = ctx.scene.render.shading_rate >= 1.0;
+            // Only covered samples are visited: background ones already hold the
+            // background colour, and at typical coverage they are most of the tile.
+            sc.hits.clear();
+            sc.copies.clear();
+            for &k in &sc.covered {
+                let k = k as usize;
+                let p = sc.ids[k];
+                let base = k - k % spp;
+                // MSAA-style: the pixel's first sample on this polygon is shaded,
+                // the others take its colour.
+                if per_pixel {
+                    if let Some(j) = sc.ids[base..k].iter().position(|&q| q == p) {
+                        sc.copies.push(((base + j) as u32, k as u32));
                         continue;
                     }
-                    if let Some(j) = chunk[..i].iter().position(|&q| q == p) {
-                        let (src, dst) = (pix * spp + j, pix * spp + i);
-                        samples.color[dst] = samples.color[src];
-                        samples.alpha[dst] = 1.0;
-                    }
                 }
+                sc.hits.push(PolyHit {
+                    sample: k as u32,
+                    poly: p,
+                });
             }
-        }
-        stats.t_shade += t1.elapsed();
+            stats.samples += sc.ids.len() as u64;
+            stats.samples_covered += sc.covered.len() as u64;
+            let t1 = Instant::now();
+            stats.t_hide += t1 - t0;
+            shade::shade_visible(ctx, &sc.pt, &mut sc.hits, samples, &mut sc.shade, stats);
+            for &(src, dst) in &sc.copies {
+                samples.color[dst as usize] = samples.color[src as usize];
+                samples.alpha[dst as usize] = 1.0;
+            }
+            stats.t_shade += t1.elapsed();
+        });
     }
 }
 
@@ -132,7 +137,9 @@ pub fn visible_ids(
     coherence: Coherence,
     stats: &mut Stats,
 ) -> Vec<u32> {
-    let (mut ids, pt) = resolve(table, prims, samples, coherence, stats);
+    let mut sc = Scratch::default();
+    resolve(table, prims, samples, coherence, true, stats, &mut sc);
+    let (mut ids, pt) = (sc.ids, sc.pt);
     for id in &mut ids {
         if *id != NONE {
             *id = pt.prim[*id as usize];
@@ -141,38 +148,68 @@ pub fn visible_ids(
     ids
 }
 
-/// Visibility for one tile: per sample the polygon index (into the returned table)
-/// or NONE; depths go to `samples.depth`.
+/// A tile's visibility and the working storage of resolving and shading it.
+#[derive(Default)]
+struct Scratch {
+    /// Per sample, the visible polygon (index into `pt`) or NONE.
+    ids: Vec<u32>,
+    pt: PolyTable,
+    et: EdgeTable,
+    /// The covered samples' indices, sub-scanline by sub-scanline.
+    covered: Vec<u32>,
+    lines: Vec<f64>,
+    hits: Vec<PolyHit>,
+    /// (source, destination) samples of per-pixel colour reuse.
+    copies: Vec<(u32, u32)>,
+    shade: shade::ShadeScratch,
+}
+
+/// Visibility for one tile, into `sc`: per sample the polygon index (into `sc.pt`)
+/// or NONE, and the covered samples; depths go to `samples.depth` (with
+/// `need_depth` false, only those the exact windows computed anyway).
 fn resolve(
     table: &PrimTable,
     prims: &[u32],
     samples: &mut SampleBuffer,
     coh: Coherence,
+    need_depth: bool,
     stats: &mut Stats,
-) -> (Vec<u32>, PolyTable) {
+    sc: &mut Scratch,
+) {
     let r = samples.rect;
     let (w, spp, sx) = (r.width(), samples.spp, samples.sx);
     let sy = spp / sx;
     // Sub-scanline heights, computed exactly as `SampleBuffer::position` does.
-    let mut lines = Vec::with_capacity(r.height() * sy);
+    let Scratch {
+        ids,
+        pt,
+        et,
+        covered,
+        lines,
+        ..
+    } = sc;
+    lines.clear();
     for (row, py) in (r.y0..r.y1).enumerate() {
         for iy in 0..sy {
             lines.push(py as f64 + f64::from(samples.oy[row * sy + iy]));
         }
     }
-    let mut pt = PolyTable::default();
-    let mut et = EdgeTable::default();
+    let lines = &*lines;
+    pt.clear();
+    et.clear();
     for &pi in prims {
         let tri = &table.tris[pi as usize];
         if let Some(p) = pt.push(pi, tri) {
-            et.push_polygon(p, &tri.x, &tri.y, &lines);
+            et.push_polygon(p, &tri.x, &tri.y, lines);
         }
     }
     et.bucket();
     stats.edges += et.len() as u64;
     stats.triangle_tiles += pt.len() as u64;
 
-    let mut ids = vec![NONE; samples.len()];
+    ids.clear();
+    ids.resize(samples.len(), NONE);
+    covered.clear();
     let mut aet = ActiveEdges::default();
     let mut walk = SpanWalk::default();
     let mut active: Vec<u32> = Vec::new();
@@ -181,7 +218,7 @@ fn resolve(
         let line = l as u32;
         let (row, iy) = (l / sy, l % sy);
         let line_base = row * w * spp + iy * sx;
-        aet.advance(&et, line, y);
+        aet.advance(et, line, y);
         // Each active polygon's extent on this line, from its two active edges.
         active.clear();
         for (&e, &x) in aet.ids.iter().zip(&aet.xs) {
@@ -200,23 +237,24 @@ fn resolve(
         // Crocker: guess from the previous line which polygons stay hidden.
         let guess = coh.invisibility && l > 0;
         for &p in &active {
-            pt.invisible[p as usize] = guess && coherence::hidden(&pt, p, &prev, r);
+            pt.invisible[p as usize] = guess && coherence::hidden(pt, p, &prev, r);
         }
         loop {
-            walk.walk(
-                &mut pt, &mut et, &aet.ids, &aet.xs, line, y, coh.depth, stats,
+            walk.walk(pt, et, &aet.ids, &aet.xs, line, y, coh.depth, stats);
+            let line_start = covered.len();
+            let prof = coh.invisibility.then_some(&mut cur);
+            fill_line(
+                &walk, pt, samples, ids, covered, prof, need_depth, line_base, y,
             );
-            fill_line(&walk, &pt, samples, &mut ids, line_base, y);
             if !coh.invisibility {
                 break;
             }
-            coherence::profile(&samples.depth, r, spp, line_base, sx, &mut cur);
             // Verify the guess on the line actually computed; promote the polygons
             // that could be visible after all and redo the line.
             let mut redo = false;
             for &p in &active {
                 let pi = p as usize;
-                if pt.invisible[pi] && !coherence::hidden(&pt, p, &cur, r) {
+                if pt.invisible[pi] && !coherence::hidden(pt, p, &cur, r) {
                     pt.invisible[pi] = false;
                     redo = true;
                 }
@@ -225,11 +263,11 @@ fn resolve(
                 break;
             }
             stats.line_redos += 1;
-            for col in 0..w {
-                let k = line_base + col * spp;
-                ids[k..k + sx].fill(NONE);
-                samples.depth[k..k + sx].fill(f32::INFINITY);
+            for &k in &covered[line_start..] {
+                ids[k as usize] = NONE;
+                samples.depth[k as usize] = f32::INFINITY;
             }
+            covered.truncate(line_start);
         }
         if coh.invisibility {
             stats.invisible_polygon_lines +=
@@ -237,26 +275,46 @@ fn resolve(
             std::mem::swap(&mut prev, &mut cur);
         }
     }
-    (ids, pt)
 }
 
-/// Writes the visible polygon and depth of every sample of one sub-scanline from the
-/// walk's segments.
+/// Writes the visible polygon (and, if `depth`, the depth) of every covered sample
+/// of one sub-scanline from the walk's segments, lists the covered samples in
+/// `covered`, and, if asked, the line's invisibility profile (farthest depth per
+/// block, +∞ where background shows; see [`coherence`]).
+///
+/// Background runs are skipped a pixel at a time: the samples of a pixel lie in
+/// [px, px + 1), so every pixel left of a background segment's floor(end) is
+/// background throughout.
+#[allow(clippy::too_many_arguments)]
 fn fill_line(
     walk: &SpanWalk,
     pt: &PolyTable,
     samples: &mut SampleBuffer,
     ids: &mut [u32],
+    covered: &mut Vec<u32>,
+    mut profile: Option<&mut Vec<f32>>,
+    depth: bool,
     line_base: usize,
     y: f64,
 ) {
     let r = samples.rect;
-    let (spp, sx) = (samples.spp, samples.sx);
+    let (spp, sx, w) = (samples.spp, samples.sx, r.width());
     let segs = &walk.segs;
+    if let Some(prof) = profile.as_deref_mut() {
+        prof.clear();
+        prof.resize(w.div_ceil(coherence::BLOCK), 0.0);
+        if !depth {
+            // No per-sample depths of the pure spans: bound them from the planes.
+            coherence::profile_from_segments(pt, segs, r, y, prof);
+        }
+    }
     let mut s = 0;
-    for col in 0..r.width() {
+    let mut col = 0;
+    while col < w {
         let px = (r.x0 + col as i64) as f64;
         let base = line_base + col * spp;
+        let mut far = 0f32;
+        let mut skip_to = col + 1;
         for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
             let x = px + f64::from(ox);
             while x >= segs[s].end {
@@ -264,31 +322,63 @@ fn fill_line(
             }
             let kind = segs[s].kind;
             if kind == NONE {
+                far = f32::INFINITY;
+                // Whole pixels up to the segment's end are background too.
+                let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
+                skip_to = skip_to.max(e.floor() as usize);
                 continue;
             }
             if kind & EXACT == 0 {
                 ids[k] = kind;
-                samples.depth[k] = pt.setup[kind as usize].depth(x, y);
+                covered.push(k as u32);
+                if depth {
+                    let z = pt.setup[kind as usize].depth(x, y);
+                    samples.depth[k] = z;
+                    far = far.max(z);
+                }
                 continue;
             }
-            // Exact window: the oracle's own rule over the candidates.
-            let (c0, c1) = walk.windows[(kind & !EXACT) as usize];
-            let (mut best, mut bz) = (NONE, f32::INFINITY);
-            for &c in &walk.cands[c0 as usize..c1 as usize] {
-                let setup = &pt.setup[c as usize];
-                if !setup.covers(x, y) {
-                    continue;
-                }
-                let z = setup.depth(x, y);
-                if z < bz || (z == bz && pt.tie[c as usize] < pt.tie[best as usize]) {
-                    best = c;
-                    bz = z;
-                }
+            let (id, z) = exact(walk, pt, kind, x, y);
+            if id == NONE {
+                far = f32::INFINITY;
+                continue;
             }
-            if best != NONE {
-                ids[k] = best;
-                samples.depth[k] = bz;
+            ids[k] = id;
+            samples.depth[k] = z;
+            covered.push(k as u32);
+            far = far.max(z);
+        }
+        if let Some(prof) = profile.as_deref_mut() {
+            let b = col / coherence::BLOCK;
+            prof[b] = prof[b].max(far);
+            if skip_to > col + 1 {
+                // The skipped pixels' blocks saw background.
+                for p in &mut prof[(col + 1) / coherence::BLOCK..=(skip_to - 1) / coherence::BLOCK]
+                {
+                    *p = f32::INFINITY;
+                }
             }
         }
+        col = skip_to;
     }
+}
+
+/// An exact window: the oracle's own rule over the candidates (coverage by the edge
+/// functions, nearest f32 depth, smaller tie key).
+#[inline(never)]
+fn exact(walk: &SpanWalk, pt: &PolyTable, kind: u32, x: f64, y: f64) -> (u32, f32) {
+    let (c0, c1) = walk.windows[(kind & !EXACT) as usize];
+    let (mut best, mut bz) = (NONE, f32::INFINITY);
+    for &c in &walk.cands[c0 as usize..c1 as usize] {
+        let setup = &pt.setup[c as usize];
+        if !setup.covers(x, y) {
+            continue;
+        }
+        let z = setup.depth(x, y);
+        if z < bz || (z == bz && pt.tie[c as usize] < pt.tie[best as usize]) {
+            best = c;
+            bz = z;
+        }
+    }
+    (best, bz)
 }

@@ -58,6 +58,44 @@ impl PolyTable {
         self.prim.len()
     }
 
+    /// Empties the table, keeping its storage for the next tile.
+    pub fn clear(&mut self) {
+        let PolyTable {
+            prim,
+            tie,
+            setup,
+            a,
+            b,
+            c,
+            zmin,
+            bound,
+            inside,
+            invisible,
+            stamp,
+            xl,
+            xr,
+            key,
+            cross,
+            mark,
+        } = self;
+        prim.clear();
+        tie.clear();
+        setup.clear();
+        a.clear();
+        b.clear();
+        c.clear();
+        zmin.clear();
+        bound.clear();
+        inside.clear();
+        invisible.clear();
+        stamp.clear();
+        xl.clear();
+        xr.clear();
+        key.clear();
+        cross.clear();
+        mark.clear();
+    }
+
     /// Adds triangle `t` (primitive `prim`); returns its polygon index, or `None` if
     /// it has no area (the oracle skips those too).
     pub fn push(&mut self, prim: u32, t: &ScreenTri) -> Option<u32> {
@@ -194,6 +232,36 @@ pub(crate) struct EdgeTable {
 impl EdgeTable {
     pub fn len(&self) -> usize {
         self.x0.len()
+    }
+
+    /// Empties the table, keeping its storage for the next tile.
+    pub fn clear(&mut self) {
+        let EdgeTable {
+            x0,
+            y0,
+            dxdy,
+            eps,
+            poly,
+            first,
+            last,
+            order,
+            span_line,
+            span_right,
+            span_key,
+            span_vis,
+        } = self;
+        x0.clear();
+        y0.clear();
+        dxdy.clear();
+        eps.clear();
+        poly.clear();
+        first.clear();
+        last.clear();
+        order.clear();
+        span_line.clear();
+        span_right.clear();
+        span_key.clear();
+        span_vis.clear();
     }
 
     /// Adds the non-horizontal edges of polygon `p` (vertices `x`, `y`) that meet at
