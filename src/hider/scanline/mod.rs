@@ -96,8 +96,8 @@ impl Hider for ScanlineHider {
             // background colour, and at typical coverage they are most of the tile.
             sc.hits.clear();
             sc.copies.clear();
-            for &k in &sc.covered {
-                let k = k as usize;
+            for c in &sc.covered {
+                let k = c.sample as usize;
                 let p = sc.ids[k];
                 let base = k - k % spp;
                 // MSAA-style: the pixel's first sample on this polygon is shaded,
@@ -111,6 +111,8 @@ impl Hider for ScanlineHider {
                 sc.hits.push(PolyHit {
                     sample: k as u32,
                     poly: p,
+                    x: c.x,
+                    y: sc.lines[c.line as usize],
                 });
             }
             stats.samples += sc.ids.len() as u64;
@@ -148,6 +150,15 @@ pub fn visible_ids(
     ids
 }
 
+/// A covered sample: its index, sub-scanline and x (kept so shading needs no
+/// index arithmetic to find the position again).
+#[derive(Clone, Copy, Debug)]
+struct Covered {
+    sample: u32,
+    line: u32,
+    x: f64,
+}
+
 /// A tile's visibility and the working storage of resolving and shading it.
 #[derive(Default)]
 struct Scratch {
@@ -155,8 +166,8 @@ struct Scratch {
     ids: Vec<u32>,
     pt: PolyTable,
     et: EdgeTable,
-    /// The covered samples' indices, sub-scanline by sub-scanline.
-    covered: Vec<u32>,
+    /// The covered samples, sub-scanline by sub-scanline.
+    covered: Vec<Covered>,
     lines: Vec<f64>,
     hits: Vec<PolyHit>,
     /// (source, destination) samples of per-pixel colour reuse.
@@ -244,7 +255,7 @@ fn resolve(
             let line_start = covered.len();
             let prof = coh.invisibility.then_some(&mut cur);
             fill_line(
-                &walk, pt, samples, ids, covered, prof, need_depth, line_base, y,
+                &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, y,
             );
             if !coh.invisibility {
                 break;
@@ -263,9 +274,9 @@ fn resolve(
                 break;
             }
             stats.line_redos += 1;
-            for &k in &covered[line_start..] {
-                ids[k as usize] = NONE;
-                samples.depth[k as usize] = f32::INFINITY;
+            for c in &covered[line_start..] {
+                ids[c.sample as usize] = NONE;
+                samples.depth[c.sample as usize] = f32::INFINITY;
             }
             covered.truncate(line_start);
         }
@@ -291,10 +302,11 @@ fn fill_line(
     pt: &PolyTable,
     samples: &mut SampleBuffer,
     ids: &mut [u32],
-    covered: &mut Vec<u32>,
+    covered: &mut Vec<Covered>,
     mut profile: Option<&mut Vec<f32>>,
     depth: bool,
     line_base: usize,
+    line: u32,
     y: f64,
 ) {
     let r = samples.rect;
@@ -330,7 +342,11 @@ fn fill_line(
             }
             if kind & EXACT == 0 {
                 ids[k] = kind;
-                covered.push(k as u32);
+                covered.push(Covered {
+                    sample: k as u32,
+                    line,
+                    x,
+                });
                 if depth {
                     let z = pt.setup[kind as usize].depth(x, y);
                     samples.depth[k] = z;
@@ -345,7 +361,11 @@ fn fill_line(
             }
             ids[k] = id;
             samples.depth[k] = z;
-            covered.push(k as u32);
+            covered.push(Covered {
+                sample: k as u32,
+                line,
+                x,
+            });
             far = far.max(z);
         }
         if let Some(prof) = profile.as_deref_mut() {

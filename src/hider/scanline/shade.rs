@@ -30,6 +30,9 @@ use crate::stats::Stats;
 pub(crate) struct PolyHit {
     pub sample: u32,
     pub poly: u32,
+    /// The sample's raster position.
+    pub x: f64,
+    pub y: f64,
 }
 
 /// Screen-affine functions `v0 + dx·(x − x0) + dy·(y − y0)` of up to `N` values.
@@ -189,7 +192,7 @@ pub(crate) fn shade_visible(
                 slot[p] = planes.len() as u32;
                 planes.push(SurfacePlanes::new(ctx, pt.prim[p]));
             }
-            let (x, y) = samples.position(h.sample as usize);
+            let (x, y) = (h.x, h.y);
             let (p, n, uv) = planes[slot[p] as usize].eval(x, y);
             batch.push(p, n, uv);
         }
@@ -248,7 +251,7 @@ fn gouraud(
     for h in group {
         let i = polys.binary_search(&h.poly).expect("collected above");
         let (x0, y0, q, c) = &colour[i];
-        let (x, y) = samples.position(h.sample as usize);
+        let (x, y) = (h.x, h.y);
         let (ex, ey) = (x - x0, y - y0);
         let z = 1.0 / q.eval(ex, ey)[0];
         let c = c.eval(ex, ey).map(|v| (v * z) as f32);
