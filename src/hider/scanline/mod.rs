@@ -6,19 +6,24 @@
 //!                                      ─▶ invisibility guess (coherence)
 //!                                      ─▶ span walk + depth coherence (span)
 //!                                      ─▶ samples: id, depth  ─▶ verify guess
-//!             ─▶ shade visible samples (hider::shade_hits) ─▶ SampleBuffer
+//!             ─▶ shade visible samples (shade: attribute planes) ─▶ SampleBuffer
 //! ```
 //!
 //! Sub-scanlines are the stratum rows of the sample pattern ([`crate::sampler`]):
 //! every pixel of a row puts its `iy`-th samples on one horizontal line, so one
 //! active-edge table serves the whole row, while each sample keeps its own jittered
 //! x. Each sample's coverage and depth equal the reference hider's bit for bit (see
-//! [`span`] for how); only exact depth ties between different surfaces may resolve
+//! module `span` for how); only exact depth ties between different surfaces may resolve
 //! differently.
 //!
 //! Shading: with `shading_rate ≥ 1` a pixel is shaded once per visible triangle (at
 //! the first of its samples that triangle wins, like MSAA) and the colour reused for
 //! its other samples of that triangle; with `shading_rate < 1` every sample is shaded.
+//! Attributes come from per-polygon perspective-correct planes (module `shade`).
+//!
+//! Work the output does not need is skipped: background runs are passed a pixel at a
+//! time, and per-sample depth is only computed when the sink uses depth (EXR, library
+//! sinks) — the PNG path takes the invisibility profile from the span planes instead.
 
 mod aet;
 mod coherence;
