@@ -152,7 +152,12 @@ fn compare(table: &PrimTable, pattern: &SamplePattern, strip: i64, coh: Coherenc
         let mut b = a.clone();
         let mut st = Stats::default();
         let ra = reference::visible_ids(table, &prims, &mut a, &mut st);
-        let rb = scanline::visible_ids(table, &prims, &mut b, coh, &mut st);
+        let rb = scanline::visible_ids(table, &prims, &mut b, coh, true, &mut st);
+        // Without per-sample depth (the PNG path; the invisibility profile then
+        // comes from the span planes) the visible primitives must not change.
+        let mut c = SampleBuffer::new(rect, pattern, Vec3::ZERO);
+        let rc = scanline::visible_ids(table, &prims, &mut c, coh, false, &mut st);
+        assert_eq!(rb, rc, "{coh:?} strip {strip}: depth-less run differs");
         for k in 0..ra.len() {
             t.samples += 1;
             if ra[k] != rb[k] {

@@ -91,7 +91,9 @@ fn ids_both(scene: &Scene, coh: scanline::Coherence) -> (Vec<u32>, Vec<u32>, Sta
         let mut a = scanrender::film::SampleBuffer::new(rect, &pattern, glam::Vec3::ZERO);
         let mut b = a.clone();
         ra.extend(reference::visible_ids(&table, &prims, &mut a, &mut st));
-        rb.extend(scanline::visible_ids(&table, &prims, &mut b, coh, &mut st));
+        rb.extend(scanline::visible_ids(
+            &table, &prims, &mut b, coh, true, &mut st,
+        ));
     }
     (ra, rb, st)
 }

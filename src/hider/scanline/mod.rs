@@ -137,15 +137,20 @@ impl Hider for ScanlineHider {
 /// Test hook: the visible primitive of every sample of `samples` (`u32::MAX` for
 /// none), with depths written to `samples.depth` — the scan-line counterpart of
 /// [`super::reference::visible_ids`].
+///
+/// With `depth` false the engine runs as for an output without depth (PNG): only
+/// the samples the exact windows settle get a depth, and the invisibility profile
+/// comes from the span planes; the visible primitives must be the same.
 pub fn visible_ids(
     table: &PrimTable,
     prims: &[u32],
     samples: &mut SampleBuffer,
     coherence: Coherence,
+    depth: bool,
     stats: &mut Stats,
 ) -> Vec<u32> {
     let mut sc = Scratch::default();
-    resolve(table, prims, samples, coherence, true, stats, &mut sc);
+    resolve(table, prims, samples, coherence, depth, stats, &mut sc);
     let (mut ids, pt) = (sc.ids, sc.pt);
     for id in &mut ids {
         if *id != NONE {
