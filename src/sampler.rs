@@ -38,13 +38,20 @@ fn mix(mut z: u64) -> u64 {
 /// pixels; two pass the uniformity and independence tests below).
 #[inline]
 fn hash(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> u64 {
-    let h = seed
-        .wrapping_mul(0x9e37_79b9_7f4a_7c15)
-        .wrapping_add((a as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f))
+    mix(mix(hash_base(seed, a, b, c, axis)))
+}
+
+/// Multiplier of the first input of [`hash`].
+const HASH_A: u64 = 0xc2b2_ae3d_27d4_eb4f;
+
+/// The pre-mix sum of [`hash`].
+#[inline]
+fn hash_base(seed: u64, a: i64, b: i64, c: u64, axis: u64) -> u64 {
+    seed.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        .wrapping_add((a as u64).wrapping_mul(HASH_A))
         .wrapping_add((b as u64).wrapping_mul(0x1656_67b1_9e37_79f9))
         .wrapping_add(c.wrapping_mul(0x27d4_eb2f_1656_67c5))
-        .wrapping_add(axis.wrapping_mul(0xd6e8_feb8_6659_fd93));
-    mix(mix(h))
+        .wrapping_add(axis.wrapping_mul(0xd6e8_feb8_6659_fd93))
 }
 
 /// [`hash`] as a uniform number in [0, 1), 24 bits.
@@ -106,11 +113,17 @@ impl SamplePattern {
                 }))
             })
             .collect();
+        // `hash` is a wrapping sum of per-input products before mixing, so the part
+        // that does not depend on px is summed once per row (mod 2^64 the same bits).
+        let base: Vec<u64> = (0..groups as u64)
+            .map(|g| hash_base(self.seed, 0, py, g, 2))
+            .collect();
         let inv = Vec4::splat(1.0 / self.sx as f32);
         let below = Vec4::splat(BELOW_ONE);
         for (px, pix) in (x0..).zip(out.chunks_exact_mut(spp)) {
+            let hx = (px as u64).wrapping_mul(HASH_A);
             for (g, chunk) in pix.chunks_mut(LANES as usize).enumerate() {
-                let h = self.pixel_hash(px, py, g as u32);
+                let h = mix(mix(base[g].wrapping_add(hx)));
                 let bits = IVec4::new(
                     (h & 0xffff) as i32,
                     ((h >> 16) & 0xffff) as i32,
@@ -118,7 +131,12 @@ impl SamplePattern {
                     (h >> 48) as i32,
                 );
                 let o = ((ix[g] + bits.as_vec4() * (1.0 / 65_536.0)) * inv).min(below);
-                chunk.copy_from_slice(&o.to_array()[..chunk.len()]);
+                if chunk.len() == LANES as usize {
+                    // The common case: one 16-byte store.
+                    o.write_to_slice(chunk);
+                } else {
+                    chunk.copy_from_slice(&o.to_array()[..chunk.len()]);
+                }
             }
         }
     }

@@ -221,10 +221,12 @@ impl SrgbQuantizer {
         if self.buckets.is_empty() {
             return self.search(v);
         }
-        // NaN survives the clamp, casts to bucket 0 and fails the comparison: code 0.
-        let c = v.clamp(0.0, 1.0);
-        let b = ((c * BUCKETS as f32) as usize).min(BUCKETS - 1);
-        let (step, code) = self.buckets[b];
+        // NaN fails `v > 0` and becomes 0 (code 0). Written so the clamp and the
+        // in-range conversion compile to plain min/convert instructions: this runs
+        // three times per output pixel.
+        let c = if v > 0.0 { v.min(1.0) } else { 0.0 };
+        let b = ((c * BUCKETS as f32) as i32).min(BUCKETS as i32 - 1) as usize;
+        let (step, code) = self.buckets[b & (BUCKETS - 1)];
         code + u32::from(c >= step)
     }
 }

@@ -95,16 +95,14 @@ impl Hider for ScanlineHider {
         SCRATCH.with(|sc| {
             let sc = &mut *sc.borrow_mut();
             resolve(ctx.table, prims, samples, coh, ctx.needs_depth, stats, sc);
-            let spp = samples.spp;
             let per_pixel = ctx.scene.render.shading_rate >= 1.0;
             // Only covered samples are visited: background ones already hold the
             // background colour, and at typical coverage they are most of the tile.
             sc.hits.clear();
             sc.copies.clear();
             for c in &sc.covered {
-                let k = c.sample as usize;
+                let (k, base) = (c.sample as usize, c.pixel as usize);
                 let p = sc.ids[k];
-                let base = k - k % spp;
                 // MSAA-style: the pixel's first sample on this polygon is shaded,
                 // the others take its colour.
                 if per_pixel {
@@ -165,6 +163,8 @@ pub fn visible_ids(
 #[derive(Clone, Copy, Debug)]
 struct Covered {
     sample: u32,
+    /// The pixel's first sample.
+    pixel: u32,
     line: u32,
     x: f64,
 }
@@ -321,6 +321,8 @@ fn fill_line(
 ) {
     let r = samples.rect;
     let (spp, sx, w) = (samples.spp, samples.sx, r.width());
+    // This sub-scanline's offset inside each pixel's samples (iy·sx).
+    let iy_off = line_base % spp;
     let segs = &walk.segs;
     if let Some(prof) = profile.as_deref_mut() {
         prof.clear();
@@ -335,6 +337,7 @@ fn fill_line(
     while col < w {
         let px = (r.x0 + col as i64) as f64;
         let base = line_base + col * spp;
+        let pixel = (base - iy_off) as u32;
         let mut far = 0f32;
         let mut skip_to = col + 1;
         for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
@@ -354,6 +357,7 @@ fn fill_line(
                 ids[k] = kind;
                 covered.push(Covered {
                     sample: k as u32,
+                    pixel,
                     line,
                     x,
                 });
@@ -373,6 +377,7 @@ fn fill_line(
             samples.depth[k] = z;
             covered.push(Covered {
                 sample: k as u32,
+                pixel,
                 line,
                 x,
             });

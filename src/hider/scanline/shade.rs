@@ -130,6 +130,7 @@ pub(crate) struct ShadeScratch {
     planes: Vec<SurfacePlanes>,
     batch: ShadeBatch,
     out: Vec<Vec3>,
+    mats: Vec<u32>,
 }
 
 /// Shades the visible samples `hits` of one tile: groups them by material, gives
@@ -147,26 +148,35 @@ pub(crate) fn shade_visible(
         return;
     }
     let scene = ctx.scene;
-    let mat_of = |h: &PolyHit| {
-        let tri = &ctx.table.tris[pt.prim[h.poly as usize] as usize];
-        scene.objects[tri.object as usize].material
-    };
+    let ShadeScratch {
+        slot,
+        planes,
+        batch,
+        out,
+        mats,
+    } = sc;
+    // Each polygon's material, looked up once (three dependent loads) rather than
+    // on every comparison below.
+    mats.clear();
+    mats.resize(pt.len(), NONE);
+    for h in hits.iter() {
+        let m = &mut mats[h.poly as usize];
+        if *m == NONE {
+            let tri = &ctx.table.tris[pt.prim[h.poly as usize] as usize];
+            *m = scene.objects[tri.object as usize].material as u32;
+        }
+    }
+    let mat_of = |h: &PolyHit| mats[h.poly as usize] as usize;
     // Most tiles see one material; sort (stably, keeping span order) only if not.
     let first = mat_of(&hits[0]);
     if hits.iter().any(|h| mat_of(h) != first) {
-        hits.sort_by_cached_key(mat_of);
+        hits.sort_by_key(mat_of);
     }
     let sctx = ShadingContext {
         lights: &scene.lights,
         eye: ctx.projection.eye,
     };
     // Polygon → slot in `planes` (NONE until first needed).
-    let ShadeScratch {
-        slot,
-        planes,
-        batch,
-        out,
-    } = sc;
     slot.clear();
     slot.resize(pt.len(), NONE);
     planes.clear();
