@@ -26,8 +26,8 @@ const MARGIN: f32 = 1e-6;
 
 /// Folds the pure spans of one sub-scanline into its profile `prof` without
 /// per-sample depths: depth along a span is monotone (1/z is affine in x), so the
-/// farthest of a span's samples in a block is at most the farther of the plane's
-/// depths at the ends of the span's part in that block. The plane differs from the
+/// farthest of a span's samples is at most the farther of the plane's depths at
+/// the span's ends, which bounds every block the span touches. The plane differs from the
 /// samples' f32 depths by far less than [`MARGIN`], so the profile stays an upper
 /// bound of what the samples hold. Background spans mark their blocks +∞.
 pub(crate) fn profile_from_segments(
@@ -49,16 +49,16 @@ pub(crate) fn profile_from_segments(
             if seg.kind == NONE {
                 prof[c0..=c1].fill(f32::INFINITY);
             } else if seg.kind & EXACT == 0 {
-                for c in c0..=c1 {
-                    let lo = a.max(x0 + (c * BLOCK) as f64);
-                    let hi = b.min(x0 + ((c + 1) * BLOCK) as f64);
-                    let (wl, wh) = (pt.w(seg.kind, lo, y), pt.w(seg.kind, hi, y));
-                    let far = if wl > 0.0 && wh > 0.0 {
-                        (1.0 / wl.min(wh)) as f32
-                    } else {
-                        f32::INFINITY
-                    };
-                    prof[c] = prof[c].max(far);
+                // One bound for the whole span (spans are mostly a block or two
+                // long; a bound per block cost more than it tightened).
+                let (wl, wh) = (pt.w(seg.kind, a, y), pt.w(seg.kind, b, y));
+                let far = if wl > 0.0 && wh > 0.0 {
+                    (1.0 / wl.min(wh)) as f32
+                } else {
+                    f32::INFINITY
+                };
+                for p in &mut prof[c0..=c1] {
+                    *p = p.max(far);
                 }
             }
         }
