@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Scan-line hider benchmarks (docs/benchmarks.md, "Scan-line hider").
 # Usage: bench/scanline.sh [RUNS]   (default 5; release build; run from the repo root)
+# ONLY_SPEED=1: the speed table only; SKIP_SPEED=1 / SKIP_MEMORY=1: leave those out.
 # Prints markdown tables: speed vs Mesa llvmpipe and the reference hider (medians of
 # RUNS back-to-back rounds, whole process), thread scaling, RMSE vs samples, peak RSS.
 set -euo pipefail
@@ -53,6 +54,25 @@ for n in 1 4 16 64; do
 done
 echo
 
+echo "### Antialiasing: jittered point samples vs exact horizontal coverage (bunny 512², 16-bit PNG)"
+echo "RMSE vs the 256-sample jittered render above; time = median of 3 whole-process runs."
+echo
+echo "| coverage | samples (sub-scanlines) | RMSE | time (s) |"
+echo "|---|---|---|---|"
+for mode in jittered exact; do
+  for n in 1 2 4 8 16; do
+    [ "$mode" = jittered ] && [ "$n" = 2 -o "$n" = 8 ] && continue
+    : >"$OUT/aa"
+    for _ in 1 2 3; do
+      t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --coverage $mode --bit-depth 16 -q -o "$OUT/aa.png" >>"$OUT/aa"
+    done
+    e=$(python3 /work/shared/peers/compare.py "$OUT/gt.png" "$OUT/aa.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
+    echo "| $mode | $n | $e | $(median <"$OUT/aa") |"
+  done
+done
+echo
+
+[ "${SKIP_MEMORY:-}" ] && { rm -rf "$OUT"; exit 0; }
 echo "### Memory: bunny 16384², 4 samples, peak RSS (/usr/bin/time -v)"
 echo
 /usr/bin/time -v $BIN render scenes/bunny.toml --width 16384 --height 16384 --samples 4 --hider scanline -q --stats -o "$OUT/big.png" 2>"$OUT/big.txt" || true

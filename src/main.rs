@@ -93,6 +93,10 @@ struct RenderArgs {
     /// Scan-line hider: disable invisibility coherence (for measurement; same image).
     #[arg(long)]
     no_invisibility_coherence: bool,
+    /// Override [render] coverage: jittered point samples, or (scan-line hider only)
+    /// exact horizontal coverage of the spans on --samples sub-scanlines per row.
+    #[arg(long, value_parser = ["jittered", "exact"])]
+    coverage: Option<String>,
     /// Print stage times and counts to stderr.
     #[arg(long)]
     stats: bool,
@@ -257,6 +261,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
     }
     if a.no_invisibility_coherence {
         scene.render.invisibility_coherence = false;
+    }
+    if let Some(c) = &a.coverage {
+        scene.render.exact_coverage = scanrender::scene::parse_coverage(c).map_err(usage)?;
+    }
+    if scene.render.exact_coverage && scene.render.hider != HiderKind::Scanline {
+        return Err(usage("exact coverage needs the scanline hider"));
     }
     let crop = a.crop.as_deref().map(parse_crop).transpose()?;
     let load_time = t0.elapsed();

@@ -99,7 +99,11 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     stats.t_project = t0.elapsed();
 
     let filter = Filter::new(scene.image.filter, scene.image.filter_width);
-    let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
+    let pattern = if scene.render.exact_coverage && scene.render.hider == HiderKind::Scanline {
+        SamplePattern::exact_x(scene.image.samples, scene.image.seed)
+    } else {
+        SamplePattern::new(scene.image.samples, scene.image.seed)
+    };
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
         HiderKind::Reyes => {

@@ -22,6 +22,10 @@ pub struct SamplePattern {
     pub sx: u32,
     pub sy: u32,
     pub seed: u64,
+    /// Exact horizontal coverage (scan-line hider): every "sample" is one
+    /// sub-scanline's cell of a pixel, integrated exactly in x, so `sx = 1`, `sy = spp`
+    /// and the x offset is the pixel centre, where the filter sees the cell.
+    pub exact_x: bool,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a fast, well-mixed 64-bit hash.
@@ -81,6 +85,20 @@ impl SamplePattern {
             sx: spp / sy,
             sy,
             seed,
+            exact_x: false,
+        }
+    }
+
+    /// The pattern of exact horizontal coverage: `spp` jittered, stratified
+    /// sub-scanlines per pixel row, each integrated exactly along x.
+    pub fn exact_x(spp: u32, seed: u64) -> Self {
+        assert!(spp >= 1);
+        SamplePattern {
+            spp,
+            sx: 1,
+            sy: spp,
+            seed,
+            exact_x: true,
         }
     }
 
@@ -93,6 +111,9 @@ impl SamplePattern {
     /// x offset in [0, 1) of sample `i` of pixel (px, py).
     #[inline]
     pub fn col_offset(&self, px: i64, py: i64, i: u32) -> f32 {
+        if self.exact_x {
+            return 0.5;
+        }
         let h = self.pixel_hash(px, py, i / LANES);
         self.lane_offset(h, i)
     }
@@ -103,6 +124,10 @@ impl SamplePattern {
     /// hash converted as one SIMD vector (the same IEEE operations per lane, so the
     /// same bits).
     pub fn row_offsets(&self, x0: i64, py: i64, out: &mut [f32]) {
+        if self.exact_x {
+            out.fill(0.5);
+            return;
+        }
         let spp = self.spp as usize;
         let groups = spp.div_ceil(LANES as usize);
         // Stratum column of every sample, padded to whole groups.

@@ -103,6 +103,22 @@ fn unknown_enum_values() {
         line_of(&s, "raytrace"),
         "unknown hider",
     );
+    let s = square_scene("[render]\ncoverage = \"analytic\"\n");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "analytic"),
+        "unknown coverage",
+    );
+    let s = square_scene("[render]\nhider = \"reyes\"\ncoverage = \"exact\"\n");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "exact"),
+        "needs hider = \"scanline\"",
+    );
     let s = square_scene("").replace("shader = \"constant\"", "shader = \"glass\"");
     fails(
         &s,
@@ -240,6 +256,17 @@ fn bad_command_line_overrides() {
         vec!["render", sc, "-o", o, "--crop", "1,2,3"],
         vec!["render", sc, "-o", o, "--crop", "10,5,0,4"],
         vec!["render", sc, "-o", o, "--bit-depth", "12"],
+        vec![
+            "render",
+            sc,
+            "-o",
+            o,
+            "--coverage",
+            "exact",
+            "--hider",
+            "reyes",
+        ],
+        vec!["render", sc, "-o", o, "--coverage", "area"],
         vec!["render", sc, "-o", &format!("{o}.tiff")],
         vec!["render", "/nonexistent/scene.toml", "-o", o],
     ] {

@@ -209,3 +209,78 @@ fn checkerboard_to_the_horizon_matches_the_reference() {
     let (s1, _) = run(&scene, 2);
     eprintln!("checker PSNR per-pixel shading: {:.1} dB", psnr(&r, &s1));
 }
+
+/// Exact horizontal coverage: with one sub-scanline per row and a width-1 box filter,
+/// a pixel in a row fully inside a white square on black holds exactly the length of
+/// its overlap with the square's projected x-extent (split over the two triangles
+/// where the diagonal crosses it); and it stays independent of threads and strips.
+#[test]
+fn exact_coverage_integrates_edges_exactly() {
+    let text = r#"
+[image]
+width = 40
+height = 30
+samples = 1
+filter = "box"
+filter_width = 1.0
+background = [0.0, 0.0, 0.0]
+[render]
+coverage = "exact"
+[camera]
+eye = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+[[material]]
+name = "white"
+shader = "constant"
+color = [1.0, 1.0, 1.0]
+[[object]]
+type = "polygon"
+vertices = [[-1.3, -1.1, 0.0], [1.2, -1.1, 0.0], [1.2, 1.05, 0.0], [-1.3, 1.05, 0.0]]
+material = "white"
+"#;
+    let mut scene = Scene::from_toml_str(Path::new("exact.toml"), text).unwrap();
+    let (img, _) = run(&scene, 2);
+    let proj = scene.camera.projection(40, 30);
+    let corner = |x: f32, y: f32| proj.camera_to_raster(proj.to_camera(glam::Vec3::new(x, y, 0.0)));
+    let (xl, yt) = corner(-1.3, 1.05);
+    let (xr, yb) = corner(1.2, -1.1);
+    let mut checked = 0;
+    for py in (yt.ceil() as usize)..(yb.floor() as usize) {
+        for px in 0..40 {
+            let (a, b) = (px as f64, px as f64 + 1.0);
+            let want = (b.min(xr) - a.max(xl)).max(0.0);
+            let got = img.rgba[py * 40 + px];
+            assert!(
+                (f64::from(got[3]) - want).abs() < 1e-5 && (f64::from(got[0]) - want).abs() < 1e-5,
+                "pixel ({px},{py}): {got:?}, want {want}"
+            );
+            checked += usize::from(want > 0.0 && want < 1.0);
+        }
+    }
+    assert!(checked >= 20, "only {checked} edge pixels checked");
+    scene.render.strip_height = 7;
+    let (img7, _) = run(&scene, 1);
+    assert!(
+        same(&img, &img7),
+        "strip height or threads changed the image"
+    );
+}
+
+/// Exact coverage converges to the same image as many point samples: the bunny with
+/// 16 exact sub-scanlines against 256 jittered samples per pixel.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn exact_coverage_agrees_with_dense_point_sampling() {
+    let mut scene = Scene::load(Path::new("scenes/bunny.toml")).unwrap();
+    scene.image.width = 160;
+    scene.image.height = 160;
+    scene.image.samples = 256;
+    let (dense, _) = run(&scene, 2);
+    scene.image.samples = 16;
+    scene.render.exact_coverage = true;
+    let (exact, _) = run(&scene, 2);
+    let p = psnr(&dense, &exact);
+    eprintln!("exact 16 sub-scanlines vs 256 jittered samples: {p:.1} dB");
+    assert!(p >= 40.0, "{p:.1} dB");
+}

@@ -103,6 +103,10 @@ pub struct RenderSettings {
     pub depth_coherence: bool,
     /// Scan-line hider: skip polygons hidden on the previous sub-scanline (Crocker).
     pub invisibility_coherence: bool,
+    /// Scan-line hider: antialias with exact horizontal coverage of the spans on
+    /// `samples` jittered sub-scanlines per pixel row, instead of jittered point
+    /// samples (`coverage = "exact"`).
+    pub exact_coverage: bool,
 }
 
 impl Default for RenderSettings {
@@ -118,6 +122,7 @@ impl Default for RenderSettings {
             occlusion_culling: true,
             depth_coherence: true,
             invisibility_coherence: true,
+            exact_coverage: false,
         }
     }
 }
@@ -181,4 +186,26 @@ impl Scene {
             })
             .sum()
     }
+}
+
+/// Parses an antialiasing mode (also used for the CLI's `--coverage`): whether it is
+/// exact horizontal coverage.
+pub fn parse_coverage(s: &str) -> std::result::Result<bool, String> {
+    match s {
+        "jittered" => Ok(false),
+        "exact" => Ok(true),
+        other => Err(format!(
+            "unknown coverage \"{other}\" (expected jittered or exact)"
+        )),
+    }
+}
+
+/// Parses a hider name (also used for the CLI's `--hider`).
+pub fn parse_hider(name: &str) -> std::result::Result<HiderKind, String> {
+    HiderKind::from_name(name).ok_or_else(|| {
+        format!(
+            "unknown hider \"{name}\" (expected one of {})",
+            HiderKind::NAMES.join(", ")
+        )
+    })
 }

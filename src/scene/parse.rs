@@ -92,6 +92,7 @@ struct RawRender {
     occlusion_culling: Option<bool>,
     depth_coherence: Option<bool>,
     invisibility_coherence: Option<bool>,
+    coverage: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -346,7 +347,7 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
     let Some(r) = raw else { return Ok(d) };
     let hider = match &r.hider {
         None => d.hider,
-        Some(s) => parse_hider(s.get_ref()).map_err(|m| c.err(s.span(), m))?,
+        Some(s) => super::parse_hider(s.get_ref()).map_err(|m| c.err(s.span(), m))?,
     };
     Ok(RenderSettings {
         hider,
@@ -394,16 +395,19 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
         occlusion_culling: r.occlusion_culling.unwrap_or(d.occlusion_culling),
         depth_coherence: r.depth_coherence.unwrap_or(d.depth_coherence),
         invisibility_coherence: r.invisibility_coherence.unwrap_or(d.invisibility_coherence),
-    })
-}
-
-/// Parses a hider name (also used for the CLI's `--hider`).
-pub fn parse_hider(name: &str) -> std::result::Result<HiderKind, String> {
-    HiderKind::from_name(name).ok_or_else(|| {
-        format!(
-            "unknown hider \"{name}\" (expected one of {})",
-            HiderKind::NAMES.join(", ")
-        )
+        exact_coverage: match &r.coverage {
+            None => d.exact_coverage,
+            Some(s) => {
+                let exact = super::parse_coverage(s.get_ref()).map_err(|m| c.err(s.span(), m))?;
+                if exact && hider != HiderKind::Scanline {
+                    return Err(c.err(
+                        s.span(),
+                        "coverage = \"exact\" needs hider = \"scanline\"".to_string(),
+                    ));
+                }
+                exact
+            }
+        },
     })
 }
 

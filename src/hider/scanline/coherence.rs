@@ -30,11 +30,15 @@ const MARGIN: f32 = 1e-6;
 /// the span's ends, which bounds every block the span touches. The plane differs from the
 /// samples' f32 depths by far less than [`MARGIN`], so the profile stays an upper
 /// bound of what the samples hold. Background spans mark their blocks +∞.
+///
+/// With `windows` the exact windows' blocks are marked +∞ too (when no per-sample
+/// depth of theirs is folded in, as in exact-coverage mode).
 pub(crate) fn profile_from_segments(
     pt: &PolyTable,
     segs: &[Seg],
     rect: Rect,
     y: f64,
+    windows: bool,
     prof: &mut [f32],
 ) {
     let (x0, x1) = (rect.x0 as f64, rect.x1 as f64);
@@ -46,7 +50,7 @@ pub(crate) fn profile_from_segments(
                 (a - x0) as usize / BLOCK,
                 ((b - x0) as usize / BLOCK).min(prof.len() - 1),
             );
-            if seg.kind == NONE {
+            if seg.kind == NONE || (windows && seg.kind & EXACT != 0) {
                 prof[c0..=c1].fill(f32::INFINITY);
             } else if seg.kind & EXACT == 0 {
                 // One bound for the whole span (spans are mostly a block or two

@@ -27,6 +27,7 @@
 
 mod aet;
 mod coherence;
+mod coverage;
 mod shade;
 mod span;
 mod tables;
@@ -94,7 +95,17 @@ impl Hider for ScanlineHider {
         }
         SCRATCH.with(|sc| {
             let sc = &mut *sc.borrow_mut();
-            resolve(ctx.table, prims, samples, coh, ctx.needs_depth, stats, sc);
+            let exact = ctx.scene.render.exact_coverage;
+            let mode = Mode {
+                coherence: coh,
+                depth: ctx.needs_depth,
+                exact,
+            };
+            resolve(ctx.table, prims, samples, mode, stats, sc);
+            if exact {
+                coverage::composite(ctx, samples, sc, t0, stats);
+                return;
+            }
             let per_pixel = ctx.scene.render.shading_rate >= 1.0;
             // Only covered samples are visited: background ones already hold the
             // background colour, and at typical coverage they are most of the tile.
@@ -122,7 +133,10 @@ impl Hider for ScanlineHider {
             stats.samples_covered += sc.covered.len() as u64;
             let t1 = Instant::now();
             stats.t_hide += t1 - t0;
-            shade::shade_visible(ctx, &sc.pt, &mut sc.hits, samples, &mut sc.shade, stats);
+            shade::shade_visible(ctx, &sc.pt, &mut sc.hits, &mut sc.shade, stats, |h, c| {
+                samples.color[h.sample as usize] = c;
+                samples.alpha[h.sample as usize] = 1.0;
+            });
             for &(src, dst) in &sc.copies {
                 samples.color[dst as usize] = samples.color[src as usize];
                 samples.alpha[dst as usize] = 1.0;
@@ -148,7 +162,12 @@ pub fn visible_ids(
     stats: &mut Stats,
 ) -> Vec<u32> {
     let mut sc = Scratch::default();
-    resolve(table, prims, samples, coherence, depth, stats, &mut sc);
+    let mode = Mode {
+        coherence,
+        depth,
+        exact: false,
+    };
+    resolve(table, prims, samples, mode, stats, &mut sc);
     let (mut ids, pt) = (sc.ids, sc.pt);
     for id in &mut ids {
         if *id != NONE {
@@ -178,6 +197,8 @@ struct Scratch {
     et: EdgeTable,
     /// The covered samples, sub-scanline by sub-scanline.
     covered: Vec<Covered>,
+    /// Exact coverage: the visible intervals' fragments, line by line.
+    frags: Vec<coverage::Fragment>,
     lines: Vec<f64>,
     hits: Vec<PolyHit>,
     /// (source, destination) samples of per-pixel colour reuse.
@@ -192,11 +213,15 @@ fn resolve(
     table: &PrimTable,
     prims: &[u32],
     samples: &mut SampleBuffer,
-    coh: Coherence,
-    need_depth: bool,
+    mode: Mode,
     stats: &mut Stats,
     sc: &mut Scratch,
 ) {
+    let Mode {
+        coherence: coh,
+        depth: need_depth,
+        exact,
+    } = mode;
     let r = samples.rect;
     let (w, spp, sx) = (r.width(), samples.spp, samples.sx);
     let sy = spp / sx;
@@ -206,6 +231,7 @@ fn resolve(
         pt,
         et,
         covered,
+        frags,
         lines,
         ..
     } = sc;
@@ -231,6 +257,7 @@ fn resolve(
     ids.clear();
     ids.resize(samples.len(), NONE);
     covered.clear();
+    frags.clear();
     let mut aet = ActiveEdges::default();
     let mut walk = SpanWalk::default();
     let mut active: Vec<u32> = Vec::new();
@@ -262,11 +289,20 @@ fn resolve(
         }
         loop {
             walk.walk(pt, et, &aet.ids, &aet.xs, line, y, coh.depth, stats);
-            let line_start = covered.len();
+            let (line_start, frag_start) = (covered.len(), frags.len());
             let prof = coh.invisibility.then_some(&mut cur);
-            fill_line(
-                &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, y,
-            );
+            if exact {
+                if let Some(prof) = prof {
+                    prof.clear();
+                    prof.resize(w.div_ceil(coherence::BLOCK), 0.0);
+                    coherence::profile_from_segments(pt, &walk.segs, r, y, true, prof);
+                }
+                coverage::fill_line(&walk, r, spp, line_base, line, frags);
+            } else {
+                fill_line(
+                    &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, y,
+                );
+            }
             if !coh.invisibility {
                 break;
             }
@@ -289,6 +325,7 @@ fn resolve(
                 samples.depth[c.sample as usize] = f32::INFINITY;
             }
             covered.truncate(line_start);
+            frags.truncate(frag_start);
         }
         if coh.invisibility {
             stats.invisible_polygon_lines +=
@@ -329,7 +366,7 @@ fn fill_line(
         prof.resize(w.div_ceil(coherence::BLOCK), 0.0);
         if !depth {
             // No per-sample depths of the pure spans: bound them from the planes.
-            coherence::profile_from_segments(pt, segs, r, y, prof);
+            coherence::profile_from_segments(pt, segs, r, y, false, prof);
         }
     }
     let mut s = 0;
@@ -396,6 +433,16 @@ fn fill_line(
         }
         col = skip_to;
     }
+}
+
+/// How a tile is resolved.
+#[derive(Clone, Copy, Debug)]
+struct Mode {
+    coherence: Coherence,
+    /// Whether the output needs per-sample depth.
+    depth: bool,
+    /// Exact horizontal coverage (fragments) instead of point samples.
+    exact: bool,
 }
 
 /// An exact window: the oracle's own rule over the candidates (coverage by the edge

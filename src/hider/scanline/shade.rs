@@ -20,7 +20,6 @@ use glam::{Vec2, Vec3};
 
 use super::span::NONE;
 use super::tables::PolyTable;
-use crate::film::SampleBuffer;
 use crate::hider::{raw_point, surface_point, HiderContext};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
 use crate::stats::Stats;
@@ -135,14 +134,14 @@ pub(crate) struct ShadeScratch {
 
 /// Shades the visible samples `hits` of one tile: groups them by material, gives
 /// each polygon its planes on first use and calls the batch shader once per
-/// material. Writes colour and alpha into `samples`.
+/// material. Hands each hit's colour to `write`.
 pub(crate) fn shade_visible(
     ctx: &HiderContext,
     pt: &PolyTable,
     hits: &mut [PolyHit],
-    samples: &mut SampleBuffer,
     sc: &mut ShadeScratch,
     stats: &mut Stats,
+    mut write: impl FnMut(&PolyHit, Vec3),
 ) {
     if hits.is_empty() {
         return;
@@ -192,7 +191,7 @@ pub(crate) fn shade_visible(
         let material = &scene.materials[mat];
         batch.clear();
         if material.interpolation == Interpolation::Gouraud {
-            gouraud(ctx, pt, &sctx, material, group, samples, stats);
+            gouraud(ctx, pt, &sctx, material, group, stats, &mut write);
             start = end;
             continue;
         }
@@ -210,8 +209,7 @@ pub(crate) fn shade_visible(
         out.resize(batch.len(), Vec3::ZERO);
         shade(&sctx, material, batch, out);
         for (h, c) in group.iter().zip(out.iter()) {
-            samples.color[h.sample as usize] = *c;
-            samples.alpha[h.sample as usize] = 1.0;
+            write(h, *c);
         }
         stats.points_shaded += group.len() as u64;
         start = end;
@@ -226,8 +224,8 @@ fn gouraud(
     sctx: &ShadingContext,
     material: &crate::shading::Material,
     group: &[PolyHit],
-    samples: &mut SampleBuffer,
     stats: &mut Stats,
+    write: &mut impl FnMut(&PolyHit, Vec3),
 ) {
     let mut polys: Vec<u32> = group.iter().map(|h| h.poly).collect();
     polys.sort_unstable();
@@ -265,7 +263,6 @@ fn gouraud(
         let (ex, ey) = (x - x0, y - y0);
         let z = 1.0 / q.eval(ex, ey)[0];
         let c = c.eval(ex, ey).map(|v| (v * z) as f32);
-        samples.color[h.sample as usize] = Vec3::from_array(c);
-        samples.alpha[h.sample as usize] = 1.0;
+        write(h, Vec3::from_array(c));
     }
 }
