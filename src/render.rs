@@ -187,8 +187,14 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
             let tx = tx.clone();
             let rect = strips[k];
+            // The strip's pixel storage is allocated here, on the thread that also
+            // frees it (the sink drops written strips). Allocated on a worker, the
+            // strip-sized blocks were freed back into that worker's malloc arena
+            // and stranded there between uses: at 16384 px wide the teapot's peak
+            // RSS grew by ≈ 1.3 MB over a 2000-row crop.
+            let out = StripPixels::new(rect, job.encoder.cloned());
             scope.spawn(move |_| {
-                let (strip, st) = job.run(rect, &active, &active_patches);
+                let (strip, st) = job.run(out, &active, &active_patches);
                 // The receiver only goes away on an error; nothing to do then.
                 let _ = tx.send((k, strip, st));
             });
@@ -289,9 +295,10 @@ struct StripJob<'a> {
 }
 
 impl StripJob<'_> {
-    /// Renders the pixels of `rect` (one strip) from its active triangles and
-    /// patches.
-    fn run(&self, rect: Rect, active: &[u32], active_patches: &[u32]) -> (Strip, Stats) {
+    /// Renders the pixels of `out.rect` (one strip) from its active triangles and
+    /// patches into `out`.
+    fn run(&self, mut out: StripPixels, active: &[u32], active_patches: &[u32]) -> (Strip, Stats) {
+        let rect = out.rect;
         let mut stats = Stats {
             strips: 1,
             ..Default::default()
@@ -321,7 +328,6 @@ impl StripJob<'_> {
         };
         let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());
-        let mut out = StripPixels::new(rect, self.encoder.cloned());
         let frame = Frame {
             filter: self.filter,
             pattern: &self.pattern,
