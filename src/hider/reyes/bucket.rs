@@ -16,16 +16,16 @@
 //! forwarded. The test is conservative and strict, so the picture is unchanged; the
 //! nearest-first order makes it effective.
 
+use std::cell::RefCell;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use super::grid::{DiceCtx, Grid};
+use super::grid::{DiceCtx, Grid, ShadeScratch};
 use super::prim::{Decision, Frustum, Prim, View};
 use super::ReyesHider;
 use super::MAX_GRID;
 use crate::film::{Rect, SampleBuffer};
 use crate::hider::{Frame, HiderContext, StripPixels};
-use crate::shading::ShadeBatch;
 use crate::stats::Stats;
 
 use super::zbuffer::ZBuffer;
@@ -35,24 +35,33 @@ enum Item {
     Grid(Box<Grid>),
 }
 
-/// A queued item, ordered nearest first, ties by identity (for determinism of the
-/// work done; the picture does not depend on the order at all).
+/// A queued item: for the bucket with raster index `bucket`, ordered nearest first,
+/// ties by identity (for determinism of the work done; the picture does not depend
+/// on the order at all).
+///
+/// One priority queue holds the items of every bucket of the strip, ordered by
+/// bucket first: popping it visits the buckets in raster order and, within a bucket,
+/// its items nearest first — the same order as one queue per bucket, but without a
+/// strip-wide array of queues (whose retained capacity grew with the image width).
 struct Queued {
+    bucket: u32,
     z: f32,
     tie: (u32, u64, u8),
     item: Item,
 }
 
 impl Queued {
-    fn prim(p: Prim, z: f32) -> Queued {
+    fn prim(p: Box<Prim>, bucket: u32, z: f32) -> Queued {
         Queued {
+            bucket,
             z,
             tie: (p.src, p.path, 0),
-            item: Item::Prim(Box::new(p)),
+            item: Item::Prim(p),
         }
     }
-    fn grid(g: Box<Grid>) -> Queued {
+    fn grid(g: Box<Grid>, bucket: u32) -> Queued {
         Queued {
+            bucket,
             z: g.zmin,
             tie: (g.src, g.path, 1),
             item: Item::Grid(g),
@@ -73,8 +82,36 @@ impl PartialOrd for Queued {
 }
 impl Ord for Queued {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        // BinaryHeap pops the greatest: reverse so the nearest comes first.
-        o.z.total_cmp(&self.z).then(o.tie.cmp(&self.tie))
+        // BinaryHeap pops the greatest: reverse so the first bucket, then the
+        // nearest item, comes first.
+        o.bucket
+            .cmp(&self.bucket)
+            .then(o.z.total_cmp(&self.z))
+            .then(o.tie.cmp(&self.tie))
+    }
+}
+
+/// Per-worker storage reused by every bucket and strip the worker renders: the
+/// queue, the bucket z-buffer and the shading batch. (Recycling grids and primitives
+/// as well was measured and dropped: the recycled arrays kept their largest
+/// capacity, which cost more peak memory than the allocations it saved.)
+#[derive(Default)]
+struct Scratch {
+    heap: BinaryHeap<Queued>,
+    zb: Option<ZBuffer>,
+    shade: ShadeScratch,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Pops the nearest item of bucket `b`, if any is left.
+fn pop_for(heap: &mut BinaryHeap<Queued>, b: u32) -> Option<Queued> {
+    if heap.peek()?.bucket == b {
+        heap.pop()
+    } else {
+        None
     }
 }
 
@@ -170,19 +207,36 @@ pub fn render_strip(
     let rect = out.rect;
     let m = frame.filter.margin();
     let bg = ctx.scene.image.background;
+    let (near, far) = (ctx.projection.near, ctx.projection.far);
     let layout = Layout::new(rect, m, i64::from(ctx.scene.render.bucket_size));
-    run(
-        h,
-        ctx,
-        &layout,
-        |r| SampleBuffer::new(r, frame.pattern, bg),
-        |tile, zb, stats| {
-            let tf = Instant::now();
-            out.commit(frame.filter, &zb.s, tile);
-            stats.t_filter += tf.elapsed();
-        },
-        stats,
-    );
+    let mut begin = |r: Rect, zb: &mut Option<ZBuffer>| match zb {
+        Some(z) => z.reset(r, frame.pattern, bg, near, far),
+        None => {
+            *zb = Some(ZBuffer::new(
+                SampleBuffer::new(r, frame.pattern, bg),
+                near,
+                far,
+            ))
+        }
+    };
+    let mut finish = |tile: Rect, zb: &mut ZBuffer, stats: &mut Stats| {
+        let tf = Instant::now();
+        out.commit(frame.filter, &zb.s, tile);
+        stats.t_filter += tf.elapsed();
+    };
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut sc) => run(h, ctx, &layout, &mut sc, &mut begin, &mut finish, stats),
+        // Not reentrant in practice; a fresh scratch keeps it correct regardless.
+        Err(_) => run(
+            h,
+            ctx,
+            &layout,
+            &mut Scratch::default(),
+            &mut begin,
+            &mut finish,
+            stats,
+        ),
+    });
 }
 
 /// Resolves exactly the samples of `samples` as one bucket.
@@ -195,14 +249,16 @@ pub fn render_samples(
     let r = samples.rect;
     let size = r.width().max(r.height()).max(1) as i64;
     let layout = Layout::new(r, 0, size);
-    let mut template = Some(samples.clone());
+    let (near, far) = (ctx.projection.near, ctx.projection.far);
+    let template = samples.clone();
     let mut result = None;
     run(
         h,
         ctx,
         &layout,
-        |_| template.take().expect("one bucket"),
-        |_, zb, _| result = Some(zb.s),
+        &mut Scratch::default(),
+        |_, zb| *zb = Some(ZBuffer::new(template.clone(), near, far)),
+        |_, zb, _| result = Some(std::mem::replace(&mut zb.s, template.clone())),
         stats,
     );
     if let Some(s) = result {
@@ -214,8 +270,9 @@ fn run(
     h: &ReyesHider,
     ctx: &HiderContext,
     layout: &Layout,
-    mut new_buffer: impl FnMut(Rect) -> SampleBuffer,
-    mut finish: impl FnMut(Rect, ZBuffer, &mut Stats),
+    sc: &mut Scratch,
+    mut begin: impl FnMut(Rect, &mut Option<ZBuffer>),
+    mut finish: impl FnMut(Rect, &mut ZBuffer, &mut Stats),
     stats: &mut Stats,
 ) {
     let scene = ctx.scene;
@@ -237,17 +294,18 @@ fn run(
     if layout.nbx <= 0 || layout.nby <= 0 {
         return;
     }
-    // The strip's sample region, as a frustum for culling.
-    let frustum = Frustum::new(
-        proj,
+    // The strip's sample region, as a frustum for culling and as the region whose
+    // micropolygons get their vertices shaded.
+    let (sx0, sy0, sx1, sy1) = (
         (r.x0 - m) as f64,
         (r.y0 - m) as f64,
         (r.x1 + m) as f64,
         (r.y1 + m) as f64,
     );
-    let nb = (layout.nbx * layout.nby) as usize;
-    let mut queues: Vec<Vec<Queued>> = (0..nb).map(|_| Vec::new()).collect();
-    let idx = |bx: i64, by: i64| (by * layout.nbx + bx) as usize;
+    let frustum = Frustum::new(proj, sx0, sy0, sx1, sy1);
+    let region = [sx0, sy0, sx1, sy1];
+    let nb = (layout.nbx * layout.nby) as u32;
+    let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
     let prim_range = |p: &Prim| -> Option<(Range, f32, Option<super::prim::Bound>)> {
         match p.bound(&view) {
             Some(b) => layout
@@ -256,110 +314,112 @@ fn run(
             None => Some((layout.all(), f32::NEG_INFINITY, None)),
         }
     };
+    let Scratch { heap, zb, shade } = sc;
+    heap.clear();
     let t0 = Instant::now();
-    for p in h.prims_for((r.y0 - m) as f64, (r.y1 + m) as f64) {
+    for p in h.prims_for(sy0, sy1) {
         if let Some((rg, z, _)) = prim_range(&p) {
             stats.reyes_prims += 1;
-            let (bx, by) = (rg.bx0, rg.by0);
-            queues[idx(bx, by)].push(Queued::prim(p, z));
+            heap.push(Queued::prim(Box::new(p), idx((rg.bx0, rg.by0)), z));
         }
     }
     stats.t_reyes_split += t0.elapsed();
-    let mut batch = ShadeBatch::default();
-    for by in 0..layout.nby {
-        for bx in 0..layout.nbx {
-            let tile = layout.bucket(bx, by);
-            stats.tiles += 1;
-            let mut zb = ZBuffer::new(new_buffer(tile.grow(m)), proj.near, proj.far);
-            let mut heap: BinaryHeap<Queued> = std::mem::take(&mut queues[idx(bx, by)]).into();
-            while let Some(q) = heap.pop() {
-                match q.item {
-                    Item::Prim(mut p) => {
-                        let ts = Instant::now();
-                        let mut dice_t = std::time::Duration::ZERO;
-                        let Some((rg, _, bound)) = prim_range(&p) else {
-                            continue;
-                        };
-                        if culling {
-                            if let Some(b) = bound {
-                                if zb.occluded(b.x0, b.y0, b.x1, b.y1, b.zmin) {
-                                    stats.reyes_prims_occluded += 1;
-                                    if let Some((nx, ny)) = rg.next_from(bx + 1, by) {
-                                        queues[idx(nx, ny)].push(Queued::prim(*p, b.zmin));
-                                    }
-                                    stats.t_reyes_split += ts.elapsed();
-                                    continue;
+    for b in 0..nb {
+        let (bx, by) = (i64::from(b) % layout.nbx, i64::from(b) / layout.nbx);
+        let tile = layout.bucket(bx, by);
+        stats.tiles += 1;
+        begin(tile.grow(m), zb);
+        let Some(zb) = zb.as_mut() else {
+            continue;
+        };
+        while let Some(q) = pop_for(heap, b) {
+            match q.item {
+                Item::Prim(mut p) => {
+                    let ts = Instant::now();
+                    let mut dice_t = std::time::Duration::ZERO;
+                    let Some((rg, _, bound)) = prim_range(&p) else {
+                        continue;
+                    };
+                    if culling {
+                        if let Some(bd) = bound {
+                            if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
+                                stats.reyes_prims_occluded += 1;
+                                if let Some(n) = rg.next_from(bx + 1, by) {
+                                    heap.push(Queued::prim(p, idx(n), bd.zmin));
                                 }
+                                stats.t_reyes_split += ts.elapsed();
+                                continue;
                             }
                         }
-                        match p.decide(&view, &frustum, MAX_GRID) {
-                            Decision::Cull => stats.reyes_culled += 1,
-                            Decision::EyeDrop => stats.reyes_eye_dropped += 1,
-                            Decision::Split { dir, eye } => {
-                                stats.reyes_split += 1;
-                                stats.reyes_eye_split += u64::from(eye);
-                                let (a, b) = p.split(dir, eye);
-                                for c in [a, b] {
-                                    let Some((crg, z, _)) = prim_range(&c) else {
-                                        continue;
-                                    };
-                                    match crg.next_from(bx, by) {
-                                        Some((nx, ny)) if (nx, ny) == (bx, by) => {
-                                            heap.push(Queued::prim(c, z))
-                                        }
-                                        Some((nx, ny)) => {
-                                            queues[idx(nx, ny)].push(Queued::prim(c, z))
-                                        }
-                                        None => {}
-                                    }
-                                }
-                            }
-                            Decision::Dice { nu, nv } => {
-                                let td = Instant::now();
-                                let g = Box::new(Grid::dice(&p, nu, nv, &dcx));
-                                stats.reyes_grids += 1;
-                                stats.reyes_upolys += g.micropolygons();
-                                if let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) {
-                                    match grg.next_from(bx, by) {
-                                        Some((nx, ny)) if (nx, ny) == (bx, by) => {
-                                            heap.push(Queued::grid(g))
-                                        }
-                                        Some((nx, ny)) => queues[idx(nx, ny)].push(Queued::grid(g)),
-                                        None => {}
-                                    }
-                                }
-                                dice_t = td.elapsed();
-                                stats.t_reyes_dice += dice_t;
-                            }
-                        }
-                        stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
                     }
-                    Item::Grid(mut g) => {
-                        let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
-                            continue;
-                        };
-                        if culling && zb.occluded(g.x0, g.y0, g.x1, g.y1, g.zmin) {
-                            stats.reyes_grids_occluded += 1;
-                        } else {
-                            if !g.shaded {
-                                let tsh = Instant::now();
-                                g.shade(scene, proj.eye, &mut batch);
-                                stats.reyes_upolys_shaded += g.micropolygons();
-                                stats.points_shaded += ((g.nu + 1) * (g.nv + 1)) as u64;
-                                stats.t_shade += tsh.elapsed();
+                    match p.decide(&view, &frustum, MAX_GRID) {
+                        Decision::Cull => stats.reyes_culled += 1,
+                        Decision::EyeDrop => stats.reyes_eye_dropped += 1,
+                        Decision::Split { dir, eye } => {
+                            stats.reyes_split += 1;
+                            stats.reyes_eye_split += u64::from(eye);
+                            let (c0, c1) = p.split(dir, eye);
+                            for c in [c0, c1] {
+                                let Some((crg, z, _)) = prim_range(&c) else {
+                                    continue;
+                                };
+                                // Children go to the first bucket, at or after this
+                                // one, that they meet.
+                                if let Some(n) = crg.next_from(bx, by) {
+                                    heap.push(Queued::prim(Box::new(c), idx(n), z));
+                                }
                             }
-                            let tsm = Instant::now();
-                            zb.sample_grid(&g, smooth, stats);
-                            stats.t_hide += tsm.elapsed();
                         }
-                        if let Some((nx, ny)) = grg.next_from(bx + 1, by) {
-                            queues[idx(nx, ny)].push(Queued::grid(g));
+                        Decision::Dice { nu, nv } => {
+                            let td = Instant::now();
+                            let g = Box::new(Grid::dice(p, nu, nv, &dcx));
+                            stats.reyes_grids += 1;
+                            stats.reyes_upolys += g.micropolygons();
+                            if let Some(n) = layout
+                                .range(g.x0, g.y0, g.x1, g.y1)
+                                .and_then(|grg| grg.next_from(bx, by))
+                            {
+                                heap.push(Queued::grid(g, idx(n)));
+                            }
+                            dice_t = td.elapsed();
+                            stats.t_reyes_dice += dice_t;
                         }
+                    }
+                    stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
+                }
+                Item::Grid(mut g) => {
+                    let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
+                        continue;
+                    };
+                    if culling && zb.occluded(g.x0, g.y0, g.x1, g.y1, g.zmin) {
+                        stats.reyes_grids_occluded += 1;
+                    } else {
+                        if !g.shaded {
+                            let tsh = Instant::now();
+                            let done = g.shade(&dcx, region, shade);
+                            stats.reyes_upolys_shaded += done.upolys;
+                            stats.points_shaded += done.points;
+                            stats.t_shade += tsh.elapsed();
+                            if done.upolys == 0 {
+                                // No micropolygon of it can win a sample in this
+                                // strip (outside it, back-facing or degenerate).
+                                continue;
+                            }
+                        }
+                        let tsm = Instant::now();
+                        zb.sample_grid(&g, smooth, stats);
+                        stats.t_hide += tsm.elapsed();
+                    }
+                    // Forwarded to the next bucket it overlaps; freed after its last.
+                    if let Some(n) = grg.next_from(bx + 1, by) {
+                        heap.push(Queued::grid(g, idx(n)));
                     }
                 }
             }
-            zb.resolve(stats);
-            finish(tile, zb, stats);
         }
+        zb.resolve(stats);
+        finish(tile, zb, stats);
     }
+    // Every item is filed in a bucket of the strip, so the queue is empty here.
+    debug_assert!(heap.is_empty());
 }

@@ -6,10 +6,21 @@
 //! corners v00 = (i, j), v10 = (i+1, j), v11, v01; for sampling it is the two
 //! triangles (v00, v10, v11) and (v00, v11, v01), which keeps every micropolygon edge
 //! a straight line shared exactly by its neighbour.
+//!
+//! Dicing computes positions only; the grid keeps its primitive until it is shaded.
+//! Shading then evaluates the shading inputs (world position, normal, texture
+//! coordinates) of just the vertices that the current strip can use — those of
+//! micropolygons that meet the strip's sample region and can win a sample there —
+//! and runs the shader over them as one batch. A grid straddling a strip boundary is
+//! diced by both strips (strips share no state), but each of its vertices is shaded
+//! by the strips that need it, not by every strip that meets the grid. A vertex's
+//! colour is a pure function of the vertex, so which strip shades it never shows.
 
 use glam::{Mat4, Vec2, Vec3};
 
 use super::prim::{Edge, Prim, View};
+use crate::geometry::mesh::TriangleMesh;
+use crate::scene::Shape;
 use crate::shading::{shade, ShadeBatch, ShadingContext};
 
 /// Where a primitive came from, for shading attributes.
@@ -19,6 +30,21 @@ pub enum Source {
     Patch { object: u32 },
     /// Triangle `tri` of a mesh object, as the degenerate bilinear patch (a, b, c, c).
     Tri { object: u32, tri: u32 },
+    /// Mesh triangles `tri` = (a, b, c) and `tri + 1` = (a, c, d), which share the
+    /// edge a–c and together form the planar convex quad (a, b, c, d), as one
+    /// bilinear patch. Attributes are interpolated per triangle, as the triangle
+    /// hiders do.
+    Quad { object: u32, tri: u32 },
+}
+
+impl Source {
+    pub fn object(&self) -> u32 {
+        match *self {
+            Source::Patch { object } | Source::Tri { object, .. } | Source::Quad { object, .. } => {
+                object
+            }
+        }
+    }
 }
 
 /// A diced, possibly shaded grid.
@@ -30,12 +56,10 @@ pub struct Grid {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub z: Vec<f32>,
-    /// World-space shading inputs (emptied once shaded).
-    pub p: Vec<Vec3>,
-    pub n: Vec<Vec3>,
-    pub uv: Vec<Vec2>,
-    /// Shaded colour per vertex.
+    /// Shaded colour per vertex (only the vertices the strip needed are meaningful).
     pub c: Vec<Vec3>,
+    /// The primitive this grid was diced from, kept until the grid is shaded.
+    pub prim: Option<Box<Prim>>,
     pub shaded: bool,
     pub src: u32,
     pub path: u64,
@@ -55,8 +79,25 @@ pub struct DiceCtx<'a> {
     pub view: &'a View<'a>,
     pub scene: &'a crate::scene::Scene,
     pub sources: &'a [Source],
-    /// Camera-space source patches (for limit normals at degenerate points).
     pub cam_to_world: Mat4,
+}
+
+/// Reusable storage for [`Grid::shade`].
+#[derive(Default)]
+pub struct ShadeScratch {
+    pub batch: ShadeBatch,
+    need: Vec<bool>,
+    idx: Vec<u32>,
+    out: Vec<Vec3>,
+}
+
+/// What [`Grid::shade`] did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Shaded {
+    /// Micropolygons whose vertices were shaded (those that can be sampled).
+    pub upolys: u64,
+    /// Vertices shaded.
+    pub points: u64,
 }
 
 /// Grid vertex `i` of `n` on a frozen edge with `k ≤ n` segments → edge vertex
@@ -71,72 +112,106 @@ fn edge_point(e: &Edge, i: usize, n: usize) -> Vec3 {
     e.vertex(snap(i, n, e.count()))
 }
 
+/// Boundary vertices come from the frozen edges (crack-free, see [`super::prim`]).
+#[inline]
+fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Option<Vec3> {
+    if j == 0 {
+        Some(edge_point(&prim.edges[0], i, nu))
+    } else if j == nv {
+        Some(edge_point(&prim.edges[2], i, nu))
+    } else if i == 0 {
+        Some(edge_point(&prim.edges[3], j, nv))
+    } else if i == nu {
+        Some(edge_point(&prim.edges[1], j, nv))
+    } else {
+        None
+    }
+}
+
+/// Is the micropolygon triangle `tri` of the corner positions (xs, ys) discarded by
+/// the sampler: zero or non-finite area, or back-facing on a one-sided surface?
+/// Shared by [`Grid::shade`] (which skips vertices only such triangles use) and the
+/// z-buffer, so the two agree exactly.
+#[inline]
+pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], two_sided: bool) -> bool {
+    let (tx, ty) = (tri.map(|k| xs[k]), tri.map(|k| ys[k]));
+    let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
+    // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
+    area2 == 0.0 || !area2.is_finite() || (!two_sided && area2 > 0.0)
+}
+
+/// The two triangles of a micropolygon, as corner indices (v00, v10, v11, v01).
+pub const UPOLY_TRIS: [[usize; 3]; 2] = [[0, 1, 2], [0, 2, 3]];
+
+/// Barycentrics of `p` in the triangle (a, b, c) (any point of its plane).
+fn bary(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
+    let n = (b - a).cross(c - a);
+    let nn = n.dot(n);
+    if nn <= 0.0 || !nn.is_finite() {
+        return [1.0, 0.0, 0.0];
+    }
+    let wb = (p - a).cross(c - a).dot(n) / nn;
+    let wc = (b - a).cross(p - a).dot(n) / nn;
+    [1.0 - wb - wc, wb, wc]
+}
+
+/// Normal, texture coordinates and geometric normal of mesh triangle `tri` at the
+/// barycentrics `w` (the triangle hiders' `surface_point`).
+fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3]) -> (Vec3, Vec2, Vec3) {
+    let idx = mesh.indices[tri as usize].map(|i| i as usize);
+    let pv = idx.map(|i| mesh.positions[i]);
+    let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
+    let n = match &mesh.normals {
+        Some(ns) => (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]).normalize_or_zero(),
+        None => Vec3::ZERO,
+    };
+    let n = if n == Vec3::ZERO {
+        ng.normalize_or_zero()
+    } else {
+        n
+    };
+    let uv = match &mesh.uvs {
+        Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
+        None => Vec2::new(w[1], w[2]),
+    };
+    (n, uv, ng)
+}
+
 impl Grid {
-    /// Dices `prim` into nu × nv micropolygons.
-    pub fn dice(prim: &Prim, nu: u32, nv: u32, cx: &DiceCtx) -> Grid {
+    /// Dices `prim` into nu × nv micropolygons (positions only). The grid keeps
+    /// `prim` for shading.
+    pub fn dice(prim: Box<Prim>, nu: u32, nv: u32, cx: &DiceCtx) -> Grid {
         let (nu, nv) = (nu as usize, nv as usize);
         let nvert = (nu + 1) * (nv + 1);
-        let src = cx.sources[prim.src as usize];
-        let object = match src {
-            Source::Patch { object } | Source::Tri { object, .. } => object,
-        };
+        let object = cx.sources[prim.src as usize].object();
         let obj = &cx.scene.objects[object as usize];
-        let mat = &cx.scene.materials[obj.material];
         let mut g = Grid {
             nu,
             nv,
             x: Vec::with_capacity(nvert),
             y: Vec::with_capacity(nvert),
             z: Vec::with_capacity(nvert),
-            p: Vec::with_capacity(nvert),
-            n: Vec::with_capacity(nvert),
-            uv: Vec::with_capacity(nvert),
             c: Vec::new(),
+            prim: None,
             shaded: false,
             src: prim.src,
             path: prim.path,
             object,
             two_sided: obj.two_sided,
-            opacity: mat.opacity,
+            opacity: cx.scene.materials[obj.material].opacity,
             x0: f64::INFINITY,
             y0: f64::INFINITY,
             x1: f64::NEG_INFINITY,
             y1: f64::NEG_INFINITY,
             zmin: f32::INFINITY,
         };
-        let [s0, s1, t0, t1] = prim.dom;
-        let eye = cx.view.proj.eye;
-        let m = cx.cam_to_world;
-        // Mesh attributes, if the source is a triangle.
-        let tri = match src {
-            Source::Tri { object, tri } => match &cx.scene.objects[object as usize].shape {
-                crate::scene::Shape::Mesh(mesh) => {
-                    let idx = mesh.indices[tri as usize].map(|i| i as usize);
-                    let pv = idx.map(|i| mesh.positions[i]);
-                    let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
-                    Some((mesh, idx, ng))
-                }
-                crate::scene::Shape::Patches(_) => None,
-            },
-            Source::Patch { .. } => None,
-        };
         for j in 0..=nv {
             let tl = j as f32 / nv as f32;
-            let tg = t0 + (t1 - t0) * tl;
             for i in 0..=nu {
                 let sl = i as f32 / nu as f32;
-                let sg = s0 + (s1 - s0) * sl;
-                let (mut pc, ps, pt) = prim.patch.eval_derivs(sl, tl);
-                // Boundary vertices come from the frozen edges (crack-free).
-                if j == 0 {
-                    pc = edge_point(&prim.edges[0], i, nu);
-                } else if j == nv {
-                    pc = edge_point(&prim.edges[2], i, nu);
-                } else if i == 0 {
-                    pc = edge_point(&prim.edges[3], j, nv);
-                } else if i == nu {
-                    pc = edge_point(&prim.edges[1], j, nv);
-                }
+                // `eval` is bitwise the position `eval_derivs` gives at shading time.
+                let pc =
+                    boundary_point(&prim, i, j, nu, nv).unwrap_or_else(|| prim.patch.eval(sl, tl));
                 let (rx, ry) = cx.view.proj.camera_to_raster(pc);
                 let d = -pc.z;
                 g.x.push(rx);
@@ -147,75 +222,178 @@ impl Grid {
                 g.y0 = g.y0.min(ry);
                 g.y1 = g.y1.max(ry);
                 g.zmin = g.zmin.min(d);
-                let pw = m.transform_point3(pc);
-                let (mut n, uv, ng) = match &tri {
-                    Some((mesh, idx, ng)) => {
-                        // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
-                        let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
-                        let n = match &mesh.normals {
-                            Some(ns) => (ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2])
-                                .normalize_or_zero(),
-                            None => Vec3::ZERO,
-                        };
-                        let n = if n == Vec3::ZERO {
-                            ng.normalize_or_zero()
-                        } else {
-                            n
-                        };
-                        let uv = match &mesh.uvs {
-                            Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
-                            None => Vec2::new(w[1], w[2]),
-                        };
-                        (n, uv, *ng)
-                    }
-                    None => {
-                        let nc = ps.cross(pt);
-                        let l = nc.length();
-                        let nc = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
-                            nc / l
-                        } else {
-                            // Collapsed row (teapot lid, triangle apex): limit normal.
-                            prim.patch.normal(sl, tl)
-                        };
-                        let nw = m.transform_vector3(nc).normalize_or_zero();
-                        (nw, Vec2::new(sg, tg), nw)
-                    }
-                };
-                // faceforward(N, I), as the triangle hiders do.
-                if ng.dot(pw - eye) > 0.0 {
-                    n = -n;
-                }
-                g.p.push(pw);
-                g.n.push(n);
-                g.uv.push(uv);
             }
         }
+        g.prim = Some(prim);
         g
     }
 
-    /// Shades every vertex, one batch for the whole grid.
-    pub fn shade(&mut self, scene: &crate::scene::Scene, eye: Vec3, batch: &mut ShadeBatch) {
+    /// Shades the vertices of the micropolygons that meet the sample region
+    /// `[rx0, rx1) × [ry0, ry1)` (the strip plus filter margin) and are not
+    /// discarded by the sampler, in one batch, and frees the primitive. Nothing
+    /// outside the region may be sampled afterwards.
+    pub fn shade(&mut self, cx: &DiceCtx, region: [f64; 4], sc: &mut ShadeScratch) -> Shaded {
+        let mut done = Shaded::default();
         if self.shaded {
-            return;
+            return done;
         }
-        let mat = &scene.materials[scene.objects[self.object as usize].material];
-        batch.clear();
-        batch.p.append(&mut self.p);
-        batch.n.append(&mut self.n);
-        batch.uv.append(&mut self.uv);
-        self.c = vec![Vec3::ZERO; batch.len()];
+        self.shaded = true;
+        let Some(prim) = self.prim.take() else {
+            return done;
+        };
+        let (nu, nv) = (self.nu, self.nv);
+        let row = nu + 1;
+        let nvert = row * (nv + 1);
+        let [rx0, ry0, rx1, ry1] = region;
+        sc.need.clear();
+        sc.need.resize(nvert, false);
+        for j in 0..nv {
+            for i in 0..nu {
+                let v = [
+                    j * row + i,
+                    j * row + i + 1,
+                    (j + 1) * row + i + 1,
+                    (j + 1) * row + i,
+                ];
+                let xs = v.map(|k| self.x[k]);
+                let ys = v.map(|k| self.y[k]);
+                // The z-buffer's own rejection test, against the whole strip.
+                let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
+                let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
+                let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
+                let qy1 = ys[0].max(ys[1]).max(ys[2]).max(ys[3]);
+                if qx1 < rx0 || qy1 < ry0 || qx0 >= rx1 || qy0 >= ry1 {
+                    continue;
+                }
+                if UPOLY_TRIS
+                    .iter()
+                    .all(|&t| tri_culled(&xs, &ys, t, self.two_sided))
+                {
+                    continue;
+                }
+                done.upolys += 1;
+                for k in v {
+                    sc.need[k] = true;
+                }
+            }
+        }
+        sc.idx.clear();
+        sc.idx.extend(
+            sc.need
+                .iter()
+                .enumerate()
+                .filter(|(_, &n)| n)
+                .map(|(k, _)| k as u32),
+        );
+        done.points = sc.idx.len() as u64;
+        self.c.clear();
+        self.c.resize(nvert, Vec3::ZERO);
+        if sc.idx.is_empty() {
+            return done;
+        }
+        let src = cx.sources[prim.src as usize];
+        let mesh = match src {
+            Source::Tri { object, .. } | Source::Quad { object, .. } => {
+                match &cx.scene.objects[object as usize].shape {
+                    Shape::Mesh(mesh) => Some(mesh),
+                    Shape::Patches(_) => None,
+                }
+            }
+            Source::Patch { .. } => None,
+        };
+        let [s0, s1, t0, t1] = prim.dom;
+        let eye = cx.view.proj.eye;
+        let m = cx.cam_to_world;
+        sc.batch.clear();
+        for &k in &sc.idx {
+            let (i, j) = (k as usize % row, k as usize / row);
+            let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
+            let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
+            let (pc, ps, pt) = prim.patch.eval_derivs(sl, tl);
+            let pc = boundary_point(&prim, i, j, nu, nv).unwrap_or(pc);
+            let pw = m.transform_point3(pc);
+            let (mut n, uv, ng) = match (src, mesh) {
+                (Source::Tri { tri, .. }, Some(mesh)) => {
+                    // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
+                    let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
+                    mesh_point(mesh, tri, w)
+                }
+                (Source::Quad { tri, .. }, Some(mesh)) => {
+                    // The point lies in the quad's plane: find its triangle (the side
+                    // of the diagonal a–c) and interpolate there.
+                    let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
+                    let w = bary(a, b, c, pw);
+                    if w[1] >= 0.0 {
+                        mesh_point(mesh, tri, w)
+                    } else {
+                        let [a, c, d] =
+                            mesh.indices[tri as usize + 1].map(|i| mesh.positions[i as usize]);
+                        mesh_point(mesh, tri + 1, bary(a, c, d, pw))
+                    }
+                }
+                _ => {
+                    let nc = ps.cross(pt);
+                    let l = nc.length();
+                    let nc = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
+                        nc / l
+                    } else {
+                        // Collapsed row (teapot lid, triangle apex): limit normal.
+                        prim.patch.normal(sl, tl)
+                    };
+                    let nw = m.transform_vector3(nc).normalize_or_zero();
+                    (nw, Vec2::new(sg, tg), nw)
+                }
+            };
+            // faceforward(N, I), as the triangle hiders do.
+            if ng.dot(pw - eye) > 0.0 {
+                n = -n;
+            }
+            sc.batch.push(pw, n, uv);
+        }
+        let mat = &cx.scene.materials[cx.scene.objects[self.object as usize].material];
         let sctx = ShadingContext {
-            lights: &scene.lights,
+            lights: &cx.scene.lights,
             eye,
         };
-        shade(&sctx, mat, batch, &mut self.c);
-        self.p = Vec::new();
-        self.n = Vec::new();
-        self.uv = Vec::new();
-        self.shaded = true;
+        sc.out.clear();
+        sc.out.resize(sc.idx.len(), Vec3::ZERO);
+        shade(&sctx, mat, &sc.batch, &mut sc.out);
+        for (&k, &c) in sc.idx.iter().zip(&sc.out) {
+            self.c[k as usize] = c;
+        }
+        done
     }
 
     pub fn micropolygons(&self) -> u64 {
         (self.nu * self.nv) as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::bicubic::BezierPatch;
+    use glam::Vec3;
+
+    /// Dicing places vertices with `eval`, shading recomputes them with
+    /// `eval_derivs`: both must give the same bits, or a vertex would be shaded at a
+    /// point other than the one it was sampled at.
+    #[test]
+    fn eval_and_eval_derivs_agree_bitwise() {
+        let mut cp = [Vec3::ZERO; 16];
+        for (k, p) in cp.iter_mut().enumerate() {
+            let f = k as f32;
+            *p = Vec3::new(
+                (f * 0.37).sin() * 3.1,
+                (f * 1.7).cos() - 0.2,
+                -4.0 - (f * 0.91).sin(),
+            );
+        }
+        let patch = BezierPatch { cp };
+        for j in 0..=17 {
+            for i in 0..=13 {
+                let (s, t) = (i as f32 / 13.0, j as f32 / 17.0);
+                assert_eq!(patch.eval(s, t), patch.eval_derivs(s, t).0, "at {s}, {t}");
+            }
+        }
     }
 }

@@ -18,9 +18,10 @@
 
 use glam::Vec3;
 
-use super::grid::Grid;
+use super::grid::{tri_culled, Grid, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
 use crate::raster::TriSetup;
+use crate::sampler::SamplePattern;
 use crate::stats::Stats;
 
 const TILE: i64 = 4;
@@ -64,6 +65,32 @@ impl ZBuffer {
             near,
             far,
         }
+    }
+
+    /// Re-targets the buffer at a new bucket `rect` (sample region), keeping its
+    /// allocations: every bucket of a strip reuses one buffer.
+    pub fn reset(
+        &mut self,
+        rect: Rect,
+        pattern: &SamplePattern,
+        background: Vec3,
+        near: f32,
+        far: f32,
+    ) {
+        self.s.reset(rect, pattern, background);
+        self.near = near;
+        self.far = far;
+        let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
+        let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
+        self.key.clear();
+        self.key
+            .resize(self.s.len(), (u32::MAX, u64::MAX, u32::MAX));
+        self.frags.clear();
+        self.tiles_x = tiles_x;
+        self.tile_zmax.clear();
+        self.tile_zmax.resize(tiles_x * tiles_y, f32::INFINITY);
+        self.dirty.clear();
+        self.dirty.resize(tiles_x * tiles_y, false);
     }
 
     pub fn rect(&self) -> Rect {
@@ -151,16 +178,13 @@ impl ZBuffer {
                 stats.reyes_upolys_sampled += 1;
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
                 let quad = (j * g.nu + i) as u32;
-                for (t, tri) in [[0usize, 1, 2], [0, 2, 3]].iter().enumerate() {
-                    let tx = tri.map(|k| xs[k]);
-                    let ty = tri.map(|k| ys[k]);
-                    let area2 =
-                        (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
-                    // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
-                    if area2 == 0.0 || !area2.is_finite() || (!g.two_sided && area2 > 0.0) {
+                for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
+                    if tri_culled(&xs, &ys, tri, g.two_sided) {
                         stats.reyes_upolys_culled += 1;
                         continue;
                     }
+                    let tx = tri.map(|k| xs[k]);
+                    let ty = tri.map(|k| ys[k]);
                     let tz = tri.map(|k| g.z[v[k]]);
                     let Some(setup) = TriSetup::new(&tx, &ty, &tz) else {
                         continue;
@@ -275,7 +299,6 @@ impl ZBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sampler::SamplePattern;
 
     /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`.
     fn lattice_grid(n: usize, off: f64, skew: bool) -> Grid {
@@ -285,10 +308,8 @@ mod tests {
             x: Vec::new(),
             y: Vec::new(),
             z: Vec::new(),
-            p: Vec::new(),
-            n: Vec::new(),
-            uv: Vec::new(),
             c: Vec::new(),
+            prim: None,
             shaded: true,
             src: 0,
             path: 1,
