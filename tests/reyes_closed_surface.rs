@@ -1,12 +1,15 @@
 //! Reyes acceptance 1: a camera inside a closed surface of bicubic patches sees no
 //! background anywhere (no cracks between patches diced at different rates, nothing
-//! lost at the eye plane), over many random views at 16 samples per pixel.
+//! lost at the eye plane), over many random views at 16 samples per pixel. The same
+//! for a closed triangle mesh whose quads are partly diced as bilinear patches
+//! (paired triangles) next to lone triangles.
 
 mod common;
 
 use glam::Vec3;
 use scanrender::camera::Camera;
 use scanrender::geometry::bicubic::BezierPatch;
+use scanrender::geometry::mesh::TriangleMesh;
 use scanrender::scene::{HiderKind, ImageSettings, Object, RenderSettings, Shape};
 use scanrender::shading::{Material, Shader};
 use scanrender::sink::MemorySink;
@@ -69,12 +72,85 @@ impl Rng {
     }
 }
 
-#[test]
-#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
-fn camera_inside_closed_patch_surface_sees_no_background() {
+/// A cube of side 2 whose faces are 2k×2k quads with jittered lattice points (moved
+/// within the face, so every quad is planar and convex but no parallelogram).
+/// Two thirds of the quads are written as consecutive fan pairs (a, b, c), (a, c, d),
+/// which the Reyes hider dices as one bilinear patch each; the rest have their
+/// triangles written apart (and split along the other diagonal), so they stay lone
+/// triangles next to the quads. Shared lattice points share one vertex index.
+fn quad_box(k: i64, rng: &mut Rng) -> TriangleMesh {
+    let mut index = std::collections::HashMap::new();
+    let mut positions = Vec::new();
+    let mut vertex = |q: [i64; 3], rng: &mut Rng| -> u32 {
+        *index.entry(q).or_insert_with(|| {
+            // Interior lattice coordinates move within the face; ±k stay put.
+            let mut p = Vec3::ZERO;
+            for a in 0..3 {
+                let c = q[a];
+                let j = if c.abs() == k {
+                    0.0
+                } else {
+                    (rng.next() - 0.5) * 0.6
+                };
+                p[a] = (c as f32 + j) / k as f32;
+            }
+            positions.push(p);
+            positions.len() as u32 - 1
+        })
+    };
+    let mut pairs = Vec::new();
+    let mut lone = Vec::new();
+    for f in 0..6 {
+        let (axis, sign) = (f / 2, if f % 2 == 0 { 1 } else { -1 });
+        let (ua, va) = ((axis + 1) % 3, (axis + 2) % 3);
+        for v in -k..k {
+            for u in -k..k {
+                let pt = |du: i64, dv: i64| {
+                    let mut q = [0; 3];
+                    q[axis] = sign * k;
+                    q[ua] = u + du;
+                    q[va] = v + dv;
+                    q
+                };
+                let mut c = [pt(0, 0), pt(1, 0), pt(1, 1), pt(0, 1)].map(|q| vertex(q, rng));
+                if sign < 0 {
+                    c.reverse();
+                }
+                let [a, b, cc, d] = c;
+                if (u + v + f as i64).rem_euclid(3) == 0 {
+                    lone.push([a, b, d]);
+                    lone.push([b, cc, d]);
+                } else {
+                    pairs.push([a, b, cc]);
+                    pairs.push([a, cc, d]);
+                }
+            }
+        }
+    }
+    // Lone triangles in between the pairs, never next to their partner.
+    let mut indices = Vec::new();
+    for (i, pair) in pairs.chunks(2).enumerate() {
+        indices.extend_from_slice(pair);
+        if let Some(&t) = lone.get(i) {
+            indices.push(t);
+        }
+    }
+    indices.extend(lone.iter().skip(pairs.len() / 2));
+    TriangleMesh {
+        positions,
+        normals: None,
+        uvs: None,
+        indices,
+    }
+}
+
+/// Renders `views` random views from inside the unit ball (near a wall, looking
+/// anywhere) of the closed surface `shape(view, rng)` and asserts that no pixel sees
+/// the background.
+fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape) {
     let magenta = Vec3::new(1.0, 0.0, 1.0);
     let mut rng = Rng(12345);
-    for view in 0..40 {
+    for view in 0..views {
         // Near a wall: 0.45–0.7 of the way to the control points (the k = 1 surface is at ≥ 0.8), looking anywhere (often at the wall).
         let eye = rng.dir() * (0.45 + 0.25 * rng.next());
         let look = if view % 2 == 0 {
@@ -115,8 +191,8 @@ fn camera_inside_closed_patch_surface_sees_no_background() {
                 ..Material::default_named("white")
             }],
             objects: vec![Object {
-                name: "sphere".into(),
-                shape: Shape::Patches(cube_sphere(1 + view as i64 % 4)),
+                name: "closed".into(),
+                shape: shape(view, &mut rng),
                 material: 0,
                 two_sided: true,
             }],
@@ -130,4 +206,20 @@ fn camera_inside_closed_patch_surface_sees_no_background() {
         );
         assert_eq!(stats.reyes_eye_dropped, 0);
     }
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn camera_inside_closed_patch_surface_sees_no_background() {
+    no_background_from_inside(40, |view, _| {
+        Shape::Patches(cube_sphere(1 + view as i64 % 4))
+    });
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn camera_inside_closed_mesh_of_quads_and_triangles_sees_no_background() {
+    no_background_from_inside(30, |view, rng| {
+        Shape::Mesh(quad_box(1 + view as i64 % 5, rng))
+    });
 }

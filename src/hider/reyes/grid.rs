@@ -30,10 +30,9 @@ pub enum Source {
     Patch { object: u32 },
     /// Triangle `tri` of a mesh object, as the degenerate bilinear patch (a, b, c, c).
     Tri { object: u32, tri: u32 },
-    /// Mesh triangles `tri` = (a, b, c) and `tri + 1` = (a, c, d), which share the
-    /// edge a–c and together form the planar convex quad (a, b, c, d), as one
-    /// bilinear patch. Attributes are interpolated per triangle, as the triangle
-    /// hiders do.
+    /// Mesh triangles `tri` and `tri + 1`, which share an edge and together form a
+    /// planar convex quad, as one bilinear patch. Attributes are interpolated in
+    /// the triangle the point lies in, as the triangle hiders do.
     Quad { object: u32, tri: u32 },
 }
 
@@ -301,6 +300,15 @@ impl Grid {
             }
             Source::Patch { .. } => None,
         };
+        // A quad's first triangle: the corner off the shared diagonal, whose
+        // barycentric is ≥ 0 exactly on that triangle's side of the diagonal.
+        let quad_opp = match (src, mesh) {
+            (Source::Quad { tri, .. }, Some(mesh)) => {
+                let (t1, t2) = (mesh.indices[tri as usize], mesh.indices[tri as usize + 1]);
+                (0..3).find(|&k| !t2.contains(&t1[k])).unwrap_or(1)
+            }
+            _ => 1,
+        };
         let [s0, s1, t0, t1] = prim.dom;
         let eye = cx.view.proj.eye;
         let m = cx.cam_to_world;
@@ -323,7 +331,7 @@ impl Grid {
                     // of the diagonal a–c) and interpolate there.
                     let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
                     let w = bary(a, b, c, pw);
-                    if w[1] >= 0.0 {
+                    if w[quad_opp] >= 0.0 {
                         mesh_point(mesh, tri, w)
                     } else {
                         let [a, c, d] =

@@ -2,7 +2,8 @@
 //! Rendering Architecture", SIGGRAPH 1987; summarised in Foley et al. §16.14.3.
 //!
 //! ```text
-//!  scene ─▶ camera-space primitive table (patches; triangles as bilinear patches)
+//!  scene ─▶ camera-space primitive table (patches; mesh quads and triangles as
+//!             bilinear patches)
 //!             │ per strip: the primitives whose bound meets the strip
 //!             ▼
 //!  bucket ─▶ bound ─▶ cull? ─▶ split ─▶ children to the buckets they start in
@@ -28,6 +29,8 @@ pub mod grid;
 pub mod prim;
 pub mod zbuffer;
 
+use std::collections::HashMap;
+
 use glam::{Mat4, Vec3};
 
 use self::grid::Source;
@@ -36,6 +39,7 @@ use super::{Frame, Hider, HiderContext, StripPixels};
 use crate::camera::Projection;
 use crate::film::{Rect, SampleBuffer};
 use crate::geometry::bicubic::BezierPatch;
+use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
 
@@ -70,9 +74,39 @@ fn third(p: Vec3, q: Vec3, k: u32) -> Vec3 {
     }
 }
 
-/// The triangle (a, b, c) as the bilinear patch (a, b, c, c), degree-elevated to a
-/// bicubic (exact: a bilinear patch is a bicubic whose control points are its values
-/// on the 4×4 grid of thirds). s runs a → b, t runs from edge ab to the apex c.
+/// The bilinear patch with corners a (s = t = 0), b (s = 1), c (s = t = 1) and
+/// d (t = 1), degree-elevated to a bicubic (exact: a bilinear patch is a bicubic
+/// whose control points are its values on the 4×4 grid of thirds). The boundary
+/// control points of each side depend on that side's two corners only, computed from
+/// the canonical end ([`third`]), so two primitives sharing a side — whichever way
+/// round they hold it — get the same edge curve bit for bit, which the crack-free
+/// edge rates of [`prim`] rely on.
+pub fn quad_patch(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> BezierPatch {
+    let mut cp = [Vec3::ZERO; 16];
+    cp[0] = a;
+    cp[3] = b;
+    cp[12] = d;
+    cp[15] = c;
+    cp[1] = third(a, b, 1);
+    cp[2] = third(a, b, 2);
+    cp[13] = third(d, c, 1);
+    cp[14] = third(d, c, 2);
+    cp[4] = third(a, d, 1);
+    cp[8] = third(a, d, 2);
+    cp[7] = third(b, c, 1);
+    cp[11] = third(b, c, 2);
+    for j in 1..3 {
+        for i in 1..3 {
+            let (s, t) = (i as f32 / 3.0, j as f32 / 3.0);
+            cp[4 * j + i] = (a * (1.0 - s) + b * s) * (1.0 - t) + (d * (1.0 - s) + c * s) * t;
+        }
+    }
+    BezierPatch { cp }
+}
+
+/// The triangle (a, b, c) as the degenerate bilinear patch (a, b, c, c) (see
+/// [`quad_patch`]; the collapsed side is exactly the point c): s runs a → b, t runs
+/// from edge ab to the apex c.
 pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
     let mut cp = [c; 16];
     cp[0] = a;
@@ -90,6 +124,72 @@ pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
         }
     }
     BezierPatch { cp }
+}
+
+/// How many triangles of `mesh` use each (undirected) edge, by vertex index.
+fn edge_uses(mesh: &TriangleMesh) -> HashMap<(u32, u32), u32> {
+    let mut uses = HashMap::with_capacity(mesh.indices.len() * 3 / 2);
+    for t in &mesh.indices {
+        for k in 0..3 {
+            let (i, j) = (t[k], t[(k + 1) % 3]);
+            *uses.entry((i.min(j), i.max(j))).or_insert(0u32) += 1;
+        }
+    }
+    uses
+}
+
+/// Relative tolerance for the fourth corner of a paired quad to lie in the plane of
+/// the other three (distance over the shared diagonal's length).
+const QUAD_PLANARITY: f32 = 1e-5;
+
+/// Do consecutive triangles `t1`, `t2` form a quad that can be diced as one bilinear
+/// patch? They must share one edge a–c (held a→c by `t2`, c→a by `t1`, i.e. the same
+/// orientation), used by no other triangle, and the quad (a, b, c, d) must be planar
+/// and strictly convex. Then the bilinear patch covers exactly the two triangles,
+/// and its sides are four of their edges, so neighbours see the same edges as before.
+/// Returns the corners (a, b, c, d).
+///
+/// Meshes arrive triangulated (OBJ faces and polygons as fans (0, i, i + 1)), so a
+/// quad face becomes (a, b, c), (a, c, d): pairing them back halves the micropolygons
+/// a quad needs (a lone triangle is diced as a degenerate quad, its second half
+/// slivers).
+fn quad_of(
+    mesh: &TriangleMesh,
+    t1: [u32; 3],
+    t2: [u32; 3],
+    uses: &HashMap<(u32, u32), u32>,
+) -> Option<[u32; 4]> {
+    let mut found = None;
+    for r in 0..3 {
+        let (a, b, c) = (t1[r], t1[(r + 1) % 3], t1[(r + 2) % 3]);
+        for q in 0..3 {
+            if t2[q] == a && t2[(q + 1) % 3] == c {
+                found = Some([a, b, c, t2[(q + 2) % 3]]);
+            }
+        }
+    }
+    let [a, b, c, d] = found?;
+    if b == d || b == a || b == c || d == a || d == c || a == c {
+        return None;
+    }
+    if uses.get(&(a.min(c), a.max(c))) != Some(&2) {
+        return None;
+    }
+    let [pa, pb, pc, pd] = [a, b, c, d].map(|i| mesh.positions[i as usize]);
+    let n = (pb - pa).cross(pc - pa);
+    let nl = n.length();
+    let diag = (pc - pa).length();
+    // Planar: d in the plane of (a, b, c).
+    if !(nl > 0.0 && diag > 0.0 && (n.dot(pd - pa) / nl).abs() <= QUAD_PLANARITY * diag) {
+        return None;
+    }
+    // Strictly convex: all four corner triangles turn the same way as (a, b, c).
+    let turns = [
+        (pc - pa).cross(pd - pa),
+        (pb - pa).cross(pd - pa),
+        (pc - pb).cross(pd - pb),
+    ];
+    turns.iter().all(|t| t.dot(n) > 0.0).then_some([a, b, c, d])
 }
 
 impl ReyesHider {
@@ -136,15 +236,23 @@ impl ReyesHider {
                 Shape::Mesh(mesh) => {
                     let cam: Vec<Vec3> =
                         mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
-                    for (ti, t) in mesh.indices.iter().enumerate() {
-                        let [a, b, c] = t.map(|i| cam[i as usize]);
-                        add(
-                            triangle_patch(a, b, c),
-                            Source::Tri {
-                                object,
-                                tri: ti as u32,
-                            },
-                        );
+                    let uses = edge_uses(mesh);
+                    let tris = &mesh.indices;
+                    let mut ti = 0;
+                    while ti < tris.len() {
+                        let tri = ti as u32;
+                        let quad = tris
+                            .get(ti + 1)
+                            .and_then(|&t2| quad_of(mesh, tris[ti], t2, &uses));
+                        if let Some(q) = quad {
+                            let [a, b, c, d] = q.map(|i| cam[i as usize]);
+                            add(quad_patch(a, b, c, d), Source::Quad { object, tri });
+                            ti += 2;
+                        } else {
+                            let [a, b, c] = tris[ti].map(|i| cam[i as usize]);
+                            add(triangle_patch(a, b, c), Source::Tri { object, tri });
+                            ti += 1;
+                        }
                     }
                 }
             }
@@ -191,5 +299,74 @@ impl Hider for ReyesHider {
         stats: &mut Stats,
     ) {
         bucket::render_samples(self, ctx, samples, stats);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mesh(positions: Vec<Vec3>, indices: Vec<[u32; 3]>) -> TriangleMesh {
+        TriangleMesh {
+            positions,
+            normals: None,
+            uvs: None,
+            indices,
+        }
+    }
+
+    fn square(d: Vec3) -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            d,
+        ]
+    }
+
+    #[test]
+    fn fan_quads_pair_and_others_do_not() {
+        let quad = |m: &TriangleMesh| {
+            let uses = edge_uses(m);
+            quad_of(m, m.indices[0], m.indices[1], &uses)
+        };
+        // A fan (a, b, c), (a, c, d) of a planar convex quad, in any rotation.
+        let d = Vec3::new(-0.2, 1.3, 0.0);
+        let m = mesh(square(d), vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(quad(&m), Some([0, 1, 2, 3]));
+        let m = mesh(square(d), vec![[1, 2, 0], [2, 3, 0]]);
+        assert_eq!(quad(&m), Some([0, 1, 2, 3]));
+        // Not planar, not convex, opposite orientations, or the diagonal is shared
+        // with a third triangle: no.
+        let m = mesh(square(Vec3::new(0.0, 1.0, 0.1)), vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(quad(&m), None);
+        let m = mesh(square(Vec3::new(0.8, 0.3, 0.0)), vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(quad(&m), None);
+        let m = mesh(square(d), vec![[0, 1, 2], [0, 3, 2]]);
+        assert_eq!(quad(&m), None);
+        let mut p = square(d);
+        p.push(Vec3::new(0.5, 0.5, 1.0));
+        let m = mesh(p, vec![[0, 1, 2], [0, 2, 3], [2, 0, 4]]);
+        assert_eq!(quad(&m), None);
+    }
+
+    #[test]
+    fn quad_patch_is_the_bilinear_map_and_shares_edges_with_triangles() {
+        let [a, b, c, d] = [
+            Vec3::new(0.1, 0.2, -3.0),
+            Vec3::new(1.3, 0.1, -3.2),
+            Vec3::new(1.1, 1.4, -2.9),
+            Vec3::new(-0.2, 0.9, -3.1),
+        ];
+        let q = quad_patch(a, b, c, d);
+        for (s, t) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.25, 0.6)] {
+            let want = (a * (1.0 - s) + b * s) * (1.0 - t) + (d * (1.0 - s) + c * s) * t;
+            assert!((q.eval(s, t) - want).length() < 1e-5, "{s}, {t}");
+        }
+        // The side b–c, held c → b by a neighbouring triangle (c, b, e).
+        let t = triangle_patch(c, b, Vec3::new(2.0, 1.0, -3.0));
+        let mut side = t.row(0);
+        side.reverse();
+        assert_eq!(q.col(3), side);
     }
 }
