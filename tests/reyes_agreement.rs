@@ -45,7 +45,11 @@ fn bunny_matches_reference_and_teapot_matches_scanline() {
     assert!(p >= 35.0, "teapot reyes vs scanline: {p:.2} dB");
 }
 
-/// The teapot with an opaque wall in front of most of it (all but the spout).
+/// The teapot behind an opaque wall that hides its body, rim, lid, handle and bottom;
+/// only the spout (beyond the wall's right edge) stays in view. The wall is as small
+/// as that allows: its sides are where rays from the eye through the extremes of
+/// those parts meet the plane z = 3.5 (handle x −1.845, body x 1.254, bottom
+/// y 1.419, lid knob y 3.890), plus ≈ 0.05.
 pub fn walled_teapot() -> Scene {
     let mut s = Scene::load(&common::root().join("scenes/teapot-patches.toml")).unwrap();
     s.render.hider = HiderKind::Reyes;
@@ -54,7 +58,7 @@ pub fn walled_teapot() -> Scene {
         color: Vec3::new(0.3, 0.6, 0.3),
         ..Material::default_named("wall")
     });
-    let (z, x0, x1, y0, y1) = (3.5, -5.0, 2.0, -1.0, 4.5);
+    let (z, x0, x1, y0, y1) = (3.5, -1.9, 1.3, 1.38, 3.93);
     s.objects.push(Object {
         name: "wall".into(),
         shape: Shape::Mesh(TriangleMesh {
@@ -83,23 +87,41 @@ fn occlusion_culling_skips_hidden_grids_without_changing_the_image() {
     let (a, sa) = run(&on);
     let (b, sb) = run(&off);
     assert!(a.rgba == b.rgba && a.z == b.z, "culling changed the image");
-    // The wall's own micropolygons are shaded either way; compare the teapot's.
     let mut wall_only = on.clone();
     wall_only.objects.remove(0);
     let (_, sw) = run(&wall_only);
-    let teapot_on = sa.reyes_upolys_shaded - sw.reyes_upolys_shaded;
-    let teapot_off = sb.reyes_upolys_shaded - sw.reyes_upolys_shaded;
-    let drop = 1.0 - teapot_on as f64 / teapot_off as f64;
-    eprintln!(
-        "shaded micropolygons: {} with culling, {} without (teapot {teapot_on} vs {teapot_off}, −{:.1} %; total −{:.1} %)",
+    let (total_on, total_off, wall) = (
         sa.reyes_upolys_shaded,
         sb.reyes_upolys_shaded,
-        100.0 * drop,
-        100.0 * (1.0 - sa.reyes_upolys_shaded as f64 / sb.reyes_upolys_shaded as f64)
+        sw.reyes_upolys_shaded,
     );
+    let teapot_on = total_on - wall;
+    let teapot_off = total_off - wall;
+    let drop = |on: u64, off: u64| 1.0 - on as f64 / off as f64;
+    eprintln!(
+        "shaded micropolygons: {total_on} with culling, {total_off} without (−{:.1} %); \
+         wall {wall}; teapot {teapot_on} vs {teapot_off} (−{:.1} %); \
+         at most −{:.1} % in total, the wall being shaded either way",
+        100.0 * drop(total_on, total_off),
+        100.0 * drop(teapot_on, teapot_off),
+        100.0 * teapot_off as f64 / total_off as f64,
+    );
+    // What culling can save is the hidden part of the teapot. Everything hidden is
+    // skipped, so the teapot's own shading drops by the hidden fraction of it.
     assert!(
-        drop >= 0.8,
+        drop(teapot_on, teapot_off) >= 0.8,
         "teapot shading dropped only {:.1} %",
-        100.0 * drop
+        100.0 * drop(teapot_on, teapot_off)
+    );
+    // The scene total drops by at most teapot_off / (wall + teapot_off): the wall's
+    // micropolygons are shaded either way, and a wall must cover the teapot's
+    // silhouette to hide it, while all of the teapot's surfaces (front, back, inside
+    // of the rim) come to only ≈ 1.8× the wall's micropolygons (252 k wall, 446 k
+    // teapot). A −80 % total would need the wall at ≤ ¼ of the teapot's count; here
+    // the bound is 64 % and the measured drop 60 %. This guards the measured value.
+    assert!(
+        drop(total_on, total_off) >= 0.55,
+        "total shading dropped only {:.1} %",
+        100.0 * drop(total_on, total_off)
     );
 }
