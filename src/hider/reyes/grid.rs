@@ -15,6 +15,9 @@
 //! diced by both strips (strips share no state), but each of its vertices is shaded
 //! by the strips that need it, not by every strip that meets the grid. A vertex's
 //! colour is a pure function of the vertex, so which strip shades it never shows.
+//! The grid is then cropped to the (i, j) range of those micropolygons, so a grid
+//! straddling the strip boundary keeps (and is sampled and forwarded with) only its
+//! part in this strip.
 
 use glam::{Mat4, Vec2, Vec3};
 
@@ -49,8 +52,13 @@ impl Source {
 /// A diced, possibly shaded grid.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    /// Micropolygons (i, j) ∈ [i0, i0 + nu) × [j0, j0 + nv) of the diced
+    /// `full_nu` × … grid are stored: all of it until shaded, then the crop.
     pub nu: usize,
     pub nv: usize,
+    pub i0: usize,
+    pub j0: usize,
+    pub full_nu: usize,
     /// Raster position and camera depth per vertex.
     pub x: Vec<f64>,
     pub y: Vec<f64>,
@@ -187,6 +195,9 @@ impl Grid {
         let mut g = Grid {
             nu,
             nv,
+            i0: 0,
+            j0: 0,
+            full_nu: nu,
             x: Vec::with_capacity(nvert),
             y: Vec::with_capacity(nvert),
             z: Vec::with_capacity(nvert),
@@ -229,8 +240,8 @@ impl Grid {
 
     /// Shades the vertices of the micropolygons that meet the sample region
     /// `[rx0, rx1) × [ry0, ry1)` (the strip plus filter margin) and are not
-    /// discarded by the sampler, in one batch, and frees the primitive. Nothing
-    /// outside the region may be sampled afterwards.
+    /// discarded by the sampler, in one batch, crops the grid to them and frees the
+    /// primitive. Nothing outside the region may be sampled afterwards.
     pub fn shade(&mut self, cx: &DiceCtx, region: [f64; 4], sc: &mut ShadeScratch) -> Shaded {
         let mut done = Shaded::default();
         if self.shaded {
@@ -246,6 +257,7 @@ impl Grid {
         let [rx0, ry0, rx1, ry1] = region;
         sc.need.clear();
         sc.need.resize(nvert, false);
+        let (mut ci0, mut ci1, mut cj0, mut cj1) = (nu, 0, nv, 0);
         for j in 0..nv {
             for i in 0..nu {
                 let v = [
@@ -274,22 +286,25 @@ impl Grid {
                 for k in v {
                     sc.need[k] = true;
                 }
+                (ci0, ci1, cj0, cj1) = (ci0.min(i), ci1.max(i + 1), cj0.min(j), cj1.max(j + 1));
             }
         }
-        sc.idx.clear();
-        sc.idx.extend(
-            sc.need
-                .iter()
-                .enumerate()
-                .filter(|(_, &n)| n)
-                .map(|(k, _)| k as u32),
-        );
-        done.points = sc.idx.len() as u64;
-        self.c.clear();
-        self.c.resize(nvert, Vec3::ZERO);
-        if sc.idx.is_empty() {
+        if done.upolys == 0 {
             return done;
         }
+        self.crop(ci0, ci1, cj0, cj1);
+        let crow = ci1 - ci0 + 1;
+        sc.idx.clear();
+        for j in cj0..=cj1 {
+            for i in ci0..=ci1 {
+                if sc.need[j * row + i] {
+                    sc.idx.push(((j - cj0) * crow + (i - ci0)) as u32);
+                }
+            }
+        }
+        done.points = sc.idx.len() as u64;
+        self.c.clear();
+        self.c.resize(self.x.len(), Vec3::ZERO);
         let src = cx.sources[prim.src as usize];
         let mesh = match src {
             Source::Tri { object, .. } | Source::Quad { object, .. } => {
@@ -314,7 +329,7 @@ impl Grid {
         let m = cx.cam_to_world;
         sc.batch.clear();
         for &k in &sc.idx {
-            let (i, j) = (k as usize % row, k as usize / row);
+            let (i, j) = (ci0 + k as usize % crow, cj0 + k as usize / crow);
             let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
             let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
             let (pc, ps, pt) = prim.patch.eval_derivs(sl, tl);
@@ -370,6 +385,45 @@ impl Grid {
             self.c[k as usize] = c;
         }
         done
+    }
+
+    /// Keeps only micropolygons [ci0, ci1) × [cj0, cj1) (of a grid not yet
+    /// cropped), releasing the storage of the rest, and bounds what is left.
+    fn crop(&mut self, ci0: usize, ci1: usize, cj0: usize, cj1: usize) {
+        let row = self.nu + 1;
+        let (x0, y0, x1, y1, zmin) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+            f32::INFINITY,
+        );
+        (self.x0, self.y0, self.x1, self.y1, self.zmin) = (x0, y0, x1, y1, zmin);
+        let mut n = 0;
+        for j in cj0..=cj1 {
+            for i in ci0..=ci1 {
+                // n ≤ the source index: compacting in place is safe.
+                let k = j * row + i;
+                let (x, y, z) = (self.x[k], self.y[k], self.z[k]);
+                (self.x[n], self.y[n], self.z[n]) = (x, y, z);
+                n += 1;
+                self.x0 = self.x0.min(x);
+                self.x1 = self.x1.max(x);
+                self.y0 = self.y0.min(y);
+                self.y1 = self.y1.max(y);
+                self.zmin = self.zmin.min(z);
+            }
+        }
+        for v in [&mut self.x, &mut self.y] {
+            v.truncate(n);
+            v.shrink_to_fit();
+        }
+        self.z.truncate(n);
+        self.z.shrink_to_fit();
+        self.i0 += ci0;
+        self.j0 += cj0;
+        self.nu = ci1 - ci0;
+        self.nv = cj1 - cj0;
     }
 
     pub fn micropolygons(&self) -> u64 {

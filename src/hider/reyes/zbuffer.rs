@@ -177,7 +177,8 @@ impl ZBuffer {
                 }
                 stats.reyes_upolys_sampled += 1;
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
-                let quad = (j * g.nu + i) as u32;
+                // Keyed by its place in the whole diced grid, not in the crop.
+                let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
                     if tri_culled(&xs, &ys, tri, g.two_sided) {
                         stats.reyes_upolys_culled += 1;
@@ -310,6 +311,9 @@ mod tests {
             z: Vec::new(),
             c: Vec::new(),
             prim: None,
+            i0: 0,
+            j0: 0,
+            full_nu: n,
             shaded: true,
             src: 0,
             path: 1,
