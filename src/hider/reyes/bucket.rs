@@ -100,6 +100,9 @@ struct Scratch {
     heap: BinaryHeap<Queued>,
     zb: Option<ZBuffer>,
     shade: ShadeScratch,
+    /// Raster positions of the grid being sampled.
+    xs: Vec<f64>,
+    ys: Vec<f64>,
 }
 
 thread_local! {
@@ -314,7 +317,13 @@ fn run(
             None => Some((layout.all(), f32::NEG_INFINITY, None)),
         }
     };
-    let Scratch { heap, zb, shade } = sc;
+    let Scratch {
+        heap,
+        zb,
+        shade,
+        xs,
+        ys,
+    } = sc;
     heap.clear();
     let t0 = Instant::now();
     for p in h.prims_for(sy0, sy1) {
@@ -407,7 +416,8 @@ fn run(
                             }
                         }
                         let tsm = Instant::now();
-                        zb.sample_grid(&g, smooth, stats);
+                        g.raster(proj, xs, ys);
+                        zb.sample_grid(&g, xs, ys, smooth, stats);
                         stats.t_hide += tsm.elapsed();
                     }
                     // Forwarded to the next bucket it overlaps; freed after its last.

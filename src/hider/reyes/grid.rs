@@ -18,10 +18,15 @@
 //! The grid is then cropped to the (i, j) range of those micropolygons, so a grid
 //! straddling the strip boundary keeps (and is sampled and forwarded with) only its
 //! part in this strip.
+//!
+//! Vertices are stored as their camera-space points (12 bytes) rather than raster
+//! x, y in f64 and depth (20 bytes); the raster positions are a pure function of the
+//! point and are recomputed, bit for bit, whenever the grid is shaded or sampled.
 
 use glam::{Mat4, Vec2, Vec3};
 
 use super::prim::{Edge, Prim, View};
+use crate::camera::Projection;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
 use crate::shading::{shade, ShadeBatch, ShadingContext};
@@ -59,10 +64,8 @@ pub struct Grid {
     pub i0: usize,
     pub j0: usize,
     pub full_nu: usize,
-    /// Raster position and camera depth per vertex.
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    pub z: Vec<f32>,
+    /// Camera-space position per vertex (depth is −z).
+    pub p: Vec<Vec3>,
     /// Shaded colour per vertex (only the vertices the strip needed are meaningful).
     pub c: Vec<Vec3>,
     /// The primitive this grid was diced from, kept until the grid is shaded.
@@ -93,6 +96,8 @@ pub struct DiceCtx<'a> {
 #[derive(Default)]
 pub struct ShadeScratch {
     pub batch: ShadeBatch,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
     need: Vec<bool>,
     idx: Vec<u32>,
     out: Vec<Vec3>,
@@ -198,9 +203,7 @@ impl Grid {
             i0: 0,
             j0: 0,
             full_nu: nu,
-            x: Vec::with_capacity(nvert),
-            y: Vec::with_capacity(nvert),
-            z: Vec::with_capacity(nvert),
+            p: Vec::with_capacity(nvert),
             c: Vec::new(),
             prim: None,
             shaded: false,
@@ -224,9 +227,7 @@ impl Grid {
                     boundary_point(&prim, i, j, nu, nv).unwrap_or_else(|| prim.patch.eval(sl, tl));
                 let (rx, ry) = cx.view.proj.camera_to_raster(pc);
                 let d = -pc.z;
-                g.x.push(rx);
-                g.y.push(ry);
-                g.z.push(d);
+                g.p.push(pc);
                 g.x0 = g.x0.min(rx);
                 g.x1 = g.x1.max(rx);
                 g.y0 = g.y0.min(ry);
@@ -243,6 +244,7 @@ impl Grid {
     /// discarded by the sampler, in one batch, crops the grid to them and frees the
     /// primitive. Nothing outside the region may be sampled afterwards.
     pub fn shade(&mut self, cx: &DiceCtx, region: [f64; 4], sc: &mut ShadeScratch) -> Shaded {
+        self.raster(cx.view.proj, &mut sc.xs, &mut sc.ys);
         let mut done = Shaded::default();
         if self.shaded {
             return done;
@@ -266,8 +268,8 @@ impl Grid {
                     (j + 1) * row + i + 1,
                     (j + 1) * row + i,
                 ];
-                let xs = v.map(|k| self.x[k]);
-                let ys = v.map(|k| self.y[k]);
+                let xs = v.map(|k| sc.xs[k]);
+                let ys = v.map(|k| sc.ys[k]);
                 // The z-buffer's own rejection test, against the whole strip.
                 let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
                 let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
@@ -292,7 +294,7 @@ impl Grid {
         if done.upolys == 0 {
             return done;
         }
-        self.crop(ci0, ci1, cj0, cj1);
+        self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
         let crow = ci1 - ci0 + 1;
         sc.idx.clear();
         for j in cj0..=cj1 {
@@ -304,7 +306,7 @@ impl Grid {
         }
         done.points = sc.idx.len() as u64;
         self.c.clear();
-        self.c.resize(self.x.len(), Vec3::ZERO);
+        self.c.resize(self.p.len(), Vec3::ZERO);
         let src = cx.sources[prim.src as usize];
         let mesh = match src {
             Source::Tri { object, .. } | Source::Quad { object, .. } => {
@@ -389,7 +391,7 @@ impl Grid {
 
     /// Keeps only micropolygons [ci0, ci1) × [cj0, cj1) (of a grid not yet
     /// cropped), releasing the storage of the rest, and bounds what is left.
-    fn crop(&mut self, ci0: usize, ci1: usize, cj0: usize, cj1: usize) {
+    fn crop(&mut self, ci0: usize, ci1: usize, cj0: usize, cj1: usize, xs: &[f64], ys: &[f64]) {
         let row = self.nu + 1;
         let (x0, y0, x1, y1, zmin) = (
             f64::INFINITY,
@@ -404,26 +406,33 @@ impl Grid {
             for i in ci0..=ci1 {
                 // n ≤ the source index: compacting in place is safe.
                 let k = j * row + i;
-                let (x, y, z) = (self.x[k], self.y[k], self.z[k]);
-                (self.x[n], self.y[n], self.z[n]) = (x, y, z);
+                let (x, y, p) = (xs[k], ys[k], self.p[k]);
+                self.p[n] = p;
                 n += 1;
                 self.x0 = self.x0.min(x);
                 self.x1 = self.x1.max(x);
                 self.y0 = self.y0.min(y);
                 self.y1 = self.y1.max(y);
-                self.zmin = self.zmin.min(z);
+                self.zmin = self.zmin.min(-p.z);
             }
         }
-        for v in [&mut self.x, &mut self.y] {
-            v.truncate(n);
-            v.shrink_to_fit();
-        }
-        self.z.truncate(n);
-        self.z.shrink_to_fit();
+        self.p.truncate(n);
+        self.p.shrink_to_fit();
         self.i0 += ci0;
         self.j0 += cj0;
         self.nu = ci1 - ci0;
         self.nv = cj1 - cj0;
+    }
+
+    /// The raster positions of the vertices, exactly as dicing computed them.
+    pub fn raster(&self, proj: &Projection, xs: &mut Vec<f64>, ys: &mut Vec<f64>) {
+        xs.clear();
+        ys.clear();
+        for &p in &self.p {
+            let (x, y) = proj.camera_to_raster(p);
+            xs.push(x);
+            ys.push(y);
+        }
     }
 
     pub fn micropolygons(&self) -> u64 {

@@ -148,8 +148,16 @@ impl ZBuffer {
         m
     }
 
-    /// Samples the micropolygons of `g` (shaded) into the buffer.
-    pub fn sample_grid(&mut self, g: &Grid, smooth: bool, stats: &mut Stats) {
+    /// Samples the micropolygons of `g` (shaded), whose vertices are at raster
+    /// positions (`gx`, `gy`) ([`Grid::raster`]), into the buffer.
+    pub fn sample_grid(
+        &mut self,
+        g: &Grid,
+        gx: &[f64],
+        gy: &[f64],
+        smooth: bool,
+        stats: &mut Stats,
+    ) {
         let r = self.s.rect;
         let (rx0, ry0, rx1, ry1) = (r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64);
         let spp = self.s.spp;
@@ -166,8 +174,8 @@ impl ZBuffer {
                     (j + 1) * row + i + 1,
                     (j + 1) * row + i,
                 ];
-                let xs = v.map(|k| g.x[k]);
-                let ys = v.map(|k| g.y[k]);
+                let xs = v.map(|k| gx[k]);
+                let ys = v.map(|k| gy[k]);
                 let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
                 let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
                 let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
@@ -186,7 +194,7 @@ impl ZBuffer {
                     }
                     let tx = tri.map(|k| xs[k]);
                     let ty = tri.map(|k| ys[k]);
-                    let tz = tri.map(|k| g.z[v[k]]);
+                    let tz = tri.map(|k| -g.p[v[k]].z);
                     let Some(setup) = TriSetup::new(&tx, &ty, &tz) else {
                         continue;
                     };
@@ -301,14 +309,14 @@ impl ZBuffer {
 mod tests {
     use super::*;
 
-    /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`.
-    fn lattice_grid(n: usize, off: f64, skew: bool) -> Grid {
+    /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`,
+    /// and its vertices' raster x and y.
+    fn lattice_grid(n: usize, off: f64, skew: bool) -> (Grid, Vec<f64>, Vec<f64>) {
+        let (mut x, mut y) = (Vec::new(), Vec::new());
         let mut g = Grid {
             nu: n,
             nv: n,
-            x: Vec::new(),
-            y: Vec::new(),
-            z: Vec::new(),
+            p: Vec::new(),
             c: Vec::new(),
             prim: None,
             i0: 0,
@@ -334,13 +342,13 @@ mod tests {
                 } else {
                     0.0
                 };
-                g.x.push(i as f64 + off + dx);
-                g.y.push(j as f64 + off);
-                g.z.push(1.0 + 0.01 * (i + j) as f32);
+                x.push(i as f64 + off + dx);
+                y.push(j as f64 + off);
+                g.p.push(Vec3::new(0.0, 0.0, -1.0 - 0.01 * (i + j) as f32));
                 g.c.push(Vec3::ONE);
             }
         }
-        g
+        (g, x, y)
     }
 
     #[test]
@@ -365,13 +373,13 @@ mod tests {
             // Split the lattice between two grids sharing a column of vertices.
             let mut zb = ZBuffer::new(s, 0.1, 100.0);
             let mut count = vec![0u32; zb.s.len()];
-            let g = lattice_grid(8, 0.0, skew);
+            let (g, gx, gy) = lattice_grid(8, 0.0, skew);
             let mut st = Stats::default();
             // Count coverage: sample each micropolygon triangle separately by giving
             // every grid the farthest possible depth order check disabled.
             for j in 0..g.nv {
                 for i in 0..g.nu {
-                    let mut one = lattice_grid(8, 0.0, skew);
+                    let (mut one, _, _) = lattice_grid(8, 0.0, skew);
                     one.nu = 1;
                     one.nv = 1;
                     let row = g.nu + 1;
@@ -381,15 +389,15 @@ mod tests {
                         (j + 1) * row + i,
                         (j + 1) * row + i + 1,
                     ];
-                    one.x = v.iter().map(|&k| g.x[k]).collect();
-                    one.y = v.iter().map(|&k| g.y[k]).collect();
-                    one.z = vec![1.0; 4];
+                    let ox: Vec<f64> = v.iter().map(|&k| gx[k]).collect();
+                    let oy: Vec<f64> = v.iter().map(|&k| gy[k]).collect();
+                    one.p = vec![Vec3::new(0.0, 0.0, -1.0); 4];
                     one.c = vec![Vec3::ONE; 4];
                     one.path = (j * g.nu + i) as u64;
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
                     zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
-                    zb.sample_grid(&one, true, &mut st);
+                    zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
                             count[k] += 1;
@@ -420,21 +428,21 @@ mod tests {
         let s = SampleBuffer::new(rect, &p, Vec3::ZERO);
         let mut zb = ZBuffer::new(s, 0.1, 100.0);
         let mut st = Stats::default();
-        let mut back = lattice_grid(2, -0.5, false);
+        let (mut back, _, _) = lattice_grid(2, -0.5, false);
         back.nu = 1;
         back.nv = 1;
-        back.x = vec![-1.0, 3.0, -1.0, 3.0];
-        back.y = vec![-1.0, -1.0, 3.0, 3.0];
-        back.z = vec![5.0; 4];
+        let x = [-1.0, 3.0, -1.0, 3.0];
+        let y = [-1.0, -1.0, 3.0, 3.0];
+        back.p = vec![Vec3::new(0.0, 0.0, -5.0); 4];
         back.c = vec![Vec3::new(0.0, 0.0, 1.0); 4];
         let mut front = back.clone();
-        front.z = vec![2.0; 4];
+        front.p = vec![Vec3::new(0.0, 0.0, -2.0); 4];
         front.c = vec![Vec3::new(1.0, 0.0, 0.0); 4];
         front.opacity = 0.25;
         front.path = 2;
         // Order must not matter.
-        zb.sample_grid(&front, true, &mut st);
-        zb.sample_grid(&back, true, &mut st);
+        zb.sample_grid(&front, &x, &y, true, &mut st);
+        zb.sample_grid(&back, &x, &y, true, &mut st);
         zb.resolve(&mut st);
         let c = zb.s.color[0];
         assert!(
