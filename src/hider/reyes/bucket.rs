@@ -6,9 +6,9 @@
 //! filter margin because each bucket resolves its margin samples too. Processing a
 //! bucket pops its items nearest first: a primitive is split (children are filed in
 //! the first bucket at or after this one that they meet) or diced into a grid; a grid
-//! is shaded once, sampled, and forwarded to the next bucket it overlaps. Whatever
-//! has no later bucket is freed. A row of buckets is the strip the scheduler asked
-//! for.
+//! is shaded once (the part of it this strip can sample), sampled, and forwarded to
+//! the next bucket it overlaps. Whatever has no later bucket is freed. A row of
+//! buckets is the strip the scheduler asked for.
 //!
 //! Occlusion culling: an item whose bound lies wholly behind the bucket's z-buffer
 //! (every tile's farthest opaque depth is nearer than the item's nearest point) can
@@ -400,6 +400,7 @@ fn run(
                     let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
                         continue;
                     };
+                    let mut sampled = false;
                     if culling && zb.occluded(g.x0, g.y0, g.x1, g.y1, g.zmin) {
                         stats.reyes_grids_occluded += 1;
                     } else {
@@ -419,9 +420,26 @@ fn run(
                         g.raster(proj, xs, ys);
                         zb.sample_grid(&g, xs, ys, smooth, stats);
                         stats.t_hide += tsm.elapsed();
+                        sampled = true;
                     }
                     // Forwarded to the next bucket it overlaps; freed after its last.
-                    if let Some(n) = grg.next_from(bx + 1, by) {
+                    if grg.next_from(bx + 1, by).is_none() {
+                        continue;
+                    }
+                    // A sampled grid keeps only the micropolygons later buckets meet.
+                    let later = |x0, y0, x1, y1| {
+                        layout
+                            .range(x0, y0, x1, y1)
+                            .and_then(|rg| rg.next_from(bx + 1, by))
+                            .is_some()
+                    };
+                    if sampled && !g.retain(xs, ys, later) {
+                        continue;
+                    }
+                    if let Some(n) = layout
+                        .range(g.x0, g.y0, g.x1, g.y1)
+                        .and_then(|rg| rg.next_from(bx + 1, by))
+                    {
                         heap.push(Queued::grid(g, idx(n)));
                     }
                 }

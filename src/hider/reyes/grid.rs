@@ -389,8 +389,8 @@ impl Grid {
         done
     }
 
-    /// Keeps only micropolygons [ci0, ci1) × [cj0, cj1) (of a grid not yet
-    /// cropped), releasing the storage of the rest, and bounds what is left.
+    /// Keeps only micropolygons [ci0, ci1) × [cj0, cj1), releasing the storage of
+    /// the rest, and bounds what is left. (xs, ys) are the current raster positions.
     fn crop(&mut self, ci0: usize, ci1: usize, cj0: usize, cj1: usize, xs: &[f64], ys: &[f64]) {
         let row = self.nu + 1;
         let (x0, y0, x1, y1, zmin) = (
@@ -408,6 +408,9 @@ impl Grid {
                 let k = j * row + i;
                 let (x, y, p) = (xs[k], ys[k], self.p[k]);
                 self.p[n] = p;
+                if !self.c.is_empty() {
+                    self.c[n] = self.c[k];
+                }
                 n += 1;
                 self.x0 = self.x0.min(x);
                 self.x1 = self.x1.max(x);
@@ -418,10 +421,54 @@ impl Grid {
         }
         self.p.truncate(n);
         self.p.shrink_to_fit();
+        if !self.c.is_empty() {
+            self.c.truncate(n);
+            self.c.shrink_to_fit();
+        }
         self.i0 += ci0;
         self.j0 += cj0;
         self.nu = ci1 - ci0;
         self.nv = cj1 - cj0;
+    }
+
+    /// Before forwarding: keeps the (i, j) range of the micropolygons whose raster
+    /// bound still `later` needs (some later bucket meets it), given the vertices'
+    /// raster positions (xs, ys). Returns false if no micropolygon is needed.
+    pub fn retain(
+        &mut self,
+        xs: &[f64],
+        ys: &[f64],
+        later: impl Fn(f64, f64, f64, f64) -> bool,
+    ) -> bool {
+        let (nu, nv) = (self.nu, self.nv);
+        let row = nu + 1;
+        let (mut ci0, mut ci1, mut cj0, mut cj1) = (nu, 0, nv, 0);
+        for j in 0..nv {
+            for i in 0..nu {
+                let v = [
+                    j * row + i,
+                    j * row + i + 1,
+                    (j + 1) * row + i + 1,
+                    (j + 1) * row + i,
+                ];
+                let (qx, qy) = (v.map(|k| xs[k]), v.map(|k| ys[k]));
+                if later(
+                    qx[0].min(qx[1]).min(qx[2]).min(qx[3]),
+                    qy[0].min(qy[1]).min(qy[2]).min(qy[3]),
+                    qx[0].max(qx[1]).max(qx[2]).max(qx[3]),
+                    qy[0].max(qy[1]).max(qy[2]).max(qy[3]),
+                ) {
+                    (ci0, ci1, cj0, cj1) = (ci0.min(i), ci1.max(i + 1), cj0.min(j), cj1.max(j + 1));
+                }
+            }
+        }
+        if ci1 == 0 {
+            return false;
+        }
+        if (ci0, ci1, cj0, cj1) != (0, nu, 0, nv) {
+            self.crop(ci0, ci1, cj0, cj1, xs, ys);
+        }
+        true
     }
 
     /// The raster positions of the vertices, exactly as dicing computed them.

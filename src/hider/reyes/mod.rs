@@ -7,7 +7,7 @@
 //!             │ per strip: the primitives whose bound meets the strip
 //!             ▼
 //!  bucket ─▶ bound ─▶ cull? ─▶ split ─▶ children to the buckets they start in
-//!                              dice ─▶ grid ─▶ shade (whole grid, SoA) ─▶ sample
+//!                              dice ─▶ grid ─▶ shade (the strip's part, SoA) ─▶ sample
 //!                                            └─▶ forwarded to later buckets it overlaps
 //!  bucket z-buffer ─▶ film::filter_tile ─▶ strip
 //! ```
@@ -22,7 +22,9 @@
 //! decision is a pure function of the primitive (never of the strip or bucket), so
 //! each strip derives bit-identical micropolygons and the image does not depend on
 //! threads, strip height or bucket size. Forwarding of split children and grids
-//! happens between the buckets of a strip, as in the paper.
+//! happens between the buckets of a strip, as in the paper. A grid that straddles a
+//! strip boundary is diced by both strips, but each shades (and keeps) only the
+//! vertices of the micropolygons that reach its own sample rows ([`grid`]).
 
 pub mod bucket;
 pub mod grid;
