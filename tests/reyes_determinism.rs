@@ -85,3 +85,34 @@ fn occlusion_culling_does_not_change_a_bit() {
     s.render.occlusion_culling = false;
     assert!(bits(&s, 2) == want);
 }
+
+#[test]
+fn one_sided_surfaces_skip_back_faces_without_changing_a_bit() {
+    // Sides 1: back-facing micropolygons are never sampled, so their vertices are not
+    // shaded either; the image is still independent of threads, buckets and strips.
+    let mut base = scene();
+    for o in &mut base.objects {
+        o.two_sided = false;
+    }
+    let want = bits(&base, 1);
+    for (threads, strip, bucket) in [(2, 16, 16), (1, 5, 3), (2, 64, 8)] {
+        let mut s = base.clone();
+        s.render.strip_height = strip;
+        s.render.bucket_size = bucket;
+        assert!(
+            bits(&s, threads) == want,
+            "threads {threads}, strip {strip}, bucket {bucket} changed the image"
+        );
+    }
+    let shaded = |s: &Scene| {
+        let mut sink = MemorySink::default();
+        render(s, &RenderOptions::default(), &mut sink)
+            .unwrap()
+            .points_shaded
+    };
+    let mut two = base.clone();
+    for o in &mut two.objects {
+        o.two_sided = true;
+    }
+    assert!(shaded(&base) < shaded(&two));
+}
