@@ -46,7 +46,8 @@ pub struct Stats {
     pub t_write: Duration,
     pub t_total: Duration,
     // --- Reyes hider (src/hider/reyes); zero for the other hiders. ---
-    /// Primitives (patches, triangles as bilinear patches) taken up by strips.
+    /// Primitives (patches, mesh quads and triangles as bilinear patches) taken up
+    /// by strips.
     pub reyes_prims: u64,
     /// Splits made (each makes two children).
     pub reyes_split: u64,
@@ -62,6 +63,9 @@ pub struct Stats {
     pub reyes_upolys: u64,
     /// Micropolygon triangles culled: back-facing or zero-area, per bucket.
     pub reyes_upolys_culled: u64,
+    /// Micropolygons whose vertices a strip shaded: those meeting its sample rows
+    /// that can win a sample (a grid across a strip boundary counts in each strip
+    /// only for its part there).
     pub reyes_upolys_shaded: u64,
     /// Micropolygon × bucket pairs sampled.
     pub reyes_upolys_sampled: u64,

@@ -152,9 +152,10 @@ const QUAD_PLANARITY: f32 = 1e-5;
 /// Returns the corners (a, b, c, d).
 ///
 /// Meshes arrive triangulated (OBJ faces and polygons as fans (0, i, i + 1)), so a
-/// quad face becomes (a, b, c), (a, c, d): pairing them back halves the micropolygons
-/// a quad needs (a lone triangle is diced as a degenerate quad, its second half
-/// slivers).
+/// quad face becomes (a, b, c), (a, c, d). A lone triangle is diced as a degenerate
+/// quad whose rows shrink towards the apex; splitting across uneven rows limits the
+/// waste, but a large wall quad still took 25 % more micropolygons as two triangles
+/// than as one bilinear patch (and a grid per triangle where one would do).
 fn quad_of(
     mesh: &TriangleMesh,
     t1: [u32; 3],
