@@ -61,12 +61,12 @@ fn bits(scene: &Scene, threads: usize) -> Vec<u32> {
         .collect()
 }
 
-#[test]
-fn bucket_size_strips_and_threads_do_not_change_a_bit() {
-    let base = scene();
-    let want = bits(&base, 1);
+/// Asserts that `base` renders bit-identically with each (threads, strip height,
+/// bucket size) of `runs` as with one thread and the scene's settings.
+fn same_bits_for(base: &Scene, runs: &[(usize, u32, u32)]) {
+    let want = bits(base, 1);
     assert!(want.iter().any(|&b| b != want[0]), "image is not blank");
-    for (threads, strip, bucket) in [(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)] {
+    for &(threads, strip, bucket) in runs {
         let mut s = base.clone();
         s.render.strip_height = strip;
         s.render.bucket_size = bucket;
@@ -75,6 +75,14 @@ fn bucket_size_strips_and_threads_do_not_change_a_bit() {
             "threads {threads}, strip {strip}, bucket {bucket} changed the image"
         );
     }
+}
+
+#[test]
+fn bucket_size_strips_and_threads_do_not_change_a_bit() {
+    same_bits_for(
+        &scene(),
+        &[(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)],
+    );
 }
 
 #[test]
@@ -94,16 +102,7 @@ fn one_sided_surfaces_skip_back_faces_without_changing_a_bit() {
     for o in &mut base.objects {
         o.two_sided = false;
     }
-    let want = bits(&base, 1);
-    for (threads, strip, bucket) in [(2, 16, 16), (1, 5, 3), (2, 64, 8)] {
-        let mut s = base.clone();
-        s.render.strip_height = strip;
-        s.render.bucket_size = bucket;
-        assert!(
-            bits(&s, threads) == want,
-            "threads {threads}, strip {strip}, bucket {bucket} changed the image"
-        );
-    }
+    same_bits_for(&base, &[(2, 16, 16), (1, 5, 3), (2, 64, 8)]);
     let shaded = |s: &Scene| {
         let mut sink = MemorySink::default();
         render(s, &RenderOptions::default(), &mut sink)

@@ -155,6 +155,45 @@ pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], two_sided: bool
 /// The two triangles of a micropolygon, as corner indices (v00, v10, v11, v01).
 pub const UPOLY_TRIS: [[usize; 3]; 2] = [[0, 1, 2], [0, 2, 3]];
 
+/// Micropolygon (i, j) of a grid with `row` vertices a row, at raster positions.
+#[derive(Clone, Copy, Debug)]
+pub struct Upoly {
+    /// Corner vertex indices (v00, v10, v11, v01).
+    pub v: [usize; 4],
+    pub xs: [f64; 4],
+    pub ys: [f64; 4],
+    /// Raster bound (x0, y0, x1, y1).
+    pub bound: [f64; 4],
+}
+
+impl Upoly {
+    #[inline]
+    pub fn new(i: usize, j: usize, row: usize, gx: &[f64], gy: &[f64]) -> Upoly {
+        let v = [
+            j * row + i,
+            j * row + i + 1,
+            (j + 1) * row + i + 1,
+            (j + 1) * row + i,
+        ];
+        let (xs, ys) = (v.map(|k| gx[k]), v.map(|k| gy[k]));
+        let bound = [
+            xs[0].min(xs[1]).min(xs[2]).min(xs[3]),
+            ys[0].min(ys[1]).min(ys[2]).min(ys[3]),
+            xs[0].max(xs[1]).max(xs[2]).max(xs[3]),
+            ys[0].max(ys[1]).max(ys[2]).max(ys[3]),
+        ];
+        Upoly { v, xs, ys, bound }
+    }
+
+    /// Does the bound meet the sample region [x0, x1) × [y0, y1)? (The z-buffer's
+    /// test for a bucket; the shader's for a strip, which contains its buckets.)
+    #[inline]
+    pub fn meets(&self, [x0, y0, x1, y1]: [f64; 4]) -> bool {
+        let [qx0, qy0, qx1, qy1] = self.bound;
+        !(qx1 < x0 || qy1 < y0 || qx0 >= x1 || qy0 >= y1)
+    }
+}
+
 /// Barycentrics of `p` in the triangle (a, b, c) (any point of its plane).
 fn bary(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
     let n = (b - a).cross(c - a);
@@ -256,36 +295,22 @@ impl Grid {
         let (nu, nv) = (self.nu, self.nv);
         let row = nu + 1;
         let nvert = row * (nv + 1);
-        let [rx0, ry0, rx1, ry1] = region;
         sc.need.clear();
         sc.need.resize(nvert, false);
         let (mut ci0, mut ci1, mut cj0, mut cj1) = (nu, 0, nv, 0);
         for j in 0..nv {
             for i in 0..nu {
-                let v = [
-                    j * row + i,
-                    j * row + i + 1,
-                    (j + 1) * row + i + 1,
-                    (j + 1) * row + i,
-                ];
-                let xs = v.map(|k| sc.xs[k]);
-                let ys = v.map(|k| sc.ys[k]);
-                // The z-buffer's own rejection test, against the whole strip.
-                let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
-                let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
-                let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
-                let qy1 = ys[0].max(ys[1]).max(ys[2]).max(ys[3]);
-                if qx1 < rx0 || qy1 < ry0 || qx0 >= rx1 || qy0 >= ry1 {
-                    continue;
-                }
-                if UPOLY_TRIS
-                    .iter()
-                    .all(|&t| tri_culled(&xs, &ys, t, self.two_sided))
+                // The z-buffer's own tests, against the whole strip.
+                let q = Upoly::new(i, j, row, &sc.xs, &sc.ys);
+                if !q.meets(region)
+                    || UPOLY_TRIS
+                        .iter()
+                        .all(|&t| tri_culled(&q.xs, &q.ys, t, self.two_sided))
                 {
                     continue;
                 }
                 done.upolys += 1;
-                for k in v {
+                for k in q.v {
                     sc.need[k] = true;
                 }
                 (ci0, ci1, cj0, cj1) = (ci0.min(i), ci1.max(i + 1), cj0.min(j), cj1.max(j + 1));
@@ -445,19 +470,8 @@ impl Grid {
         let (mut ci0, mut ci1, mut cj0, mut cj1) = (nu, 0, nv, 0);
         for j in 0..nv {
             for i in 0..nu {
-                let v = [
-                    j * row + i,
-                    j * row + i + 1,
-                    (j + 1) * row + i + 1,
-                    (j + 1) * row + i,
-                ];
-                let (qx, qy) = (v.map(|k| xs[k]), v.map(|k| ys[k]));
-                if later(
-                    qx[0].min(qx[1]).min(qx[2]).min(qx[3]),
-                    qy[0].min(qy[1]).min(qy[2]).min(qy[3]),
-                    qx[0].max(qx[1]).max(qx[2]).max(qx[3]),
-                    qy[0].max(qy[1]).max(qy[2]).max(qy[3]),
-                ) {
+                let [x0, y0, x1, y1] = Upoly::new(i, j, row, xs, ys).bound;
+                if later(x0, y0, x1, y1) {
                     (ci0, ci1, cj0, cj1) = (ci0.min(i), ci1.max(i + 1), cj0.min(j), cj1.max(j + 1));
                 }
             }

@@ -82,50 +82,38 @@ fn third(p: Vec3, q: Vec3, k: u32) -> Vec3 {
 /// control points of each side depend on that side's two corners only, computed from
 /// the canonical end ([`third`]), so two primitives sharing a side — whichever way
 /// round they hold it — get the same edge curve bit for bit, which the crack-free
-/// edge rates of [`prim`] rely on.
+/// edge rates of [`prim`] rely on. With c = d (a triangle) the side c–d is exactly
+/// the point c.
 pub fn quad_patch(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> BezierPatch {
-    let mut cp = [Vec3::ZERO; 16];
-    cp[0] = a;
-    cp[3] = b;
-    cp[12] = d;
-    cp[15] = c;
-    cp[1] = third(a, b, 1);
-    cp[2] = third(a, b, 2);
-    cp[13] = third(d, c, 1);
-    cp[14] = third(d, c, 2);
-    cp[4] = third(a, d, 1);
-    cp[8] = third(a, d, 2);
-    cp[7] = third(b, c, 1);
-    cp[11] = third(b, c, 2);
-    for j in 1..3 {
-        for i in 1..3 {
-            let (s, t) = (i as f32 / 3.0, j as f32 / 3.0);
-            cp[4 * j + i] = (a * (1.0 - s) + b * s) * (1.0 - t) + (d * (1.0 - s) + c * s) * t;
-        }
-    }
-    BezierPatch { cp }
-}
-
-/// The triangle (a, b, c) as the degenerate bilinear patch (a, b, c, c) (see
-/// [`quad_patch`]; the collapsed side is exactly the point c): s runs a → b, t runs
-/// from edge ab to the apex c.
-pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
+    let apex = c == d;
     let mut cp = [c; 16];
     cp[0] = a;
     cp[3] = b;
     cp[1] = third(a, b, 1);
     cp[2] = third(a, b, 2);
-    cp[4] = third(a, c, 1);
-    cp[8] = third(a, c, 2);
+    cp[4] = third(a, d, 1);
+    cp[8] = third(a, d, 2);
     cp[7] = third(b, c, 1);
     cp[11] = third(b, c, 2);
+    if !apex {
+        cp[12] = d;
+        cp[13] = third(d, c, 1);
+        cp[14] = third(d, c, 2);
+    }
     for j in 1..3 {
         for i in 1..3 {
             let (s, t) = (i as f32 / 3.0, j as f32 / 3.0);
-            cp[4 * j + i] = (a * (1.0 - s) + b * s) * (1.0 - t) + c * t;
+            let far = if apex { c } else { d * (1.0 - s) + c * s };
+            cp[4 * j + i] = (a * (1.0 - s) + b * s) * (1.0 - t) + far * t;
         }
     }
     BezierPatch { cp }
+}
+
+/// The triangle (a, b, c) as the degenerate bilinear patch (a, b, c, c): s runs
+/// a → b, t runs from edge ab to the apex c.
+pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
+    quad_patch(a, b, c, c)
 }
 
 /// How many triangles of `mesh` use each (undirected) edge, by vertex index.

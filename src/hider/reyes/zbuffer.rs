@@ -18,7 +18,7 @@
 
 use glam::Vec3;
 
-use super::grid::{tri_culled, Grid, UPOLY_TRIS};
+use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
 use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
@@ -159,7 +159,7 @@ impl ZBuffer {
         stats: &mut Stats,
     ) {
         let r = self.s.rect;
-        let (rx0, ry0, rx1, ry1) = (r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64);
+        let region = [r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64];
         let spp = self.s.spp;
         let sx = self.s.sx;
         let sy = spp / sx;
@@ -168,21 +168,11 @@ impl ZBuffer {
         let row = g.nu + 1;
         for j in 0..g.nv {
             for i in 0..g.nu {
-                let v = [
-                    j * row + i,
-                    j * row + i + 1,
-                    (j + 1) * row + i + 1,
-                    (j + 1) * row + i,
-                ];
-                let xs = v.map(|k| gx[k]);
-                let ys = v.map(|k| gy[k]);
-                let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
-                let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
-                let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
-                let qy1 = ys[0].max(ys[1]).max(ys[2]).max(ys[3]);
-                if qx1 < rx0 || qy1 < ry0 || qx0 >= rx1 || qy0 >= ry1 {
+                let q = Upoly::new(i, j, row, gx, gy);
+                if !q.meets(region) {
                     continue;
                 }
+                let Upoly { v, xs, ys, .. } = q;
                 stats.reyes_upolys_sampled += 1;
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
                 // Keyed by its place in the whole diced grid, not in the crop.
