@@ -61,12 +61,12 @@ fn bits(scene: &Scene, threads: usize) -> Vec<u32> {
         .collect()
 }
 
-#[test]
-fn bucket_size_strips_and_threads_do_not_change_a_bit() {
-    let base = scene();
-    let want = bits(&base, 1);
+/// Asserts that `base` renders bit-identically with each (threads, strip height,
+/// bucket size) of `runs` as with one thread and the scene's settings.
+fn same_bits_for(base: &Scene, runs: &[(usize, u32, u32)]) {
+    let want = bits(base, 1);
     assert!(want.iter().any(|&b| b != want[0]), "image is not blank");
-    for (threads, strip, bucket) in [(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)] {
+    for &(threads, strip, bucket) in runs {
         let mut s = base.clone();
         s.render.strip_height = strip;
         s.render.bucket_size = bucket;
@@ -78,10 +78,40 @@ fn bucket_size_strips_and_threads_do_not_change_a_bit() {
 }
 
 #[test]
+fn bucket_size_strips_and_threads_do_not_change_a_bit() {
+    same_bits_for(
+        &scene(),
+        &[(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)],
+    );
+}
+
+#[test]
 fn occlusion_culling_does_not_change_a_bit() {
     let base = scene();
     let want = bits(&base, 2);
     let mut s = base.clone();
     s.render.occlusion_culling = false;
     assert!(bits(&s, 2) == want);
+}
+
+#[test]
+fn one_sided_surfaces_skip_back_faces_without_changing_a_bit() {
+    // Sides 1: back-facing micropolygons are never sampled, so their vertices are not
+    // shaded either; the image is still independent of threads, buckets and strips.
+    let mut base = scene();
+    for o in &mut base.objects {
+        o.two_sided = false;
+    }
+    same_bits_for(&base, &[(2, 16, 16), (1, 5, 3), (2, 64, 8)]);
+    let shaded = |s: &Scene| {
+        let mut sink = MemorySink::default();
+        render(s, &RenderOptions::default(), &mut sink)
+            .unwrap()
+            .points_shaded
+    };
+    let mut two = base.clone();
+    for o in &mut two.objects {
+        o.two_sided = true;
+    }
+    assert!(shaded(&base) < shaded(&two));
 }

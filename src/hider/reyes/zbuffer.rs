@@ -18,9 +18,10 @@
 
 use glam::Vec3;
 
-use super::grid::Grid;
+use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
 use crate::raster::TriSetup;
+use crate::sampler::SamplePattern;
 use crate::stats::Stats;
 
 const TILE: i64 = 4;
@@ -64,6 +65,32 @@ impl ZBuffer {
             near,
             far,
         }
+    }
+
+    /// Re-targets the buffer at a new bucket `rect` (sample region), keeping its
+    /// allocations: every bucket of a strip reuses one buffer.
+    pub fn reset(
+        &mut self,
+        rect: Rect,
+        pattern: &SamplePattern,
+        background: Vec3,
+        near: f32,
+        far: f32,
+    ) {
+        self.s.reset(rect, pattern, background);
+        self.near = near;
+        self.far = far;
+        let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
+        let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
+        self.key.clear();
+        self.key
+            .resize(self.s.len(), (u32::MAX, u64::MAX, u32::MAX));
+        self.frags.clear();
+        self.tiles_x = tiles_x;
+        self.tile_zmax.clear();
+        self.tile_zmax.resize(tiles_x * tiles_y, f32::INFINITY);
+        self.dirty.clear();
+        self.dirty.resize(tiles_x * tiles_y, false);
     }
 
     pub fn rect(&self) -> Rect {
@@ -121,10 +148,18 @@ impl ZBuffer {
         m
     }
 
-    /// Samples the micropolygons of `g` (shaded) into the buffer.
-    pub fn sample_grid(&mut self, g: &Grid, smooth: bool, stats: &mut Stats) {
+    /// Samples the micropolygons of `g` (shaded), whose vertices are at raster
+    /// positions (`gx`, `gy`) ([`Grid::raster`]), into the buffer.
+    pub fn sample_grid(
+        &mut self,
+        g: &Grid,
+        gx: &[f64],
+        gy: &[f64],
+        smooth: bool,
+        stats: &mut Stats,
+    ) {
         let r = self.s.rect;
-        let (rx0, ry0, rx1, ry1) = (r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64);
+        let region = [r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64];
         let spp = self.s.spp;
         let sx = self.s.sx;
         let sy = spp / sx;
@@ -133,35 +168,23 @@ impl ZBuffer {
         let row = g.nu + 1;
         for j in 0..g.nv {
             for i in 0..g.nu {
-                let v = [
-                    j * row + i,
-                    j * row + i + 1,
-                    (j + 1) * row + i + 1,
-                    (j + 1) * row + i,
-                ];
-                let xs = v.map(|k| g.x[k]);
-                let ys = v.map(|k| g.y[k]);
-                let qx0 = xs[0].min(xs[1]).min(xs[2]).min(xs[3]);
-                let qx1 = xs[0].max(xs[1]).max(xs[2]).max(xs[3]);
-                let qy0 = ys[0].min(ys[1]).min(ys[2]).min(ys[3]);
-                let qy1 = ys[0].max(ys[1]).max(ys[2]).max(ys[3]);
-                if qx1 < rx0 || qy1 < ry0 || qx0 >= rx1 || qy0 >= ry1 {
+                let q = Upoly::new(i, j, row, gx, gy);
+                if !q.meets(region) {
                     continue;
                 }
+                let Upoly { v, xs, ys, .. } = q;
                 stats.reyes_upolys_sampled += 1;
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
-                let quad = (j * g.nu + i) as u32;
-                for (t, tri) in [[0usize, 1, 2], [0, 2, 3]].iter().enumerate() {
-                    let tx = tri.map(|k| xs[k]);
-                    let ty = tri.map(|k| ys[k]);
-                    let area2 =
-                        (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
-                    // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
-                    if area2 == 0.0 || !area2.is_finite() || (!g.two_sided && area2 > 0.0) {
+                // Keyed by its place in the whole diced grid, not in the crop.
+                let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
+                for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
+                    if tri_culled(&xs, &ys, tri, g.two_sided) {
                         stats.reyes_upolys_culled += 1;
                         continue;
                     }
-                    let tz = tri.map(|k| g.z[v[k]]);
+                    let tx = tri.map(|k| xs[k]);
+                    let ty = tri.map(|k| ys[k]);
+                    let tz = tri.map(|k| -g.p[v[k]].z);
                     let Some(setup) = TriSetup::new(&tx, &ty, &tz) else {
                         continue;
                     };
@@ -275,20 +298,20 @@ impl ZBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sampler::SamplePattern;
 
-    /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`.
-    fn lattice_grid(n: usize, off: f64, skew: bool) -> Grid {
+    /// A flat grid with vertices on the integer lattice + `off`, covering `[0, n)²`,
+    /// and its vertices' raster x and y.
+    fn lattice_grid(n: usize, off: f64, skew: bool) -> (Grid, Vec<f64>, Vec<f64>) {
+        let (mut x, mut y) = (Vec::new(), Vec::new());
         let mut g = Grid {
             nu: n,
             nv: n,
-            x: Vec::new(),
-            y: Vec::new(),
-            z: Vec::new(),
             p: Vec::new(),
-            n: Vec::new(),
-            uv: Vec::new(),
             c: Vec::new(),
+            prim: None,
+            i0: 0,
+            j0: 0,
+            full_nu: n,
             shaded: true,
             src: 0,
             path: 1,
@@ -309,13 +332,13 @@ mod tests {
                 } else {
                     0.0
                 };
-                g.x.push(i as f64 + off + dx);
-                g.y.push(j as f64 + off);
-                g.z.push(1.0 + 0.01 * (i + j) as f32);
+                x.push(i as f64 + off + dx);
+                y.push(j as f64 + off);
+                g.p.push(Vec3::new(0.0, 0.0, -1.0 - 0.01 * (i + j) as f32));
                 g.c.push(Vec3::ONE);
             }
         }
-        g
+        (g, x, y)
     }
 
     #[test]
@@ -340,13 +363,13 @@ mod tests {
             // Split the lattice between two grids sharing a column of vertices.
             let mut zb = ZBuffer::new(s, 0.1, 100.0);
             let mut count = vec![0u32; zb.s.len()];
-            let g = lattice_grid(8, 0.0, skew);
+            let (g, gx, gy) = lattice_grid(8, 0.0, skew);
             let mut st = Stats::default();
             // Count coverage: sample each micropolygon triangle separately by giving
             // every grid the farthest possible depth order check disabled.
             for j in 0..g.nv {
                 for i in 0..g.nu {
-                    let mut one = lattice_grid(8, 0.0, skew);
+                    let (mut one, _, _) = lattice_grid(8, 0.0, skew);
                     one.nu = 1;
                     one.nv = 1;
                     let row = g.nu + 1;
@@ -356,15 +379,15 @@ mod tests {
                         (j + 1) * row + i,
                         (j + 1) * row + i + 1,
                     ];
-                    one.x = v.iter().map(|&k| g.x[k]).collect();
-                    one.y = v.iter().map(|&k| g.y[k]).collect();
-                    one.z = vec![1.0; 4];
+                    let ox: Vec<f64> = v.iter().map(|&k| gx[k]).collect();
+                    let oy: Vec<f64> = v.iter().map(|&k| gy[k]).collect();
+                    one.p = vec![Vec3::new(0.0, 0.0, -1.0); 4];
                     one.c = vec![Vec3::ONE; 4];
                     one.path = (j * g.nu + i) as u64;
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
                     zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
-                    zb.sample_grid(&one, true, &mut st);
+                    zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
                             count[k] += 1;
@@ -395,21 +418,21 @@ mod tests {
         let s = SampleBuffer::new(rect, &p, Vec3::ZERO);
         let mut zb = ZBuffer::new(s, 0.1, 100.0);
         let mut st = Stats::default();
-        let mut back = lattice_grid(2, -0.5, false);
+        let (mut back, _, _) = lattice_grid(2, -0.5, false);
         back.nu = 1;
         back.nv = 1;
-        back.x = vec![-1.0, 3.0, -1.0, 3.0];
-        back.y = vec![-1.0, -1.0, 3.0, 3.0];
-        back.z = vec![5.0; 4];
+        let x = [-1.0, 3.0, -1.0, 3.0];
+        let y = [-1.0, -1.0, 3.0, 3.0];
+        back.p = vec![Vec3::new(0.0, 0.0, -5.0); 4];
         back.c = vec![Vec3::new(0.0, 0.0, 1.0); 4];
         let mut front = back.clone();
-        front.z = vec![2.0; 4];
+        front.p = vec![Vec3::new(0.0, 0.0, -2.0); 4];
         front.c = vec![Vec3::new(1.0, 0.0, 0.0); 4];
         front.opacity = 0.25;
         front.path = 2;
         // Order must not matter.
-        zb.sample_grid(&front, true, &mut st);
-        zb.sample_grid(&back, true, &mut st);
+        zb.sample_grid(&front, &x, &y, true, &mut st);
+        zb.sample_grid(&back, &x, &y, true, &mut st);
         zb.resolve(&mut st);
         let c = zb.s.color[0];
         assert!(
