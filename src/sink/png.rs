@@ -48,7 +48,9 @@ impl Sink for PngSink {
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         let (partial, file) = PartialFile::create(&self.path)?;
         let mut enc = png::Encoder::new(
-            BufWriter::with_capacity(1 << 20, file),
+            // 256 KiB: large enough for few, big writes; a bigger buffer is only
+            // ever filled by big images and so grew their peak memory.
+            BufWriter::with_capacity(1 << 18, file),
             info.width,
             info.height,
         );
@@ -83,19 +85,25 @@ impl Sink for PngSink {
     }
 
     fn write_strip(&mut self, strip: Strip) -> Result<()> {
-        let bytes = if strip.encoded.is_empty() {
+        let encoded = !strip.encoded.is_empty();
+        let bytes = if encoded {
+            strip.encoded
+        } else {
             let mut row = std::mem::take(&mut self.row);
             row.clear();
             encode_rows(&self.quant, self.bit_depth, self.alpha, &strip, &mut row);
             row
-        } else {
-            strip.encoded
         };
         let (_, stream) = self.state.as_mut().expect("begin() first");
         stream
             .write_all(&bytes)
             .map_err(|e| Error::io(&self.path, e))?;
-        self.row = bytes;
+        // Keep the buffer for the next strip only if this sink filled it; a strip
+        // encoded on a worker arrives with its own, and keeping that would hold one
+        // more strip-sized block for the whole render (0.8 MB at 16384 px wide).
+        if !encoded {
+            self.row = bytes;
+        }
         Ok(())
     }
 
