@@ -121,10 +121,17 @@ impl PrimTable {
         table
     }
 
-    /// Sorts by y-min, ties by key.
+    /// Sorts by y-min, ties by key. Keys are unique, so the order is total and an
+    /// unstable sort on precomputed keys gives the same table as a stable one (the
+    /// comparator that recomputed both bounds was a visible serial cost).
     pub fn sort(&mut self) {
+        let y_order = |y: f64| {
+            // f64::total_cmp's order as an integer.
+            let b = y.to_bits() as i64;
+            b ^ ((((b >> 63) as u64) >> 1) as i64)
+        };
         self.tris
-            .sort_by(|a, b| a.bound().1.total_cmp(&b.bound().1).then(a.key.cmp(&b.key)));
+            .sort_by_cached_key(|t| (y_order(t.bound().1), t.key));
     }
 
     /// Adds a camera-space triangle: clipped to [near, far], projected, culled if
