@@ -284,3 +284,27 @@ fn exact_coverage_agrees_with_dense_point_sampling() {
     eprintln!("exact 16 sub-scanlines vs 256 jittered samples: {p:.1} dB");
     assert!(p >= 40.0, "{p:.1} dB");
 }
+
+/// Gouraud materials: the scan-line hider's colour planes and the reference hider's
+/// per-sample barycentrics interpolate the same vertex colours, perspective-correctly;
+/// with every sample shaded the images agree to rounding. And Gouraud differs from
+/// Phong (the highlight is lost between vertices), so the path is really taken.
+#[test]
+fn gouraud_colours_agree_with_the_reference() {
+    let mut scene = Scene::load(Path::new("scenes/bunny.toml")).unwrap();
+    scene.image.width = 160;
+    scene.image.height = 160;
+    scene.render.shading_rate = 0.5;
+    let phong = run(&scene, 2).0;
+    for m in &mut scene.materials {
+        m.interpolation = scanrender::shading::Interpolation::Gouraud;
+    }
+    let scan = run(&scene, 2).0;
+    scene.render.hider = HiderKind::Reference;
+    let reference = run(&scene, 2).0;
+    let p = psnr(&scan, &reference);
+    let q = psnr(&scan, &phong);
+    eprintln!("gouraud scanline vs reference: {p:.1} dB; vs phong: {q:.1} dB");
+    assert!(p >= 60.0, "{p:.1} dB");
+    assert!(q < 55.0, "gouraud looks like phong: {q:.1} dB");
+}

@@ -237,14 +237,8 @@ pub fn shade_hits(
     };
     let mut batch = ShadeBatch::default();
     let mut out = Vec::new();
-    let mut start = 0;
-    while start < hits.len() {
-        let mat = mat_of(&hits[start]);
-        let end = start
-            + hits[start..]
-                .iter()
-                .take_while(|h| mat_of(h) == mat)
-                .count();
+    for (mat, run) in runs(hits, mat_of) {
+        let (start, end) = (run.start, run.end);
         let material = &scene.materials[mat];
         batch.clear();
         if material.interpolation == Interpolation::Gouraud {
@@ -282,7 +276,6 @@ pub fn shade_hits(
                 samples.color[h.sample as usize] = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
                 samples.alpha[h.sample as usize] = 1.0;
             }
-            start = end;
             continue;
         }
         // A small direct-mapped cache of triangle setups: hits in sample order revisit
@@ -320,8 +313,24 @@ pub fn shade_hits(
             samples.alpha[h.sample as usize] = 1.0;
         }
         stats.points_shaded += (end - start) as u64;
-        start = end;
     }
+}
+
+/// The maximal runs of consecutive `items` with equal `key`, as (key, index range):
+/// the per-material batches of a hit list grouped by material.
+pub(crate) fn runs<'a, T, K: PartialEq + Copy>(
+    items: &'a [T],
+    key: impl Fn(&T) -> K + 'a,
+) -> impl Iterator<Item = (K, std::ops::Range<usize>)> + 'a {
+    let mut start = 0;
+    std::iter::from_fn(move || {
+        let first = items.get(start)?;
+        let k = key(first);
+        let end = start + items[start..].iter().take_while(|t| key(t) == k).count();
+        let r = start..end;
+        start = end;
+        Some((k, r))
+    })
 }
 
 /// Position, viewer-facing shading normal and texture coordinates of the point with

@@ -20,7 +20,7 @@ use glam::{Vec2, Vec3};
 
 use super::span::NONE;
 use super::tables::PolyTable;
-use crate::hider::{raw_point, surface_point, HiderContext};
+use crate::hider::{raw_point, runs, surface_point, HiderContext};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
 use crate::stats::Stats;
 
@@ -179,20 +179,12 @@ pub(crate) fn shade_visible(
     slot.clear();
     slot.resize(pt.len(), NONE);
     planes.clear();
-    let mut start = 0;
-    while start < hits.len() {
-        let mat = mat_of(&hits[start]);
-        let end = start
-            + hits[start..]
-                .iter()
-                .take_while(|h| mat_of(h) == mat)
-                .count();
-        let group = &hits[start..end];
+    for (mat, run) in runs(hits, mat_of) {
+        let group = &hits[run];
         let material = &scene.materials[mat];
         batch.clear();
         if material.interpolation == Interpolation::Gouraud {
             gouraud(ctx, pt, &sctx, material, group, stats, &mut write);
-            start = end;
             continue;
         }
         for h in group {
@@ -212,7 +204,6 @@ pub(crate) fn shade_visible(
             write(h, *c);
         }
         stats.points_shaded += group.len() as u64;
-        start = end;
     }
 }
 
