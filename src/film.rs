@@ -50,15 +50,21 @@ pub struct SampleBuffer {
     /// y offset of stratum row iy of pixel row py: `oy[(py − y0)·sy + iy]`.
     pub oy: Vec<f32>,
     pub sx: usize,
+    /// Colour premultiplied by coverage, *without* the background: a sample that
+    /// sees nothing holds zero, one fully covered by an opaque surface its colour.
+    /// The filter composites `(1 − alpha) · background` in once per pixel, so
+    /// clearing a buffer is a plain memset.
     pub color: Vec<Vec3>,
     pub alpha: Vec<f32>,
+    /// What shows where alpha < 1.
+    pub background: Vec3,
     /// Camera-space depth; +∞ where nothing was hit.
     pub depth: Vec<f32>,
 }
 
 impl SampleBuffer {
-    /// A buffer for `rect` with every sample's position filled in and its value set
-    /// to `background` (alpha 0, depth +∞).
+    /// A buffer for `rect` with every sample's position filled in and nothing seen
+    /// yet (colour 0, alpha 0, depth +∞; `background` shows through).
     pub fn new(rect: Rect, pattern: &SamplePattern, background: Vec3) -> Self {
         let mut b = SampleBuffer {
             rect,
@@ -68,6 +74,7 @@ impl SampleBuffer {
             sx: pattern.sx as usize,
             color: Vec::new(),
             alpha: Vec::new(),
+            background,
             depth: Vec::new(),
         };
         b.reset(rect, pattern, background);
@@ -95,7 +102,8 @@ impl SampleBuffer {
             pattern.row_offsets(rect.x0, py, row);
         }
         self.color.clear();
-        self.color.resize(n, background);
+        self.color.resize(n, Vec3::ZERO);
+        self.background = background;
         self.alpha.clear();
         self.alpha.resize(n, 0.0);
         self.depth.clear();
@@ -231,14 +239,23 @@ fn box1(
             let acc = acc.extend(a);
             // Divide, so a constant colour stays exact (see filter_with); for a
             // power-of-two count the reciprocal is exact and the product identical.
-            *o = if pow2 {
-                (acc * inv).to_array()
+            let mean = if pow2 {
+                acc * inv
             } else {
-                [acc.x / n, acc.y / n, acc.z / n, acc.w / n]
+                Vec4::new(acc.x / n, acc.y / n, acc.z / n, acc.w / n)
             };
+            *o = over_background(mean, samples.background);
             *zo = zmin;
         }
     }
+}
+
+/// A filtered premultiplied colour and coverage, over the background: fully covered
+/// and fully empty pixels come out exactly (the colour; the background).
+#[inline]
+fn over_background(mean: Vec4, background: Vec3) -> [f32; 4] {
+    let rgb = mean.truncate() + background * (1.0 - mean.w);
+    [rgb.x, rgb.y, rgb.z, mean.w]
 }
 
 /// Exact floor of a small float as an integer, without `f32::floor` (a library
@@ -356,7 +373,8 @@ fn filter_with(
             let o = orow + (px - out_origin.0) as usize;
             // Divide (not multiply by a reciprocal) so that a constant colour comes
             // out bit-exact: x / x == 1 but x · (1/x) need not be.
-            rgba[o] = [acc[0] / wsum, acc[1] / wsum, acc[2] / wsum, acc[3] / wsum];
+            let mean = Vec4::new(acc[0] / wsum, acc[1] / wsum, acc[2] / wsum, acc[3] / wsum);
+            rgba[o] = over_background(mean, samples.background);
             z[o] = zmin;
         }
     }
@@ -379,12 +397,38 @@ mod tests {
         for kind in [FilterKind::Box, FilterKind::Gaussian, FilterKind::Mitchell] {
             let f = Filter::new(kind, 3.0);
             let mut s = SampleBuffer::new(tile.grow(f.margin()), &p, Vec3::ONE);
+            s.color.fill(Vec3::ONE);
             s.alpha.fill(1.0);
             let mut rgba = vec![[0.0; 4]; 18];
             let mut z = vec![0.0; 18];
             filter_tile(&f, &s, tile, (3, 5), 6, &mut rgba, &mut z);
             assert!(rgba.iter().all(|p| *p == [1.0; 4]), "{kind:?}: {rgba:?}");
             assert!(z.iter().all(|z| z.is_infinite()));
+        }
+    }
+
+    #[test]
+    fn empty_samples_filter_to_the_background_exactly() {
+        let p = SamplePattern::new(4, 2);
+        let tile = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 5,
+            y1: 3,
+        };
+        let bg = Vec3::new(0.3, 0.7, 0.1);
+        for kind in [FilterKind::Box, FilterKind::Gaussian, FilterKind::Mitchell] {
+            for width in [1.0, 2.0, 3.5] {
+                let f = Filter::new(kind, width);
+                let s = SampleBuffer::new(tile.grow(f.margin()), &p, bg);
+                let mut rgba = vec![[0.0; 4]; 15];
+                let mut z = vec![0.0; 15];
+                filter_tile(&f, &s, tile, (0, 0), 5, &mut rgba, &mut z);
+                assert!(
+                    rgba.iter().all(|p| *p == [bg.x, bg.y, bg.z, 0.0]),
+                    "{kind:?} {width}: {rgba:?}"
+                );
+            }
         }
     }
 

@@ -286,7 +286,8 @@ impl ZBuffer {
                 }
                 i += 1;
             }
-            // Behind the fragments: the opaque surface, or the background (alpha 0).
+            // Behind the fragments: the opaque surface, or nothing (colour 0, alpha
+            // 0: premultiplied; the filter composites the background in).
             self.s.color[k] = acc + self.s.color[k] * t;
             self.s.alpha[k] = 1.0 - t * (1.0 - self.s.alpha[k]);
             self.s.depth[k] = zmin;

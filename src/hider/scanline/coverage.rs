@@ -12,8 +12,9 @@
 //! antialiased exactly; near-horizontal ones depend on the sub-scanline count.
 //!
 //! Each cell is stored as one sample at the pixel's centre (`SamplePattern::exact_x`),
-//! with colour `Σ wᵢ·cᵢ + (1 − Σ wᵢ)·background` and alpha `Σ wᵢ`, which is what the
-//! mean of infinitely many point samples along the cell would give. A polygon is
+//! with premultiplied colour `Σ wᵢ·cᵢ` and alpha `Σ wᵢ` (the filter adds
+//! `(1 − Σ wᵢ)·background`), which is what the mean of infinitely many point
+//! samples along the cell would give. A polygon is
 //! shaded once per pixel (at its first fragment there), as in the point-sampled
 //! mode with `shading_rate ≥ 1`.
 
@@ -173,8 +174,8 @@ pub(crate) fn composite(
         // The lengths of a cell's intervals sum to at most 1 up to rounding.
         let cov = cov.min(1.0);
         let k = cell as usize;
-        // The cell holds the background until now (SampleBuffer::reset).
-        samples.color[k] = acc + samples.color[k] * (1.0 - cov);
+        // Premultiplied by coverage; the filter composites the background in.
+        samples.color[k] = acc;
         samples.alpha[k] = cov;
         if depth {
             samples.depth[k] = z;
