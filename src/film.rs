@@ -10,7 +10,7 @@
 
 use glam::{Vec3, Vec4};
 
-use crate::filter::{Filter, FilterKind};
+use crate::filter::Filter;
 use crate::sampler::SamplePattern;
 
 /// A rectangle of pixels [x0, x1) × [y0, y1) in full-image raster coordinates.
@@ -58,6 +58,8 @@ pub struct SampleBuffer {
     pub alpha: Vec<f32>,
     /// What shows where alpha < 1.
     pub background: Vec3,
+    /// The pattern the positions come from (for offsets computed lazily).
+    pub pattern: SamplePattern,
     /// Camera-space depth; +∞ where nothing was hit.
     pub depth: Vec<f32>,
 }
@@ -75,6 +77,7 @@ impl SampleBuffer {
             color: Vec::new(),
             alpha: Vec::new(),
             background,
+            pattern: *pattern,
             depth: Vec::new(),
         };
         b.reset(rect, pattern, background);
@@ -85,21 +88,31 @@ impl SampleBuffer {
     /// buffer per thread across tiles: fresh multi-megabyte buffers per tile cost
     /// more in page faults than the filter costs in arithmetic).
     pub fn reset(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
+        self.reset_lazy(rect, pattern, background);
+        self.ensure_offsets();
+    }
+
+    /// [`reset`](Self::reset) without computing the x offsets: they are marked
+    /// missing (NaN) and filled in pixel by pixel by [`ensure_pixel_offsets`]
+    /// (Self::ensure_pixel_offsets), or all at once by [`ensure_offsets`]
+    /// (Self::ensure_offsets). For a hider that skips background pixels without
+    /// reading their samples' positions (the scan-line fill) and a filter that does
+    /// not read them either (width-1 box), most offsets are then never computed.
+    pub fn reset_lazy(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
         let spp = pattern.spp as usize;
         let n = rect.width() * rect.height() * spp;
         self.rect = rect;
         self.spp = spp;
         self.sx = pattern.sx as usize;
+        self.pattern = *pattern;
         self.ox.clear();
-        self.ox.resize(n, 0.0);
+        // All bits set: a NaN, and a byte pattern, so this is a memset.
+        self.ox.resize(n, f32::from_bits(u32::MAX));
         self.oy.clear();
-        let w = rect.width();
-        for (r, py) in (rect.y0..rect.y1).enumerate() {
+        for py in rect.y0..rect.y1 {
             for iy in 0..pattern.sy {
                 self.oy.push(pattern.row_offset(py, iy));
             }
-            let row = &mut self.ox[r * w * spp..(r + 1) * w * spp];
-            pattern.row_offsets(rect.x0, py, row);
         }
         self.color.clear();
         self.color.resize(n, Vec3::ZERO);
@@ -112,6 +125,38 @@ impl SampleBuffer {
 
     pub fn len(&self) -> usize {
         self.color.len()
+    }
+
+    /// Makes sure the x offsets of the pixel whose first sample is `base` (at
+    /// raster (px, py)) are there, computing them if [`reset_lazy`](Self::reset_lazy)
+    /// left them missing.
+    #[inline]
+    pub fn ensure_pixel_offsets(&mut self, base: usize, px: i64, py: i64) {
+        let spp = self.spp;
+        let pix = &mut self.ox[base..base + spp];
+        if pix[0].is_nan() {
+            self.pattern.pixel_offsets(px, py, pix);
+        }
+    }
+
+    /// Computes every x offset still missing (see [`reset_lazy`](Self::reset_lazy)).
+    pub fn ensure_offsets(&mut self) {
+        let (w, spp) = (self.rect.width(), self.spp);
+        for (r, py) in (self.rect.y0..self.rect.y1).enumerate() {
+            let row = &mut self.ox[r * w * spp..(r + 1) * w * spp];
+            if row.iter().step_by(spp).all(|o| !o.is_nan()) {
+                continue;
+            }
+            if row.iter().step_by(spp).all(|o| o.is_nan()) {
+                self.pattern.row_offsets(self.rect.x0, py, row);
+                continue;
+            }
+            for (px, pix) in (self.rect.x0..).zip(row.chunks_exact_mut(spp)) {
+                if pix[0].is_nan() {
+                    self.pattern.pixel_offsets(px, py, pix);
+                }
+            }
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -279,7 +324,7 @@ fn filter_with(
 ) {
     let m = filter.margin();
     let r = samples.rect;
-    if filter.kind == FilterKind::Box && filter.width == 1.0 {
+    if !filter.reads_offsets() {
         box1(samples, tile, out_origin, out_stride, rgba, z);
         return;
     }

@@ -114,6 +114,13 @@ impl Filter {
         ((f64::from(width) * 0.5 + 0.5).ceil() as i64 - 1).max(0)
     }
 
+    /// Whether filtering needs the samples' x offsets: a width-1 box gives every
+    /// sample to its own pixel whatever its position (`film` resolves it as a plain
+    /// mean), so it does not.
+    pub fn reads_offsets(&self) -> bool {
+        !(self.kind == FilterKind::Box && self.width == 1.0)
+    }
+
     /// 1-D weight at signed distance `d` pixels from a pixel centre.
     ///
     /// The support is half-open, [−radius, radius): a width-1 box then gives every

@@ -166,6 +166,31 @@ impl SamplePattern {
         }
     }
 
+    /// The x offsets of the samples of one pixel (`out.len() == spp`), as
+    /// [`row_offsets`](Self::row_offsets) computes them, without its per-row set-up.
+    #[inline]
+    pub fn pixel_offsets(&self, px: i64, py: i64, out: &mut [f32]) {
+        if self.exact_x {
+            out.fill(0.5);
+            return;
+        }
+        // `lane_offset`'s arithmetic, with the stratum column counted rather than
+        // divided out per sample.
+        let inv = 1.0 / self.sx as f32;
+        let mut ix = 0;
+        for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {
+            let h = self.pixel_hash(px, py, g as u32);
+            for (l, o) in chunk.iter_mut().enumerate() {
+                let bits = (h >> (16 * l)) & 0xffff;
+                *o = ((ix as f32 + bits as f32 * (1.0 / 65_536.0)) * inv).min(BELOW_ONE);
+                ix += 1;
+                if ix == self.sx {
+                    ix = 0;
+                }
+            }
+        }
+    }
+
     /// One 64-bit hash serves [`LANES`] samples of a pixel (16 bits of jitter each:
     /// 1/65536 of a stratum, far below any filter's resolution). Hashing per sample
     /// was the single largest cost of preparing a sample buffer.
@@ -250,12 +275,15 @@ mod tests {
         for spp in [1, 2, 4, 5, 9, 16, 64] {
             let p = SamplePattern::new(spp, 5);
             let mut out = vec![0f32; 3 * spp as usize];
+            let mut one = vec![0f32; spp as usize];
             for (px, py) in [(0, 0), (-3, 7), (1 << 20, 9)] {
                 p.row_offsets(px, py, &mut out);
                 for (k, &o) in out.iter().enumerate() {
                     let (dx, i) = ((k / spp as usize) as i64, (k % spp as usize) as u32);
                     assert_eq!(o, p.col_offset(px + dx, py, i), "spp {spp} i {i}");
                 }
+                p.pixel_offsets(px + 1, py, &mut one);
+                assert_eq!(one[..], out[spp as usize..2 * spp as usize], "spp {spp}");
             }
         }
     }

@@ -44,6 +44,14 @@ pub trait Hider: Sync {
         scene.render.bucket_size
     }
 
+    /// Whether the hider finds its samples' positions itself, through
+    /// `SampleBuffer::ensure_pixel_offsets`, for the pixels it actually visits (the
+    /// default tile loop then leaves the other offsets uncomputed when the filter does
+    /// not read them either).
+    fn lazy_offsets(&self) -> bool {
+        false
+    }
+
     /// Renders one strip: fills every pixel of `out.rect` from the primitives the
     /// strip scheduler found active (indices into `ctx.table.tris`, in table order).
     ///
@@ -79,6 +87,7 @@ pub trait Hider: Sync {
             }
         }
         let bg = ctx.scene.image.background;
+        let lazy = self.lazy_offsets() && !frame.filter.reads_offsets();
         thread_local! {
             // One sample buffer per worker thread, reused by every tile it renders.
             static SAMPLES: std::cell::RefCell<Option<SampleBuffer>> = const { std::cell::RefCell::new(None) };
@@ -87,13 +96,13 @@ pub trait Hider: Sync {
             let mut cell = cell.borrow_mut();
             for (tile, prims) in tile_rects.iter().zip(&bins) {
                 stats.tiles += 1;
-                let samples = match cell.as_mut() {
-                    Some(b) => {
-                        b.reset(tile.grow(m), frame.pattern, bg);
-                        b
-                    }
-                    None => cell.insert(SampleBuffer::new(tile.grow(m), frame.pattern, bg)),
-                };
+                let samples =
+                    cell.get_or_insert_with(|| SampleBuffer::new(tile.grow(m), frame.pattern, bg));
+                if lazy {
+                    samples.reset_lazy(tile.grow(m), frame.pattern, bg);
+                } else {
+                    samples.reset(tile.grow(m), frame.pattern, bg);
+                }
                 self.render_tile(ctx, prims, samples, stats);
                 let tf = Instant::now();
                 out.commit(frame.filter, samples, *tile);

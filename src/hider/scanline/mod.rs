@@ -76,6 +76,12 @@ impl Hider for ScanlineHider {
         cols.min(scene.image.width as usize) as u32
     }
 
+    /// The fill computes the offsets of the pixels it visits; background runs are
+    /// skipped without them.
+    fn lazy_offsets(&self) -> bool {
+        true
+    }
+
     fn render_tile(
         &self,
         ctx: &HiderContext,
@@ -299,8 +305,9 @@ fn resolve(
                 }
                 coverage::fill_line(&walk, r, spp, line_base, line, frags);
             } else {
+                let py = r.y0 + row as i64;
                 fill_line(
-                    &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, y,
+                    &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, py, y,
                 );
             }
             if !coh.invisibility {
@@ -354,6 +361,7 @@ fn fill_line(
     depth: bool,
     line_base: usize,
     line: u32,
+    py: i64,
     y: f64,
 ) {
     let r = samples.rect;
@@ -375,6 +383,7 @@ fn fill_line(
         let px = (r.x0 + col as i64) as f64;
         let base = line_base + col * spp;
         let pixel = (base - iy_off) as u32;
+        samples.ensure_pixel_offsets(pixel as usize, r.x0 + col as i64, py);
         let mut far = 0f32;
         let mut skip_to = col + 1;
         for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
