@@ -430,6 +430,22 @@ mod tests {
     use super::*;
     use crate::filter::FilterKind;
 
+    /// The filtered pixels (RGBA, z) of `tile`, row-major, from `s`.
+    fn filtered(f: &Filter, s: &SampleBuffer, tile: Rect) -> (Vec<[f32; 4]>, Vec<f32>) {
+        let n = tile.width() * tile.height();
+        let (mut rgba, mut z) = (vec![[0.0; 4]; n], vec![0.0; n]);
+        filter_tile(
+            f,
+            s,
+            tile,
+            (tile.x0, tile.y0),
+            tile.width(),
+            &mut rgba,
+            &mut z,
+        );
+        (rgba, z)
+    }
+
     #[test]
     fn constant_samples_filter_to_the_same_constant_exactly() {
         let p = SamplePattern::new(4, 9);
@@ -444,9 +460,7 @@ mod tests {
             let mut s = SampleBuffer::new(tile.grow(f.margin()), &p, Vec3::ONE);
             s.color.fill(Vec3::ONE);
             s.alpha.fill(1.0);
-            let mut rgba = vec![[0.0; 4]; 18];
-            let mut z = vec![0.0; 18];
-            filter_tile(&f, &s, tile, (3, 5), 6, &mut rgba, &mut z);
+            let (rgba, z) = filtered(&f, &s, tile);
             assert!(rgba.iter().all(|p| *p == [1.0; 4]), "{kind:?}: {rgba:?}");
             assert!(z.iter().all(|z| z.is_infinite()));
         }
@@ -466,9 +480,7 @@ mod tests {
             for width in [1.0, 2.0, 3.5] {
                 let f = Filter::new(kind, width);
                 let s = SampleBuffer::new(tile.grow(f.margin()), &p, bg);
-                let mut rgba = vec![[0.0; 4]; 15];
-                let mut z = vec![0.0; 15];
-                filter_tile(&f, &s, tile, (0, 0), 5, &mut rgba, &mut z);
+                let (rgba, _) = filtered(&f, &s, tile);
                 assert!(
                     rgba.iter().all(|p| *p == [bg.x, bg.y, bg.z, 0.0]),
                     "{kind:?} {width}: {rgba:?}"
@@ -489,9 +501,7 @@ mod tests {
         let f = Filter::new(FilterKind::Box, 1.0);
         let mut s = SampleBuffer::new(tile, &p, Vec3::ZERO);
         s.color[0] = Vec3::splat(1.0); // one of the four samples of pixel 0
-        let mut rgba = vec![[0.0; 4]; 2];
-        let mut z = vec![0.0; 2];
-        filter_tile(&f, &s, tile, (0, 0), 2, &mut rgba, &mut z);
+        let (rgba, _) = filtered(&f, &s, tile);
         assert_eq!(rgba[0][0], 0.25);
         assert_eq!(rgba[1][0], 0.0);
     }
@@ -517,9 +527,7 @@ mod tests {
                 s.color[k] = Vec3::new(v, 1.0 - v, v * v);
                 s.alpha[k] = v;
             }
-            let mut rgba = vec![[0.0; 4]; 28];
-            let mut z = vec![0.0; 28];
-            filter_tile(&f, &s, tile, (-2, 3), 7, &mut rgba, &mut z);
+            let (rgba, _) = filtered(&f, &s, tile);
             for py in tile.y0..tile.y1 {
                 for px in tile.x0..tile.x1 {
                     let (mut acc, mut wsum) = ([0f64; 4], 0f64);
