@@ -39,6 +39,10 @@ impl Rect {
     }
 }
 
+/// The x offset of a sample whose position has not been computed yet: a NaN with
+/// all bits set, so that filling with it is a memset.
+const NOT_COMPUTED: f32 = f32::from_bits(u32::MAX);
+
 /// Samples of a rectangle of pixels, structure-of-arrays, indexed
 /// `((py − y0)·w + (px − x0))·spp + i`.
 #[derive(Clone, Debug)]
@@ -62,6 +66,15 @@ pub struct SampleBuffer {
     pub pattern: SamplePattern,
     /// Camera-space depth; +∞ where nothing was hit.
     pub depth: Vec<f32>,
+    /// Per pixel row of `rect`, the columns `[lo, hi)` (relative to `rect.x0`) whose
+    /// samples may have been written since the last reset; every sample outside them
+    /// is *clear* (colour 0, alpha 0, depth +∞, x offset not computed). A reset then
+    /// clears only these ranges, and the width-1 box filter emits the background for
+    /// the columns outside without reading a sample: at typical coverage most of a
+    /// tile is background. Writers mark through [`touch`](Self::touch) (the
+    /// scan-line fill does so in [`ensure_pixel_offsets`](Self::ensure_pixel_offsets));
+    /// a full [`reset`](Self::reset) marks every row whole.
+    dirty: Vec<(u32, u32)>,
 }
 
 impl SampleBuffer {
@@ -79,6 +92,7 @@ impl SampleBuffer {
             background,
             pattern: *pattern,
             depth: Vec::new(),
+            dirty: Vec::new(),
         };
         b.reset(rect, pattern, background);
         b
@@ -99,28 +113,65 @@ impl SampleBuffer {
     /// reading their samples' positions (the scan-line fill) and a filter that does
     /// not read them either (width-1 box), most offsets are then never computed.
     pub fn reset_lazy(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
+        // Clear what the last use may have written; everything else is clear already,
+        // whatever layout (rect, spp) it had, so the buffer is then clear throughout.
+        let (ow, ospp) = (self.rect.width(), self.spp);
+        for (r, &(lo, hi)) in self.dirty.iter().enumerate() {
+            if lo < hi {
+                let a = (r * ow + lo as usize) * ospp;
+                let b = (r * ow + hi as usize) * ospp;
+                // As bytes where the value is one repeated byte, so that these are
+                // memsets (a float fill compiles to a scalar loop).
+                bytemuck::cast_slice_mut::<Vec3, u8>(&mut self.color[a..b]).fill(0);
+                bytemuck::cast_slice_mut::<f32, u8>(&mut self.alpha[a..b]).fill(0);
+                bytemuck::cast_slice_mut::<f32, u8>(&mut self.ox[a..b]).fill(0xff);
+                self.depth[a..b].fill(f32::INFINITY);
+            }
+        }
         let spp = pattern.spp as usize;
         let n = rect.width() * rect.height() * spp;
         self.rect = rect;
         self.spp = spp;
         self.sx = pattern.sx as usize;
         self.pattern = *pattern;
-        self.ox.clear();
-        // All bits set: a NaN, and a byte pattern, so this is a memset.
-        self.ox.resize(n, f32::from_bits(u32::MAX));
+        // Growing fills with clear values; shrinking drops clear ones.
+        self.ox.resize(n, NOT_COMPUTED);
         self.oy.clear();
         for py in rect.y0..rect.y1 {
             for iy in 0..pattern.sy {
                 self.oy.push(pattern.row_offset(py, iy));
             }
         }
-        self.color.clear();
         self.color.resize(n, Vec3::ZERO);
         self.background = background;
-        self.alpha.clear();
         self.alpha.resize(n, 0.0);
-        self.depth.clear();
         self.depth.resize(n, f32::INFINITY);
+        self.dirty.clear();
+        self.dirty.resize(rect.height(), (rect.width() as u32, 0));
+    }
+
+    /// Marks pixel column `col` (relative to `rect.x0`) of buffer row `row` as
+    /// possibly written (see the `dirty` field). Every write to a sample must be
+    /// covered by a mark made before the next reset.
+    #[inline]
+    pub fn touch(&mut self, row: usize, col: usize) {
+        let d = &mut self.dirty[row];
+        d.0 = d.0.min(col as u32);
+        d.1 = d.1.max(col as u32 + 1);
+    }
+
+    /// Marks the whole buffer as possibly written.
+    pub fn touch_all(&mut self) {
+        let w = self.rect.width() as u32;
+        self.dirty.fill((0, w));
+    }
+
+    /// The columns `[lo, hi)` of buffer row `row` that may hold written samples;
+    /// all others are clear.
+    #[inline]
+    pub fn dirty_columns(&self, row: usize) -> (usize, usize) {
+        let (lo, hi) = self.dirty[row];
+        (lo as usize, hi.max(lo) as usize)
     }
 
     pub fn len(&self) -> usize {
@@ -133,6 +184,7 @@ impl SampleBuffer {
     #[inline]
     pub fn ensure_pixel_offsets(&mut self, base: usize, px: i64, py: i64) {
         let spp = self.spp;
+        self.touch((py - self.rect.y0) as usize, (px - self.rect.x0) as usize);
         let pix = &mut self.ox[base..base + spp];
         if pix[0].is_nan() {
             self.pattern.pixel_offsets(px, py, pix);
@@ -141,6 +193,7 @@ impl SampleBuffer {
 
     /// Computes every x offset still missing (see [`reset_lazy`](Self::reset_lazy)).
     pub fn ensure_offsets(&mut self) {
+        self.touch_all();
         let (w, spp) = (self.rect.width(), self.spp);
         for (r, py) in (self.rect.y0..self.rect.y1).enumerate() {
             let row = &mut self.ox[r * w * spp..(r + 1) * w * spp];
@@ -257,21 +310,33 @@ fn box1(
     let n = spp as f32;
     let (pow2, inv) = (spp.is_power_of_two(), 1.0 / n);
     let tw = tile.width();
+    let r = samples.rect;
+    let empty = over_background(Vec4::ZERO, samples.background);
     for py in tile.y0..tile.y1 {
         let orow = (py - out_origin.1) as usize * out_stride + (tile.x0 - out_origin.0) as usize;
-        let own = samples.pixel_index(tile.x0, py);
-        let run = own..own + tw * spp;
+        let (orgba, oz) = (&mut rgba[orow..orow + tw], &mut z[orow..orow + tw]);
+        // Columns outside the row's written range hold clear samples: their mean is
+        // exactly zero, which comes out as the background (the same bits as the
+        // arithmetic below would give, without reading the samples).
+        let (lo, hi) = samples.dirty_columns((py - r.y0) as usize);
+        let t0 = (tile.x0 - r.x0) as usize;
+        let lo = lo.clamp(t0, t0 + tw) - t0;
+        let hi = hi.clamp(t0 + lo, t0 + tw) - t0;
+        orgba[..lo].fill(empty);
+        oz[..lo].fill(f32::INFINITY);
+        orgba[hi..].fill(empty);
+        oz[hi..].fill(f32::INFINITY);
+        let own = samples.pixel_index(tile.x0 + lo as i64, py);
+        let run = own..own + (hi - lo) * spp;
         // Whole rows as exact chunks of `spp`: no per-sample bounds checks, and the
         // channels summed in plain lanes (the same additions in the same order).
         let pixels = samples.color[run.clone()]
             .chunks_exact(spp)
             .zip(samples.alpha[run.clone()].chunks_exact(spp))
             .zip(samples.depth[run].chunks_exact(spp));
-        for (((col, alpha), depth), (o, zo)) in pixels.zip(
-            rgba[orow..orow + tw]
-                .iter_mut()
-                .zip(z[orow..orow + tw].iter_mut()),
-        ) {
+        for (((col, alpha), depth), (o, zo)) in
+            pixels.zip(orgba[lo..hi].iter_mut().zip(oz[lo..hi].iter_mut()))
+        {
             let mut acc = Vec3::ZERO;
             let mut a = 0f32;
             let mut zmin = f32::INFINITY;

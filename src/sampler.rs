@@ -174,20 +174,40 @@ impl SamplePattern {
             out.fill(0.5);
             return;
         }
-        // `lane_offset`'s arithmetic, with the stratum column counted rather than
-        // divided out per sample.
-        let inv = 1.0 / self.sx as f32;
-        let mut ix = 0;
+        // `lane_offset`'s arithmetic on the four lanes of a hash at once (the same
+        // IEEE operations per lane, so the same bits), with the stratum columns
+        // stepped from group to group instead of divided out per sample.
+        let sx = self.sx as i32;
+        let mut first = [0i32; LANES as usize];
+        let mut c = 0;
+        for f in &mut first {
+            *f = c;
+            c += 1;
+            if c == sx {
+                c = 0;
+            }
+        }
+        let mut ix = IVec4::from_array(first);
+        let (step, sxv) = (IVec4::splat(LANES as i32 % sx), IVec4::splat(sx));
+        let inv = Vec4::splat(1.0 / self.sx as f32);
+        let below = Vec4::splat(BELOW_ONE);
         for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {
             let h = self.pixel_hash(px, py, g as u32);
-            for (l, o) in chunk.iter_mut().enumerate() {
-                let bits = (h >> (16 * l)) & 0xffff;
-                *o = ((ix as f32 + bits as f32 * (1.0 / 65_536.0)) * inv).min(BELOW_ONE);
-                ix += 1;
-                if ix == self.sx {
-                    ix = 0;
-                }
+            let bits = IVec4::new(
+                (h & 0xffff) as i32,
+                ((h >> 16) & 0xffff) as i32,
+                ((h >> 32) & 0xffff) as i32,
+                (h >> 48) as i32,
+            );
+            let o = ((ix.as_vec4() + bits.as_vec4() * (1.0 / 65_536.0)) * inv).min(below);
+            if chunk.len() == LANES as usize {
+                o.write_to_slice(chunk);
+            } else {
+                chunk.copy_from_slice(&o.to_array()[..chunk.len()]);
             }
+            // Each lane < sx and the step < sx, so one subtraction wraps it.
+            let next = ix + step;
+            ix = IVec4::select(next.cmpge(sxv), next - sxv, next);
         }
     }
 

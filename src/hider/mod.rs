@@ -180,9 +180,8 @@ impl StripPixels {
             return;
         };
         let (tw, th) = (tile.width(), tile.height());
-        self.rgba.clear();
+        // The filter writes every pixel of the tile: only the length matters.
         self.rgba.resize(tw * th, [0.0; 4]);
-        self.z.clear();
         self.z.resize(tw * th, f32::INFINITY);
         filter_tile(
             filter,

@@ -65,7 +65,7 @@ impl Sink for PngSink {
             png::BitDepth::Eight
         });
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        enc.set_compression(png::Compression::Fast);
+        enc.set_compression(png::Compression::Fastest);
         let writer = enc.write_header().map_err(|e| self.err(e))?;
         let stream = writer.into_stream_writer().map_err(|e| self.err(e))?;
         self.state = Some((partial, stream));
@@ -158,7 +158,17 @@ fn encode_as<const C: usize, const B: usize>(
     out: &mut [u8],
 ) {
     let max = if B == 2 { 65535.0 } else { 255.0 };
+    // Runs of equal pixels (the background, flat regions) reuse the previous
+    // pixel's bytes: comparing four words is cheaper than three table lookups.
+    // (The initial key is a NaN pixel, which encodes as all zeros anyway.)
+    let mut prev_in = [u32::MAX; 4];
+    let mut prev_out = [0u8; 8];
     for (p, px) in rgba.iter().zip(out.chunks_exact_mut(C * B)) {
+        let bits = p.map(f32::to_bits);
+        if bits == prev_in {
+            px.copy_from_slice(&prev_out[..C * B]);
+            continue;
+        }
         for c in 0..C {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {
@@ -167,10 +177,12 @@ fn encode_as<const C: usize, const B: usize>(
                 quant.code(p[c])
             };
             if B == 2 {
-                px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
+                prev_out[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
             } else {
-                px[c] = q as u8;
+                prev_out[c] = q as u8;
             }
         }
+        px.copy_from_slice(&prev_out[..C * B]);
+        prev_in = bits;
     }
 }

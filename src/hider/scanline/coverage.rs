@@ -174,6 +174,8 @@ pub(crate) fn composite(
         // The lengths of a cell's intervals sum to at most 1 up to rounding.
         let cov = cov.min(1.0);
         let k = cell as usize;
+        let pixel = k / samples.spp;
+        samples.touch(pixel / w, pixel % w);
         // Premultiplied by coverage; the filter composites the background in.
         samples.color[k] = acc;
         samples.alpha[k] = cov;

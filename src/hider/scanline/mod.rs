@@ -260,7 +260,11 @@ fn resolve(
     stats.edges += et.len() as u64;
     stats.triangle_tiles += pt.len() as u64;
 
-    ids.clear();
+    // Only the samples the last tile covered hold an id: clear just those (a full
+    // clear per tile was a memset of the whole tile's ids).
+    for c in covered.iter() {
+        ids[c.sample as usize] = NONE;
+    }
     ids.resize(samples.len(), NONE);
     covered.clear();
     frags.clear();
