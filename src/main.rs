@@ -81,7 +81,8 @@ struct RenderArgs {
     /// Reyes: disable occlusion culling (for measuring it; the picture is unchanged).
     #[arg(long)]
     no_occlusion_culling: bool,
-    /// Override [render] shading_rate (micropolygon area in pixels, Reyes).
+    /// Override [render] shading_rate and every object's shading_rate (micropolygon
+    /// area in pixels, Reyes).
     #[arg(long)]
     shading_rate: Option<f32>,
     /// Override [render] bucket_size.
@@ -248,7 +249,12 @@ fn run_render(a: RenderArgs) -> Result<()> {
         if !(r > 0.0 && r.is_finite()) {
             return Err(usage(format!("--shading-rate must be > 0, got {r}")));
         }
+        // A command-line override is global, as in RenderMan: it replaces every
+        // object's own rate too.
         scene.render.shading_rate = r;
+        for o in &mut scene.objects {
+            o.shading_rate = None;
+        }
     }
     if let Some(b) = a.bucket_size {
         if b == 0 || b > 4096 {

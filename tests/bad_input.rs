@@ -280,3 +280,26 @@ fn bad_command_line_overrides() {
         assert!(!out.exists() && !Path::new(&format!("{o}.partial")).exists());
     }
 }
+
+#[test]
+fn bad_shading_rates() {
+    // Per object (the key goes into the square's [[object]] table), and in [render].
+    for (value, msg) in [
+        ("0", "shading_rate must be > 0, got 0"),
+        ("-4.0", "shading_rate must be > 0, got -4"),
+        ("1e39", "shading_rate must be finite"),
+    ] {
+        let s = square_scene(&format!("shading_rate = {value}\n"));
+        fails(&s, &[], "scene.toml", line_of(&s, "shading_rate"), msg);
+        let s = square_scene(&format!("\n[render]\nshading_rate = {value}\n"));
+        fails(&s, &[], "scene.toml", line_of(&s, "shading_rate"), msg);
+    }
+    let s = square_scene("shading_rate = \"fine\"\n");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "shading_rate"),
+        "invalid type",
+    );
+}

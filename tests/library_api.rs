@@ -90,6 +90,7 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
             shape: Shape::Mesh(mesh),
             material: 0,
             two_sided: false,
+            shading_rate: None,
         }],
     };
     let mut sink = Summer::default();
@@ -131,6 +132,7 @@ fn one_sided_objects_cull_back_faces() {
             shape: Shape::Mesh(mesh),
             material: 0,
             two_sided: false,
+            shading_rate: None,
         }],
     };
     let mut sink = scanrender::sink::MemorySink::default();

@@ -155,6 +155,7 @@ fn scene(patches: Vec<BezierPatch>, camera: Camera, hider: HiderKind) -> Scene {
             shape: Shape::Patches(patches),
             material: 0,
             two_sided: true,
+            shading_rate: None,
         }],
     }
 }

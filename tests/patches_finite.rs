@@ -103,6 +103,7 @@ fn scene(patches: &[BezierPatch], camera: Camera, hider: HiderKind, recon: Recon
             shape: Shape::Patches(patches.to_vec()),
             material: 0,
             two_sided: true,
+            shading_rate: None,
         }],
     }
 }

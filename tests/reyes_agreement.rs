@@ -74,6 +74,7 @@ pub fn walled_teapot() -> Scene {
         }),
         material: s.materials.len() - 1,
         two_sided: true,
+        shading_rate: None,
     });
     s
 }

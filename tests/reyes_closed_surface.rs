@@ -195,6 +195,7 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
                 shape: shape(view, &mut rng),
                 material: 0,
                 two_sided: true,
+                shading_rate: None,
             }],
         };
         let mut sink = MemorySink::default();

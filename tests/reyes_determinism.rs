@@ -38,6 +38,7 @@ fn scene() -> Scene {
         shape: Shape::Mesh(mesh),
         material: s.materials.len() - 1,
         two_sided: true,
+        shading_rate: None,
     });
     s
 }

@@ -84,7 +84,8 @@ impl Default for ImageSettings {
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     pub hider: HiderKind,
-    /// Micropolygon area in pixels (RenderMan ShadingRate).
+    /// Micropolygon area in pixels (RenderMan ShadingRate): the scene-wide value,
+    /// which an object's own [`Object::shading_rate`] overrides.
     pub shading_rate: f32,
     /// Patch flatness tolerance, pixels.
     pub flatness: f32,
@@ -145,6 +146,19 @@ pub struct Object {
     pub material: usize,
     /// Render back faces too (RenderMan `Sides 2`); when false back faces are culled.
     pub two_sided: bool,
+    /// This object's micropolygon area in pixels (RenderMan `Attribute
+    /// "ShadingRate"`), overriding [`RenderSettings::shading_rate`] for it; `None`
+    /// inherits the render setting. Must be positive and finite. Read by the Reyes
+    /// hider, which dices each primitive at its object's rate; the scan-line hider's
+    /// per-pixel or per-sample shading follows the render setting only.
+    pub shading_rate: Option<f32>,
+}
+
+impl Object {
+    /// The shading rate this object is diced at: its own, or the render setting's.
+    pub fn shading_rate(&self, render: &RenderSettings) -> f32 {
+        self.shading_rate.unwrap_or(render.shading_rate)
+    }
 }
 
 /// A complete, validated scene.

@@ -149,6 +149,7 @@ struct RawObject {
     file: Option<Spanned<String>>,
     material: Option<Spanned<String>>,
     two_sided: Option<bool>,
+    shading_rate: Option<Spanned<Num>>,
     #[serde(default)]
     transform: Vec<Spanned<RawTransform>>,
     points: Option<Spanned<Vec<V3>>>,
@@ -241,6 +242,24 @@ fn positive(
             }
         }
     }
+}
+
+/// A shading rate (`[render]` or per object): > 0 and finite as an f32 (a file
+/// number beyond f32's range would otherwise become infinity).
+fn parse_shading_rate(c: &Ctx, v: &Option<Spanned<Num>>) -> Result<Option<f32>> {
+    let Some(s) = v else { return Ok(None) };
+    let x = positive(c, v, "shading_rate", 1.0, false)?;
+    if !x.is_finite() {
+        return Err(c.err(
+            s.span(),
+            format!(
+                "shading_rate must be finite (at most {:e}), got {:e}",
+                f32::MAX,
+                s.get_ref().0
+            ),
+        ));
+    }
+    Ok(Some(x))
 }
 
 fn color(c: &Ctx, v: &Option<Spanned<V3>>, key: &str, default: Vec3) -> Result<Vec3> {
@@ -351,7 +370,7 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
     };
     Ok(RenderSettings {
         hider,
-        shading_rate: positive(c, &r.shading_rate, "shading_rate", d.shading_rate, false)?,
+        shading_rate: parse_shading_rate(c, &r.shading_rate)?.unwrap_or(d.shading_rate),
         flatness: positive(c, &r.flatness, "flatness", d.flatness, false)?,
         bucket_size: int_in(
             c,
@@ -626,6 +645,7 @@ fn parse_object(
     let kind = r.kind.get_ref().as_str();
     let xf = parse_transform(c, &r.transform)?;
     let two_sided = r.two_sided.unwrap_or(true);
+    let shading_rate = parse_shading_rate(c, &r.shading_rate)?;
     let name = r.name.clone().unwrap_or_else(|| format!("object{index}"));
     let material = match &r.material {
         Some(m) => Some(
@@ -652,6 +672,7 @@ fn parse_object(
                 shape: Shape::Patches(patches),
                 material,
                 two_sided,
+                shading_rate,
             });
         };
     let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
@@ -692,6 +713,7 @@ fn parse_object(
                     shape: Shape::Mesh(mesh),
                     material: mat,
                     two_sided,
+                    shading_rate,
                 });
             }
         }
@@ -780,6 +802,7 @@ fn parse_object(
                 shape: Shape::Mesh(mesh),
                 material,
                 two_sided,
+                shading_rate,
             });
         }
         other => {

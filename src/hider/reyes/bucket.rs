@@ -283,7 +283,6 @@ fn run(
     let view = View {
         proj,
         eye_d: 0.5 * proj.near,
-        side: f64::from(scene.render.shading_rate).sqrt(),
     };
     let dcx = DiceCtx {
         view: &view,
@@ -361,7 +360,7 @@ fn run(
                             }
                         }
                     }
-                    match p.decide(&view, &frustum, MAX_GRID) {
+                    match p.decide(&view, h.side(p.src), &frustum, MAX_GRID) {
                         Decision::Cull => stats.reyes_culled += 1,
                         Decision::EyeDrop => stats.reyes_eye_dropped += 1,
                         Decision::Split { dir, eye } => {

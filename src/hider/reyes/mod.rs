@@ -25,6 +25,11 @@
 //! happens between the buckets of a strip, as in the paper. A grid that straddles a
 //! strip boundary is diced by both strips, but each shades (and keeps) only the
 //! vertices of the micropolygons that reach its own sample rows ([`grid`]).
+//!
+//! The shading rate is an attribute of the object (RenderMan `Attribute
+//! "ShadingRate"`): each primitive is split and diced for micropolygons of
+//! √rate pixels, with the rate of the object it comes from
+//! ([`crate::scene::Object::shading_rate`], inheriting `[render] shading_rate`).
 
 pub mod bucket;
 pub mod grid;
@@ -59,6 +64,8 @@ pub(crate) struct TopPrim {
 pub struct ReyesHider {
     pub(crate) prims: Vec<TopPrim>,
     pub(crate) sources: Vec<Source>,
+    /// Per object: √shading_rate, the micropolygon side in pixels.
+    pub(crate) sides: Vec<f64>,
     pub(crate) cam_to_world: Mat4,
     /// Source primitives culled against the render region at construction.
     pub culled: u64,
@@ -190,8 +197,12 @@ impl ReyesHider {
         let view = View {
             proj,
             eye_d: 0.5 * proj.near,
-            side: f64::from(scene.render.shading_rate).sqrt(),
         };
+        let sides = scene
+            .objects
+            .iter()
+            .map(|o| f64::from(o.shading_rate(&scene.render)).sqrt())
+            .collect();
         let frustum = Frustum::new(
             proj,
             region.x0 as f64,
@@ -253,9 +264,17 @@ impl ReyesHider {
         ReyesHider {
             prims,
             sources,
+            sides,
             cam_to_world: m.inverse(),
             culled,
         }
+    }
+
+    /// Micropolygon side in pixels (√shading_rate of its object) for primitives of
+    /// source `src`.
+    #[inline]
+    pub(crate) fn side(&self, src: u32) -> f64 {
+        self.sides[self.sources[src as usize].object() as usize]
     }
 
     /// Fresh primitives for the strip whose sample rows are [y0, y1].

@@ -16,7 +16,10 @@
 //! 1. An edge is *fine* if its projected control polygon needs ≤ [`MAX_EDGE`] segments
 //!    of √shading_rate pixels. Fineness is computed from the edge's four points in a
 //!    canonical order (lexicographically smaller endpoint first), so both neighbours
-//!    get the same number.
+//!    get the same number. The shading rate is the primitive's object's
+//!    ([`crate::scene::Object::shading_rate`]), so neighbours of one object use the
+//!    same rate; primitives of different objects are separate surfaces and are not
+//!    stitched (as in RenderMan, where ShadingRate is an attribute).
 //! 2. A fine edge is *frozen* at once, before any split: its tessellation (the curve,
 //!    its canonical endpoints and segment count `e`) is fixed. Later splits of the
 //!    primitive cut a frozen edge only *at one of its vertices*, so the union of the
@@ -73,14 +76,13 @@ pub struct View<'a> {
     pub proj: &'a Projection,
     /// Below this depth a point is too close to the eye plane to project (½ near).
     pub eye_d: f32,
-    /// √shading_rate: micropolygon side in pixels.
-    pub side: f64,
 }
 
 impl View<'_> {
-    /// Segments of √shading_rate pixels the projected polygon `p` needs, or `None`
-    /// if a point is not safely in front of the eye.
-    pub fn rate(&self, p: &[Vec3; 4]) -> Option<u32> {
+    /// Segments of `side` pixels (√shading_rate: the micropolygon side) the
+    /// projected polygon `p` needs, or `None` if a point is not safely in front of
+    /// the eye.
+    pub fn rate(&self, p: &[Vec3; 4], side: f64) -> Option<u32> {
         let mut len = 0.0;
         let mut prev = (0.0, 0.0);
         for (k, q) in p.iter().enumerate() {
@@ -94,7 +96,7 @@ impl View<'_> {
             }
             prev = r;
         }
-        let n = (len / self.side).ceil();
+        let n = (len / side).ceil();
         Some(if n.is_finite() {
             n.clamp(1.0, 1e6) as u32
         } else {
@@ -157,12 +159,13 @@ impl Edge {
         }
     }
 
-    /// Segments needed (from the canonical polygon); `None` if not projectable.
-    pub fn rate(&self, view: &View) -> Option<u32> {
+    /// Segments of `side` pixels needed (from the canonical polygon); `None` if not
+    /// projectable.
+    pub fn rate(&self, view: &View, side: f64) -> Option<u32> {
         if self.frozen {
             return Some(self.count());
         }
-        view.rate(&self.canonical().0)
+        view.rate(&self.canonical().0, side)
     }
 
     /// Freezes a fine edge at `e` segments.
@@ -370,9 +373,11 @@ impl Prim {
         hull_bound(view, &pts[..n])
     }
 
-    /// The split/dice decision. A pure function of the primitive (so every strip
-    /// that meets it decides alike); freezes the edges that are fine as a side effect.
-    pub fn decide(&mut self, view: &View, frustum: &Frustum, max_grid: u32) -> Decision {
+    /// The split/dice decision for micropolygons of `side` pixels (√ of the
+    /// primitive's object's shading rate). A pure function of the primitive and its
+    /// object (so every strip that meets it decides alike); freezes the edges that
+    /// are fine as a side effect.
+    pub fn decide(&mut self, view: &View, side: f64, frustum: &Frustum, max_grid: u32) -> Decision {
         // (Freezing below only adds points already in this set.)
         let (pts, n) = self.hull();
         if frustum.outside(&pts[..n]) {
@@ -385,7 +390,7 @@ impl Prim {
                 rates[k] = e.count();
                 continue;
             }
-            if let Some(r) = e.rate(view) {
+            if let Some(r) = e.rate(view, side) {
                 if r <= MAX_EDGE {
                     e.freeze(r);
                 }
@@ -423,8 +428,8 @@ impl Prim {
         let mut row_len = [0u32; 4];
         let mut col_len = [0u32; 4];
         for j in 0..4 {
-            row_len[j] = view.rate(&self.patch.row(j)).unwrap_or(u32::MAX);
-            col_len[j] = view.rate(&self.patch.col(j)).unwrap_or(u32::MAX);
+            row_len[j] = view.rate(&self.patch.row(j), side).unwrap_or(u32::MAX);
+            col_len[j] = view.rate(&self.patch.col(j), side).unwrap_or(u32::MAX);
         }
         let nu = row_len
             .iter()
