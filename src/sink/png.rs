@@ -65,6 +65,10 @@ impl Sink for PngSink {
             png::BitDepth::Eight
         });
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        // fdeflate's ultra-fast mode with the Up filter: for the bunny at 4096² the
+        // file is 12 % larger than with `Fast` (adaptive filters), but writing it
+        // costs half the instructions, on the one thread that writes in order.
+        // (Recompress with an optimiser if size matters more than render time.)
         enc.set_compression(png::Compression::Fastest);
         let writer = enc.write_header().map_err(|e| self.err(e))?;
         let stream = writer.into_stream_writer().map_err(|e| self.err(e))?;

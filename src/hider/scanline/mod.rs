@@ -117,35 +117,61 @@ impl Hider for ScanlineHider {
             // background colour, and at typical coverage they are most of the tile.
             sc.hits.clear();
             sc.copies.clear();
+            let mut n_covered = 0u64;
             for c in &sc.covered {
-                let (k, base) = (c.sample as usize, c.pixel as usize);
-                let p = sc.ids[k];
-                // MSAA-style: the pixel's first sample on this polygon is shaded,
-                // the others take its colour.
+                let (k, n, base) = (c.sample as usize, c.n as usize, c.pixel as usize);
+                let (p, y) = (sc.ids[k], sc.lines[c.line as usize]);
+                n_covered += n as u64;
                 if per_pixel {
+                    // MSAA-style: the pixel's first sample on this polygon is shaded,
+                    // the others take its colour.
                     if let Some(j) = sc.ids[base..k].iter().position(|&q| q == p) {
-                        sc.copies.push(((base + j) as u32, k as u32));
+                        sc.copies.push(((base + j) as u32, k as u32, n as u32));
                         continue;
                     }
+                    sc.hits.push(PolyHit {
+                        sample: k as u32,
+                        poly: p,
+                        x: c.x,
+                        y,
+                    });
+                    if n > 1 {
+                        sc.copies.push((k as u32, k as u32 + 1, n as u32 - 1));
+                    }
+                    continue;
                 }
-                sc.hits.push(PolyHit {
-                    sample: k as u32,
-                    poly: p,
-                    x: c.x,
-                    y: sc.lines[c.line as usize],
-                });
+                // Every sample shaded at its own position (exact: c.x − ox is the
+                // pixel's integer x).
+                let px = c.x - f64::from(samples.ox[k]);
+                for i in k..k + n {
+                    sc.hits.push(PolyHit {
+                        sample: i as u32,
+                        poly: p,
+                        x: px + f64::from(samples.ox[i]),
+                        y,
+                    });
+                }
             }
             stats.samples += sc.ids.len() as u64;
-            stats.samples_covered += sc.covered.len() as u64;
+            stats.samples_covered += n_covered;
             let t1 = Instant::now();
             stats.t_hide += t1 - t0;
             shade::shade_visible(ctx, &sc.pt, &mut sc.hits, &mut sc.shade, stats, |h, c| {
                 samples.color[h.sample as usize] = c;
                 samples.alpha[h.sample as usize] = 1.0;
             });
-            for &(src, dst) in &sc.copies {
-                samples.color[dst as usize] = samples.color[src as usize];
-                samples.alpha[dst as usize] = 1.0;
+            for &(src, dst, n) in &sc.copies {
+                let c = samples.color[src as usize];
+                let d = dst as usize..(dst + n) as usize;
+                samples.color[d.clone()].fill(c);
+                samples.alpha[d].fill(1.0);
+            }
+            // Leave `ids` all NONE for the next tile. Only the columns the fill
+            // visited (the buffer's written ranges) can hold an id.
+            let (w, spp) = (samples.rect.width(), samples.spp);
+            for row in 0..samples.rect.height() {
+                let (lo, hi) = samples.dirty_columns(row);
+                sc.ids[(row * w + lo) * spp..(row * w + hi) * spp].fill(NONE);
             }
             stats.t_shade += t1.elapsed();
         });
@@ -183,11 +209,15 @@ pub fn visible_ids(
     ids
 }
 
-/// A covered sample: its index, sub-scanline and x (kept so shading needs no
-/// index arithmetic to find the position again).
+/// A run of covered samples of one pixel and sub-scanline that see the same
+/// polygon: the first one's index, sub-scanline and x (kept so shading needs no
+/// index arithmetic to find the position again). A pixel inside one span is one run
+/// of `sx` samples, so the lists and loops downstream are per run, not per sample.
 #[derive(Clone, Copy, Debug)]
 struct Covered {
     sample: u32,
+    /// Samples in the run: `sample .. sample + n`.
+    n: u32,
     /// The pixel's first sample.
     pixel: u32,
     line: u32,
@@ -201,14 +231,14 @@ struct Scratch {
     ids: Vec<u32>,
     pt: PolyTable,
     et: EdgeTable,
-    /// The covered samples, sub-scanline by sub-scanline.
+    /// The covered samples as runs, sub-scanline by sub-scanline.
     covered: Vec<Covered>,
     /// Exact coverage: the visible intervals' fragments, line by line.
     frags: Vec<coverage::Fragment>,
     lines: Vec<f64>,
     hits: Vec<PolyHit>,
-    /// (source, destination) samples of per-pixel colour reuse.
-    copies: Vec<(u32, u32)>,
+    /// (source, first destination, count) samples of per-pixel colour reuse.
+    copies: Vec<(u32, u32, u32)>,
     shade: shade::ShadeScratch,
 }
 
@@ -260,11 +290,8 @@ fn resolve(
     stats.edges += et.len() as u64;
     stats.triangle_tiles += pt.len() as u64;
 
-    // Only the samples the last tile covered hold an id: clear just those (a full
-    // clear per tile was a memset of the whole tile's ids).
-    for c in covered.iter() {
-        ids[c.sample as usize] = NONE;
-    }
+    // `ids` is all NONE here: a fresh scratch, or `render_tile` cleared what the
+    // last tile wrote (a full clear per tile was a memset of the whole tile's ids).
     ids.resize(samples.len(), NONE);
     covered.clear();
     frags.clear();
@@ -332,8 +359,9 @@ fn resolve(
             }
             stats.line_redos += 1;
             for c in &covered[line_start..] {
-                ids[c.sample as usize] = NONE;
-                samples.depth[c.sample as usize] = f32::INFINITY;
+                let run = c.sample as usize..(c.sample + c.n) as usize;
+                ids[run.clone()].fill(NONE);
+                samples.depth[run].fill(f32::INFINITY);
             }
             covered.truncate(line_start);
             frags.truncate(frag_start);
@@ -390,48 +418,65 @@ fn fill_line(
         samples.ensure_pixel_offsets(pixel as usize, r.x0 + col as i64, py);
         let mut far = 0f32;
         let mut skip_to = col + 1;
-        for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
-            let x = px + f64::from(ox);
-            while x >= segs[s].end {
-                s += 1;
-            }
-            let kind = segs[s].kind;
-            if kind == NONE {
-                far = f32::INFINITY;
-                // Whole pixels up to the segment's end are background too.
-                let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
-                skip_to = skip_to.max(e.floor() as usize);
-                continue;
-            }
-            if kind & EXACT == 0 {
-                ids[k] = kind;
-                covered.push(Covered {
-                    sample: k as u32,
-                    pixel,
-                    line,
-                    x,
-                });
-                if depth {
-                    let z = pt.setup[kind as usize].depth(x, y);
+        // Segments ending at or before px hold none of the pixel's samples (x ≥ px).
+        while px >= segs[s].end {
+            s += 1;
+        }
+        let seg = segs[s];
+        if seg.end >= px + 1.0 && seg.kind != NONE && seg.kind & EXACT == 0 {
+            // The whole pixel lies in one pure span (its samples are < px + 1): one
+            // run, without testing each sample against the segment ends.
+            let kind = seg.kind;
+            ids[base..base + sx].fill(kind);
+            covered.push(Covered {
+                sample: base as u32,
+                n: sx as u32,
+                pixel,
+                line,
+                x: px + f64::from(samples.ox[base]),
+            });
+            if depth {
+                let setup = &pt.setup[kind as usize];
+                for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
+                    let z = setup.depth(px + f64::from(ox), y);
                     samples.depth[k] = z;
                     far = far.max(z);
                 }
-                continue;
             }
-            let (id, z) = exact(walk, pt, kind, x, y);
-            if id == NONE {
-                far = f32::INFINITY;
-                continue;
+        } else {
+            for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
+                let x = px + f64::from(ox);
+                while x >= segs[s].end {
+                    s += 1;
+                }
+                let kind = segs[s].kind;
+                if kind == NONE {
+                    far = f32::INFINITY;
+                    // Whole pixels up to the segment's end are background too.
+                    let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
+                    skip_to = skip_to.max(e.floor() as usize);
+                    continue;
+                }
+                if kind & EXACT == 0 {
+                    ids[k] = kind;
+                    push_run(covered, ids, k, pixel, line, x);
+                    if depth {
+                        let z = pt.setup[kind as usize].depth(x, y);
+                        samples.depth[k] = z;
+                        far = far.max(z);
+                    }
+                    continue;
+                }
+                let (id, z) = exact(walk, pt, kind, x, y);
+                if id == NONE {
+                    far = f32::INFINITY;
+                    continue;
+                }
+                ids[k] = id;
+                samples.depth[k] = z;
+                push_run(covered, ids, k, pixel, line, x);
+                far = far.max(z);
             }
-            ids[k] = id;
-            samples.depth[k] = z;
-            covered.push(Covered {
-                sample: k as u32,
-                pixel,
-                line,
-                x,
-            });
-            far = far.max(z);
         }
         if let Some(prof) = profile.as_deref_mut() {
             let b = col / coherence::BLOCK;
@@ -446,6 +491,29 @@ fn fill_line(
         }
         col = skip_to;
     }
+}
+
+/// Adds covered sample `k` (whose id is already in `ids`) to the line's runs: it
+/// extends the last run if that is the same pixel, line and polygon and ends at `k`.
+#[inline]
+fn push_run(covered: &mut Vec<Covered>, ids: &[u32], k: usize, pixel: u32, line: u32, x: f64) {
+    if let Some(c) = covered.last_mut() {
+        if c.line == line
+            && c.pixel == pixel
+            && (c.sample + c.n) as usize == k
+            && ids[c.sample as usize] == ids[k]
+        {
+            c.n += 1;
+            return;
+        }
+    }
+    covered.push(Covered {
+        sample: k as u32,
+        n: 1,
+        pixel,
+        line,
+        x,
+    });
 }
 
 /// How a tile is resolved.
