@@ -188,7 +188,12 @@ impl SamplePattern {
             }
         }
         let mut ix = IVec4::from_array(first);
-        let (step, sxv) = (IVec4::splat(LANES as i32 % sx), IVec4::splat(sx));
+        // LANES mod sx by subtraction: a division here cost as much as the hash.
+        let mut step = LANES as i32;
+        while step >= sx {
+            step -= sx;
+        }
+        let (step, sxv) = (IVec4::splat(step), IVec4::splat(sx));
         let inv = Vec4::splat(1.0 / self.sx as f32);
         let below = Vec4::splat(BELOW_ONE);
         for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {

@@ -30,6 +30,14 @@ pub enum Shader {
     Checker,
 }
 
+impl Shader {
+    /// Whether the shader reads texture coordinates (hiders may skip computing
+    /// them otherwise).
+    pub fn reads_uv(&self) -> bool {
+        matches!(self, Shader::Checker)
+    }
+}
+
 /// Where lighting is evaluated (Foley §16.2.4–16.2.5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Interpolation {

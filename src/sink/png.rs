@@ -162,17 +162,12 @@ fn encode_as<const C: usize, const B: usize>(
     out: &mut [u8],
 ) {
     let max = if B == 2 { 65535.0 } else { 255.0 };
-    // Runs of equal pixels (the background, flat regions) reuse the previous
-    // pixel's bytes: comparing four words is cheaper than three table lookups.
-    // (The initial key is a NaN pixel, which encodes as all zeros anyway.)
-    let mut prev_in = [u32::MAX; 4];
-    let mut prev_out = [0u8; 8];
-    for (p, px) in rgba.iter().zip(out.chunks_exact_mut(C * B)) {
-        let bits = p.map(f32::to_bits);
-        if bits == prev_in {
-            px.copy_from_slice(&prev_out[..C * B]);
-            continue;
-        }
+    let size = C * B;
+    let n = rgba.len().min(out.len() / size);
+    let mut i = 0;
+    while i < n {
+        let p = &rgba[i];
+        let px = &mut out[i * size..(i + 1) * size];
         for c in 0..C {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {
@@ -181,12 +176,25 @@ fn encode_as<const C: usize, const B: usize>(
                 quant.code(p[c])
             };
             if B == 2 {
-                prev_out[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
+                px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
             } else {
-                prev_out[c] = q as u8;
+                px[c] = q as u8;
             }
         }
-        px.copy_from_slice(&prev_out[..C * B]);
-        prev_in = bits;
+        // A run of equal pixels (the background, flat regions) repeats these bytes:
+        // comparing four words is far cheaper than encoding, and the copy doubles.
+        let bits = p.map(f32::to_bits);
+        let mut j = i + 1;
+        while j < n && rgba[j].map(f32::to_bits) == bits {
+            j += 1;
+        }
+        let run = &mut out[i * size..j * size];
+        let mut filled = size;
+        while filled < run.len() {
+            let m = filled.min(run.len() - filled);
+            run.copy_within(0..m, filled);
+            filled += m;
+        }
+        i = j;
     }
 }

@@ -70,8 +70,10 @@ struct SurfacePlanes {
     x0: f64,
     y0: f64,
     q: Planes<1>,
-    /// P.xyz, N.xyz, u, v, each divided by z.
-    a: Planes<8>,
+    /// P.xyz and N.xyz, each divided by z.
+    a: Planes<6>,
+    /// u and v divided by z (evaluated only for shaders that read them).
+    t: Planes<2>,
     has_normals: bool,
     /// Viewer-facing geometric normal, for meshes without normals and degenerate
     /// interpolated ones.
@@ -87,9 +89,10 @@ impl SurfacePlanes {
         let pts = tri.bary.map(|w| raw_point(ctx, tri, w));
         let q = tri.z.map(|z| 1.0 / f64::from(z));
         let v = std::array::from_fn(|k| {
-            let (p, n, uv) = (pts[k].p, pts[k].n.unwrap_or(Vec3::ZERO), pts[k].uv);
-            [p.x, p.y, p.z, n.x, n.y, n.z, uv.x, uv.y].map(|c| f64::from(c) * q[k])
+            let (p, n) = (pts[k].p, pts[k].n.unwrap_or(Vec3::ZERO));
+            [p.x, p.y, p.z, n.x, n.y, n.z].map(|c| f64::from(c) * q[k])
         });
+        let uv = std::array::from_fn(|k| pts[k].uv.to_array().map(|c| f64::from(c) * q[k]));
         let ng = pts[0].ng;
         let flip = ng.dot(pts[0].p - ctx.projection.eye) > 0.0;
         let ngn = ng.normalize_or_zero();
@@ -98,18 +101,25 @@ impl SurfacePlanes {
             y0: tri.y[0],
             q: Planes::new(&tri.x, &tri.y, &q.map(|q| [q])),
             a: Planes::new(&tri.x, &tri.y, &v),
+            t: Planes::new(&tri.x, &tri.y, &uv),
             has_normals: pts[0].n.is_some(),
             ng: if flip { -ngn } else { ngn },
             flip,
         }
     }
 
-    /// Position, viewer-facing unit normal and texture coordinates at (x, y).
+    /// Position, viewer-facing unit normal and texture coordinates at (x, y); the
+    /// texture coordinates are zero unless `uv`.
     #[inline]
-    fn eval(&self, x: f64, y: f64) -> (Vec3, Vec3, Vec2) {
+    fn eval(&self, x: f64, y: f64, uv: bool) -> (Vec3, Vec3, Vec2) {
         let (ex, ey) = (x - self.x0, y - self.y0);
         let z = 1.0 / self.q.eval(ex, ey)[0];
         let a = self.a.eval(ex, ey).map(|c| (c * z) as f32);
+        let t = if uv {
+            self.t.eval(ex, ey).map(|c| (c * z) as f32)
+        } else {
+            [0.0; 2]
+        };
         let p = Vec3::new(a[0], a[1], a[2]);
         let mut n = self.ng;
         if self.has_normals {
@@ -118,7 +128,7 @@ impl SurfacePlanes {
                 n = if self.flip { -m } else { m };
             }
         }
-        (p, n, Vec2::new(a[6], a[7]))
+        (p, n, Vec2::from_array(t))
     }
 }
 
@@ -187,6 +197,7 @@ pub(crate) fn shade_visible(
             gouraud(ctx, pt, &sctx, material, group, stats, &mut write);
             continue;
         }
+        let uses_uv = material.shader.reads_uv();
         for h in group {
             let p = h.poly as usize;
             if slot[p] == NONE {
@@ -194,7 +205,7 @@ pub(crate) fn shade_visible(
                 planes.push(SurfacePlanes::new(ctx, pt.prim[p]));
             }
             let (x, y) = (h.x, h.y);
-            let (p, n, uv) = planes[slot[p] as usize].eval(x, y);
+            let (p, n, uv) = planes[slot[p] as usize].eval(x, y, uses_uv);
             batch.push(p, n, uv);
         }
         out.clear();
