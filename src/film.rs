@@ -279,6 +279,71 @@ pub fn filter_tile(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
+    filter_tile_into(filter, samples, tile, out_origin, out_stride, rgba, z, true)
+}
+
+/// [`filter_tile`], except that the pixels outside each row's
+/// [`live_columns`] are left untouched (they are [`empty_pixel`]s, depth +∞): for
+/// a caller that encodes those runs itself.
+pub fn filter_tile_live(
+    filter: &Filter,
+    samples: &SampleBuffer,
+    tile: Rect,
+    out_origin: (i64, i64),
+    out_stride: usize,
+    rgba: &mut [[f32; 4]],
+    z: &mut [f32],
+) {
+    filter_tile_into(
+        filter, samples, tile, out_origin, out_stride, rgba, z, false,
+    )
+}
+
+/// The columns `[lo, hi)` of row `py` of `tile` (relative to `tile.x0`) whose
+/// filtered pixels can differ from [`empty_pixel`]: for the width-1 box, the
+/// buffer's written columns (every other sample is clear); for wider filters, whose
+/// support reaches across columns, the whole row.
+pub fn live_columns(
+    filter: &Filter,
+    samples: &SampleBuffer,
+    tile: Rect,
+    py: i64,
+) -> (usize, usize) {
+    let tw = tile.width();
+    if filter.reads_offsets() {
+        return (0, tw);
+    }
+    let r = samples.rect;
+    let (lo, hi) = samples.dirty_columns((py - r.y0) as usize);
+    let t0 = (tile.x0 - r.x0) as usize;
+    let lo = lo.clamp(t0, t0 + tw) - t0;
+    let hi = hi.clamp(t0 + lo, t0 + tw) - t0;
+    (lo, hi)
+}
+
+/// The filtered value of a pixel whose samples all saw nothing: the background,
+/// alpha 0 (its depth is +∞).
+pub fn empty_pixel(samples: &SampleBuffer) -> [f32; 4] {
+    over_background(Vec4::ZERO, samples.background)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn filter_tile_into(
+    filter: &Filter,
+    samples: &SampleBuffer,
+    tile: Rect,
+    out_origin: (i64, i64),
+    out_stride: usize,
+    rgba: &mut [[f32; 4]],
+    z: &mut [f32],
+    fill_empty: bool,
+) {
+    if !filter.reads_offsets() {
+        box1(
+            filter, samples, tile, out_origin, out_stride, rgba, z, fill_empty,
+        );
+        return;
+    }
     thread_local! {
         static SCRATCH: std::cell::RefCell<Vec<(Vec4, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
@@ -298,34 +363,35 @@ pub fn filter_tile(
 
 /// The width-1 box filter (what MSAA resolves with): every sample lies inside its
 /// own pixel's support and no other's, so a pixel is the plain mean of its samples.
+#[allow(clippy::too_many_arguments)]
 fn box1(
+    filter: &Filter,
     samples: &SampleBuffer,
     tile: Rect,
     out_origin: (i64, i64),
     out_stride: usize,
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
+    fill_empty: bool,
 ) {
     let spp = samples.spp;
     let n = spp as f32;
     let (pow2, inv) = (spp.is_power_of_two(), 1.0 / n);
     let tw = tile.width();
-    let r = samples.rect;
-    let empty = over_background(Vec4::ZERO, samples.background);
+    let empty = empty_pixel(samples);
     for py in tile.y0..tile.y1 {
         let orow = (py - out_origin.1) as usize * out_stride + (tile.x0 - out_origin.0) as usize;
         let (orgba, oz) = (&mut rgba[orow..orow + tw], &mut z[orow..orow + tw]);
         // Columns outside the row's written range hold clear samples: their mean is
         // exactly zero, which comes out as the background (the same bits as the
         // arithmetic below would give, without reading the samples).
-        let (lo, hi) = samples.dirty_columns((py - r.y0) as usize);
-        let t0 = (tile.x0 - r.x0) as usize;
-        let lo = lo.clamp(t0, t0 + tw) - t0;
-        let hi = hi.clamp(t0 + lo, t0 + tw) - t0;
-        orgba[..lo].fill(empty);
-        oz[..lo].fill(f32::INFINITY);
-        orgba[hi..].fill(empty);
-        oz[hi..].fill(f32::INFINITY);
+        let (lo, hi) = live_columns(filter, samples, tile, py);
+        if fill_empty {
+            orgba[..lo].fill(empty);
+            oz[..lo].fill(f32::INFINITY);
+            orgba[hi..].fill(empty);
+            oz[hi..].fill(f32::INFINITY);
+        }
         let own = samples.pixel_index(tile.x0 + lo as i64, py);
         let run = own..own + (hi - lo) * spp;
         // Whole rows as exact chunks of `spp`: no per-sample bounds checks, and the
@@ -389,10 +455,6 @@ fn filter_with(
 ) {
     let m = filter.margin();
     let r = samples.rect;
-    if !filter.reads_offsets() {
-        box1(samples, tile, out_origin, out_stride, rgba, z);
-        return;
-    }
     debug_assert!(r.x0 <= tile.x0 - m && r.x1 >= tile.x1 + m);
     debug_assert!(r.y0 <= tile.y0 - m && r.y1 >= tile.y1 + m);
     let spp = samples.spp;

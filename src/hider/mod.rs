@@ -14,7 +14,7 @@ use glam::{Vec2, Vec3};
 use crate::camera::Projection;
 use std::time::Instant;
 
-use crate::film::{filter_tile, Rect, SampleBuffer};
+use crate::film::{empty_pixel, filter_tile, filter_tile_live, live_columns, Rect, SampleBuffer};
 use crate::filter::Filter;
 use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
@@ -180,10 +180,10 @@ impl StripPixels {
             return;
         };
         let (tw, th) = (tile.width(), tile.height());
-        // The filter writes every pixel of the tile: only the length matters.
+        // The filter writes every live pixel of the tile: only the length matters.
         self.rgba.resize(tw * th, [0.0; 4]);
         self.z.resize(tw * th, f32::INFINITY);
-        filter_tile(
+        filter_tile_live(
             filter,
             samples,
             tile,
@@ -193,16 +193,39 @@ impl StripPixels {
             &mut self.z,
         );
         let bpp = enc.bytes_per_pixel;
+        // Pixels that saw nothing (most of a typical tile) all encode alike: encode
+        // one and repeat its bytes, without filtering or encoding each.
+        let mut empty = vec![0u8; bpp];
+        (enc.encode)(&[empty_pixel(samples)], &[f32::INFINITY], &mut empty);
         let w = rect.width();
         for r in 0..th {
             let row = (tile.y0 - rect.y0) as usize + r;
             let start = (row * w + (tile.x0 - rect.x0) as usize) * bpp;
+            let out = &mut self.encoded[start..start + tw * bpp];
+            let (lo, hi) = live_columns(filter, samples, tile, tile.y0 + r as i64);
             (enc.encode)(
-                &self.rgba[r * tw..(r + 1) * tw],
-                &self.z[r * tw..(r + 1) * tw],
-                &mut self.encoded[start..start + tw * bpp],
+                &self.rgba[r * tw + lo..r * tw + hi],
+                &self.z[r * tw + lo..r * tw + hi],
+                &mut out[lo * bpp..hi * bpp],
             );
+            repeat(&mut out[..lo * bpp], &empty);
+            repeat(&mut out[hi * bpp..], &empty);
         }
+    }
+}
+
+/// Fills `dst` with copies of `pattern` (its length a multiple of the pattern's),
+/// doubling the filled part with each copy.
+fn repeat(dst: &mut [u8], pattern: &[u8]) {
+    if dst.is_empty() {
+        return;
+    }
+    dst[..pattern.len()].copy_from_slice(pattern);
+    let mut filled = pattern.len();
+    while filled < dst.len() {
+        let m = filled.min(dst.len() - filled);
+        dst.copy_within(0..m, filled);
+        filled += m;
     }
 }
 

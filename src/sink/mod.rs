@@ -32,7 +32,9 @@ pub struct ImageInfo {
 /// RGBA and depth in, `bytes_per_pixel` bytes per pixel out. Runs on the worker
 /// threads as tiles finish, so per-pixel encoding work (quantising, sRGB) scales with
 /// the render, and a strip in flight holds only its encoded bytes (3 B a pixel for
-/// 8-bit RGB instead of 20 B of floats).
+/// 8-bit RGB instead of 20 B of floats). Encoding must be a pure function of each
+/// pixel (the renderer encodes one empty pixel and repeats its bytes for runs of
+/// them).
 #[derive(Clone)]
 pub struct StripEncoder {
     pub bytes_per_pixel: usize,
