@@ -41,7 +41,10 @@ impl Rect {
 
 /// The x offset of a sample whose position has not been computed yet: a NaN with
 /// all bits set, so that filling with it is a memset.
-const NOT_COMPUTED: f32 = f32::from_bits(u32::MAX);
+#[inline]
+fn not_computed() -> f32 {
+    f32::from_bits(u32::MAX)
+}
 
 /// Samples of a rectangle of pixels, structure-of-arrays, indexed
 /// `((py − y0)·w + (px − x0))·spp + i`.
@@ -135,7 +138,7 @@ impl SampleBuffer {
         self.sx = pattern.sx as usize;
         self.pattern = *pattern;
         // Growing fills with clear values; shrinking drops clear ones.
-        self.ox.resize(n, NOT_COMPUTED);
+        self.ox.resize(n, not_computed());
         self.oy.clear();
         for py in rect.y0..rect.y1 {
             for iy in 0..pattern.sy {

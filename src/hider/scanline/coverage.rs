@@ -140,8 +140,9 @@ pub(crate) fn composite(
             sc.hits.push(PolyHit {
                 sample: h,
                 poly: f.poly,
+                n: 1,
+                line: f.line,
                 x: f.x,
-                y: sc.lines[f.line as usize],
             });
             links.push((f.poly, h, head[col]));
             head[col] = links.len() as u32 - 1;
@@ -152,9 +153,15 @@ pub(crate) fn composite(
     let t1 = Instant::now();
     stats.t_hide += t1 - t0;
     let mut colour = vec![Vec3::ZERO; sc.hits.len()];
-    shade_visible(ctx, &sc.pt, &mut sc.hits, &mut sc.shade, stats, |h, c| {
-        colour[h.sample as usize] = c
-    });
+    shade_visible(
+        ctx,
+        &sc.pt,
+        &sc.lines,
+        &mut sc.hits,
+        &mut sc.shade,
+        stats,
+        |h, c| colour[h.sample as usize] = c,
+    );
     let depth = ctx.needs_depth;
     let mut covered = 0u64;
     let mut i = 0;

@@ -120,7 +120,7 @@ impl Hider for ScanlineHider {
             let mut n_covered = 0u64;
             for c in &sc.covered {
                 let (k, n, base) = (c.sample as usize, c.n as usize, c.pixel as usize);
-                let (p, y) = (sc.ids[k], sc.lines[c.line as usize]);
+                let p = sc.ids[k];
                 n_covered += n as u64;
                 if per_pixel {
                     // MSAA-style: the pixel's first sample on this polygon is shaded,
@@ -129,15 +129,14 @@ impl Hider for ScanlineHider {
                         sc.copies.push(((base + j) as u32, k as u32, n as u32));
                         continue;
                     }
+                    // The whole run takes the shaded colour.
                     sc.hits.push(PolyHit {
                         sample: k as u32,
                         poly: p,
+                        n: n as u32,
+                        line: c.line,
                         x: c.x,
-                        y,
                     });
-                    if n > 1 {
-                        sc.copies.push((k as u32, k as u32 + 1, n as u32 - 1));
-                    }
                     continue;
                 }
                 // Every sample shaded at its own position (exact: c.x − ox is the
@@ -147,8 +146,9 @@ impl Hider for ScanlineHider {
                     sc.hits.push(PolyHit {
                         sample: i as u32,
                         poly: p,
+                        n: 1,
+                        line: c.line,
                         x: px + f64::from(samples.ox[i]),
-                        y,
                     });
                 }
             }
@@ -156,10 +156,20 @@ impl Hider for ScanlineHider {
             stats.samples_covered += n_covered;
             let t1 = Instant::now();
             stats.t_hide += t1 - t0;
-            shade::shade_visible(ctx, &sc.pt, &mut sc.hits, &mut sc.shade, stats, |h, c| {
-                samples.color[h.sample as usize] = c;
-                samples.alpha[h.sample as usize] = 1.0;
-            });
+            let lines = &sc.lines;
+            shade::shade_visible(
+                ctx,
+                &sc.pt,
+                lines,
+                &mut sc.hits,
+                &mut sc.shade,
+                stats,
+                |h, c| {
+                    let run = h.sample as usize..(h.sample + h.n) as usize;
+                    samples.color[run.clone()].fill(c);
+                    samples.alpha[run].fill(1.0);
+                },
+            );
             for &(src, dst, n) in &sc.copies {
                 let c = samples.color[src as usize];
                 let d = dst as usize..(dst + n) as usize;

@@ -29,9 +29,12 @@ use crate::stats::Stats;
 pub(crate) struct PolyHit {
     pub sample: u32,
     pub poly: u32,
-    /// The sample's raster position.
+    /// Samples `sample .. sample + n` take the colour (a run of one pixel's
+    /// sub-scanline on the polygon; 1 where the caller indexes its own storage).
+    pub n: u32,
+    /// The sample's sub-scanline (its y is `lines[line]`) and raster x.
+    pub line: u32,
     pub x: f64,
-    pub y: f64,
 }
 
 /// Screen-affine functions `v0 + dx·(x − x0) + dy·(y − y0)` of up to `N` values.
@@ -145,9 +148,11 @@ pub(crate) struct ShadeScratch {
 /// Shades the visible samples `hits` of one tile: groups them by material, gives
 /// each polygon its planes on first use and calls the batch shader once per
 /// material. Hands each hit's colour to `write`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn shade_visible(
     ctx: &HiderContext,
     pt: &PolyTable,
+    lines: &[f64],
     hits: &mut [PolyHit],
     sc: &mut ShadeScratch,
     stats: &mut Stats,
@@ -194,7 +199,7 @@ pub(crate) fn shade_visible(
         let material = &scene.materials[mat];
         batch.clear();
         if material.interpolation == Interpolation::Gouraud {
-            gouraud(ctx, pt, &sctx, material, group, stats, &mut write);
+            gouraud(ctx, pt, lines, &sctx, material, group, stats, &mut write);
             continue;
         }
         let uses_uv = material.shader.reads_uv();
@@ -204,7 +209,7 @@ pub(crate) fn shade_visible(
                 slot[p] = planes.len() as u32;
                 planes.push(SurfacePlanes::new(ctx, pt.prim[p]));
             }
-            let (x, y) = (h.x, h.y);
+            let (x, y) = (h.x, lines[h.line as usize]);
             let (p, n, uv) = planes[slot[p] as usize].eval(x, y, uses_uv);
             batch.push(p, n, uv);
         }
@@ -220,9 +225,11 @@ pub(crate) fn shade_visible(
 
 /// Gouraud shading of one material's hits: the three vertices of each visible
 /// polygon are lit in one batch and their colours interpolated perspective-correctly.
+#[allow(clippy::too_many_arguments)]
 fn gouraud(
     ctx: &HiderContext,
     pt: &PolyTable,
+    lines: &[f64],
     sctx: &ShadingContext,
     material: &crate::shading::Material,
     group: &[PolyHit],
@@ -261,7 +268,7 @@ fn gouraud(
     for h in group {
         let i = polys.binary_search(&h.poly).expect("collected above");
         let (x0, y0, q, c) = &colour[i];
-        let (x, y) = (h.x, h.y);
+        let (x, y) = (h.x, lines[h.line as usize]);
         let (ex, ey) = (x - x0, y - y0);
         let z = 1.0 / q.eval(ex, ey)[0];
         let c = c.eval(ex, ey).map(|v| (v * z) as f32);
