@@ -1,7 +1,7 @@
 //! The strip scheduler: from a [`Scene`] to finished strips delivered in order.
 //!
 //! ```text
-//!  Scene ──project──▶ PrimTable (sorted by y-min)
+//!  Scene ──project──▶ PrimTable (walked in y-min order)
 //!                        │  activate when the strip reaches a primitive,
 //!                        ▼  retire it once the strip has passed (Foley Fig. 15.39)
 //!  for each strip ─▶ active list ─▶ tiles ─▶ hider (samples) ─▶ filter ─▶ Strip ─▶ Sink
@@ -84,7 +84,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let table = if reyes {
         PrimTable::default()
     } else {
-        PrimTable::build(scene, &world, &projection)
+        PrimTable::project(scene, &world, &projection)
     };
     let patches = if reyes {
         PatchTable {
@@ -162,21 +162,22 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         })
         .collect();
     let region = window.grow(filter.margin());
-    let tri_bounds = table
-        .tris
+    // The table stays in scene order; strips meet its triangles in y order.
+    let tri_order = table.y_order();
+    let tri_bounds = tri_order
         .iter()
-        .map(|t| {
-            let (x0, y0, x1, y1) = t.bound();
+        .map(|&i| {
+            let (x0, y0, x1, y1) = table.tris[i as usize].bound();
             [x0, y0, x1, y1]
         })
         .collect();
-    let mut tri_activator = Activator::new(tri_bounds, region, filter.margin());
+    let mut tri_activator = Activator::new(tri_bounds, Some(tri_order), region, filter.margin());
     let patch_bounds = patches
         .patches
         .iter()
         .map(|p| [f64::NEG_INFINITY, p.ymin, f64::INFINITY, p.ymax])
         .collect();
-    let mut patch_activator = Activator::new(patch_bounds, region, filter.margin());
+    let mut patch_activator = Activator::new(patch_bounds, None, region, filter.margin());
     let mut activate = |k: usize| {
         (
             tri_activator.active_for(strips[k]),
@@ -244,6 +245,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
 struct Activator {
     /// Raster bounds (x0, y0, x1, y1) of the table's primitives, sorted by y0.
     bounds: Vec<[f64; 4]>,
+    /// The table index of each bound (`None`: the bounds are in table order).
+    ids: Option<Vec<u32>>,
     /// Sample region of the whole render (window plus margin), for x culling.
     region: Rect,
     margin: i64,
@@ -252,9 +255,10 @@ struct Activator {
 }
 
 impl Activator {
-    fn new(bounds: Vec<[f64; 4]>, region: Rect, margin: i64) -> Self {
+    fn new(bounds: Vec<[f64; 4]>, ids: Option<Vec<u32>>, region: Rect, margin: i64) -> Self {
         Activator {
             bounds,
+            ids,
             region,
             margin,
             next: 0,
@@ -262,7 +266,8 @@ impl Activator {
         }
     }
 
-    /// Primitives whose bound meets the sample rows of `strip` (strip ± margin).
+    /// Primitives (table indices, in y order) whose bound meets the sample rows of
+    /// `strip` (strip ± margin).
     /// Strips must be asked for top to bottom.
     fn active_for(&mut self, strip: Rect) -> Vec<u32> {
         let (sy0, sy1) = (
@@ -285,7 +290,10 @@ impl Activator {
             self.next += 1;
         }
         self.active.retain(|&i| b[i as usize][3] >= sy0);
-        self.active.clone()
+        match &self.ids {
+            Some(ids) => self.active.iter().map(|&i| ids[i as usize]).collect(),
+            None => self.active.clone(),
+        }
     }
 }
 

@@ -86,10 +86,17 @@ fn mesh_key(object: u32, tri: u32) -> u64 {
 
 const PATCH_KEY: u64 = 1 << 63;
 
-/// The projected, sorted primitive table.
+/// `f64::total_cmp`'s order of `y` as an integer.
+fn y_order_key(y: f64) -> i64 {
+    let b = y.to_bits() as i64;
+    b ^ ((((b >> 63) as u64) >> 1) as i64)
+}
+
+/// The projected primitive table.
 #[derive(Debug, Default, Clone)]
 pub struct PrimTable {
-    /// Sorted by y-min (then by key, for determinism).
+    /// Sorted by y-min (then by key, for determinism) after [`PrimTable::build`] or
+    /// [`PrimTable::sort`]; in scene order after [`PrimTable::project`].
     pub tris: Vec<ScreenTri>,
     /// Triangles dropped entirely (outside near/far, degenerate or back-facing).
     pub culled: u64,
@@ -100,6 +107,16 @@ impl PrimTable {
     /// Projects every mesh triangle of `world` through `proj`. Back faces of one-sided
     /// objects are culled; degenerate (zero-area) projections dropped.
     pub fn build(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
+        let mut table = PrimTable::project(scene, world, proj);
+        table.sort();
+        table
+    }
+
+    /// [`build`](Self::build) without the sort: the triangles in scene order (object,
+    /// then triangle). The renderer walks this table through [`y_order`](Self::y_order)
+    /// instead of sorting it: moving the large records into order was a cache miss
+    /// per triangle, half of the serial set-up before the first strip.
+    pub fn project(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
         let mut table = PrimTable::default();
         for (oi, (obj, mesh)) in scene.objects.iter().zip(&world.meshes).enumerate() {
             if !matches!(obj.shape, Shape::Mesh(_)) {
@@ -117,21 +134,28 @@ impl PrimTable {
                 table.add(proj, obj.two_sided, o, ti, mesh_key(o, ti), v);
             }
         }
-        table.sort();
         table
+    }
+
+    /// Indices of the triangles in the order [`sort`](Self::sort) would put them:
+    /// by y-min, ties by key (unique, so the order is total).
+    pub fn y_order(&self) -> Vec<u32> {
+        let mut order: Vec<(i64, u64, u32)> = self
+            .tris
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (y_order_key(t.bound().1), t.key, i as u32))
+            .collect();
+        order.sort_unstable();
+        order.into_iter().map(|(_, _, i)| i).collect()
     }
 
     /// Sorts by y-min, ties by key. Keys are unique, so the order is total and an
     /// unstable sort on precomputed keys gives the same table as a stable one (the
     /// comparator that recomputed both bounds was a visible serial cost).
     pub fn sort(&mut self) {
-        let y_order = |y: f64| {
-            // f64::total_cmp's order as an integer.
-            let b = y.to_bits() as i64;
-            b ^ ((((b >> 63) as u64) >> 1) as i64)
-        };
         self.tris
-            .sort_by_cached_key(|t| (y_order(t.bound().1), t.key));
+            .sort_by_cached_key(|t| (y_order_key(t.bound().1), t.key));
     }
 
     /// Adds a camera-space triangle: clipped to [near, far], projected, culled if
