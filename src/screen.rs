@@ -128,10 +128,15 @@ impl PrimTable {
                 .iter()
                 .map(|&p| m.transform_point3(p.as_dvec3()))
                 .collect();
+            // Each vertex projected once (two divisions), not once per triangle
+            // that uses it; for vertices behind the eye the values are never read.
+            let ras: Vec<(f64, f64)> = cam.iter().map(|&q| proj.camera_to_raster_f64(q)).collect();
+            table.tris.reserve(mesh.indices.len());
             for (ti, t) in mesh.indices.iter().enumerate() {
                 let v = t.map(|i| cam[i as usize]);
+                let r = t.map(|i| ras[i as usize]);
                 let (o, ti) = (oi as u32, ti as u32);
-                table.add(proj, obj.two_sided, o, ti, mesh_key(o, ti), v);
+                table.add_with(proj, obj.two_sided, (o, ti, mesh_key(o, ti)), v, Some(r));
             }
         }
         table
@@ -169,6 +174,19 @@ impl PrimTable {
         key: u64,
         v: [DVec3; 3],
     ) {
+        self.add_with(proj, two_sided, (object, tri, key), v, None);
+    }
+
+    /// [`add`](Self::add), with the vertices' raster positions when the caller has
+    /// them (`camera_to_raster_f64` of `v`, the same bits).
+    fn add_with(
+        &mut self,
+        proj: &Projection,
+        two_sided: bool,
+        (object, tri, key): (u32, u32, u64),
+        v: [DVec3; 3],
+        raster: Option<[(f64, f64); 3]>,
+    ) {
         let (near, far) = (f64::from(proj.near), f64::from(proj.far));
         // Depths d = -z. Trivially reject outside [near, far].
         let d = v.map(|p| -p.z);
@@ -181,7 +199,8 @@ impl PrimTable {
         let id = (object, tri, key);
         if inside {
             let tri = [(v[0], bary[0]), (v[1], bary[1]), (v[2], bary[2])];
-            self.push(proj, two_sided, id, &tri);
+            let r = raster.unwrap_or_else(|| v.map(|p| proj.camera_to_raster_f64(p)));
+            self.push_raster(two_sided, id, &tri, r);
             return;
         }
         self.clipped += 1;
@@ -201,10 +220,21 @@ impl PrimTable {
         &mut self,
         proj: &Projection,
         two_sided: bool,
-        (object, tri, key): (u32, u32, u64),
+        id: (u32, u32, u64),
         v: &[(DVec3, [f32; 3]); 3],
     ) {
         let r = v.map(|(p, _)| proj.camera_to_raster_f64(p));
+        self.push_raster(two_sided, id, v, r);
+    }
+
+    /// [`push`](Self::push) with the raster positions of `v` given.
+    fn push_raster(
+        &mut self,
+        two_sided: bool,
+        (object, tri, key): (u32, u32, u64),
+        v: &[(DVec3, [f32; 3]); 3],
+        r: [(f64, f64); 3],
+    ) {
         let x = r.map(|r| r.0);
         let y = r.map(|r| r.1);
         let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
