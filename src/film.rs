@@ -186,9 +186,15 @@ impl SampleBuffer {
     /// left them missing.
     #[inline]
     pub fn ensure_pixel_offsets(&mut self, base: usize, px: i64, py: i64) {
-        let spp = self.spp;
         self.touch((py - self.rect.y0) as usize, (px - self.rect.x0) as usize);
-        let pix = &mut self.ox[base..base + spp];
+        self.offsets_of_touched(base, px, py);
+    }
+
+    /// [`ensure_pixel_offsets`](Self::ensure_pixel_offsets) for a pixel the caller
+    /// has already [`touch`](Self::touch)ed (a run of pixels is marked by its ends).
+    #[inline]
+    pub fn offsets_of_touched(&mut self, base: usize, px: i64, py: i64) {
+        let pix = &mut self.ox[base..base + self.spp];
         if pix[0].is_nan() {
             self.pattern.pixel_offsets(px, py, pix);
         }

@@ -26,6 +26,11 @@ pub struct SamplePattern {
     /// sub-scanline's cell of a pixel, integrated exactly in x, so `sx = 1`, `sy = spp`
     /// and the x offset is the pixel centre, where the filter sees the cell.
     pub exact_x: bool,
+    /// Stratum columns of the first [`LANES`] samples (`i mod sx`), and the step
+    /// (`LANES mod sx`) from one group of lanes to the next: precomputed for
+    /// [`pixel_offsets`](Self::pixel_offsets), which runs once per visited pixel.
+    lanes_ix: [i32; LANES as usize],
+    lanes_step: i32,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a fast, well-mixed 64-bit hash.
@@ -80,25 +85,25 @@ impl SamplePattern {
         while spp % sy != 0 {
             sy -= 1;
         }
-        SamplePattern {
-            spp,
-            sx: spp / sy,
-            sy,
-            seed,
-            exact_x: false,
-        }
+        SamplePattern::with_grid(spp, spp / sy, sy, seed, false)
     }
 
     /// The pattern of exact horizontal coverage: `spp` jittered, stratified
     /// sub-scanlines per pixel row, each integrated exactly along x.
     pub fn exact_x(spp: u32, seed: u64) -> Self {
         assert!(spp >= 1);
+        SamplePattern::with_grid(spp, 1, spp, seed, true)
+    }
+
+    fn with_grid(spp: u32, sx: u32, sy: u32, seed: u64, exact_x: bool) -> Self {
         SamplePattern {
             spp,
-            sx: 1,
-            sy: spp,
+            sx,
+            sy,
             seed,
-            exact_x: true,
+            exact_x,
+            lanes_ix: std::array::from_fn(|l| (l as u32 % sx) as i32),
+            lanes_step: (LANES % sx) as i32,
         }
     }
 
@@ -177,23 +182,11 @@ impl SamplePattern {
         // `lane_offset`'s arithmetic on the four lanes of a hash at once (the same
         // IEEE operations per lane, so the same bits), with the stratum columns
         // stepped from group to group instead of divided out per sample.
-        let sx = self.sx as i32;
-        let mut first = [0i32; LANES as usize];
-        let mut c = 0;
-        for f in &mut first {
-            *f = c;
-            c += 1;
-            if c == sx {
-                c = 0;
-            }
-        }
-        let mut ix = IVec4::from_array(first);
-        // LANES mod sx by subtraction: a division here cost as much as the hash.
-        let mut step = LANES as i32;
-        while step >= sx {
-            step -= sx;
-        }
-        let (step, sxv) = (IVec4::splat(step), IVec4::splat(sx));
+        let mut ix = IVec4::from_array(self.lanes_ix);
+        let (step, sxv) = (
+            IVec4::splat(self.lanes_step),
+            IVec4::splat(self.sx as i32),
+        );
         let inv = Vec4::splat(1.0 / self.sx as f32);
         let below = Vec4::splat(BELOW_ONE);
         for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {

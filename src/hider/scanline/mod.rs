@@ -421,11 +421,11 @@ fn fill_line(
     }
     let mut s = 0;
     let mut col = 0;
+    let row = (py - r.y0) as usize;
     while col < w {
         let px = (r.x0 + col as i64) as f64;
         let base = line_base + col * spp;
         let pixel = (base - iy_off) as u32;
-        samples.ensure_pixel_offsets(pixel as usize, r.x0 + col as i64, py);
         let mut far = 0f32;
         let mut skip_to = col + 1;
         // Segments ending at or before px hold none of the pixel's samples (x ≥ px).
@@ -434,59 +434,78 @@ fn fill_line(
         }
         let seg = segs[s];
         if seg.end >= px + 1.0 && seg.kind != NONE && seg.kind & EXACT == 0 {
-            // The whole pixel lies in one pure span (its samples are < px + 1): one
-            // run, without testing each sample against the segment ends.
+            // This pixel and the ones after it whose samples all lie in this pure
+            // span (samples are < px + 1): one run each, without testing a sample
+            // against the segment ends.
             let kind = seg.kind;
-            ids[base..base + sx].fill(kind);
-            covered.push(Covered {
-                sample: base as u32,
-                n: sx as u32,
-                pixel,
-                line,
-                x: px + f64::from(samples.ox[base]),
-            });
-            if depth {
-                let setup = &pt.setup[kind as usize];
-                for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
-                    let z = setup.depth(px + f64::from(ox), y);
-                    samples.depth[k] = z;
-                    far = far.max(z);
-                }
-            }
-        } else {
-            for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
-                let x = px + f64::from(ox);
-                while x >= segs[s].end {
-                    s += 1;
-                }
-                let kind = segs[s].kind;
-                if kind == NONE {
-                    far = f32::INFINITY;
-                    // Whole pixels up to the segment's end are background too.
-                    let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
-                    skip_to = skip_to.max(e.floor() as usize);
-                    continue;
-                }
-                if kind & EXACT == 0 {
-                    ids[k] = kind;
-                    push_run(covered, ids, k, pixel, line, x);
-                    if depth {
-                        let z = pt.setup[kind as usize].depth(x, y);
+            let last =
+                ((seg.end.min(r.x1 as f64) - r.x0 as f64).floor() as usize).clamp(col + 1, w);
+            samples.touch(row, col);
+            samples.touch(row, last - 1);
+            for c in col..last {
+                let pxi = r.x0 + c as i64;
+                let base = line_base + c * spp;
+                let pixel = base - iy_off;
+                samples.offsets_of_touched(pixel, pxi, py);
+                ids[base..base + sx].fill(kind);
+                let x0 = pxi as f64;
+                covered.push(Covered {
+                    sample: base as u32,
+                    n: sx as u32,
+                    pixel: pixel as u32,
+                    line,
+                    x: x0 + f64::from(samples.ox[base]),
+                });
+                if depth {
+                    let setup = &pt.setup[kind as usize];
+                    let mut far = 0f32;
+                    for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
+                        let z = setup.depth(x0 + f64::from(ox), y);
                         samples.depth[k] = z;
                         far = far.max(z);
                     }
-                    continue;
+                    if let Some(prof) = profile.as_deref_mut() {
+                        let b = c / coherence::BLOCK;
+                        prof[b] = prof[b].max(far);
+                    }
                 }
-                let (id, z) = exact(walk, pt, kind, x, y);
-                if id == NONE {
-                    far = f32::INFINITY;
-                    continue;
-                }
-                ids[k] = id;
-                samples.depth[k] = z;
-                push_run(covered, ids, k, pixel, line, x);
-                far = far.max(z);
             }
+            col = last;
+            continue;
+        }
+        samples.ensure_pixel_offsets(pixel as usize, r.x0 + col as i64, py);
+        for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
+            let x = px + f64::from(ox);
+            while x >= segs[s].end {
+                s += 1;
+            }
+            let kind = segs[s].kind;
+            if kind == NONE {
+                far = f32::INFINITY;
+                // Whole pixels up to the segment's end are background too.
+                let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
+                skip_to = skip_to.max(e.floor() as usize);
+                continue;
+            }
+            if kind & EXACT == 0 {
+                ids[k] = kind;
+                push_run(covered, ids, k, pixel, line, x);
+                if depth {
+                    let z = pt.setup[kind as usize].depth(x, y);
+                    samples.depth[k] = z;
+                    far = far.max(z);
+                }
+                continue;
+            }
+            let (id, z) = exact(walk, pt, kind, x, y);
+            if id == NONE {
+                far = f32::INFINITY;
+                continue;
+            }
+            ids[k] = id;
+            samples.depth[k] = z;
+            push_run(covered, ids, k, pixel, line, x);
+            far = far.max(z);
         }
         if let Some(prof) = profile.as_deref_mut() {
             let b = col / coherence::BLOCK;
