@@ -27,18 +27,19 @@ pub(crate) struct ActiveEdges {
 impl ActiveEdges {
     /// Moves the table to sub-scanline `line` at height `y`.
     pub fn advance(&mut self, et: &EdgeTable, line: u32, y: f64) {
-        // Retire edges whose lower end lies at or above this line.
+        // Retire edges whose lower end lies at or above this line, and intercept
+        // the survivors with this line, in one pass.
         let mut k = 0;
+        self.xs.clear();
         for i in 0..self.ids.len() {
             let e = self.ids[i];
             if et.last[e as usize] > line {
                 self.ids[k] = e;
+                self.xs.push(et.x_at(e, y));
                 k += 1;
             }
         }
         self.ids.truncate(k);
-        self.xs.clear();
-        self.xs.extend(self.ids.iter().map(|&e| et.x_at(e, y)));
         // The survivors are nearly sorted (they only move where edges crossed):
         // insertion sort on (x, id), a total order, so the AET of a line is a pure
         // function of the line whatever the previous order was.
@@ -60,6 +61,25 @@ impl ActiveEdges {
             return;
         }
         insertion_sort(&mut self.new_ids, &mut self.new_xs);
+        if self.new_ids.len() * 8 <= self.ids.len() {
+            // A few entering edges (the usual line): each goes in at its place,
+            // found by binary search, the tail shifted by a memmove — cheaper than
+            // copying the whole table through a merge. Inserting them in order,
+            // each after the previous, gives the merge's result.
+            let mut from = 0;
+            for (&e, &x) in self.new_ids.iter().zip(&self.new_xs) {
+                let at = from
+                    + self.ids[from..]
+                        .iter()
+                        .zip(&self.xs[from..])
+                        .position(|(&a, &xa)| before(x, e, xa, a))
+                        .unwrap_or(self.ids.len() - from);
+                self.ids.insert(at, e);
+                self.xs.insert(at, x);
+                from = at + 1;
+            }
+            return;
+        }
         let (old_ids, old_xs) = (std::mem::take(&mut self.ids), std::mem::take(&mut self.xs));
         let (mut i, mut j) = (0, 0);
         let mut ids = std::mem::take(&mut self.merge_ids);
