@@ -183,10 +183,7 @@ impl SamplePattern {
         // IEEE operations per lane, so the same bits), with the stratum columns
         // stepped from group to group instead of divided out per sample.
         let mut ix = IVec4::from_array(self.lanes_ix);
-        let (step, sxv) = (
-            IVec4::splat(self.lanes_step),
-            IVec4::splat(self.sx as i32),
-        );
+        let (step, sxv) = (IVec4::splat(self.lanes_step), IVec4::splat(self.sx as i32));
         let inv = Vec4::splat(1.0 / self.sx as f32);
         let below = Vec4::splat(BELOW_ONE);
         for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {

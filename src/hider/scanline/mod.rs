@@ -439,7 +439,8 @@ fn fill_line(
             // against the segment ends.
             let kind = seg.kind;
             let last =
-                ((seg.end.min(r.x1 as f64) - r.x0 as f64).floor() as usize).clamp(col + 1, w);
+                // (Positive, so truncation is the floor, without a libm call.)
+                ((seg.end.min(r.x1 as f64) - r.x0 as f64) as usize).clamp(col + 1, w);
             samples.touch(row, col);
             samples.touch(row, last - 1);
             for c in col..last {
@@ -484,7 +485,8 @@ fn fill_line(
                 far = f32::INFINITY;
                 // Whole pixels up to the segment's end are background too.
                 let e = segs[s].end.min(r.x1 as f64) - r.x0 as f64;
-                skip_to = skip_to.max(e.floor() as usize);
+                // (e > 0: truncation is the floor.)
+                skip_to = skip_to.max(e as usize);
                 continue;
             }
             if kind & EXACT == 0 {
