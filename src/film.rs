@@ -582,6 +582,91 @@ mod tests {
         (rgba, z)
     }
 
+    /// Writes a recognisable value into every sample of pixel (`col`, `row`) of the
+    /// buffer and marks it.
+    fn write_pixel(s: &mut SampleBuffer, row: usize, col: usize, v: f32) {
+        let k = (row * s.rect.width() + col) * s.spp;
+        s.touch(row, col);
+        for i in k..k + s.spp {
+            s.color[i] = Vec3::splat(v);
+            s.alpha[i] = 1.0;
+            s.depth[i] = v;
+            s.ox[i] = 0.25;
+        }
+    }
+
+    #[test]
+    fn a_lazy_reset_clears_exactly_what_was_written_whatever_the_next_layout() {
+        let p = SamplePattern::new(4, 3);
+        let bg = Vec3::new(0.1, 0.2, 0.3);
+        let r = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 40,
+            y1: 6,
+        };
+        let mut s = SampleBuffer::new(r, &p, bg);
+        s.reset_lazy(r, &p, bg);
+        for (row, col) in [(0, 0), (0, 39), (2, 17), (5, 3), (5, 4)] {
+            write_pixel(&mut s, row, col, 2.0);
+        }
+        // A different rectangle and sample count: the buffer is reused, and every
+        // sample must come out clear.
+        let r2 = Rect {
+            x0: 5,
+            y0: 2,
+            x1: 30,
+            y1: 11,
+        };
+        let p2 = SamplePattern::new(9, 3);
+        s.reset_lazy(r2, &p2, bg);
+        assert_eq!(s.len(), r2.width() * r2.height() * 9);
+        assert!(s.color.iter().all(|c| *c == Vec3::ZERO));
+        assert!(s.alpha.iter().all(|a| *a == 0.0));
+        assert!(s.depth.iter().all(|d| *d == f32::INFINITY));
+        assert!(s.ox.iter().all(|o| o.to_bits() == u32::MAX));
+        for row in 0..r2.height() {
+            assert_eq!(s.dirty_columns(row), (r2.width(), r2.width()));
+        }
+        // A full reset marks everything written.
+        s.reset(r2, &p2, bg);
+        assert_eq!(s.dirty_columns(3), (0, r2.width()));
+    }
+
+    #[test]
+    fn the_width_1_box_skips_unwritten_columns_with_the_same_result() {
+        let p = SamplePattern::new(4, 11);
+        let bg = Vec3::new(0.5, 0.25, 0.125);
+        let tile = Rect {
+            x0: 2,
+            y0: 1,
+            x1: 26,
+            y1: 5,
+        };
+        let f = Filter::new(FilterKind::Box, 1.0);
+        let mut lazy = SampleBuffer::new(tile, &p, bg);
+        lazy.reset_lazy(tile, &p, bg);
+        for (row, col, v) in [(0, 3, 0.7), (0, 9, 0.2), (2, 0, 0.9), (3, 23, 0.4)] {
+            write_pixel(&mut lazy, row, col, v);
+        }
+        let mut full = lazy.clone();
+        full.touch_all();
+        let (a, za) = filtered(&f, &lazy, tile);
+        let (b, zb) = filtered(&f, &full, tile);
+        assert_eq!(a, b);
+        assert_eq!(za, zb);
+        // The live columns of each row are the written ones; outside them the pixels
+        // are the empty pixel.
+        assert_eq!(live_columns(&f, &lazy, tile, 1), (3, 10));
+        let (lo, hi) = live_columns(&f, &lazy, tile, 2);
+        assert_eq!(lo, hi, "row 2 has nothing written");
+        assert_eq!(a[1], empty_pixel(&lazy));
+        assert_eq!(a[1], [bg.x, bg.y, bg.z, 0.0]);
+        // Wider filters read across columns: every column is live.
+        let g = Filter::new(FilterKind::Gaussian, 2.0);
+        assert_eq!(live_columns(&g, &lazy, tile, 1), (0, tile.width()));
+    }
+
     #[test]
     fn constant_samples_filter_to_the_same_constant_exactly() {
         let p = SamplePattern::new(4, 9);

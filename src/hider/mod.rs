@@ -426,3 +426,65 @@ pub fn tiles(rect: Rect, width: u32) -> Vec<Rect> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::FilterKind;
+    use std::sync::Arc;
+
+    /// An encoder that writes each pixel's RGBA and z bits: any difference in what
+    /// the strip receives shows.
+    fn bits_encoder() -> StripEncoder {
+        StripEncoder {
+            bytes_per_pixel: 20,
+            uses_depth: true,
+            encode: Arc::new(|rgba: &[[f32; 4]], z: &[f32], out: &mut [u8]| {
+                for ((p, z), o) in rgba.iter().zip(z).zip(out.chunks_exact_mut(20)) {
+                    for (c, v) in p.iter().chain([z]).enumerate() {
+                        o[4 * c..4 * c + 4].copy_from_slice(&v.to_le_bytes());
+                    }
+                }
+            }),
+        }
+    }
+
+    #[test]
+    fn empty_runs_are_encoded_as_the_empty_pixel_repeated() {
+        let p = SamplePattern::new(4, 5);
+        let bg = Vec3::new(0.2, 0.4, 0.6);
+        let strip = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 30,
+            y1: 3,
+        };
+        let tile = Rect { x1: 20, ..strip };
+        let f = Filter::new(FilterKind::Box, 1.0);
+        let mut s = SampleBuffer::new(tile, &p, bg);
+        s.reset_lazy(tile, &p, bg);
+        for (row, col, v) in [(0, 4, 0.3), (0, 11, 0.8), (2, 19, 0.5)] {
+            s.touch(row, col);
+            let k = (row * tile.width() + col) * 4;
+            for i in k..k + 3 {
+                s.color[i] = Vec3::splat(v);
+                s.alpha[i] = 1.0;
+                s.depth[i] = 1.0 + v;
+            }
+        }
+        let enc = bits_encoder();
+        let mut out = StripPixels::new(strip, Some(enc.clone()));
+        out.commit(&f, &s, tile);
+        // The same tile filtered in full and encoded pixel by pixel.
+        let n = tile.width() * tile.height();
+        let (mut rgba, mut z) = (vec![[0.0; 4]; n], vec![0.0; n]);
+        filter_tile(&f, &s, tile, (0, 0), tile.width(), &mut rgba, &mut z);
+        for row in 0..tile.height() {
+            let mut want = vec![0u8; tile.width() * 20];
+            let px = row * tile.width()..(row + 1) * tile.width();
+            (enc.encode)(&rgba[px.clone()], &z[px], &mut want);
+            let at = row * strip.width() * 20;
+            assert_eq!(out.encoded[at..at + want.len()], want[..], "row {row}");
+        }
+    }
+}
