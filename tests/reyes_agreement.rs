@@ -3,10 +3,7 @@
 
 mod common;
 
-use glam::Vec3;
-use scanrender::geometry::mesh::TriangleMesh;
-use scanrender::scene::{HiderKind, Object, Shape};
-use scanrender::shading::{Material, Shader};
+use scanrender::scene::HiderKind;
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene, Stats};
 
@@ -57,29 +54,7 @@ fn bunny_matches_reference_and_teapot_matches_scanline() {
 pub fn walled_teapot() -> Scene {
     let mut s = Scene::load(&common::root().join("scenes/teapot-patches.toml")).unwrap();
     s.render.hider = HiderKind::Reyes;
-    s.materials.push(Material {
-        shader: Shader::Matte,
-        color: Vec3::new(0.3, 0.6, 0.3),
-        ..Material::default_named("wall")
-    });
-    let (z, x0, x1, y0, y1) = (3.5, -1.9, 1.3, 1.38, 3.93);
-    s.objects.push(Object {
-        name: "wall".into(),
-        shape: Shape::Mesh(TriangleMesh {
-            positions: vec![
-                Vec3::new(x0, y0, z),
-                Vec3::new(x1, y0, z),
-                Vec3::new(x1, y1, z),
-                Vec3::new(x0, y1, z),
-            ],
-            normals: None,
-            uvs: None,
-            indices: vec![[0, 1, 2], [0, 2, 3]],
-        }),
-        material: s.materials.len() - 1,
-        two_sided: true,
-        shading_rate: Some(16.0),
-    });
+    common::add_wall(&mut s, (3.5, -1.9, 1.3, 1.38, 3.93), Some(16.0));
     s
 }
 

@@ -5,10 +5,7 @@
 mod common;
 
 use common::*;
-use glam::Vec3;
-use scanrender::geometry::mesh::TriangleMesh;
-use scanrender::scene::{HiderKind, Object, Shape};
-use scanrender::shading::{Material, Shader};
+use scanrender::scene::HiderKind;
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene, Stats};
 use std::path::Path;
@@ -34,29 +31,7 @@ fn scene() -> Scene {
     s.image.height = 72;
     s.image.samples = 4;
     s.render.hider = HiderKind::Reyes;
-    s.materials.push(Material {
-        shader: Shader::Matte,
-        color: Vec3::new(0.3, 0.6, 0.3),
-        ..Material::default_named("wall")
-    });
-    let (z, x0, x1, y0, y1) = (-2.5, -5.0, 5.0, -2.0, 5.0);
-    s.objects.push(Object {
-        name: "wall".into(),
-        shape: Shape::Mesh(TriangleMesh {
-            positions: vec![
-                Vec3::new(x0, y0, z),
-                Vec3::new(x1, y0, z),
-                Vec3::new(x1, y1, z),
-                Vec3::new(x0, y1, z),
-            ],
-            normals: None,
-            uvs: None,
-            indices: vec![[0, 1, 2], [0, 2, 3]],
-        }),
-        material: s.materials.len() - 1,
-        two_sided: true,
-        shading_rate: None,
-    });
+    common::add_wall(&mut s, (-2.5, -5.0, 5.0, -2.0, 5.0), None);
     s
 }
 

@@ -100,3 +100,38 @@ pub fn psnr_srgb(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
         10.0 * (1.0 / mse).log10()
     }
 }
+
+/// Adds an opaque, two-sided matte wall: the rectangle [x0, x1] × [y0, y1] in the
+/// plane z, in a material of its own, with the object's own shading rate.
+pub fn add_wall(
+    s: &mut scanrender::Scene,
+    (z, x0, x1, y0, y1): (f32, f32, f32, f32, f32),
+    shading_rate: Option<f32>,
+) {
+    use glam::Vec3;
+    use scanrender::geometry::mesh::TriangleMesh;
+    use scanrender::scene::{Object, Shape};
+    use scanrender::shading::{Material, Shader};
+    s.materials.push(Material {
+        shader: Shader::Matte,
+        color: Vec3::new(0.3, 0.6, 0.3),
+        ..Material::default_named("wall")
+    });
+    s.objects.push(Object {
+        name: "wall".into(),
+        shape: Shape::Mesh(TriangleMesh {
+            positions: vec![
+                Vec3::new(x0, y0, z),
+                Vec3::new(x1, y0, z),
+                Vec3::new(x1, y1, z),
+                Vec3::new(x0, y1, z),
+            ],
+            normals: None,
+            uvs: None,
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+        }),
+        material: s.materials.len() - 1,
+        two_sided: true,
+        shading_rate,
+    });
+}
