@@ -47,7 +47,10 @@ pub trait Hider: Sync {
     /// Whether the hider finds its samples' positions itself, through
     /// `SampleBuffer::ensure_pixel_offsets`, for the pixels it actually visits (the
     /// default tile loop then leaves the other offsets uncomputed when the filter does
-    /// not read them either).
+    /// not read them either). Such a hider gets a lazily reset buffer and must mark
+    /// every pixel it writes (`ensure_pixel_offsets` does; otherwise
+    /// `SampleBuffer::touch`): unmarked pixels are taken to be empty. With the
+    /// default (false) the buffer is reset in full and every pixel counts as written.
     fn lazy_offsets(&self) -> bool {
         false
     }
