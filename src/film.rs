@@ -110,11 +110,13 @@ impl SampleBuffer {
     }
 
     /// [`reset`](Self::reset) without computing the x offsets: they are marked
-    /// missing (NaN) and filled in pixel by pixel by [`ensure_pixel_offsets`]
-    /// (Self::ensure_pixel_offsets), or all at once by [`ensure_offsets`]
-    /// (Self::ensure_offsets). For a hider that skips background pixels without
-    /// reading their samples' positions (the scan-line fill) and a filter that does
-    /// not read them either (width-1 box), most offsets are then never computed.
+    /// missing (NaN) and filled in pixel by pixel by
+    /// [`ensure_pixel_offsets`](Self::ensure_pixel_offsets), or all at once by
+    /// [`ensure_offsets`](Self::ensure_offsets). For a hider that skips background
+    /// pixels without reading their samples' positions (the scan-line fill) and a
+    /// filter that does not read them either (width-1 box), most offsets are then
+    /// never computed. Only the columns written since the last reset are cleared
+    /// (see [`touch`](Self::touch)); the rest are clear already.
     pub fn reset_lazy(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
         // Clear what the last use may have written; everything else is clear already,
         // whatever layout (rect, spp) it had, so the buffer is then clear throughout.

@@ -87,7 +87,7 @@ fn third(p: Vec3, q: Vec3, k: u32) -> Vec3 {
 /// d (t = 1), degree-elevated to a bicubic (exact: a bilinear patch is a bicubic
 /// whose control points are its values on the 4×4 grid of thirds). The boundary
 /// control points of each side depend on that side's two corners only, computed from
-/// the canonical end ([`third`]), so two primitives sharing a side — whichever way
+/// the canonical end (`third`), so two primitives sharing a side — whichever way
 /// round they hold it — get the same edge curve bit for bit, which the crack-free
 /// edge rates of [`prim`] rely on. With c = d (a triangle) the side c–d is exactly
 /// the point c.
