@@ -20,6 +20,17 @@ use crate::film::Rect;
 /// Pixels per profile block.
 pub(crate) const BLOCK: usize = 8;
 
+/// The larger of two profile depths, which are never NaN: a plain compare, where
+/// `f32::max` also handles NaN (several instructions on every block of every line).
+#[inline]
+pub(crate) fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
 /// Relative depth margin: far above the rounding of the f64 plane and of the
 /// oracle's f32 depths, so "behind by the margin" means behind at every sample.
 const MARGIN: f32 = 1e-6;
@@ -62,7 +73,7 @@ pub(crate) fn profile_from_segments(
                     f32::INFINITY
                 };
                 for p in &mut prof[c0..=c1] {
-                    *p = p.max(far);
+                    *p = fmax(*p, far);
                 }
             }
         }
@@ -87,6 +98,6 @@ pub(crate) fn hidden(pt: &PolyTable, p: u32, prof: &[f32], rect: Rect) -> bool {
         return false;
     }
     let (b0, b1) = (xl as usize / BLOCK, xr as usize / BLOCK);
-    let far = prof[b0..=b1].iter().copied().fold(0f32, f32::max);
+    let far = prof[b0..=b1].iter().copied().fold(0f32, fmax);
     pt.zmin[pi] * (1.0 - MARGIN) > far
 }

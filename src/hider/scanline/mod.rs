@@ -325,8 +325,13 @@ fn resolve(
                 pt.xr[pi] = x;
                 active.push(p);
             } else {
-                pt.xl[pi] = pt.xl[pi].min(x);
-                pt.xr[pi] = pt.xr[pi].max(x);
+                // (Intercepts are never NaN: plain compares, not f64::min/max.)
+                if x < pt.xl[pi] {
+                    pt.xl[pi] = x;
+                }
+                if x > pt.xr[pi] {
+                    pt.xr[pi] = x;
+                }
             }
         }
         // Crocker: guess from the previous line which polygons stay hidden.
@@ -463,11 +468,11 @@ fn fill_line(
                     for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
                         let z = setup.depth(x0 + f64::from(ox), y);
                         samples.depth[k] = z;
-                        far = far.max(z);
+                        far = coherence::fmax(far, z);
                     }
                     if let Some(prof) = profile.as_deref_mut() {
                         let b = c / coherence::BLOCK;
-                        prof[b] = prof[b].max(far);
+                        prof[b] = coherence::fmax(prof[b], far);
                     }
                 }
             }
@@ -495,7 +500,7 @@ fn fill_line(
                 if depth {
                     let z = pt.setup[kind as usize].depth(x, y);
                     samples.depth[k] = z;
-                    far = far.max(z);
+                    far = coherence::fmax(far, z);
                 }
                 continue;
             }
@@ -507,11 +512,11 @@ fn fill_line(
             ids[k] = id;
             samples.depth[k] = z;
             push_run(covered, ids, k, pixel, line, x);
-            far = far.max(z);
+            far = coherence::fmax(far, z);
         }
         if let Some(prof) = profile.as_deref_mut() {
             let b = col / coherence::BLOCK;
-            prof[b] = prof[b].max(far);
+            prof[b] = coherence::fmax(prof[b], far);
             if skip_to > col + 1 {
                 // The skipped pixels' blocks saw background.
                 for p in &mut prof[(col + 1) / coherence::BLOCK..=(skip_to - 1) / coherence::BLOCK]
