@@ -23,6 +23,10 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// The pixels [x0, x1) × [y0, y1).
+    pub const fn new(x0: i64, y0: i64, x1: i64, y1: i64) -> Rect {
+        Rect { x0, y0, x1, y1 }
+    }
     pub fn width(&self) -> usize {
         (self.x1 - self.x0).max(0) as usize
     }
@@ -601,12 +605,7 @@ mod tests {
     fn a_lazy_reset_clears_exactly_what_was_written_whatever_the_next_layout() {
         let p = SamplePattern::new(4, 3);
         let bg = Vec3::new(0.1, 0.2, 0.3);
-        let r = Rect {
-            x0: 0,
-            y0: 0,
-            x1: 40,
-            y1: 6,
-        };
+        let r = Rect::new(0, 0, 40, 6);
         let mut s = SampleBuffer::new(r, &p, bg);
         s.reset_lazy(r, &p, bg);
         for (row, col) in [(0, 0), (0, 39), (2, 17), (5, 3), (5, 4)] {
@@ -614,12 +613,7 @@ mod tests {
         }
         // A different rectangle and sample count: the buffer is reused, and every
         // sample must come out clear.
-        let r2 = Rect {
-            x0: 5,
-            y0: 2,
-            x1: 30,
-            y1: 11,
-        };
+        let r2 = Rect::new(5, 2, 30, 11);
         let p2 = SamplePattern::new(9, 3);
         s.reset_lazy(r2, &p2, bg);
         assert_eq!(s.len(), r2.width() * r2.height() * 9);
@@ -639,12 +633,7 @@ mod tests {
     fn the_width_1_box_skips_unwritten_columns_with_the_same_result() {
         let p = SamplePattern::new(4, 11);
         let bg = Vec3::new(0.5, 0.25, 0.125);
-        let tile = Rect {
-            x0: 2,
-            y0: 1,
-            x1: 26,
-            y1: 5,
-        };
+        let tile = Rect::new(2, 1, 26, 5);
         let f = Filter::new(FilterKind::Box, 1.0);
         let mut lazy = SampleBuffer::new(tile, &p, bg);
         lazy.reset_lazy(tile, &p, bg);
@@ -672,12 +661,7 @@ mod tests {
     #[test]
     fn constant_samples_filter_to_the_same_constant_exactly() {
         let p = SamplePattern::new(4, 9);
-        let tile = Rect {
-            x0: 3,
-            y0: 5,
-            x1: 9,
-            y1: 8,
-        };
+        let tile = Rect::new(3, 5, 9, 8);
         for kind in [FilterKind::Box, FilterKind::Gaussian, FilterKind::Mitchell] {
             let f = Filter::new(kind, 3.0);
             let mut s = SampleBuffer::new(tile.grow(f.margin()), &p, Vec3::ONE);
@@ -692,12 +676,7 @@ mod tests {
     #[test]
     fn empty_samples_filter_to_the_background_exactly() {
         let p = SamplePattern::new(4, 2);
-        let tile = Rect {
-            x0: 0,
-            y0: 0,
-            x1: 5,
-            y1: 3,
-        };
+        let tile = Rect::new(0, 0, 5, 3);
         let bg = Vec3::new(0.3, 0.7, 0.1);
         for kind in [FilterKind::Box, FilterKind::Gaussian, FilterKind::Mitchell] {
             for width in [1.0, 2.0, 3.5] {
@@ -715,12 +694,7 @@ mod tests {
     #[test]
     fn box_width_one_averages_the_pixels_own_samples() {
         let p = SamplePattern::new(4, 1);
-        let tile = Rect {
-            x0: 0,
-            y0: 0,
-            x1: 2,
-            y1: 1,
-        };
+        let tile = Rect::new(0, 0, 2, 1);
         let f = Filter::new(FilterKind::Box, 1.0);
         let mut s = SampleBuffer::new(tile, &p, Vec3::ZERO);
         s.color[0] = Vec3::splat(1.0); // one of the four samples of pixel 0
@@ -732,12 +706,7 @@ mod tests {
     #[test]
     fn separable_passes_equal_the_direct_weighted_mean() {
         let p = SamplePattern::new(6, 4);
-        let tile = Rect {
-            x0: -2,
-            y0: 3,
-            x1: 5,
-            y1: 7,
-        };
+        let tile = Rect::new(-2, 3, 5, 7);
         for kind in [
             FilterKind::Gaussian,
             FilterKind::CatmullRom,

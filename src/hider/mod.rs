@@ -21,7 +21,7 @@ use crate::sampler::SamplePattern;
 use crate::scene::Scene;
 use crate::screen::{PrimTable, ScreenTri, WorldTriangles};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
-use crate::sink::StripEncoder;
+use crate::sink::{repeat_head, StripEncoder};
 use crate::stats::Stats;
 
 /// Everything read-only a hider needs during a render.
@@ -211,24 +211,14 @@ impl StripPixels {
                 &self.z[r * tw + lo..r * tw + hi],
                 &mut out[lo * bpp..hi * bpp],
             );
-            repeat(&mut out[..lo * bpp], &empty);
-            repeat(&mut out[hi * bpp..], &empty);
+            let (left, rest) = out.split_at_mut(lo * bpp);
+            for run in [left, &mut rest[(hi - lo) * bpp..]] {
+                if !run.is_empty() {
+                    run[..bpp].copy_from_slice(&empty);
+                    repeat_head(run, bpp);
+                }
+            }
         }
-    }
-}
-
-/// Fills `dst` with copies of `pattern` (its length a multiple of the pattern's),
-/// doubling the filled part with each copy.
-fn repeat(dst: &mut [u8], pattern: &[u8]) {
-    if dst.is_empty() {
-        return;
-    }
-    dst[..pattern.len()].copy_from_slice(pattern);
-    let mut filled = pattern.len();
-    while filled < dst.len() {
-        let m = filled.min(dst.len() - filled);
-        dst.copy_within(0..m, filled);
-        filled += m;
     }
 }
 
@@ -456,12 +446,7 @@ mod tests {
     fn empty_runs_are_encoded_as_the_empty_pixel_repeated() {
         let p = SamplePattern::new(4, 5);
         let bg = Vec3::new(0.2, 0.4, 0.6);
-        let strip = Rect {
-            x0: 0,
-            y0: 0,
-            x1: 30,
-            y1: 3,
-        };
+        let strip = Rect::new(0, 0, 30, 3);
         let tile = Rect { x1: 20, ..strip };
         let f = Filter::new(FilterKind::Box, 1.0);
         let mut s = SampleBuffer::new(tile, &p, bg);

@@ -97,6 +97,17 @@ impl Sink for MemorySink {
     }
 }
 
+/// Fills `dst` (a whole number of `n`-byte pixels) with copies of its first `n`
+/// bytes, doubling the filled part with each copy: a run of equal encoded pixels.
+pub(crate) fn repeat_head(dst: &mut [u8], n: usize) {
+    let mut filled = n;
+    while filled < dst.len() {
+        let m = filled.min(dst.len() - filled);
+        dst.copy_within(0..m, filled);
+        filled += m;
+    }
+}
+
 /// Output file discipline: everything is written to `NAME.partial` beside the final
 /// name and renamed only when complete, so a failed or interrupted render never
 /// leaves a truncated file under the output name. Dropping without [`commit`] removes

@@ -188,13 +188,7 @@ fn encode_as<const C: usize, const B: usize>(
         while j < n && rgba[j].map(f32::to_bits) == bits {
             j += 1;
         }
-        let run = &mut out[i * size..j * size];
-        let mut filled = size;
-        while filled < run.len() {
-            let m = filled.min(run.len() - filled);
-            run.copy_within(0..m, filled);
-            filled += m;
-        }
+        super::repeat_head(&mut out[i * size..j * size], size);
         i = j;
     }
 }
