@@ -57,7 +57,7 @@ struct RenderArgs {
     /// Override [image] seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Worker threads (0 = one per core).
+    /// Threads (0 = one per core; 1 = everything on one thread, no pool).
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Override [render] strip_height (rows per strip).

@@ -8,7 +8,10 @@
 //! ```
 //!
 //! Strips are rendered in parallel on a rayon pool but handed to the sink strictly
-//! top to bottom. At most `threads + 1` strips are in flight, so memory is bounded by
+//! top to bottom by the calling thread. With one thread there is no pool: each strip
+//! is rendered and written in turn on the calling thread, so a one-thread run really
+//! uses one core (the writer's compression is not done on the side). At most
+//! `threads + 1` strips are in flight, so memory is bounded by
 //! the strip size, never by the image size. Every pixel is a pure function of the
 //! scene, so the output is bit-identical for any thread count, strip height or tile
 //! size.
@@ -33,7 +36,9 @@ use crate::stats::Stats;
 /// How to run a render (everything that does not change the picture, plus the crop).
 #[derive(Clone, Debug, Default)]
 pub struct RenderOptions {
-    /// Worker threads; 0 = one per core.
+    /// Worker threads; 0 = one per core. With 1, the whole render (strips and the
+    /// sink's writing) runs on the calling thread; with more, the workers render
+    /// while the calling thread writes.
     pub threads: usize,
     /// Render only this window of the image (half-open pixel rectangle, like
     /// RenderMan's CropWindow in pixels). Its pixels equal the same window of the
@@ -145,12 +150,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     } else {
         opts.threads
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("scanrender-{i}"))
-        .build()
-        .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?;
-
     let strip_h = i64::from(scene.render.strip_height.max(1));
     let strips: Vec<Rect> = (window.y0..window.y1)
         .step_by(strip_h as usize)
@@ -185,53 +184,72 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         )
     };
 
-    // One strip per worker plus one ready for the sink keeps every core busy.
-    let in_flight = threads + 1;
-    let result: Result<()> = pool.in_place_scope(|scope| {
-        let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
-        let job = &job;
-        let mut next_spawn = 0;
-        let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
-            let tx = tx.clone();
-            let rect = strips[k];
-            // The strip's pixel storage is allocated here, on the thread that also
-            // frees it (the sink drops written strips). Allocated on a worker, the
-            // strip-sized blocks were freed back into that worker's malloc arena
-            // and stranded there between uses: at 16384 px wide the teapot's peak
-            // RSS grew by ≈ 1.3 MB over a 2000-row crop.
+    if threads == 1 {
+        // One thread means one: each strip is rendered and then written on the
+        // calling thread, with no pool and no writer running beside it.
+        for (k, &rect) in strips.iter().enumerate() {
+            let (active, active_patches) = activate(k);
             let out = StripPixels::new(rect, job.encoder.cloned());
-            scope.spawn(move |_| {
-                let (strip, st) = job.run(out, &active, &active_patches);
-                // The receiver only goes away on an error; nothing to do then.
-                let _ = tx.send((k, strip, st));
-            });
-        };
-        while next_spawn < strips.len().min(in_flight) {
-            spawn(next_spawn, activate(next_spawn));
-            next_spawn += 1;
-        }
-        let mut pending = BTreeMap::new();
-        let mut next_write = 0;
-        while next_write < strips.len() {
-            let (k, strip, st) = rx
-                .recv()
-                .map_err(|_| Error::Render("a strip worker died".into()))?;
+            let (strip, st) = job.run(out, &active, &active_patches);
             stats.merge(&st);
-            pending.insert(k, strip);
-            while let Some(strip) = pending.remove(&next_write) {
-                let tw = Instant::now();
-                sink.write_strip(strip)?;
-                stats.t_write += tw.elapsed();
-                next_write += 1;
-                if next_spawn < strips.len() {
-                    spawn(next_spawn, activate(next_spawn));
-                    next_spawn += 1;
+            let tw = Instant::now();
+            sink.write_strip(strip)?;
+            stats.t_write += tw.elapsed();
+        }
+    } else {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("scanrender-{i}"))
+            .build()
+            .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?;
+        // One strip per worker plus one ready for the sink keeps every core busy. The
+        // calling thread writes strips while the workers render.
+        let in_flight = threads + 1;
+        pool.in_place_scope(|scope| {
+            let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
+            let job = &job;
+            let mut next_spawn = 0;
+            let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
+                let tx = tx.clone();
+                let rect = strips[k];
+                // The strip's pixel storage is allocated here, on the thread that also
+                // frees it (the sink drops written strips). Allocated on a worker, the
+                // strip-sized blocks were freed back into that worker's malloc arena
+                // and stranded there between uses: at 16384 px wide the teapot's peak
+                // RSS grew by ≈ 1.3 MB over a 2000-row crop.
+                let out = StripPixels::new(rect, job.encoder.cloned());
+                scope.spawn(move |_| {
+                    let (strip, st) = job.run(out, &active, &active_patches);
+                    // The receiver only goes away on an error; nothing to do then.
+                    let _ = tx.send((k, strip, st));
+                });
+            };
+            while next_spawn < strips.len().min(in_flight) {
+                spawn(next_spawn, activate(next_spawn));
+                next_spawn += 1;
+            }
+            let mut pending = BTreeMap::new();
+            let mut next_write = 0;
+            while next_write < strips.len() {
+                let (k, strip, st) = rx
+                    .recv()
+                    .map_err(|_| Error::Render("a strip worker died".into()))?;
+                stats.merge(&st);
+                pending.insert(k, strip);
+                while let Some(strip) = pending.remove(&next_write) {
+                    let tw = Instant::now();
+                    sink.write_strip(strip)?;
+                    stats.t_write += tw.elapsed();
+                    next_write += 1;
+                    if next_spawn < strips.len() {
+                        spawn(next_spawn, activate(next_spawn));
+                        next_spawn += 1;
+                    }
                 }
             }
-        }
-        Ok(())
-    });
-    result?;
+            Ok(())
+        })?;
+    }
     let tw = Instant::now();
     sink.finish()?;
     stats.t_write += tw.elapsed();
