@@ -162,14 +162,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         .collect();
     let region = window.grow(filter.margin());
     // The table stays in scene order; strips meet its triangles in y order.
-    let tri_order = table.y_order();
-    let tri_bounds = tri_order
-        .iter()
-        .map(|&i| {
-            let (x0, y0, x1, y1) = table.tris[i as usize].bound();
-            [x0, y0, x1, y1]
-        })
-        .collect();
+    let (tri_order, tri_bounds) = table.y_order();
     let mut tri_activator = Activator::new(tri_bounds, Some(tri_order), region, filter.margin());
     let patch_bounds = patches
         .patches

@@ -143,16 +143,41 @@ impl PrimTable {
     }
 
     /// Indices of the triangles in the order [`sort`](Self::sort) would put them:
-    /// by y-min, ties by key (unique, so the order is total).
-    pub fn y_order(&self) -> Vec<u32> {
-        let mut order: Vec<(i64, u64, u32)> = self
+    /// by y-min, ties by key (unique, so the order is total). Returned with each
+    /// one's raster bound (x0, y0, x1, y1), in the same order.
+    pub fn y_order(&self) -> (Vec<u32>, Vec<[f64; 4]>) {
+        // One sequential pass over the large records; the sort and the gather
+        // below then touch only this compact copy (gathering bounds from the
+        // records in y order was a cache miss per triangle).
+        let mut keys_ascend = true;
+        let mut last_key = 0;
+        let bounds: Vec<[f64; 4]> = self
             .tris
             .iter()
-            .enumerate()
-            .map(|(i, t)| (y_order_key(t.bound().1), t.key, i as u32))
+            .map(|t| {
+                keys_ascend &= t.key >= last_key;
+                last_key = t.key;
+                let (x0, y0, x1, y1) = t.bound();
+                [x0, y0, x1, y1]
+            })
             .collect();
-        order.sort_unstable();
-        order.into_iter().map(|(_, _, i)| i).collect()
+        let order: Vec<u32> = if keys_ascend {
+            // Keys in table order (as `project` leaves them): the index breaks
+            // ties exactly as the key would, and the sort moves 16-byte items.
+            let mut o: Vec<(i64, u32)> = (bounds.iter().enumerate())
+                .map(|(i, b)| (y_order_key(b[1]), i as u32))
+                .collect();
+            o.sort_unstable();
+            o.into_iter().map(|(_, i)| i).collect()
+        } else {
+            let mut o: Vec<(i64, u64, u32)> = (bounds.iter().zip(&self.tris).enumerate())
+                .map(|(i, (b, t))| (y_order_key(b[1]), t.key, i as u32))
+                .collect();
+            o.sort_unstable();
+            o.into_iter().map(|(_, _, i)| i).collect()
+        };
+        let sorted = order.iter().map(|&i| bounds[i as usize]).collect();
+        (order, sorted)
     }
 
     /// Sorts by y-min, ties by key. Keys are unique, so the order is total and an
@@ -472,6 +497,50 @@ mod tests {
             let b = b.map(f64::from);
             let q = poly[0].0 * b[0] + poly[1].0 * b[1] + poly[2].0 * b[2];
             assert!((q - *p).length() < 1e-5);
+        }
+    }
+
+    /// A table of flat triangles with the given y-mins and keys.
+    fn table_of(rows: &[(f64, u64)]) -> PrimTable {
+        let tris = rows
+            .iter()
+            .map(|&(y, key)| ScreenTri {
+                x: [0.0, 1.0, 0.5],
+                y: [y + 1.0, y, y + 2.0],
+                z: [1.0; 3],
+                bary: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                object: 0,
+                tri: 0,
+                key,
+            })
+            .collect();
+        PrimTable {
+            tris,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn y_order_is_the_sorted_order_with_its_bounds() {
+        // Ties in y-min, -0 against +0, and keys both ascending (as `project`
+        // leaves them) and not.
+        let ys = [3.0, -0.0, 0.0, 3.0, -5.5, 3.0, 0.0, 1e9, -1e-300];
+        for keys in [
+            (0..ys.len() as u64).collect::<Vec<_>>(),
+            vec![7, 3, 9, 1, 4, 0, 8, 2, 6],
+        ] {
+            let rows: Vec<(f64, u64)> = ys.iter().copied().zip(keys).collect();
+            let table = table_of(&rows);
+            let (order, bounds) = table.y_order();
+            let mut sorted = table.clone();
+            sorted.sort();
+            let by_order: Vec<u64> = order.iter().map(|&i| table.tris[i as usize].key).collect();
+            let by_sort: Vec<u64> = sorted.tris.iter().map(|t| t.key).collect();
+            assert_eq!(by_order, by_sort);
+            for (&i, b) in order.iter().zip(&bounds) {
+                let (x0, y0, x1, y1) = table.tris[i as usize].bound();
+                assert_eq!(*b, [x0, y0, x1, y1]);
+            }
         }
     }
 }

@@ -14,14 +14,15 @@ use crate::error::{Error, Result};
 use crate::geometry::mesh::TriangleMesh;
 use crate::shading::{Material, Shader};
 
-/// A `BufRead` that counts the newlines handed to its consumer.
-struct LineCounter<R> {
+/// A `BufRead` that counts the bytes handed to its consumer, so that an error can
+/// be placed on its line afterwards (counting newlines as they pass cost ~5 % of
+/// the parse).
+struct ByteCounter<R> {
     inner: R,
-    newlines: usize,
-    mid_line: bool,
+    consumed: usize,
 }
 
-impl<R: BufRead> Read for LineCounter<R> {
+impl<R: BufRead> Read for ByteCounter<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = {
             let avail = self.fill_buf()?;
@@ -34,28 +35,26 @@ impl<R: BufRead> Read for LineCounter<R> {
     }
 }
 
-impl<R: BufRead> BufRead for LineCounter<R> {
+impl<R: BufRead> BufRead for ByteCounter<R> {
     fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
         self.inner.fill_buf()
     }
 
     fn consume(&mut self, amt: usize) {
-        if let Ok(buf) = self.inner.fill_buf() {
-            let taken = &buf[..amt.min(buf.len())];
-            self.newlines += taken.iter().filter(|&&b| b == b'\n').count();
-            if let Some(&last) = taken.last() {
-                self.mid_line = last != b'\n';
-            }
-        }
+        self.consumed += amt;
         self.inner.consume(amt);
     }
 }
 
-impl<R> LineCounter<R> {
-    /// The line being (or last) read when tobj stopped, 1-based.
-    fn current_line(&self) -> usize {
-        self.newlines + usize::from(self.mid_line).max(usize::from(self.newlines == 0))
-    }
+/// The 1-based line of `path` being (or last) read after `consumed` bytes.
+fn line_after(path: &Path, consumed: usize) -> usize {
+    let Ok(text) = std::fs::read(path) else {
+        return 1;
+    };
+    let taken = &text[..consumed.min(text.len())];
+    let newlines = taken.iter().filter(|&&b| b == b'\n').count();
+    let mid_line = taken.last().is_some_and(|&b| b != b'\n');
+    newlines + usize::from(mid_line).max(usize::from(newlines == 0))
 }
 
 /// Loads an OBJ file as one triangle mesh per material used (triangulated, with a
@@ -63,10 +62,9 @@ impl<R> LineCounter<R> {
 /// Materials come from the OBJ's MTL files when it has any.
 pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = LineCounter {
+    let mut reader = ByteCounter {
         inner: BufReader::new(file),
-        newlines: 0,
-        mid_line: false,
+        consumed: 0,
     };
     let opts = tobj::LoadOptions {
         triangulate: true,
@@ -82,9 +80,9 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
                 tobj::LoadError::FaceVertexOutOfBounds
                 | tobj::LoadError::FaceTexCoordOutOfBounds
                 | tobj::LoadError::FaceNormalOutOfBounds => {
-                    find_bad_index(path).unwrap_or(reader.current_line())
+                    find_bad_index(path).unwrap_or_else(|| line_after(path, reader.consumed))
                 }
-                _ => reader.current_line(),
+                _ => line_after(path, reader.consumed),
             };
             return Err(Error::input(path, line, format!("malformed OBJ: {e}")));
         }
