@@ -64,7 +64,8 @@ pub struct TriSetup {
     /// is the barycentric coordinate of vertex k+2.
     pub edges: [Edge; 3],
     inv_area: f64,
-    inv_z: [f64; 3],
+    /// 1/z at the three vertices.
+    pub inv_z: [f64; 3],
 }
 
 impl TriSetup {

@@ -162,7 +162,13 @@ fn malformed_obj_file() {
     let s = square_scene("[[object]]\ntype = \"mesh\"\nfile = \"bad.obj\"\n");
     let obj = "# a triangle\nv 0 0 0\nv 1 0 0\nv 0 x 0\nf 1 2 3\n";
     fails(&s, &[("bad.obj", obj)], "bad.obj", 4, "malformed OBJ");
-    fails(&s, &[("bad.obj", "v 0 x 0\nf 1 2 3\n")], "bad.obj", 1, "malformed OBJ");
+    fails(
+        &s,
+        &[("bad.obj", "v 0 x 0\nf 1 2 3\n")],
+        "bad.obj",
+        1,
+        "malformed OBJ",
+    );
     let obj = "v 0 0 0\nv 1 0 0\n\n\nv 0 1 x";
     fails(&s, &[("bad.obj", obj)], "bad.obj", 5, "malformed OBJ");
     let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n";

@@ -86,18 +86,23 @@ pub(crate) fn profile_from_segments(
 
 /// Is polygon `p` (its extent on this line in `pt.xl/xr`) provably behind the
 /// profile `prof` everywhere it could cover a sample?
+///
+/// Asked for every active polygon on every line (twice for the invisible ones), so
+/// it is kept lean: intercepts are never NaN (plain compares), and the first block
+/// the polygon is not behind ends the test.
+#[inline]
 pub(crate) fn hidden(pt: &PolyTable, p: u32, prof: &[f32], rect: Rect) -> bool {
     let pi = p as usize;
-    let slack = 1e-6 * (1.0 + pt.xl[pi].abs().max(pt.xr[pi].abs()));
-    let (xl, xr) = (
-        pt.xl[pi] - slack - rect.x0 as f64,
-        pt.xr[pi] + slack - rect.x0 as f64,
-    );
+    let (l, r) = (pt.xl[pi], pt.xr[pi]);
+    let (al, ar) = (l.abs(), r.abs());
+    let slack = 1e-6 * (1.0 + if al > ar { al } else { ar });
+    let (xl, xr) = (l - slack - rect.x0 as f64, r + slack - rect.x0 as f64);
     if xl < 0.0 || xr >= rect.width() as f64 {
         // Part of the extent lies outside the tile, where nothing is known.
         return false;
     }
     let (b0, b1) = (xl as usize / BLOCK, xr as usize / BLOCK);
-    let far = prof[b0..=b1].iter().copied().fold(0f32, fmax);
-    pt.zmin[pi] * (1.0 - MARGIN) > far
+    // Depths are positive; the test is "nearest depth behind every block's farthest".
+    let near = pt.zmin[pi] * (1.0 - MARGIN);
+    near > 0.0 && prof[b0..=b1].iter().all(|&far| near > far)
 }

@@ -20,7 +20,7 @@ use glam::{Vec2, Vec3};
 
 use super::span::NONE;
 use super::tables::PolyTable;
-use crate::hider::{raw_point, runs, surface_point, HiderContext};
+use crate::hider::{runs, surface_point, HiderContext, SourceVertices};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
 use crate::stats::Stats;
 
@@ -89,7 +89,8 @@ struct SurfacePlanes {
 impl SurfacePlanes {
     fn new(ctx: &HiderContext, prim: u32) -> Self {
         let tri = &ctx.table.tris[prim as usize];
-        let pts = tri.bary.map(|w| raw_point(ctx, tri, w));
+        let src = SourceVertices::of(ctx, tri);
+        let pts = tri.bary.map(|w| src.at(w));
         let q = tri.z.map(|z| 1.0 / f64::from(z));
         let v = std::array::from_fn(|k| {
             let (p, n) = (pts[k].p, pts[k].n.unwrap_or(Vec3::ZERO));
@@ -111,9 +112,10 @@ impl SurfacePlanes {
         }
     }
 
-    /// Position, viewer-facing unit normal and texture coordinates at (x, y); the
-    /// texture coordinates are zero unless `uv`.
-    #[inline]
+    /// Position, viewer-facing normal *before normalisation* (zero where the mesh
+    /// has none) and texture coordinates at (x, y); the texture coordinates are zero
+    /// unless `uv`. [`unit_normals`] finishes the normals of a whole batch.
+    #[inline(always)]
     fn eval(&self, x: f64, y: f64, uv: bool) -> (Vec3, Vec3, Vec2) {
         let (ex, ey) = (x - self.x0, y - self.y0);
         let z = 1.0 / self.q.eval(ex, ey)[0];
@@ -124,14 +126,29 @@ impl SurfacePlanes {
             [0.0; 2]
         };
         let p = Vec3::new(a[0], a[1], a[2]);
-        let mut n = self.ng;
-        if self.has_normals {
-            let m = Vec3::new(a[3], a[4], a[5]).normalize_or_zero();
-            if m != Vec3::ZERO {
-                n = if self.flip { -m } else { m };
-            }
-        }
+        let n = if !self.has_normals {
+            Vec3::ZERO
+        } else if self.flip {
+            -Vec3::new(a[3], a[4], a[5])
+        } else {
+            Vec3::new(a[3], a[4], a[5])
+        };
         (p, n, Vec2::from_array(t))
+    }
+}
+
+/// Normalises the interpolated normals `n` of `hits` in place; a zero or degenerate
+/// one (or none: the mesh has no normals) becomes its polygon's geometric normal.
+/// A pass of its own, apart from the plane evaluation, so that the square roots and
+/// divisions of successive points overlap instead of each ending a long chain.
+fn unit_normals(n: &mut [Vec3], hits: &[PolyHit], slot: &[u32], planes: &[SurfacePlanes]) {
+    for (n, h) in n.iter_mut().zip(hits) {
+        let m = n.normalize_or_zero();
+        *n = if m != Vec3::ZERO {
+            m
+        } else {
+            planes[slot[h.poly as usize] as usize].ng
+        };
     }
 }
 
@@ -203,16 +220,22 @@ pub(crate) fn shade_visible(
             continue;
         }
         let uses_uv = material.shader.reads_uv();
-        for h in group {
+        // Sized once and written in place: three checked pushes per point were a
+        // visible share of the loop.
+        batch.p.resize(group.len(), Vec3::ZERO);
+        batch.n.resize(group.len(), Vec3::ZERO);
+        batch.uv.resize(group.len(), Vec2::ZERO);
+        let dst = batch.p.iter_mut().zip(&mut batch.n).zip(&mut batch.uv);
+        for (h, ((bp, bn), buv)) in group.iter().zip(dst) {
             let p = h.poly as usize;
             if slot[p] == NONE {
                 slot[p] = planes.len() as u32;
                 planes.push(SurfacePlanes::new(ctx, pt.prim[p]));
             }
             let (x, y) = (h.x, lines[h.line as usize]);
-            let (p, n, uv) = planes[slot[p] as usize].eval(x, y, uses_uv);
-            batch.push(p, n, uv);
+            (*bp, *bn, *buv) = planes[slot[p] as usize].eval(x, y, uses_uv);
         }
+        unit_normals(&mut batch.n, group, slot, planes);
         out.clear();
         out.resize(batch.len(), Vec3::ZERO);
         shade(&sctx, material, batch, out);

@@ -101,7 +101,8 @@ impl PolyTable {
     pub fn push(&mut self, prim: u32, t: &ScreenTri) -> Option<u32> {
         let setup = TriSetup::new(&t.x, &t.y, &t.z)?;
         let (x, y) = (t.x, t.y);
-        let w = t.z.map(|z| 1.0 / f64::from(z));
+        // 1/z at the vertices: the set-up has them already (same expression).
+        let w = setup.inv_z;
         let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
         let a = ((w[1] - w[0]) * (y[2] - y[0]) - (w[2] - w[0]) * (y[1] - y[0])) / area2;
         let b = ((x[1] - x[0]) * (w[2] - w[0]) - (x[2] - x[0]) * (w[1] - w[0])) / area2;
