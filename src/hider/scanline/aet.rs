@@ -25,6 +25,13 @@ pub(crate) struct ActiveEdges {
 }
 
 impl ActiveEdges {
+    /// Empties the table for a new tile (keeping its storage).
+    pub fn reset(&mut self) {
+        self.ids.clear();
+        self.xs.clear();
+        self.next = 0;
+    }
+
     /// Moves the table to sub-scanline `line` at height `y`.
     pub fn advance(&mut self, et: &EdgeTable, line: u32, y: f64) {
         // Retire edges whose lower end lies at or above this line, and intercept

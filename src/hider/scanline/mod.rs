@@ -250,6 +250,13 @@ struct Scratch {
     /// (source, first destination, count) samples of per-pixel colour reuse.
     copies: Vec<(u32, u32, u32)>,
     shade: shade::ShadeScratch,
+    /// The AET, the span walk and the per-line lists, kept for their capacity:
+    /// growing them afresh on every tile was a visible share of the tile's time.
+    aet: ActiveEdges,
+    walk: SpanWalk,
+    active: Vec<u32>,
+    prev: Vec<f32>,
+    cur: Vec<f32>,
 }
 
 /// Visibility for one tile, into `sc`: per sample the polygon index (into `sc.pt`)
@@ -279,6 +286,11 @@ fn resolve(
         covered,
         frags,
         lines,
+        aet,
+        walk,
+        active,
+        prev,
+        cur,
         ..
     } = sc;
     lines.clear();
@@ -305,10 +317,10 @@ fn resolve(
     ids.resize(samples.len(), NONE);
     covered.clear();
     frags.clear();
-    let mut aet = ActiveEdges::default();
-    let mut walk = SpanWalk::default();
-    let mut active: Vec<u32> = Vec::new();
-    let (mut prev, mut cur) = (Vec::new(), Vec::new());
+    aet.reset();
+    walk.reset();
+    prev.clear();
+    cur.clear();
     for (l, &y) in lines.iter().enumerate() {
         let line = l as u32;
         let (row, iy) = (l / sy, l % sy);
@@ -336,13 +348,13 @@ fn resolve(
         }
         // Crocker: guess from the previous line which polygons stay hidden.
         let guess = coh.invisibility && l > 0;
-        for &p in &active {
-            pt.invisible[p as usize] = guess && coherence::hidden(pt, p, &prev, r);
+        for &p in active.iter() {
+            pt.invisible[p as usize] = guess && coherence::hidden(pt, p, prev, r);
         }
         loop {
             walk.walk(pt, et, &aet.ids, &aet.xs, line, y, coh.depth, stats);
             let (line_start, frag_start) = (covered.len(), frags.len());
-            let prof = coh.invisibility.then_some(&mut cur);
+            let prof = coh.invisibility.then_some(&mut *cur);
             if exact {
                 if let Some(prof) = prof {
                     prof.clear();
@@ -362,9 +374,9 @@ fn resolve(
             // Verify the guess on the line actually computed; promote the polygons
             // that could be visible after all and redo the line.
             let mut redo = false;
-            for &p in &active {
+            for &p in active.iter() {
                 let pi = p as usize;
-                if pt.invisible[pi] && !coherence::hidden(pt, p, &cur, r) {
+                if pt.invisible[pi] && !coherence::hidden(pt, p, cur, r) {
                     pt.invisible[pi] = false;
                     redo = true;
                 }
@@ -384,7 +396,7 @@ fn resolve(
         if coh.invisibility {
             stats.invisible_polygon_lines +=
                 active.iter().filter(|&&p| pt.invisible[p as usize]).count() as u64;
-            std::mem::swap(&mut prev, &mut cur);
+            std::mem::swap(prev, cur);
         }
     }
 }

@@ -61,6 +61,17 @@ pub(crate) struct SpanWalk {
 }
 
 impl SpanWalk {
+    /// Forgets the last tile (keeping storage). Its in-set referred to that tile's
+    /// polygon table, so it must not be unflagged in the next one.
+    pub fn reset(&mut self) {
+        self.inset.clear();
+        self.segs.clear();
+        self.cands.clear();
+        self.windows.clear();
+        self.pending = None;
+        self.window_id = 0;
+    }
+
     /// Walks the sub-scanline `line` at height `y`, whose sorted active edges are
     /// `ids`/`xs`. `depth_coherence` enables reuse of the previous line's spans.
     #[allow(clippy::too_many_arguments)]
