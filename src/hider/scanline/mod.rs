@@ -361,11 +361,11 @@ fn resolve(
                     prof.resize(w.div_ceil(coherence::BLOCK), 0.0);
                     coherence::profile_from_segments(pt, &walk.segs, r, y, true, prof);
                 }
-                coverage::fill_line(&walk, r, spp, line_base, line, frags);
+                coverage::fill_line(walk, r, spp, line_base, line, frags);
             } else {
                 let py = r.y0 + row as i64;
                 fill_line(
-                    &walk, pt, samples, ids, covered, prof, need_depth, line_base, line, py, y,
+                    walk, pt, samples, ids, covered, prof, need_depth, line_base, line, py, y,
                 );
             }
             if !coh.invisibility {
