@@ -389,42 +389,20 @@ pub(crate) struct RawPoint {
 
 #[inline]
 pub(crate) fn raw_point(ctx: &HiderContext, tri: &ScreenTri, w: [f32; 3]) -> RawPoint {
-    SourceVertices::of(ctx, tri).at(w)
-}
-
-/// The three source-mesh vertices of a screen triangle, fetched once for callers
-/// that interpolate at several points (three indirect loads per attribute each).
-pub(crate) struct SourceVertices {
-    p: [Vec3; 3],
-    n: Option<[Vec3; 3]>,
-    uv: Option<[Vec2; 3]>,
-}
-
-impl SourceVertices {
-    #[inline]
-    pub(crate) fn of(ctx: &HiderContext, tri: &ScreenTri) -> Self {
-        let mesh = &ctx.world.meshes[tri.object as usize];
-        let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
-        SourceVertices {
-            p: idx.map(|i| mesh.positions[i]),
-            n: mesh.normals.as_ref().map(|ns| idx.map(|i| ns[i])),
-            uv: mesh.uvs.as_ref().map(|uv| idx.map(|i| uv[i])),
-        }
-    }
-
-    /// The surface point with barycentric coordinates `w` in the source triangle.
-    #[inline]
-    pub(crate) fn at(&self, w: [f32; 3]) -> RawPoint {
-        let pv = &self.p;
-        let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
-        let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
-        let n = self.n.map(|n| n[0] * w[0] + n[1] * w[1] + n[2] * w[2]);
-        let uv = match self.uv {
-            Some(uv) => uv[0] * w[0] + uv[1] * w[1] + uv[2] * w[2],
-            None => Vec2::new(w[1], w[2]),
-        };
-        RawPoint { p, n, ng, uv }
-    }
+    let mesh = &ctx.world.meshes[tri.object as usize];
+    let idx = mesh.indices[tri.tri as usize].map(|i| i as usize);
+    let pv = idx.map(|i| mesh.positions[i]);
+    let p = pv[0] * w[0] + pv[1] * w[1] + pv[2] * w[2];
+    let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
+    let n = mesh
+        .normals
+        .as_ref()
+        .map(|ns| ns[idx[0]] * w[0] + ns[idx[1]] * w[1] + ns[idx[2]] * w[2]);
+    let uv = match &mesh.uvs {
+        Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
+        None => Vec2::new(w[1], w[2]),
+    };
+    RawPoint { p, n, ng, uv }
 }
 
 /// Tiles of `width` columns covering the strip `rect` (the last one clipped); each

@@ -20,7 +20,7 @@ use glam::{Vec2, Vec3};
 
 use super::span::NONE;
 use super::tables::PolyTable;
-use crate::hider::{runs, surface_point, HiderContext, SourceVertices};
+use crate::hider::{raw_point, runs, surface_point, HiderContext};
 use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
 use crate::stats::Stats;
 
@@ -89,8 +89,7 @@ struct SurfacePlanes {
 impl SurfacePlanes {
     fn new(ctx: &HiderContext, prim: u32) -> Self {
         let tri = &ctx.table.tris[prim as usize];
-        let src = SourceVertices::of(ctx, tri);
-        let pts = tri.bary.map(|w| src.at(w));
+        let pts = tri.bary.map(|w| raw_point(ctx, tri, w));
         let q = tri.z.map(|z| 1.0 / f64::from(z));
         let v = std::array::from_fn(|k| {
             let (p, n) = (pts[k].p, pts[k].n.unwrap_or(Vec3::ZERO));
