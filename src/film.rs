@@ -117,10 +117,11 @@ impl SampleBuffer {
     /// missing (NaN) and filled in pixel by pixel by
     /// [`ensure_pixel_offsets`](Self::ensure_pixel_offsets), or all at once by
     /// [`ensure_offsets`](Self::ensure_offsets). For a hider that skips background
-    /// pixels without reading their samples' positions (the scan-line fill) and a
-    /// filter that does not read them either (width-1 box), most offsets are then
-    /// never computed. Only the columns written since the last reset are cleared
-    /// (see [`touch`](Self::touch)); the rest are clear already.
+    /// pixels without reading their samples' positions (the scan-line fill), most
+    /// offsets are then never computed: the filter visits only pixels within its
+    /// margin of written ones (see [`live_columns`]) and computes the few unvisited
+    /// ones' offsets itself. Only the columns written since the last reset are
+    /// cleared (see [`touch`](Self::touch)); the rest are clear already.
     pub fn reset_lazy(&mut self, rect: Rect, pattern: &SamplePattern, background: Vec3) {
         // Clear what the last use may have written; everything else is clear already,
         // whatever layout (rect, spp) it had, so the buffer is then clear throughout.
@@ -315,25 +316,34 @@ pub fn filter_tile_live(
 }
 
 /// The columns `[lo, hi)` of row `py` of `tile` (relative to `tile.x0`) whose
-/// filtered pixels can differ from [`empty_pixel`]: for the width-1 box, the
-/// buffer's written columns (every other sample is clear); for wider filters, whose
-/// support reaches across columns, the whole row.
+/// filtered pixels can differ from [`empty_pixel`]: those within the filter's
+/// margin of a column written in one of the rows its support reaches. Every other
+/// pixel's support holds only clear samples, which filter to exactly the empty
+/// pixel: for the width-1 box (margin 0) they are the row's written columns.
 pub fn live_columns(
     filter: &Filter,
     samples: &SampleBuffer,
     tile: Rect,
     py: i64,
 ) -> (usize, usize) {
-    let tw = tile.width();
-    if filter.reads_offsets() {
-        return (0, tw);
-    }
+    let tw = tile.width() as i64;
     let r = samples.rect;
-    let (lo, hi) = samples.dirty_columns((py - r.y0) as usize);
-    let t0 = (tile.x0 - r.x0) as usize;
-    let lo = lo.clamp(t0, t0 + tw) - t0;
-    let hi = hi.clamp(t0 + lo, t0 + tw) - t0;
-    (lo, hi)
+    let m = filter.margin();
+    let (mut lo, mut hi) = (usize::MAX, 0);
+    for qy in py - m..=py + m {
+        let (a, b) = samples.dirty_columns((qy - r.y0) as usize);
+        if a < b {
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+    }
+    if lo >= hi {
+        return (0, 0);
+    }
+    let t0 = tile.x0 - r.x0;
+    let lo = (lo as i64 - m - t0).clamp(0, tw);
+    let hi = (hi as i64 + m - t0).clamp(lo, tw);
+    (lo as usize, hi as usize)
 }
 
 /// The filtered value of a pixel whose samples all saw nothing: the background,
@@ -371,6 +381,7 @@ fn filter_tile_into(
             out_stride,
             rgba,
             z,
+            fill_empty,
             &mut h.borrow_mut(),
         )
     })
@@ -466,6 +477,7 @@ fn filter_with(
     out_stride: usize,
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
+    fill_empty: bool,
     h: &mut Vec<(Vec4, f32)>,
 ) {
     let m = filter.margin();
@@ -477,23 +489,55 @@ fn filter_with(
     let sy = spp / sx;
     let tw = tile.width();
     let rw = r.width();
+    // Only the live columns of each output row are filtered (the others are the
+    // empty pixel, see `live_columns`), so each source row is read only where it can
+    // reach one: a lazily reset buffer's background is never visited.
+    let live: Vec<(usize, usize)> = (tile.y0..tile.y1)
+        .map(|py| live_columns(filter, samples, tile, py))
+        .collect();
     // Horizontal pass, in scatter form: every sample of a stratum row adds
     // w·(r, g, b, a, 1) to the target columns within the filter's radius — only
     // those, found by arithmetic (for a support of integer width their number is the
     // same for every sample, so the loop is perfectly predictable). Targets receive
     // their terms in increasing source column, then sample order — the same order
-    // whatever the tile.
+    // whatever the tile, and whatever part of the row is live.
     let radius = filter.radius();
     let hrows = (tile.height() + 2 * m as usize) * sy;
     h.clear();
     h.resize(hrows * tw, (Vec4::ZERO, 0.0));
+    let mut own_ox = vec![0f32; spp];
     for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
+        // The targets this row feeds: the live columns of the output rows within
+        // the margin, and so the sources within the margin of those.
+        let (mut tlo, mut thi) = (usize::MAX, 0);
+        for py in (qy - m).max(tile.y0)..(qy + m + 1).min(tile.y1) {
+            let (a, b) = live[(py - tile.y0) as usize];
+            if a < b {
+                tlo = tlo.min(a);
+                thi = thi.max(b);
+            }
+        }
+        if tlo >= thi {
+            continue;
+        }
+        let q0 = (tile.x0 + tlo as i64 - m).max(tile.x0 - m);
+        let q1 = (tile.x0 + thi as i64 + m).min(tile.x1 + m);
         let row_start = ((qy - r.y0) as usize) * rw * spp;
-        for iy in 0..sy {
-            let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
-            for qx in tile.x0 - m..tile.x1 + m {
-                let first = row_start + (qx - r.x0) as usize * spp + iy * sx;
-                let ox = &samples.ox[first..first + sx];
+        for qx in q0..q1 {
+            let pixel = row_start + (qx - r.x0) as usize * spp;
+            // A pixel the hider never visited is clear, and its offsets were never
+            // computed: its samples add weight only, at the positions they would have.
+            let ox_all = &samples.ox[pixel..pixel + spp];
+            let ox_all = if ox_all[0].is_nan() {
+                samples.pattern.pixel_offsets(qx, qy, &mut own_ox);
+                &own_ox[..]
+            } else {
+                ox_all
+            };
+            for iy in 0..sy {
+                let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
+                let first = pixel + iy * sx;
+                let ox = &ox_all[iy * sx..iy * sx + sx];
                 let col = &samples.color[first..first + sx];
                 let alpha = &samples.alpha[first..first + sx];
                 for k in 0..sx {
@@ -517,9 +561,22 @@ fn filter_with(
     }
     // Vertical pass, a row at a time: for each contributing stratum row (in source
     // order), add w_y times its horizontal sums to the row accumulator.
+    let empty = empty_pixel(samples);
     let mut acc_row: Vec<(Vec4, f32)> = vec![(Vec4::ZERO, 0.0); tw];
     for py in tile.y0..tile.y1 {
         let orow = (py - out_origin.1) as usize * out_stride;
+        let (lo, hi) = live[(py - tile.y0) as usize];
+        if fill_empty {
+            let o = orow + (tile.x0 - out_origin.0) as usize;
+            for range in [o..o + lo, o + hi..o + tw] {
+                rgba[range.clone()].fill(empty);
+                z[range].fill(f32::INFINITY);
+            }
+        }
+        if lo >= hi {
+            continue;
+        }
+        let acc_row = &mut acc_row[lo..hi];
         acc_row.fill((Vec4::ZERO, 0.0));
         for qy in py - m..=py + m {
             let ri = (qy - (tile.y0 - m)) as usize;
@@ -527,7 +584,7 @@ fn filter_with(
             for iy in 0..sy {
                 let w = filter.weight(oy[iy] - 0.5 - (py - qy) as f32);
                 if w != 0.0 {
-                    let hrow = &h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
+                    let hrow = &h[(ri * sy + iy) * tw + lo..(ri * sy + iy) * tw + hi];
                     for (a, hv) in acc_row.iter_mut().zip(hrow) {
                         a.0 += hv.0 * w;
                         a.1 += hv.1 * w;
@@ -535,8 +592,7 @@ fn filter_with(
                 }
             }
         }
-        for (col, px) in (tile.x0..tile.x1).enumerate() {
-            let (a4, aw) = acc_row[col];
+        for (&(a4, aw), px) in acc_row.iter().zip(tile.x0 + lo as i64..) {
             let mut acc = [a4.x, a4.y, a4.z, a4.w, aw];
             let own = samples.pixel_index(px, py);
             let mut wsum = acc[4];
@@ -653,9 +709,67 @@ mod tests {
         assert_eq!(lo, hi, "row 2 has nothing written");
         assert_eq!(a[1], empty_pixel(&lazy));
         assert_eq!(a[1], [bg.x, bg.y, bg.z, 0.0]);
-        // Wider filters read across columns: every column is live.
-        let g = Filter::new(FilterKind::Gaussian, 2.0);
-        assert_eq!(live_columns(&g, &lazy, tile, 1), (0, tile.width()));
+    }
+
+    #[test]
+    fn wide_filters_skip_what_only_clear_samples_reach_with_the_same_result() {
+        let p = SamplePattern::new(4, 5);
+        let bg = Vec3::new(0.25, 0.5, 0.75);
+        let tile = Rect::new(4, 2, 40, 9);
+        for (kind, width) in [
+            (FilterKind::Gaussian, 2.0),
+            (FilterKind::Mitchell, 4.0),
+            (FilterKind::Box, 1.5),
+            (FilterKind::Triangle, 1.0),
+        ] {
+            let f = Filter::new(kind, width);
+            let m = f.margin();
+            let region = tile.grow(m);
+            let mut lazy = SampleBuffer::new(region, &p, bg);
+            lazy.reset_lazy(region, &p, bg);
+            // Written pixels (buffer row, column): near the tile's left edge, in the
+            // margin rows above and below it, and one alone in the middle.
+            let last_row = region.height() - 1;
+            for (row, col, v) in [(0, 12, 0.7), (3, 1, 0.2), (5, 20, 0.9), (last_row, 30, 0.4)] {
+                write_pixel(&mut lazy, row, col, v);
+            }
+            // The same samples with every pixel counted as written and every offset
+            // computed: the full filter.
+            let mut full = lazy.clone();
+            full.ensure_offsets();
+            let (a, za) = filtered(&f, &lazy, tile);
+            let (b, zb) = filtered(&f, &full, tile);
+            assert_eq!(a, b, "{kind:?} {width}");
+            assert_eq!(za, zb, "{kind:?} {width}");
+            // Live: within the margin of a column written in a row the support
+            // reaches. Buffer column c is tile column c − m, so it reaches tile
+            // columns c − 2m ..= c.
+            let m = m as usize;
+            for py in tile.y0..tile.y1 {
+                let (lo, hi) = live_columns(&f, &lazy, tile, py);
+                let row = (py - region.y0) as usize;
+                let cols: Vec<usize> = [(0, 12), (3, 1), (5, 20), (last_row, 30)]
+                    .iter()
+                    .filter(|&&(r, _)| r + m >= row && r <= row + m)
+                    .map(|&(_, c)| c)
+                    .collect();
+                if cols.is_empty() {
+                    assert_eq!(lo, hi, "{kind:?} row {py}");
+                    continue;
+                }
+                let want_lo = cols.iter().min().unwrap().saturating_sub(2 * m);
+                let want_hi = (cols.iter().max().unwrap() + 1).min(tile.width());
+                assert_eq!((lo, hi), (want_lo, want_hi), "{kind:?} row {py}");
+                for (x, px) in a[(py - tile.y0) as usize * tile.width()..][..tile.width()]
+                    .iter()
+                    .enumerate()
+                {
+                    if x < lo || x >= hi {
+                        assert_eq!(*px, empty_pixel(&lazy), "{kind:?} ({x}, {py})");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -46,8 +46,9 @@ pub trait Hider: Sync {
 
     /// Whether the hider finds its samples' positions itself, through
     /// `SampleBuffer::ensure_pixel_offsets`, for the pixels it actually visits (the
-    /// default tile loop then leaves the other offsets uncomputed when the filter does
-    /// not read them either). Such a hider gets a lazily reset buffer and must mark
+    /// default tile loop then leaves the other offsets uncomputed, and the filter
+    /// skips the pixels that only clear samples reach). Such a hider gets a lazily
+    /// reset buffer and must mark
     /// every pixel it writes (`ensure_pixel_offsets` does; otherwise
     /// `SampleBuffer::touch`): unmarked pixels are taken to be empty. With the
     /// default (false) the buffer is reset in full and every pixel counts as written.
@@ -90,7 +91,7 @@ pub trait Hider: Sync {
             }
         }
         let bg = ctx.scene.image.background;
-        let lazy = self.lazy_offsets() && !frame.filter.reads_offsets();
+        let lazy = self.lazy_offsets();
         thread_local! {
             // One sample buffer per worker thread, reused by every tile it renders.
             static SAMPLES: std::cell::RefCell<Option<SampleBuffer>> = const { std::cell::RefCell::new(None) };
