@@ -40,6 +40,13 @@ echo "| scanrender scanline, 2 threads, gaussian width 2 (scene default) | $G2 |
 echo
 printf 'scanline / llvmpipe = %.2f×; reference / scanline = %.2f×; 1 thread / 2 threads = %.2f×\n\n' \
   "$(echo "$S2/$P" | bc -l)" "$(echo "$R2/$S2" | bc -l)" "$(echo "$S1/$S2" | bc -l)"
+# The same ratios within each round (its runs are back to back, so a slow spell of
+# the machine weighs on both sides), then their median over the rounds.
+if [ -z "${SKIP_SPEED:-}" ]; then
+  pr() { paste "$1" "$2" | awk '{print $1/$2}' | median; }
+  printf 'per-round medians: scanline / llvmpipe = %.2f×; reference / scanline = %.2f×; 1 thread / 2 threads = %.2f×\n\n' \
+    "$(pr "$OUT/scan2" "$OUT/peer")" "$(pr "$OUT/ref2" "$OUT/scan2")" "$(pr "$OUT/scan1" "$OUT/scan2")"
+fi
 
 [ "${ONLY_SPEED:-}" ] && { rm -rf "$OUT"; exit 0; }
 echo "### Error vs samples: bunny 512², RMSE vs a 256-sample render (16-bit PNG, 0..1, peers/compare.py)"
