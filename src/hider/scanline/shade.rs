@@ -186,20 +186,29 @@ pub(crate) fn shade_visible(
         mats,
     } = sc;
     // Each polygon's material, looked up once (three dependent loads) rather than
-    // on every comparison below.
+    // on every comparison below. A scene of one material needs no lookup at all.
     mats.clear();
-    mats.resize(pt.len(), NONE);
-    for h in hits.iter() {
-        let m = &mut mats[h.poly as usize];
-        if *m == NONE {
-            let tri = &ctx.table.tris[pt.prim[h.poly as usize] as usize];
-            *m = scene.objects[tri.object as usize].material as u32;
+    let single = scene.materials.len() == 1;
+    if !single {
+        mats.resize(pt.len(), NONE);
+        for h in hits.iter() {
+            let m = &mut mats[h.poly as usize];
+            if *m == NONE {
+                let tri = &ctx.table.tris[pt.prim[h.poly as usize] as usize];
+                *m = scene.objects[tri.object as usize].material as u32;
+            }
         }
     }
-    let mat_of = |h: &PolyHit| mats[h.poly as usize] as usize;
+    let mat_of = |h: &PolyHit| {
+        if single {
+            0
+        } else {
+            mats[h.poly as usize] as usize
+        }
+    };
     // Most tiles see one material; sort (stably, keeping span order) only if not.
     let first = mat_of(&hits[0]);
-    if hits.iter().any(|h| mat_of(h) != first) {
+    if !single && hits.iter().any(|h| mat_of(h) != first) {
         hits.sort_by_key(mat_of);
     }
     let sctx = ShadingContext {
