@@ -16,7 +16,7 @@
 use glam::{IVec4, Vec4};
 
 /// The sampling pattern of a render.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SamplePattern {
     pub spp: u32,
     pub sx: u32,
@@ -31,6 +31,8 @@ pub struct SamplePattern {
     /// [`pixel_offsets`](Self::pixel_offsets), which runs once per visited pixel.
     lanes_ix: [i32; LANES as usize],
     lanes_step: i32,
+    /// 1 / sx, as the lanes use it (a conversion and a division per call otherwise).
+    inv_sx: f32,
 }
 
 /// SplitMix64's finaliser (Steele, Lea & Flood 2014): a fast, well-mixed 64-bit hash.
@@ -104,6 +106,7 @@ impl SamplePattern {
             exact_x,
             lanes_ix: std::array::from_fn(|l| (l as u32 % sx) as i32),
             lanes_step: (LANES % sx) as i32,
+            inv_sx: 1.0 / sx as f32,
         }
     }
 
@@ -148,7 +151,7 @@ impl SamplePattern {
         let base: Vec<u64> = (0..groups as u64)
             .map(|g| hash_base(self.seed, 0, py, g, 2))
             .collect();
-        let inv = Vec4::splat(1.0 / self.sx as f32);
+        let inv = Vec4::splat(self.inv_sx);
         let below = Vec4::splat(BELOW_ONE);
         for (px, pix) in (x0..).zip(out.chunks_exact_mut(spp)) {
             let hx = (px as u64).wrapping_mul(HASH_A);
@@ -173,7 +176,7 @@ impl SamplePattern {
 
     /// The x offsets of the samples of one pixel (`out.len() == spp`), as
     /// [`row_offsets`](Self::row_offsets) computes them, without its per-row set-up.
-    #[inline]
+    #[inline(always)]
     pub fn pixel_offsets(&self, px: i64, py: i64, out: &mut [f32]) {
         if self.exact_x {
             out.fill(0.5);
@@ -184,7 +187,7 @@ impl SamplePattern {
         // stepped from group to group instead of divided out per sample.
         let mut ix = IVec4::from_array(self.lanes_ix);
         let (step, sxv) = (IVec4::splat(self.lanes_step), IVec4::splat(self.sx as i32));
-        let inv = Vec4::splat(1.0 / self.sx as f32);
+        let inv = Vec4::splat(self.inv_sx);
         let below = Vec4::splat(BELOW_ONE);
         for (g, chunk) in out.chunks_mut(LANES as usize).enumerate() {
             let h = self.pixel_hash(px, py, g as u32);
@@ -220,7 +223,7 @@ impl SamplePattern {
         let bits = (h >> (16 * (i % LANES))) & 0xffff;
         // A multiply by 1/sx, not a division (which dominated the buffer set-up);
         // still below ix + 1 for every sx, as the stratum test checks.
-        ((ix as f32 + bits as f32 * (1.0 / 65_536.0)) * (1.0 / self.sx as f32)).min(BELOW_ONE)
+        ((ix as f32 + bits as f32 * (1.0 / 65_536.0)) * self.inv_sx).min(BELOW_ONE)
     }
 
     /// Absolute raster position of sample `i` of pixel (px, py), in f64 (exact: the
