@@ -116,7 +116,7 @@ pub(crate) fn composite(
     // (polygon, hit, next) per list entry.
     let mut links: Vec<(u32, u32, u32)> = Vec::new();
     let mut group = Vec::with_capacity(frags.len());
-    sc.hits.clear();
+    sc.runs.hits.clear();
     let (mut cur_line, mut cur_row) = (NONE, NONE);
     for f in frags {
         if f.line != cur_line {
@@ -136,8 +136,8 @@ pub(crate) fn composite(
         let hit = if e != NONE {
             links[e as usize].1
         } else {
-            let h = sc.hits.len() as u32;
-            sc.hits.push(PolyHit {
+            let h = sc.runs.hits.len() as u32;
+            sc.runs.hits.push(PolyHit {
                 sample: h,
                 poly: f.poly,
                 n: 1,
@@ -152,12 +152,12 @@ pub(crate) fn composite(
     }
     let t1 = Instant::now();
     stats.t_hide += t1 - t0;
-    let mut colour = vec![Vec3::ZERO; sc.hits.len()];
+    let mut colour = vec![Vec3::ZERO; sc.runs.hits.len()];
     shade_visible(
         ctx,
         &sc.pt,
         &sc.lines,
-        &mut sc.hits,
+        &mut sc.runs.hits,
         &mut sc.shade,
         stats,
         |h, c| colour[h.sample as usize] = c,

@@ -28,6 +28,7 @@
 mod aet;
 mod coherence;
 mod coverage;
+mod runs;
 mod shade;
 mod span;
 mod tables;
@@ -43,6 +44,7 @@ use crate::screen::PrimTable;
 use crate::stats::Stats;
 
 use aet::ActiveEdges;
+use runs::Runs;
 use shade::PolyHit;
 use span::{SpanWalk, EXACT, NONE};
 use tables::{EdgeTable, PolyTable};
@@ -106,54 +108,37 @@ impl Hider for ScanlineHider {
                 coherence: coh,
                 depth: ctx.needs_depth,
                 exact,
+                // MSAA-style: the pixel's first sample on a polygon is shaded, the
+                // others take its colour.
+                per_pixel: ctx.scene.render.shading_rate >= 1.0,
             };
             resolve(ctx.table, prims, samples, mode, stats, sc);
             if exact {
                 coverage::composite(ctx, samples, sc, t0, stats);
                 return;
             }
-            let per_pixel = ctx.scene.render.shading_rate >= 1.0;
             // Only covered samples are visited: background ones already hold the
             // background colour, and at typical coverage they are most of the tile.
-            sc.hits.clear();
-            sc.copies.clear();
-            let mut n_covered = 0u64;
-            for c in &sc.covered {
-                let (k, n, base) = (c.sample as usize, c.n as usize, c.pixel as usize);
-                let p = sc.ids[k];
-                n_covered += n as u64;
-                if per_pixel {
-                    // MSAA-style: the pixel's first sample on this polygon is shaded,
-                    // the others take its colour.
-                    if let Some(j) = sc.ids[base..k].iter().position(|&q| q == p) {
-                        sc.copies.push(((base + j) as u32, k as u32, n as u32));
-                        continue;
+            let runs = &mut sc.runs;
+            if !mode.per_pixel {
+                // Every sample shaded at its own position (c.x − ox is the pixel's
+                // integer x).
+                for c in &runs.covered {
+                    let (k, n) = (c.sample as usize, c.n as usize);
+                    let px = c.x - f64::from(samples.ox[k]);
+                    for i in k..k + n {
+                        runs.hits.push(PolyHit {
+                            sample: i as u32,
+                            poly: sc.ids[k],
+                            n: 1,
+                            line: c.line,
+                            x: px + f64::from(samples.ox[i]),
+                        });
                     }
-                    // The whole run takes the shaded colour.
-                    sc.hits.push(PolyHit {
-                        sample: k as u32,
-                        poly: p,
-                        n: n as u32,
-                        line: c.line,
-                        x: c.x,
-                    });
-                    continue;
-                }
-                // Every sample shaded at its own position (exact: c.x − ox is the
-                // pixel's integer x).
-                let px = c.x - f64::from(samples.ox[k]);
-                for i in k..k + n {
-                    sc.hits.push(PolyHit {
-                        sample: i as u32,
-                        poly: p,
-                        n: 1,
-                        line: c.line,
-                        x: px + f64::from(samples.ox[i]),
-                    });
                 }
             }
             stats.samples += sc.ids.len() as u64;
-            stats.samples_covered += n_covered;
+            stats.samples_covered += runs.n_covered;
             let t1 = Instant::now();
             stats.t_hide += t1 - t0;
             let lines = &sc.lines;
@@ -161,7 +146,7 @@ impl Hider for ScanlineHider {
                 ctx,
                 &sc.pt,
                 lines,
-                &mut sc.hits,
+                &mut runs.hits,
                 &mut sc.shade,
                 stats,
                 |h, c| {
@@ -170,7 +155,7 @@ impl Hider for ScanlineHider {
                     samples.alpha[run].fill(1.0);
                 },
             );
-            for &(src, dst, n) in &sc.copies {
+            for &(src, dst, n) in &runs.copies {
                 let c = samples.color[src as usize];
                 let d = dst as usize..(dst + n) as usize;
                 samples.color[d.clone()].fill(c);
@@ -208,6 +193,8 @@ pub fn visible_ids(
         coherence,
         depth,
         exact: false,
+        // The default fill, whose redone lines also take back hits and copies.
+        per_pixel: true,
     };
     resolve(table, prims, samples, mode, stats, &mut sc);
     let (mut ids, pt) = (sc.ids, sc.pt);
@@ -219,21 +206,6 @@ pub fn visible_ids(
     ids
 }
 
-/// A run of covered samples of one pixel and sub-scanline that see the same
-/// polygon: the first one's index, sub-scanline and x (kept so shading needs no
-/// index arithmetic to find the position again). A pixel inside one span is one run
-/// of `sx` samples, so the lists and loops downstream are per run, not per sample.
-#[derive(Clone, Copy, Debug)]
-struct Covered {
-    sample: u32,
-    /// Samples in the run: `sample .. sample + n`.
-    n: u32,
-    /// The pixel's first sample.
-    pixel: u32,
-    line: u32,
-    x: f64,
-}
-
 /// A tile's visibility and the working storage of resolving and shading it.
 #[derive(Default)]
 struct Scratch {
@@ -241,14 +213,11 @@ struct Scratch {
     ids: Vec<u32>,
     pt: PolyTable,
     et: EdgeTable,
-    /// The covered samples as runs, sub-scanline by sub-scanline.
-    covered: Vec<Covered>,
+    /// The covered samples: runs, or shading hits and copies.
+    runs: Runs,
     /// Exact coverage: the visible intervals' fragments, line by line.
     frags: Vec<coverage::Fragment>,
     lines: Vec<f64>,
-    hits: Vec<PolyHit>,
-    /// (source, first destination, count) samples of per-pixel colour reuse.
-    copies: Vec<(u32, u32, u32)>,
     shade: shade::ShadeScratch,
     /// The AET, the span walk and the per-line lists, kept for their capacity:
     /// growing them afresh on every tile was a visible share of the tile's time.
@@ -274,6 +243,7 @@ fn resolve(
         coherence: coh,
         depth: need_depth,
         exact,
+        per_pixel,
     } = mode;
     let r = samples.rect;
     let (w, spp, sx) = (r.width(), samples.spp, samples.sx);
@@ -283,7 +253,7 @@ fn resolve(
         ids,
         pt,
         et,
-        covered,
+        runs,
         frags,
         lines,
         aet,
@@ -315,7 +285,7 @@ fn resolve(
     // `ids` is all NONE here: a fresh scratch, or `render_tile` cleared what the
     // last tile wrote (a full clear per tile was a memset of the whole tile's ids).
     ids.resize(samples.len(), NONE);
-    covered.clear();
+    runs.reset(per_pixel);
     frags.clear();
     aet.reset();
     walk.reset();
@@ -353,7 +323,7 @@ fn resolve(
         }
         loop {
             walk.walk(pt, et, &aet.ids, &aet.xs, line, y, coh.depth, stats);
-            let (line_start, frag_start) = (covered.len(), frags.len());
+            let (line_start, frag_start) = (runs.mark(), frags.len());
             let prof = coh.invisibility.then_some(&mut *cur);
             if exact {
                 if let Some(prof) = prof {
@@ -365,7 +335,7 @@ fn resolve(
             } else {
                 let py = r.y0 + row as i64;
                 fill_line(
-                    walk, pt, samples, ids, covered, prof, need_depth, line_base, line, py, y,
+                    walk, pt, samples, ids, runs, prof, need_depth, line_base, line, py, y,
                 );
             }
             if !coh.invisibility {
@@ -385,12 +355,10 @@ fn resolve(
                 break;
             }
             stats.line_redos += 1;
-            for c in &covered[line_start..] {
-                let run = c.sample as usize..(c.sample + c.n) as usize;
+            runs.rewind(line_start, |run| {
                 ids[run.clone()].fill(NONE);
                 samples.depth[run].fill(f32::INFINITY);
-            }
-            covered.truncate(line_start);
+            });
             frags.truncate(frag_start);
         }
         if coh.invisibility {
@@ -403,7 +371,7 @@ fn resolve(
 
 /// Writes the visible polygon (and, if `depth`, the depth) of every covered sample
 /// of one sub-scanline from the walk's segments, lists the covered samples in
-/// `covered`, and, if asked, the line's invisibility profile (farthest depth per
+/// `runs`, and, if asked, the line's invisibility profile (farthest depth per
 /// block, +∞ where background shows; see [`coherence`]).
 ///
 /// Background runs are skipped a pixel at a time: the samples of a pixel lie in
@@ -415,7 +383,7 @@ fn fill_line(
     pt: &PolyTable,
     samples: &mut SampleBuffer,
     ids: &mut [u32],
-    covered: &mut Vec<Covered>,
+    runs: &mut Runs,
     mut profile: Option<&mut Vec<f32>>,
     depth: bool,
     line_base: usize,
@@ -467,13 +435,7 @@ fn fill_line(
                 samples.offsets_of_touched(pixel, pxi, py);
                 ids[base..base + sx].fill(kind);
                 let x0 = pxi as f64;
-                covered.push(Covered {
-                    sample: base as u32,
-                    n: sx as u32,
-                    pixel: pixel as u32,
-                    line,
-                    x: x0 + f64::from(samples.ox[base]),
-                });
+                runs.push_run(ids, base, sx, pixel, line, x0 + f64::from(samples.ox[base]));
                 if depth {
                     let setup = &pt.setup[kind as usize];
                     let mut far = 0f32;
@@ -508,7 +470,7 @@ fn fill_line(
             }
             if kind & EXACT == 0 {
                 ids[k] = kind;
-                push_run(covered, ids, k, pixel, line, x);
+                runs.push_sample(ids, k, pixel as usize, line, x);
                 if depth {
                     let z = pt.setup[kind as usize].depth(x, y);
                     samples.depth[k] = z;
@@ -523,7 +485,7 @@ fn fill_line(
             }
             ids[k] = id;
             samples.depth[k] = z;
-            push_run(covered, ids, k, pixel, line, x);
+            runs.push_sample(ids, k, pixel as usize, line, x);
             far = coherence::fmax(far, z);
         }
         if let Some(prof) = profile.as_deref_mut() {
@@ -541,29 +503,6 @@ fn fill_line(
     }
 }
 
-/// Adds covered sample `k` (whose id is already in `ids`) to the line's runs: it
-/// extends the last run if that is the same pixel, line and polygon and ends at `k`.
-#[inline]
-fn push_run(covered: &mut Vec<Covered>, ids: &[u32], k: usize, pixel: u32, line: u32, x: f64) {
-    if let Some(c) = covered.last_mut() {
-        if c.line == line
-            && c.pixel == pixel
-            && (c.sample + c.n) as usize == k
-            && ids[c.sample as usize] == ids[k]
-        {
-            c.n += 1;
-            return;
-        }
-    }
-    covered.push(Covered {
-        sample: k as u32,
-        n: 1,
-        pixel,
-        line,
-        x,
-    });
-}
-
 /// How a tile is resolved.
 #[derive(Clone, Copy, Debug)]
 struct Mode {
@@ -572,6 +511,9 @@ struct Mode {
     depth: bool,
     /// Exact horizontal coverage (fragments) instead of point samples.
     exact: bool,
+    /// Shading once per pixel and polygon (shading rate ≥ 1): the fill lists
+    /// hits and copies directly (see [`runs`]).
+    per_pixel: bool,
 }
 
 /// An exact window: the oracle's own rule over the candidates (coverage by the edge
