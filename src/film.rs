@@ -295,7 +295,14 @@ pub fn filter_tile(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
-    filter_tile_into(filter, samples, tile, out_origin, out_stride, rgba, z, true)
+    let dest = Dest {
+        origin: out_origin,
+        stride: out_stride,
+        rgba,
+        z,
+        fill_empty: true,
+    };
+    filter_tile_into(filter, samples, tile, dest)
 }
 
 /// [`filter_tile`], except that the pixels outside each row's
@@ -310,9 +317,14 @@ pub fn filter_tile_live(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
-    filter_tile_into(
-        filter, samples, tile, out_origin, out_stride, rgba, z, false,
-    )
+    let dest = Dest {
+        origin: out_origin,
+        stride: out_stride,
+        rgba,
+        z,
+        fill_empty: false,
+    };
+    filter_tile_into(filter, samples, tile, dest)
 }
 
 /// The columns `[lo, hi)` of row `py` of `tile` (relative to `tile.x0`) whose
@@ -352,54 +364,39 @@ pub fn empty_pixel(samples: &SampleBuffer) -> [f32; 4] {
     over_background(Vec4::ZERO, samples.background)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn filter_tile_into(
-    filter: &Filter,
-    samples: &SampleBuffer,
-    tile: Rect,
-    out_origin: (i64, i64),
-    out_stride: usize,
-    rgba: &mut [[f32; 4]],
-    z: &mut [f32],
+/// Where a tile's filtered pixels go: pixel (0, 0) of `rgba` and `z` is raster
+/// pixel `origin`, and rows are `stride` pixels long. With `fill_empty` the pixels
+/// outside each row's [`live_columns`] are written too (the empty pixel, z = +∞);
+/// without, they are left for the caller.
+struct Dest<'a> {
+    origin: (i64, i64),
+    stride: usize,
+    rgba: &'a mut [[f32; 4]],
+    z: &'a mut [f32],
     fill_empty: bool,
-) {
+}
+
+fn filter_tile_into(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: Dest) {
     if !filter.reads_offsets() {
-        box1(
-            filter, samples, tile, out_origin, out_stride, rgba, z, fill_empty,
-        );
+        box1(filter, samples, tile, dest);
         return;
     }
     thread_local! {
         static SCRATCH: std::cell::RefCell<Vec<(Vec4, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
-    SCRATCH.with(|h| {
-        filter_with(
-            filter,
-            samples,
-            tile,
-            out_origin,
-            out_stride,
-            rgba,
-            z,
-            fill_empty,
-            &mut h.borrow_mut(),
-        )
-    })
+    SCRATCH.with(|h| filter_with(filter, samples, tile, dest, &mut h.borrow_mut()))
 }
 
 /// The width-1 box filter (what MSAA resolves with): every sample lies inside its
 /// own pixel's support and no other's, so a pixel is the plain mean of its samples.
-#[allow(clippy::too_many_arguments)]
-fn box1(
-    filter: &Filter,
-    samples: &SampleBuffer,
-    tile: Rect,
-    out_origin: (i64, i64),
-    out_stride: usize,
-    rgba: &mut [[f32; 4]],
-    z: &mut [f32],
-    fill_empty: bool,
-) {
+fn box1(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: Dest) {
+    let Dest {
+        origin: out_origin,
+        stride: out_stride,
+        rgba,
+        z,
+        fill_empty,
+    } = dest;
     let spp = samples.spp;
     let n = spp as f32;
     let (pow2, inv) = (spp.is_power_of_two(), 1.0 / n);
@@ -468,18 +465,20 @@ fn floor_i(x: f32) -> i64 {
     t - i64::from((t as f32) > x)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn filter_with(
     filter: &Filter,
     samples: &SampleBuffer,
     tile: Rect,
-    out_origin: (i64, i64),
-    out_stride: usize,
-    rgba: &mut [[f32; 4]],
-    z: &mut [f32],
-    fill_empty: bool,
+    dest: Dest,
     h: &mut Vec<(Vec4, f32)>,
 ) {
+    let Dest {
+        origin: out_origin,
+        stride: out_stride,
+        rgba,
+        z,
+        fill_empty,
+    } = dest;
     let m = filter.margin();
     let r = samples.rect;
     debug_assert!(r.x0 <= tile.x0 - m && r.x1 >= tile.x1 + m);
