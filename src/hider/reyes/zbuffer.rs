@@ -77,7 +77,10 @@ impl ZBuffer {
         near: f32,
         far: f32,
     ) {
-        self.s.reset(rect, pattern, background);
+        // Positions are computed, and pixels marked written, only where a
+        // micropolygon's bound reaches (see `sample`): the filter then skips the
+        // pixels that only clear samples reach, most of a typical bucket.
+        self.s.reset_lazy(rect, pattern, background);
         self.near = near;
         self.far = far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
@@ -202,6 +205,7 @@ impl ZBuffer {
                         let prow = (py - r.y0) as usize;
                         for px in px0..=px1 {
                             let base = (prow * w + (px - r.x0) as usize) * spp;
+                            self.s.ensure_pixel_offsets(base, px, py);
                             let mut touched = false;
                             for k in base..base + spp {
                                 let x = px as f64 + f64::from(self.s.ox[k]);
