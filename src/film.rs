@@ -295,13 +295,7 @@ pub fn filter_tile(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
-    let dest = Dest {
-        origin: out_origin,
-        stride: out_stride,
-        rgba,
-        z,
-        fill_empty: true,
-    };
+    let dest = Dest::new(out_origin, out_stride, rgba, z, true);
     filter_tile_into(filter, samples, tile, dest)
 }
 
@@ -317,13 +311,7 @@ pub fn filter_tile_live(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
-    let dest = Dest {
-        origin: out_origin,
-        stride: out_stride,
-        rgba,
-        z,
-        fill_empty: false,
-    };
+    let dest = Dest::new(out_origin, out_stride, rgba, z, false);
     filter_tile_into(filter, samples, tile, dest)
 }
 
@@ -374,6 +362,24 @@ struct Dest<'a> {
     rgba: &'a mut [[f32; 4]],
     z: &'a mut [f32],
     fill_empty: bool,
+}
+
+impl<'a> Dest<'a> {
+    fn new(
+        origin: (i64, i64),
+        stride: usize,
+        rgba: &'a mut [[f32; 4]],
+        z: &'a mut [f32],
+        fill_empty: bool,
+    ) -> Self {
+        Dest {
+            origin,
+            stride,
+            rgba,
+            z,
+            fill_empty,
+        }
+    }
 }
 
 fn filter_tile_into(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: Dest) {

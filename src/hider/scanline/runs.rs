@@ -26,11 +26,18 @@ pub(crate) struct Covered {
 }
 
 /// Where the last run went, so that the next sample can extend it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 enum Last {
+    #[default]
     None,
-    Hit { pixel: u32, line: u32 },
-    Copy { pixel: u32, line: u32 },
+    Hit {
+        pixel: u32,
+        line: u32,
+    },
+    Copy {
+        pixel: u32,
+        line: u32,
+    },
 }
 
 /// A position in a [`Runs`], to go back to when a line is redone.
@@ -43,7 +50,7 @@ pub(crate) struct Mark {
 }
 
 /// The tile's covered samples, as runs or as hits and copies (see the module doc).
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(crate) struct Runs {
     per_pixel: bool,
     /// Per-sample shading: the runs themselves.
@@ -55,19 +62,6 @@ pub(crate) struct Runs {
     /// Covered samples so far.
     pub n_covered: u64,
     last: Last,
-}
-
-impl Default for Runs {
-    fn default() -> Self {
-        Runs {
-            per_pixel: false,
-            covered: Vec::new(),
-            hits: Vec::new(),
-            copies: Vec::new(),
-            n_covered: 0,
-            last: Last::None,
-        }
-    }
 }
 
 impl Runs {
