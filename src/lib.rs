@@ -38,12 +38,15 @@
 // Numeric kernels index several parallel arrays with one counter on purpose.
 #![allow(clippy::needless_range_loop)]
 
+pub mod band;
 pub mod camera;
 pub mod error;
 pub mod film;
 pub mod filter;
+pub mod fingerprint;
 pub mod geometry;
 pub mod hider;
+pub mod merge;
 pub mod patchscan;
 pub mod raster;
 pub mod render;

@@ -314,6 +314,14 @@ impl Sink for Progress<'_> {
         self.inner.encoder()
     }
 
+    fn resume_rows(&self) -> u32 {
+        let done = self.inner.resume_rows();
+        if let Some(b) = &self.bar {
+            b.set_position(u64::from(done));
+        }
+        done
+    }
+
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         if self.show {
             let bar = ProgressBar::new(u64::from(info.height));

@@ -127,6 +127,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         origin: (window.x0 as u32, window.y0 as u32),
     })?;
     let encoder = sink.encoder();
+    // Rows a resumed sink holds already: whole strips from the top of the window.
+    let done = i64::from(sink.resume_rows());
     let ctx = HiderContext {
         scene,
         world: &world,
@@ -151,7 +153,12 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         opts.threads
     };
     let strip_h = i64::from(scene.render.strip_height.max(1));
-    let strips: Vec<Rect> = (window.y0..window.y1)
+    if done % strip_h != 0 && window.y0 + done != window.y1 || window.y0 + done > window.y1 {
+        return Err(Error::Render(format!(
+            "the sink resumes after {done} rows, not a whole number of {strip_h}-row strips"
+        )));
+    }
+    let strips: Vec<Rect> = (window.y0 + done..window.y1)
         .step_by(strip_h as usize)
         .map(|y| Rect {
             x0: window.x0,
@@ -184,6 +191,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             let (active, active_patches) = activate(k);
             let out = StripPixels::new(rect, job.encoder.cloned());
             let (strip, st) = job.run(out, &active, &active_patches);
+            let strip = strip?;
             stats.merge(&st);
             let tw = Instant::now();
             sink.write_strip(strip)?;
@@ -199,7 +207,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         // calling thread writes strips while the workers render.
         let in_flight = threads + 1;
         pool.in_place_scope(|scope| {
-            let (tx, rx) = mpsc::channel::<(usize, Strip, Stats)>();
+            let (tx, rx) = mpsc::channel::<(usize, Result<Strip>, Stats)>();
             let job = &job;
             let mut next_spawn = 0;
             let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
@@ -228,7 +236,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
                     .recv()
                     .map_err(|_| Error::Render("a strip worker died".into()))?;
                 stats.merge(&st);
-                pending.insert(k, strip);
+                pending.insert(k, strip?);
                 while let Some(strip) = pending.remove(&next_write) {
                     let tw = Instant::now();
                     sink.write_strip(strip)?;
@@ -321,8 +329,13 @@ struct StripJob<'a> {
 
 impl StripJob<'_> {
     /// Renders the pixels of `out.rect` (one strip) from its active triangles and
-    /// patches into `out`.
-    fn run(&self, mut out: StripPixels, active: &[u32], active_patches: &[u32]) -> (Strip, Stats) {
+    /// patches into `out`, and runs the encoder's `finish` on it.
+    fn run(
+        &self,
+        mut out: StripPixels,
+        active: &[u32],
+        active_patches: &[u32],
+    ) -> (Result<Strip>, Stats) {
         let rect = out.rect;
         let mut stats = Stats {
             strips: 1,
@@ -361,7 +374,7 @@ impl StripJob<'_> {
         self.hider
             .render_strip(&ctx, &frame, &all, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
-        let strip = Strip {
+        let mut strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,
             width: w as u32,
             rows: rows as u32,
@@ -377,6 +390,15 @@ impl StripJob<'_> {
             },
             encoded: out.encoded,
         };
-        (strip, stats)
+        let done = match self.encoder.and_then(|e| e.finish.as_ref()) {
+            Some(f) => {
+                let tf = Instant::now();
+                let r = f(&mut strip);
+                stats.t_encode += tf.elapsed();
+                r
+            }
+            None => Ok(()),
+        };
+        (done.map(|()| strip), stats)
     }
 }

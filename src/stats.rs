@@ -43,6 +43,8 @@ pub struct Stats {
     pub t_hide: Duration,
     pub t_shade: Duration,
     pub t_filter: Duration,
+    /// The sink's work on finished strips on the workers (EXR block compression).
+    pub t_encode: Duration,
     pub t_write: Duration,
     pub t_total: Duration,
     // --- Reyes hider (src/hider/reyes); zero for the other hiders. ---
@@ -97,6 +99,7 @@ impl Stats {
         self.t_hide += o.t_hide;
         self.t_shade += o.t_shade;
         self.t_filter += o.t_filter;
+        self.t_encode += o.t_encode;
         self.t_write += o.t_write;
         self.reyes_prims += o.reyes_prims;
         self.reyes_split += o.reyes_split;
@@ -128,6 +131,7 @@ impl fmt::Display for Stats {
         writeln!(f, "  hide     {:10.3}", s(self.t_hide))?;
         writeln!(f, "  shade    {:10.3}", s(self.t_shade))?;
         writeln!(f, "  filter   {:10.3}", s(self.t_filter))?;
+        writeln!(f, "  encode   {:10.3}", s(self.t_encode))?;
         writeln!(f, "  write    {:10.3}", s(self.t_write))?;
         writeln!(f, "  total    {:10.3} (wall)", s(self.t_total))?;
         writeln!(f, "counts:")?;

@@ -433,6 +433,7 @@ mod tests {
         StripEncoder {
             bytes_per_pixel: 20,
             uses_depth: true,
+            finish: None,
             encode: Arc::new(|rgba: &[[f32; 4]], z: &[f32], out: &mut [u8]| {
                 for ((p, z), o) in rgba.iter().zip(z).zip(out.chunks_exact_mut(20)) {
                     for (c, v) in p.iter().chain([z]).enumerate() {

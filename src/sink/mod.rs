@@ -7,6 +7,7 @@
 
 pub mod exr;
 pub mod png;
+pub mod resume;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -44,15 +45,32 @@ pub struct StripEncoder {
     pub uses_depth: bool,
     #[allow(clippy::type_complexity)]
     pub encode: Arc<dyn Fn(&[[f32; 4]], &[f32], &mut [u8]) + Send + Sync>,
+    /// Work on the whole strip once all its pixels are encoded, also on the worker
+    /// (the EXR sink compresses its blocks here).
+    pub finish: Option<StripFinisher>,
 }
+
+/// Work a sink wants done on each encoded strip on the worker thread that rendered
+/// it, before the strip is handed to [`Sink::write_strip`] (the EXR sink compresses
+/// its blocks here, so that compression scales with the render instead of running
+/// on the one thread that writes). It may replace [`Strip::encoded`] with bytes of
+/// the sink's own; the sink that made it knows what it did.
+pub type StripFinisher = Arc<dyn Fn(&mut Strip) -> Result<()> + Send + Sync>;
 
 /// A consumer of finished strips.
 pub trait Sink {
     /// An encoder to run on the worker threads (called once, after `begin`). When
-    /// given, every strip arrives with [`Strip::encoded`] filled in and its pixels
-    /// dropped.
+    /// given, every strip arrives with [`Strip::encoded`] filled in (and passed
+    /// through the encoder's `finish`) and its pixels dropped.
     fn encoder(&self) -> Option<StripEncoder> {
         None
+    }
+
+    /// Rows at the top of the output that the sink holds already, from an
+    /// interrupted render it resumes (asked once, after `begin`): the renderer
+    /// starts below them. Always a whole number of strips from the top.
+    fn resume_rows(&self) -> u32 {
+        0
     }
 
     /// Called once before any strip.
@@ -118,22 +136,53 @@ pub struct PartialFile {
     final_path: PathBuf,
     temp_path: PathBuf,
     committed: bool,
+    /// A resumable render's partial file outlives a failure: it is the state the
+    /// next `--resume` run continues from.
+    keep: bool,
 }
 
 impl PartialFile {
     pub fn create(final_path: &Path) -> Result<(PartialFile, fs::File)> {
-        let mut name = final_path.as_os_str().to_owned();
-        name.push(".partial");
-        let temp_path = PathBuf::from(name);
+        let temp_path = Self::temp_path(final_path);
         let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
         Ok((
             PartialFile {
                 final_path: final_path.to_path_buf(),
                 temp_path,
                 committed: false,
+                keep: false,
             },
             file,
         ))
+    }
+
+    /// Opens the partial file of a resumable render for reading and writing,
+    /// creating it if missing but keeping what it holds; it is not removed on drop.
+    pub fn open_resumable(final_path: &Path) -> Result<(PartialFile, fs::File)> {
+        let temp_path = Self::temp_path(final_path);
+        let file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&temp_path)
+            .map_err(|e| Error::io(&temp_path, e))?;
+        Ok((
+            PartialFile {
+                final_path: final_path.to_path_buf(),
+                temp_path,
+                committed: false,
+                keep: true,
+            },
+            file,
+        ))
+    }
+
+    /// `NAME.partial` for `NAME`.
+    pub fn temp_path(final_path: &Path) -> PathBuf {
+        let mut name = final_path.as_os_str().to_owned();
+        name.push(".partial");
+        PathBuf::from(name)
     }
 
     /// Renames the finished file into place.
@@ -147,7 +196,7 @@ impl PartialFile {
 
 impl Drop for PartialFile {
     fn drop(&mut self) {
-        if !self.committed {
+        if !self.committed && !self.keep {
             let _ = fs::remove_file(&self.temp_path);
         }
     }

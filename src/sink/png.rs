@@ -81,6 +81,7 @@ impl Sink for PngSink {
         let channels = if alpha { 4 } else { 3 };
         Some(StripEncoder {
             uses_depth: false,
+            finish: None,
             bytes_per_pixel: channels * usize::from(bit_depth / 8),
             encode: Arc::new(move |rgba: &[[f32; 4]], _z: &[f32], out: &mut [u8]| {
                 encode_pixels(&quant, bit_depth, alpha, rgba, out)

@@ -1,0 +1,344 @@
+//! Streaming OpenEXR output: channels A, B, G, R (half or float) and Z (float,
+//! camera-space depth, +∞ where nothing was hit), scan-line blocks written in
+//! increasing y as strips arrive.
+//!
+//! Blocks are packed and compressed on the render's worker threads, strip by strip
+//! (the sink's [`StripFinisher`]), with the `exr` crate's block API; the sink only
+//! appends the finished chunks to the file and, at the end, writes the offset
+//! table. A block that straddles strips (a strip height that is not a multiple of
+//! the block's lines, e.g. PIZ's 32 with 16-row strips) is assembled and
+//! compressed here, on the writing thread. With `--resume` the partial file is
+//! kept and journalled (see [`super::resume`]).
+//!
+//! The default compression is RLE: it is the only lossless one that keeps EXR
+//! output within 1.5× of the PNG time on two cores (measured in
+//! `bench/exr.sh`, docs/benchmarks.md); ZIP and PIZ make smaller files for more time.
+
+pub mod blocks;
+pub mod read;
+
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use exr::prelude::Compression;
+
+use super::resume::{journal_path, Journal};
+use super::{ImageInfo, PartialFile, Sink, StripEncoder};
+use crate::band::PartInfo;
+use crate::error::{Error, Result};
+use crate::film::Strip;
+use crate::fingerprint::Fingerprint;
+use blocks::{chunk_spans, Layout};
+
+/// EXR compression choices offered by the CLI (`--exr-compression`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ExrCompression {
+    None,
+    /// Run-length encoding, one scan line per block.
+    #[default]
+    Rle,
+    /// zlib, one scan line per block.
+    Zips,
+    /// zlib, 16 scan lines per block.
+    Zip,
+    /// wavelet, 32 scan lines per block.
+    Piz,
+}
+
+impl ExrCompression {
+    pub const NAMES: &'static [&'static str] = &["none", "rle", "zips", "zip", "piz"];
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "none" => ExrCompression::None,
+            "rle" => ExrCompression::Rle,
+            "zips" => ExrCompression::Zips,
+            "zip" => ExrCompression::Zip,
+            "piz" => ExrCompression::Piz,
+            _ => return None,
+        })
+    }
+
+    pub fn to_exr(self) -> Compression {
+        match self {
+            ExrCompression::None => Compression::Uncompressed,
+            ExrCompression::Rle => Compression::RLE,
+            ExrCompression::Zips => Compression::ZIP1,
+            ExrCompression::Zip => Compression::ZIP16,
+            ExrCompression::Piz => Compression::PIZ,
+        }
+    }
+}
+
+pub struct ExrSink {
+    path: PathBuf,
+    half: bool,
+    compression: ExrCompression,
+    part: Option<PartInfo>,
+    /// With `--resume`: the fingerprint of the scene and settings.
+    resume: Option<Fingerprint>,
+    state: Option<Writing>,
+}
+
+/// A file being written.
+struct Writing {
+    layout: Arc<Layout>,
+    partial: PartialFile,
+    file: BufWriter<File>,
+    /// Bytes in the file so far.
+    pos: u64,
+    /// Where the offset table starts.
+    table_at: u64,
+    /// File position of every chunk written, by block index.
+    offsets: Vec<u64>,
+    /// A block straddling strips, being assembled: its index and the rows so far.
+    pending: Option<(usize, Vec<u8>)>,
+    journal: Option<Journal>,
+    /// Rows already in the file when a resumed render began.
+    resumed_rows: u32,
+}
+
+impl ExrSink {
+    /// With `half`, colour and alpha are 16-bit floats; Z is always 32-bit.
+    pub fn new(path: &Path, half: bool, compression: ExrCompression) -> ExrSink {
+        ExrSink {
+            path: path.to_path_buf(),
+            half,
+            compression,
+            part: None,
+            resume: None,
+            state: None,
+        }
+    }
+
+    /// Marks the file as band part `part` (stored in its header, for `merge`).
+    pub fn with_part(mut self, part: PartInfo) -> ExrSink {
+        self.part = Some(part);
+        self
+    }
+
+    /// Makes the render resumable: the partial file and a journal stay on disk
+    /// until the file is complete, and a render of the same `fingerprint`
+    /// continues from them.
+    pub fn resumable(mut self, fingerprint: Fingerprint) -> ExrSink {
+        self.resume = Some(fingerprint);
+        self
+    }
+
+    fn io(&self, e: std::io::Error) -> Error {
+        Error::io(&PartialFile::temp_path(&self.path), e)
+    }
+}
+
+impl Writing {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(bytes)?;
+        if let Some(j) = &mut self.journal {
+            j.wrote(bytes);
+        }
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// Appends whole chunks, noting where each one starts.
+    fn write_chunks(&mut self, bytes: &[u8]) -> Result<std::io::Result<()>> {
+        let spans = chunk_spans(bytes)
+            .ok_or_else(|| Error::Render("EXR encoding: malformed chunk bytes".into()))?;
+        for (y, span) in spans {
+            let b = usize::try_from(y).unwrap_or(usize::MAX) / self.layout.lines_per_block;
+            match self.offsets.get_mut(b) {
+                Some(o) if *o == 0 => *o = self.pos + span.start as u64,
+                _ => {
+                    return Err(Error::Render(format!(
+                        "EXR encoding: chunk at y {y} out of order"
+                    )))
+                }
+            }
+        }
+        Ok(self.write(bytes))
+    }
+
+    /// Adds output row `y` (encoded) to the block being assembled, and writes the
+    /// block when it is complete (compressed here, on the writing thread).
+    fn add_row(&mut self, y: usize, row: &[u8]) -> Result<std::io::Result<()>> {
+        let b = y / self.layout.lines_per_block;
+        let (_, data) = self.pending.get_or_insert_with(|| (b, Vec::new()));
+        self.layout.pack_row(row, data);
+        if y + 1 == self.layout.block_rows(b).end {
+            let (b, data) = self.pending.take().expect("just filled");
+            let mut chunk = Vec::new();
+            self.layout.compress_block(b, data, &mut chunk)?;
+            return self.write_chunks(&chunk);
+        }
+        Ok(Ok(()))
+    }
+}
+
+impl Sink for ExrSink {
+    fn begin(&mut self, info: &ImageInfo) -> Result<()> {
+        let layout = Arc::new(Layout::new(
+            info.width,
+            info.height,
+            self.half,
+            self.compression.to_exr(),
+            self.part.as_ref(),
+        ));
+        let prefix = layout.prefix()?;
+        let table_at = (prefix.len() - 8 * layout.block_count()) as u64;
+        let (partial, mut file, journal, resumed) = match &self.resume {
+            None => {
+                let (partial, file) = PartialFile::create(&self.path)?;
+                (partial, file, None, None)
+            }
+            Some(fp) => {
+                let (partial, mut file) = PartialFile::open_resumable(&self.path)?;
+                // The key: the scene and settings, the window, and the encoding
+                // (which the header bytes spell out).
+                let key = fp.with(&[format!("exr {info:?}").as_bytes(), &prefix].concat());
+                let temp = PartialFile::temp_path(&self.path);
+                let (j, at) =
+                    Journal::open(&journal_path(&self.path), &key, &mut file, &temp, &prefix)?;
+                (partial, file, Some(j), (at.data_len > 0).then_some(at))
+            }
+        };
+        let mut offsets = vec![0u64; layout.block_count()];
+        let mut resumed_rows = 0;
+        let mut pos = 0;
+        if let Some(at) = resumed {
+            // The chunks already in the file, found by walking their headers (the
+            // journal vouched for the bytes).
+            let mut body = vec![0u8; (at.data_len - prefix.len() as u64) as usize];
+            file.seek(SeekFrom::Start(prefix.len() as u64))
+                .and_then(|_| std::io::Read::read_exact(&mut file, &mut body))
+                .map_err(|e| self.io(e))?;
+            let spans = chunk_spans(&body).ok_or_else(|| {
+                Error::Usage(format!(
+                    "{}: partial output corrupt (malformed chunks); delete it to start over",
+                    PartialFile::temp_path(&self.path).display()
+                ))
+            })?;
+            for (k, (y, span)) in spans.iter().enumerate() {
+                if usize::try_from(*y).ok() != Some(layout.block_rows(k).start) {
+                    return Err(Error::Usage(format!(
+                        "{}: partial output corrupt (chunk {k} at row {y}); delete it to start over",
+                        PartialFile::temp_path(&self.path).display()
+                    )));
+                }
+                offsets[k] = prefix.len() as u64 + span.start as u64;
+            }
+            resumed_rows = at.rows;
+            pos = at.data_len;
+            file.seek(SeekFrom::Start(pos)).map_err(|e| self.io(e))?;
+        }
+        let mut w = Writing {
+            layout,
+            partial,
+            // 1 MiB: few, large writes of the compressed chunks.
+            file: BufWriter::with_capacity(1 << 20, file),
+            pos,
+            table_at,
+            offsets,
+            pending: None,
+            journal,
+            resumed_rows,
+        };
+        if pos == 0 {
+            w.write(&prefix).map_err(|e| self.io(e))?;
+        }
+        self.state = Some(w);
+        Ok(())
+    }
+
+    fn encoder(&self) -> Option<StripEncoder> {
+        let layout = self.state.as_ref()?.layout.clone();
+        let finish = layout.clone();
+        Some(StripEncoder {
+            bytes_per_pixel: layout.pixel_bytes(),
+            uses_depth: true,
+            encode: Arc::new(move |rgba: &[[f32; 4]], z: &[f32], out: &mut [u8]| {
+                layout.encode_pixels(rgba, z, out)
+            }),
+            finish: Some(Arc::new(move |strip: &mut Strip| {
+                let y0 = strip.y0 as usize;
+                strip.encoded =
+                    finish.finish_strip(y0..y0 + strip.rows as usize, &strip.encoded)?;
+                Ok(())
+            })),
+        })
+    }
+
+    fn resume_rows(&self) -> u32 {
+        self.state.as_ref().map_or(0, |w| w.resumed_rows)
+    }
+
+    fn write_strip(&mut self, strip: Strip) -> Result<()> {
+        let path = PartialFile::temp_path(&self.path);
+        let w = self.state.as_mut().expect("begin() first");
+        let y0 = strip.y0 as usize;
+        let y1 = y0 + strip.rows as usize;
+        let rb = w.layout.row_bytes();
+        let io = |e| Error::io(&path, e);
+        // An encoded strip is its whole blocks' chunks, then its other rows
+        // (`Layout::finish_strip`); a strip of floats is all rows.
+        let (covered, chunks, rows) = if strip.rgba.is_empty() && !strip.encoded.is_empty() {
+            let covered = w.layout.covered(y0..y1);
+            let other = (y1 - y0 - covered.len()) * rb;
+            let (chunks, rows) = strip.encoded.split_at(strip.encoded.len() - other);
+            (covered, chunks, std::borrow::Cow::Borrowed(rows))
+        } else {
+            let mut rows = vec![0u8; (y1 - y0) * rb];
+            w.layout.encode_pixels(&strip.rgba, &strip.z, &mut rows);
+            (y1..y1, &[][..], std::borrow::Cow::Owned(rows))
+        };
+        // Rows before the whole blocks complete a block begun in earlier strips;
+        // rows after them begin one that later strips complete.
+        let other = (y0..covered.start).chain(covered.end..y1);
+        let mut before = true;
+        for (i, y) in other.enumerate() {
+            if before && y >= covered.end && !chunks.is_empty() {
+                w.write_chunks(chunks)?.map_err(io)?;
+                before = false;
+            }
+            w.add_row(y, &rows[i * rb..(i + 1) * rb])?.map_err(io)?;
+        }
+        if before && !chunks.is_empty() {
+            w.write_chunks(chunks)?.map_err(io)?;
+        }
+        // A resumable render checkpoints whenever the file ends on a strip boundary.
+        if w.journal.is_some() && w.pending.is_none() {
+            w.file.flush().map_err(io)?;
+            let pos = w.pos;
+            w.journal
+                .as_mut()
+                .expect("checked")
+                .checkpoint(y1 as u32, pos)?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        let path = PartialFile::temp_path(&self.path);
+        let mut w = self.state.take().expect("begin() first");
+        if w.pending.is_some() || w.offsets.contains(&0) {
+            return Err(Error::Render(format!(
+                "{}: EXR encoding: the image is incomplete",
+                self.path.display()
+            )));
+        }
+        let table: Vec<u8> = w.offsets.iter().flat_map(|o| o.to_le_bytes()).collect();
+        let io = |e| Error::io(&path, e);
+        w.file.flush().map_err(io)?;
+        let mut file = w.file.into_inner().map_err(|e| io(e.into_error()))?;
+        file.seek(SeekFrom::Start(w.table_at)).map_err(io)?;
+        file.write_all(&table).map_err(io)?;
+        file.flush().map_err(io)?;
+        drop(file);
+        w.partial.commit()?;
+        if let Some(j) = w.journal {
+            j.remove()?;
+        }
+        Ok(())
+    }
+}
