@@ -4,10 +4,12 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use scanrender::band::{Band, PartInfo};
 use scanrender::film::{Rect, Strip};
+use scanrender::fingerprint::Fingerprint;
 use scanrender::scene::{HiderKind, MAX_IMAGE_SIDE};
 use scanrender::sink::{exr::ExrCompression, exr::ExrSink, png::PngSink, ImageInfo, Sink};
 use scanrender::{render, Error, RenderOptions, Result, Scene};
@@ -27,15 +29,50 @@ struct Cli {
 enum Command {
     /// Render a TOML scene to a PNG or OpenEXR file.
     Render(RenderArgs),
+    /// Join band parts (from `render --band K/N`) into one PNG or OpenEXR file,
+    /// identical to rendering it in one process.
+    Merge(MergeArgs),
+}
+
+/// The output file and its encoding (shared by render and merge).
+#[derive(Args)]
+struct OutputArgs {
+    /// Output image; the extension picks the format: .png or .exr.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// PNG bits per channel: 8 or 16.
+    #[arg(long, default_value_t = 8, value_parser = parse_bit_depth)]
+    bit_depth: u8,
+    /// Write PNG with an alpha channel (coverage).
+    #[arg(long)]
+    alpha: bool,
+    /// EXR colour and alpha as 16-bit half floats (Z stays 32-bit).
+    #[arg(long)]
+    exr_half: bool,
+    /// EXR compression: none, rle (run-length, the default: the fastest to write),
+    /// zips (zlib per line), zip (zlib per 16 lines), piz (wavelet).
+    #[arg(long, default_value = "rle", value_parser = ["none", "rle", "zips", "zip", "piz"])]
+    exr_compression: String,
+}
+
+#[derive(Parser)]
+struct MergeArgs {
+    #[command(flatten)]
+    out: OutputArgs,
+    /// The band parts (EXR files written by `render --band K/N`), in any order.
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
+    /// Threads for encoding and compressing the output (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 #[derive(Parser)]
 struct RenderArgs {
     /// Scene file (TOML; see docs/scene-format.md).
     scene: PathBuf,
-    /// Output image; the extension picks the format: .png or .exr.
-    #[arg(short, long)]
-    output: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
     /// Override [image] width.
     #[arg(long)]
     width: Option<u32>,
@@ -66,18 +103,14 @@ struct RenderArgs {
     /// Render only the pixel window [X0,X1)×[Y0,Y1); its pixels equal that window of the full image.
     #[arg(long, value_name = "X0,X1,Y0,Y1")]
     crop: Option<String>,
-    /// PNG bits per channel: 8 or 16.
-    #[arg(long, default_value_t = 8, value_parser = parse_bit_depth)]
-    bit_depth: u8,
-    /// Write PNG with an alpha channel (coverage).
+    /// Render band K of N horizontal bands of whole strips (0 <= K < N; a Slurm
+    /// array index) to an EXR part for `scanrender merge`.
+    #[arg(long, value_name = "K/N")]
+    band: Option<String>,
+    /// Keep finished strips on disk as they complete, and continue an interrupted
+    /// render of the same scene and settings from them.
     #[arg(long)]
-    alpha: bool,
-    /// EXR colour and alpha as 16-bit half floats (Z stays 32-bit).
-    #[arg(long)]
-    exr_half: bool,
-    /// EXR compression: none, rle, zips (zlib per line), zip (zlib per 16 lines), piz.
-    #[arg(long, default_value = "zips", value_parser = ["none", "rle", "zips", "zip", "piz"])]
-    exr_compression: String,
+    resume: bool,
     /// Reyes: disable occlusion culling (for measuring it; the picture is unchanged).
     #[arg(long)]
     no_occlusion_culling: bool,
@@ -137,6 +170,7 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Render(args) => run_render(args),
+        Command::Merge(args) => run_merge(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -174,26 +208,74 @@ fn parse_crop(s: &str) -> Result<Rect> {
     })
 }
 
-fn run_render(a: RenderArgs) -> Result<()> {
-    let ext = a
+/// The output's format, from its extension.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Png,
+    Exr,
+}
+
+fn output_format(o: &OutputArgs) -> Result<Format> {
+    let ext = o
         .output
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let mut sink: Box<dyn Sink> = match ext.as_deref() {
-        Some("png") => Box::new(PngSink::new(&a.output, a.bit_depth, a.alpha)),
-        Some("exr") => Box::new(ExrSink::new(
-            &a.output,
-            a.exr_half,
-            ExrCompression::from_name(&a.exr_compression).expect("clap checked the name"),
-        )),
-        _ => {
-            return Err(usage(format!(
-                "output {} must end in .png or .exr",
-                a.output.display()
-            )))
+    match ext.as_deref() {
+        Some("png") => Ok(Format::Png),
+        Some("exr") => Ok(Format::Exr),
+        _ => Err(usage(format!(
+            "output {} must end in .png or .exr",
+            o.output.display()
+        ))),
+    }
+}
+
+/// The sink for `o`; a band part or resumable render when asked.
+fn make_sink(
+    o: &OutputArgs,
+    part: Option<PartInfo>,
+    resume: Option<Fingerprint>,
+) -> Result<Box<dyn Sink>> {
+    Ok(match output_format(o)? {
+        Format::Png => {
+            let mut s = PngSink::new(&o.output, o.bit_depth, o.alpha);
+            if let Some(fp) = resume {
+                s = s.resumable(fp);
+            }
+            Box::new(s)
         }
-    };
+        Format::Exr => {
+            let compression =
+                ExrCompression::from_name(&o.exr_compression).expect("clap checked the name");
+            let mut s = ExrSink::new(&o.output, o.exr_half, compression);
+            if let Some(p) = part {
+                s = s.with_part(p);
+            }
+            if let Some(fp) = resume {
+                s = s.resumable(fp);
+            }
+            Box::new(s)
+        }
+    })
+}
+
+fn run_merge(a: MergeArgs) -> Result<()> {
+    output_format(&a.out)?;
+    let mut sink = make_sink(&a.out, None, None)?;
+    scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
+}
+
+fn run_render(a: RenderArgs) -> Result<()> {
+    let format = output_format(&a.out)?;
+    let band = a.band.as_deref().map(Band::parse).transpose()?;
+    if band.is_some() && (format != Format::Exr || a.out.exr_half) {
+        return Err(usage(
+            "--band writes a part for `scanrender merge`, which needs the renderer's float \
+             pixels: the output must be .exr, without --exr-half (merge writes PNG or half \
+             EXR from it)",
+        ));
+    }
     let t0 = std::time::Instant::now();
     let mut scene = Scene::load(&a.scene)?;
     let side = |v: u32, what: &str| {
@@ -274,7 +356,24 @@ fn run_render(a: RenderArgs) -> Result<()> {
     if scene.render.exact_coverage && scene.render.hider != HiderKind::Scanline {
         return Err(usage("exact coverage needs the scanline hider"));
     }
-    let crop = a.crop.as_deref().map(parse_crop).transpose()?;
+    let mut crop = a.crop.as_deref().map(parse_crop).transpose()?;
+    let fingerprint = (band.is_some() || a.resume).then(|| Fingerprint::of_scene(&scene));
+    let (w, h) = (scene.image.width, scene.image.height);
+    let mut part = None;
+    if let (Some(b), Some(fp)) = (band, fingerprint) {
+        let window = scanrender::render::render_window(w, h, crop)?;
+        let rect = b.rect(window, scene.render.strip_height)?;
+        part = Some(PartInfo {
+            fingerprint: fp,
+            band: b,
+            image: (w, h),
+            window,
+            rows: (rect.y0 as u32, rect.y1 as u32),
+            strip_height: scene.render.strip_height,
+        });
+        crop = Some(rect);
+    }
+    let mut sink = make_sink(&a.out, part, fingerprint.filter(|_| a.resume))?;
     let load_time = t0.elapsed();
 
     let opts = RenderOptions {

@@ -46,36 +46,29 @@ pub struct RenderOptions {
     pub crop: Option<Rect>,
 }
 
+/// The pixels a render of a `w`×`h` image produces: the crop window, checked to be
+/// non-empty and inside the image, or the whole image.
+pub fn render_window(w: u32, h: u32, crop: Option<Rect>) -> Result<Rect> {
+    let full = Rect::new(0, 0, i64::from(w), i64::from(h));
+    let Some(c) = crop else {
+        return Ok(full);
+    };
+    if c.x0 < 0 || c.y0 < 0 || c.x1 > full.x1 || c.y1 > full.y1 || c.x0 >= c.x1 || c.y0 >= c.y1 {
+        return Err(Error::Usage(format!(
+            "crop window {},{},{},{} is empty or outside the {w}×{h} image",
+            c.x0, c.x1, c.y0, c.y1
+        )));
+    }
+    Ok(c)
+}
+
 /// Renders `scene` and streams its strips, top to bottom, into `sink`.
 /// Returns the render statistics.
 pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Result<Stats> {
     let t_start = Instant::now();
     let mut stats = Stats::default();
     let (w, h) = (scene.image.width, scene.image.height);
-    let full = Rect {
-        x0: 0,
-        y0: 0,
-        x1: i64::from(w),
-        y1: i64::from(h),
-    };
-    let window = match opts.crop {
-        Some(c) => {
-            if c.x0 < 0
-                || c.y0 < 0
-                || c.x1 > full.x1
-                || c.y1 > full.y1
-                || c.x0 >= c.x1
-                || c.y0 >= c.y1
-            {
-                return Err(Error::Usage(format!(
-                    "crop window {},{},{},{} is empty or outside the {w}×{h} image",
-                    c.x0, c.x1, c.y0, c.y1
-                )));
-            }
-            c
-        }
-        None => full,
-    };
+    let window = render_window(w, h, opts.crop)?;
 
     let t0 = Instant::now();
     let projection = scene.camera.projection(w, h);

@@ -1,22 +1,49 @@
 //! Streaming PNG output with the `png` crate's `StreamWriter`: rows are compressed
 //! and written as strips arrive; the image is never held whole.
+//!
+//! A resumable render (`--resume`) cannot keep its PNG: a deflate stream cut off by
+//! a kill cannot be continued. It keeps the encoded rows in a side file
+//! (`NAME.rows`, journalled: see [`super::resume`]) instead and compresses them into
+//! the PNG once the last strip is in, through the same stream writer, so the file
+//! is the one an uninterrupted render writes.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
 
+use super::resume::{journal_path, Journal};
 use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer, StripEncoder};
 use crate::error::{Error, Result};
 use crate::film::Strip;
+use crate::fingerprint::Fingerprint;
+
+/// Where the rows go.
+enum State {
+    Stream(PartialFile, png::StreamWriter<'static, BufWriter<File>>),
+    /// A resumable render's side file of encoded rows.
+    Rows(RowsFile),
+}
+
+struct RowsFile {
+    path: PathBuf,
+    file: BufWriter<File>,
+    /// Bytes in the file.
+    pos: u64,
+    journal: Journal,
+    /// Rows the file held when the render began.
+    resumed_rows: u32,
+}
 
 /// 8- or 16-bit sRGB-encoded RGB(A) PNG.
 pub struct PngSink {
     path: PathBuf,
     bit_depth: u8,
     alpha: bool,
-    state: Option<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>,
+    resume: Option<Fingerprint>,
+    info: Option<ImageInfo>,
+    state: Option<State>,
     row: Vec<u8>,
     quant: Arc<SrgbQuantizer>,
 }
@@ -29,6 +56,8 @@ impl PngSink {
             path: path.to_path_buf(),
             bit_depth,
             alpha,
+            resume: None,
+            info: None,
             state: None,
             row: Vec::new(),
             quant: Arc::new(SrgbQuantizer::new(if bit_depth == 16 {
@@ -39,13 +68,53 @@ impl PngSink {
         }
     }
 
+    /// Makes the render resumable: rows are kept in a journalled side file until
+    /// the last strip, and a render of the same `fingerprint` continues from them.
+    pub fn resumable(mut self, fingerprint: Fingerprint) -> PngSink {
+        self.resume = Some(fingerprint);
+        self
+    }
+
     fn err(&self, e: impl std::fmt::Display) -> Error {
         Error::Render(format!("{}: PNG encoding: {e}", self.path.display()))
     }
-}
 
-impl Sink for PngSink {
-    fn begin(&mut self, info: &ImageInfo) -> Result<()> {
+    /// `NAME.rows`, the side file of a resumable render.
+    fn rows_path(&self) -> PathBuf {
+        let mut name = self.path.as_os_str().to_owned();
+        name.push(".rows");
+        PathBuf::from(name)
+    }
+
+    /// Opens (or continues) the side file of a resumable render.
+    fn open_rows(&self, info: &ImageInfo, fp: &Fingerprint) -> Result<RowsFile> {
+        let path = self.rows_path();
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        let key = fp
+            .with(format!("png {info:?} bits {} alpha {}", self.bit_depth, self.alpha).as_bytes());
+        let (journal, at) = Journal::open(&journal_path(&self.path), &key, &mut file, &path, &[])?;
+        file.seek(SeekFrom::Start(at.data_len))
+            .map_err(|e| Error::io(&path, e))?;
+        Ok(RowsFile {
+            path,
+            file: BufWriter::with_capacity(1 << 18, file),
+            pos: at.data_len,
+            journal,
+            resumed_rows: at.rows,
+        })
+    }
+
+    /// The PNG file with its header written, ready for rows.
+    fn start_png(
+        &self,
+        info: &ImageInfo,
+    ) -> Result<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)> {
         let (partial, file) = PartialFile::create(&self.path)?;
         let mut enc = png::Encoder::new(
             // 256 KiB: large enough for few, big writes; a bigger buffer is only
@@ -72,8 +141,28 @@ impl Sink for PngSink {
         enc.set_compression(png::Compression::Fastest);
         let writer = enc.write_header().map_err(|e| self.err(e))?;
         let stream = writer.into_stream_writer().map_err(|e| self.err(e))?;
-        self.state = Some((partial, stream));
+        Ok((partial, stream))
+    }
+}
+
+impl Sink for PngSink {
+    fn begin(&mut self, info: &ImageInfo) -> Result<()> {
+        self.info = Some(info.clone());
+        self.state = Some(match &self.resume {
+            None => {
+                let (partial, stream) = self.start_png(info)?;
+                State::Stream(partial, stream)
+            }
+            Some(fp) => State::Rows(self.open_rows(info, fp)?),
+        });
         Ok(())
+    }
+
+    fn resume_rows(&self) -> u32 {
+        match &self.state {
+            Some(State::Rows(r)) => r.resumed_rows,
+            _ => 0,
+        }
     }
 
     fn encoder(&self) -> Option<StripEncoder> {
@@ -99,10 +188,19 @@ impl Sink for PngSink {
             encode_rows(&self.quant, self.bit_depth, self.alpha, &strip, &mut row);
             row
         };
-        let (_, stream) = self.state.as_mut().expect("begin() first");
-        stream
-            .write_all(&bytes)
-            .map_err(|e| Error::io(&self.path, e))?;
+        match self.state.as_mut().expect("begin() first") {
+            State::Stream(_, stream) => stream
+                .write_all(&bytes)
+                .map_err(|e| Error::io(&self.path, e))?,
+            State::Rows(r) => {
+                let io = |e| Error::io(&r.path, e);
+                r.file.write_all(&bytes).map_err(io)?;
+                r.file.flush().map_err(io)?;
+                r.journal.wrote(&bytes);
+                r.pos += bytes.len() as u64;
+                r.journal.checkpoint(strip.y0 + strip.rows, r.pos)?;
+            }
+        }
         // Keep the buffer for the next strip only if this sink filled it; a strip
         // encoded on a worker arrives with its own, and keeping that would hold one
         // more strip-sized block for the whole render (0.8 MB at 16384 px wide).
@@ -113,9 +211,35 @@ impl Sink for PngSink {
     }
 
     fn finish(&mut self) -> Result<()> {
-        let (partial, stream) = self.state.take().expect("begin() first");
+        let (partial, stream, rows) = match self.state.take().expect("begin() first") {
+            State::Stream(partial, stream) => (partial, stream, None),
+            State::Rows(r) => {
+                // Every row is in the side file: compress it into the PNG.
+                let info = self.info.clone().expect("begin() first");
+                let (partial, mut stream) = self.start_png(&info)?;
+                let io = |e| Error::io(&r.path, e);
+                let mut file = r.file.into_inner().map_err(|e| io(e.into_error()))?;
+                file.seek(SeekFrom::Start(0)).map_err(io)?;
+                let mut buf = vec![0u8; 1 << 20];
+                loop {
+                    let n = file.read(&mut buf).map_err(io)?;
+                    if n == 0 {
+                        break;
+                    }
+                    stream
+                        .write_all(&buf[..n])
+                        .map_err(|e| Error::io(&self.path, e))?;
+                }
+                (partial, stream, Some((r.path, r.journal)))
+            }
+        };
         stream.finish().map_err(|e| self.err(e))?;
-        partial.commit()
+        partial.commit()?;
+        if let Some((path, journal)) = rows {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            journal.remove()?;
+        }
+        Ok(())
     }
 }
 

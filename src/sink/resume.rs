@@ -56,10 +56,13 @@ pub struct Resumed {
     pub data_len: u64,
 }
 
-fn damaged(path: &Path, what: impl std::fmt::Display) -> Error {
+/// A damaged resume state: `path` (the journal or the data file) says `what`.
+fn damaged(path: &Path, journal: &Path, data: &Path, what: impl std::fmt::Display) -> Error {
     Error::Usage(format!(
-        "{}: {what}; cannot resume (delete it and the render's .partial file to start over)",
-        path.display()
+        "{}: {what}; cannot resume (delete {} and {} to start over)",
+        path.display(),
+        journal.display(),
+        data.display()
     ))
 }
 
@@ -107,6 +110,7 @@ impl Journal {
             }
             Err(e) => return Err(Error::io(path, e)),
         };
+        let damaged = |p: &Path, what: String| damaged(p, path, data_path, what);
         if bytes.len() < HEADER_LEN {
             return Err(damaged(
                 path,
@@ -117,13 +121,19 @@ impl Journal {
             ));
         }
         if &bytes[..16] != MAGIC {
-            return Err(damaged(path, "not a scanrender resume file"));
+            return Err(damaged(path, "not a scanrender resume file".into()));
         }
         if u32_at(&bytes, 52) != crc32fast::hash(&bytes[..52]) {
-            return Err(damaged(path, "resume file corrupt (header checksum)"));
+            return Err(damaged(
+                path,
+                "resume file corrupt (header checksum)".into(),
+            ));
         }
         if u32_at(&bytes, 16) != VERSION {
-            return Err(damaged(path, "resume file of another scanrender version"));
+            return Err(damaged(
+                path,
+                "resume file of another scanrender version".into(),
+            ));
         }
         if bytes[20..52] != key.0 {
             return Err(Error::Usage(format!(
@@ -153,12 +163,15 @@ impl Journal {
         let mut head = vec![0u8; prefix.len()];
         if !body.is_empty() {
             if data_size < prefix.len() as u64 || reader.read_exact(&mut head).is_err() {
-                return Err(damaged(data_path, "partial output truncated (no header)"));
+                return Err(damaged(
+                    data_path,
+                    "partial output truncated (no header)".into(),
+                ));
             }
             if head != prefix {
                 return Err(damaged(
                     data_path,
-                    "partial output corrupt (header differs)",
+                    "partial output corrupt (header differs)".into(),
                 ));
             }
             at.data_len = prefix.len() as u64;

@@ -245,7 +245,10 @@ impl Sink for ExrSink {
             resumed_rows,
         };
         if pos == 0 {
-            w.write(&prefix).map_err(|e| self.io(e))?;
+            // Not through `write`: the journal checks the prefix by comparison,
+            // its records' checksums cover what follows.
+            w.file.write_all(&prefix).map_err(|e| self.io(e))?;
+            w.pos = prefix.len() as u64;
         }
         self.state = Some(w);
         Ok(())
