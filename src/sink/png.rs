@@ -98,7 +98,8 @@ impl PngSink {
             .map_err(|e| Error::io(&path, e))?;
         let key = fp
             .with(format!("png {info:?} bits {} alpha {}", self.bit_depth, self.alpha).as_bytes());
-        let (journal, at) = Journal::open(&journal_path(&self.path), &key, &mut file, &path, &[])?;
+        let (journal, at) =
+            Journal::open(&journal_path(&self.path), &key, &mut file, &path, &[], 0)?;
         file.seek(SeekFrom::Start(at.data_len))
             .map_err(|e| Error::io(&path, e))?;
         Ok(RowsFile {

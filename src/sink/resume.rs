@@ -75,14 +75,17 @@ impl Journal {
     /// writing), or starts a new one. A new journal means a fresh start: `data` is
     /// cut to nothing and the caller writes its prefix. An existing one must carry
     /// `key`, its records must be whole and their data present with matching
-    /// checksums, and the data must begin with `prefix` (the EXR header); `data`
-    /// is then cut to the last record and positioned at its end.
+    /// checksums, and the data must begin with `prefix` (the EXR header) followed
+    /// by `skip` bytes that are not checked (the EXR offset table, which a render
+    /// killed while renaming its finished file has filled in already); `data` is
+    /// then cut to the last record and positioned at its end.
     pub fn open(
         path: &Path,
         key: &Fingerprint,
         data: &mut File,
         data_path: &Path,
         prefix: &[u8],
+        skip: u64,
     ) -> Result<(Journal, Resumed)> {
         let fresh = Resumed {
             rows: 0,
@@ -162,7 +165,7 @@ impl Journal {
         let mut reader = std::io::BufReader::with_capacity(1 << 20, &mut *data);
         let mut head = vec![0u8; prefix.len()];
         if !body.is_empty() {
-            if data_size < prefix.len() as u64 || reader.read_exact(&mut head).is_err() {
+            if data_size < prefix.len() as u64 + skip || reader.read_exact(&mut head).is_err() {
                 return Err(damaged(
                     data_path,
                     "partial output truncated (no header)".into(),
@@ -174,7 +177,9 @@ impl Journal {
                     "partial output corrupt (header differs)".into(),
                 ));
             }
-            at.data_len = prefix.len() as u64;
+            std::io::copy(&mut (&mut reader).take(skip), &mut std::io::sink())
+                .map_err(|e| Error::io(data_path, e))?;
+            at.data_len = prefix.len() as u64 + skip;
         }
         let mut buf = vec![0u8; 1 << 20];
         for (i, rec) in body.chunks_exact(RECORD_LEN).enumerate() {
@@ -287,7 +292,7 @@ mod tests {
     /// Writes a prefix and three checkpointed pieces, then some unrecorded bytes.
     fn write_some(jp: &Path, dp: &Path, key: &Fingerprint) {
         let mut data = open_data(dp);
-        let (mut j, r) = Journal::open(jp, key, &mut data, dp, b"HEAD").unwrap();
+        let (mut j, r) = Journal::open(jp, key, &mut data, dp, b"HE", 2).unwrap();
         assert_eq!(r.rows, 0);
         data.write_all(b"HEAD").unwrap();
         let mut len = 4;
@@ -307,7 +312,7 @@ mod tests {
         let key = Fingerprint([1; 32]);
         write_some(&jp, &dp, &key);
         let mut data = open_data(&dp);
-        let (_j, r) = Journal::open(&jp, &key, &mut data, &dp, b"HEAD").unwrap();
+        let (_j, r) = Journal::open(&jp, &key, &mut data, &dp, b"HE", 2).unwrap();
         assert_eq!(
             r,
             Resumed {
@@ -325,7 +330,7 @@ mod tests {
         write_some(&jp, &dp, &key);
         let try_open = |k: &Fingerprint| {
             let mut data = open_data(&dp);
-            match Journal::open(&jp, k, &mut data, &dp, b"HEAD") {
+            match Journal::open(&jp, k, &mut data, &dp, b"HE", 2) {
                 Ok(_) => String::new(),
                 Err(e) => {
                     assert_eq!(e.exit_code(), 2);

@@ -198,8 +198,16 @@ impl Sink for ExrSink {
                 // (which the header bytes spell out).
                 let key = fp.with(&[format!("exr {info:?}").as_bytes(), &prefix].concat());
                 let temp = PartialFile::temp_path(&self.path);
-                let (j, at) =
-                    Journal::open(&journal_path(&self.path), &key, &mut file, &temp, &prefix)?;
+                let head = &prefix[..table_at as usize];
+                let table = prefix.len() as u64 - table_at;
+                let (j, at) = Journal::open(
+                    &journal_path(&self.path),
+                    &key,
+                    &mut file,
+                    &temp,
+                    head,
+                    table,
+                )?;
                 (partial, file, Some(j), (at.data_len > 0).then_some(at))
             }
         };
