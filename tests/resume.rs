@@ -38,7 +38,7 @@ fn path_with(p: &Path, suffix: &str) -> PathBuf {
 
 /// Starts a resumable render of the bunny into `out` and SIGKILLs it once its
 /// journal records `strips` strips; returns whether it was killed (not finished).
-fn kill_after(out: &Path, strips: u64) -> bool {
+fn kill_after(out: &Path, strips: u64, extra: &[&str]) -> bool {
     let scene = root().join("scenes/bunny.toml");
     let mut child = Command::new(env!("CARGO_BIN_EXE_scanrender"))
         .args([
@@ -48,6 +48,7 @@ fn kill_after(out: &Path, strips: u64) -> bool {
             out.to_str().unwrap(),
         ])
         .args(ARGS)
+        .args(extra)
         .arg("--resume")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -79,24 +80,29 @@ fn random_strip() -> u64 {
     1 + u64::from(nanos) % 96
 }
 
-fn killed_and_resumed_equals_uninterrupted(ext: &str) {
+/// `extra`: more options, for all three renders.
+fn killed_and_resumed_equals_uninterrupted(ext: &str, extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let scene = root().join("scenes/bunny.toml");
     let reference = dir.path().join(format!("ref.{ext}"));
-    let o = render_cli(&scene, &reference, ARGS);
+    let mut args = ARGS.to_vec();
+    args.extend_from_slice(extra);
+    let o = render_cli(&scene, &reference, &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let out = dir.path().join(format!("out.{ext}"));
     let k = random_strip();
     eprintln!("{ext}: killing after strip {k}");
+    // The journal records only strips that end on a block boundary (every 8th
+    // for PIZ's 32-line blocks): the count it is polled for is of records.
+    let k = if extra.contains(&"piz") { 1 + k / 8 } else { k };
     assert!(
-        kill_after(&out, k),
-        "the render finished before strip {k} was killed"
+        kill_after(&out, k, extra),
+        "the render finished before record {k} was killed"
     );
     assert!(!out.exists(), "a killed render left its output");
     assert!(path_with(&out, ".resume").exists());
 
-    let mut args = ARGS.to_vec();
     args.extend(["--resume", "--stats"]);
     let o = render_cli(&scene, &out, &args);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -124,12 +130,19 @@ fn killed_and_resumed_equals_uninterrupted(ext: &str) {
 
 #[test]
 fn killed_png_render_resumes_to_the_same_bytes() {
-    killed_and_resumed_equals_uninterrupted("png");
+    killed_and_resumed_equals_uninterrupted("png", &[]);
 }
 
 #[test]
 fn killed_exr_render_resumes_to_the_same_bytes() {
-    killed_and_resumed_equals_uninterrupted("exr");
+    killed_and_resumed_equals_uninterrupted("exr", &[]);
+}
+
+/// PIZ blocks are 32 rows, 8 strips of 4: blocks straddle strips, and the render
+/// resumes at the last strip that ended on a block boundary.
+#[test]
+fn killed_exr_render_with_blocks_across_strips_resumes_to_the_same_bytes() {
+    killed_and_resumed_equals_uninterrupted("exr", &["--exr-compression", "piz"]);
 }
 
 /// The resume state of a small render that stopped at its very end: the output

@@ -157,13 +157,21 @@ impl StripPixels {
                 encoder: None,
                 encoded: Vec::new(),
             },
-            Some(e) => StripPixels {
-                rect,
-                rgba: Vec::new(),
-                z: Vec::new(),
-                encoded: vec![0; n * e.bytes_per_pixel],
-                encoder: Some(e),
-            },
+            Some(e) => {
+                let len = n * e.bytes_per_pixel;
+                // `commit` writes every byte: a recycled buffer needs no zeroing.
+                let encoded = match &e.buffers {
+                    Some(pool) => pool.take_len(len),
+                    None => vec![0; len],
+                };
+                StripPixels {
+                    rect,
+                    rgba: Vec::new(),
+                    z: Vec::new(),
+                    encoded,
+                    encoder: Some(e),
+                }
+            }
         }
     }
 
@@ -434,6 +442,7 @@ mod tests {
             bytes_per_pixel: 20,
             uses_depth: true,
             finish: None,
+            buffers: None,
             encode: Arc::new(|rgba: &[[f32; 4]], z: &[f32], out: &mut [u8]| {
                 for ((p, z), o) in rgba.iter().zip(z).zip(out.chunks_exact_mut(20)) {
                     for (c, v) in p.iter().chain([z]).enumerate() {

@@ -5,6 +5,7 @@
 //! them over a network). [`MemorySink`] collects a whole image, for tests and small
 //! renders.
 
+pub mod buffers;
 pub mod exr;
 pub mod png;
 pub mod resume;
@@ -48,6 +49,8 @@ pub struct StripEncoder {
     /// Work on the whole strip once all its pixels are encoded, also on the worker
     /// (the EXR sink compresses its blocks here).
     pub finish: Option<StripFinisher>,
+    /// Where the strips' `encoded` buffers come from, when the sink recycles them.
+    pub buffers: Option<Arc<buffers::BufferPool>>,
 }
 
 /// Work a sink wants done on each encoded strip on the worker thread that rendered

@@ -21,7 +21,8 @@ use crate::fingerprint::Fingerprint;
 
 /// Where the rows go.
 enum State {
-    Stream(PartialFile, png::StreamWriter<'static, BufWriter<File>>),
+    /// (Boxed: the stream writer is 400 bytes, the side file a quarter of that.)
+    Stream(Box<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>),
     /// A resumable render's side file of encoded rows.
     Rows(RowsFile),
 }
@@ -150,10 +151,7 @@ impl Sink for PngSink {
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         self.info = Some(info.clone());
         self.state = Some(match &self.resume {
-            None => {
-                let (partial, stream) = self.start_png(info)?;
-                State::Stream(partial, stream)
-            }
+            None => State::Stream(Box::new(self.start_png(info)?)),
             Some(fp) => State::Rows(self.open_rows(info, fp)?),
         });
         Ok(())
@@ -172,6 +170,7 @@ impl Sink for PngSink {
         Some(StripEncoder {
             uses_depth: false,
             finish: None,
+            buffers: None,
             bytes_per_pixel: channels * usize::from(bit_depth / 8),
             encode: Arc::new(move |rgba: &[[f32; 4]], _z: &[f32], out: &mut [u8]| {
                 encode_pixels(&quant, bit_depth, alpha, rgba, out)
@@ -190,9 +189,10 @@ impl Sink for PngSink {
             row
         };
         match self.state.as_mut().expect("begin() first") {
-            State::Stream(_, stream) => stream
-                .write_all(&bytes)
-                .map_err(|e| Error::io(&self.path, e))?,
+            State::Stream(s) => {
+                s.1.write_all(&bytes)
+                    .map_err(|e| Error::io(&self.path, e))?
+            }
             State::Rows(r) => {
                 let io = |e| Error::io(&r.path, e);
                 r.file.write_all(&bytes).map_err(io)?;
@@ -213,7 +213,10 @@ impl Sink for PngSink {
 
     fn finish(&mut self) -> Result<()> {
         let (partial, stream, rows) = match self.state.take().expect("begin() first") {
-            State::Stream(partial, stream) => (partial, stream, None),
+            State::Stream(s) => {
+                let (partial, stream) = *s;
+                (partial, stream, None)
+            }
             State::Rows(r) => {
                 // Every row is in the side file: compress it into the PNG.
                 let info = self.info.clone().expect("begin() first");

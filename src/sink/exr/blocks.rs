@@ -19,6 +19,7 @@ use exr::prelude::{f16, AttributeValue, Compression, SmallVec, Text, Vec2};
 
 use crate::band::{PartInfo, PART_ATTRIBUTE};
 use crate::error::{Error, Result};
+use crate::sink::buffers::BufferPool;
 
 /// Everything about a file's encoding that its blocks need.
 pub struct Layout {
@@ -150,19 +151,14 @@ impl Layout {
     /// Appends one encoded row to a block's data, in the crate's layout: per scan
     /// line, each channel's samples in turn (A, B, G, R, Z).
     pub fn pack_row(&self, row: &[u8], out: &mut Vec<u8>) {
-        let (w, n) = (self.width, self.pixel_bytes());
-        debug_assert_eq!(row.len(), w * n);
-        let c = (n - 4) / 4;
+        debug_assert_eq!(row.len(), self.row_bytes());
         let start = out.len();
-        out.resize(start + w * n, 0);
-        let line = &mut out[start..];
-        let (colour, depth) = line.split_at_mut(4 * c * w);
-        for (x, px) in row.chunks_exact(n).enumerate() {
-            for ch in 0..4 {
-                colour[(ch * w + x) * c..(ch * w + x + 1) * c]
-                    .copy_from_slice(&px[ch * c..(ch + 1) * c]);
-            }
-            depth[4 * x..4 * x + 4].copy_from_slice(&px[n - 4..]);
+        out.resize(start + row.len(), 0);
+        // Fixed sample sizes, so that each copy is a move, not a call.
+        if self.half {
+            transpose::<2>(row, &mut out[start..]);
+        } else {
+            transpose::<4>(row, &mut out[start..]);
         }
     }
 
@@ -201,14 +197,23 @@ impl Layout {
     ///
     /// A block equal to the one before it (rows of background above and below the
     /// subject, the commonest case) reuses its compressed bytes.
-    pub fn finish_strip(&self, rows: Range<usize>, encoded: &[u8]) -> Result<Vec<u8>> {
+    ///
+    /// `encoded` goes back to `pool` for a later strip. (The chunks are a fresh
+    /// buffer: recycled, it would keep the pages of its largest use resident.)
+    pub fn finish_strip(
+        &self,
+        rows: Range<usize>,
+        encoded: Vec<u8>,
+        pool: &BufferPool,
+    ) -> Result<Vec<u8>> {
         let rb = self.row_bytes();
         let y0 = rows.start;
         let bytes = |r: Range<usize>| &encoded[(r.start - y0) * rb..(r.end - y0) * rb];
+        let blocks = self.blocks_within(rows.clone());
         let mut out = Vec::new();
         // The previous block's encoded rows and its chunk's place in `out`.
         let mut last: Option<(Range<usize>, Range<usize>)> = None;
-        for b in self.blocks_within(rows.clone()) {
+        for b in blocks {
             let r = self.block_rows(b);
             let start = out.len();
             match last {
@@ -232,6 +237,7 @@ impl Layout {
         let covered = self.covered(rows.clone());
         out.extend_from_slice(bytes(y0..covered.start));
         out.extend_from_slice(bytes(covered.end..rows.end));
+        pool.give(encoded);
         Ok(out)
     }
 
@@ -245,6 +251,32 @@ impl Layout {
         };
         rgba.extend((0..w).map(|x| [f(3, x), f(2, x), f(1, x), f(0, x)]));
         z.extend((0..w).map(|x| f(4, x)));
+    }
+}
+
+/// Pixels of four `C`-byte colour samples and a 4-byte depth, side by side, to the
+/// same as five planes (one per channel).
+fn transpose<const C: usize>(row: &[u8], out: &mut [u8]) {
+    let w = row.len() / (4 * C + 4);
+    let (colour, depth) = out.split_at_mut(4 * C * w);
+    let (a, rest) = colour.split_at_mut(C * w);
+    let (b, rest) = rest.split_at_mut(C * w);
+    let (g, r) = rest.split_at_mut(C * w);
+    let planes = [
+        a.chunks_exact_mut(C),
+        b.chunks_exact_mut(C),
+        g.chunks_exact_mut(C),
+        r.chunks_exact_mut(C),
+    ];
+    let [mut a, mut b, mut g, mut r] = planes;
+    for (px, z) in row.chunks_exact(4 * C + 4).zip(depth.chunks_exact_mut(4)) {
+        for (plane, ch) in [&mut a, &mut b, &mut g, &mut r].into_iter().zip(0..) {
+            plane
+                .next()
+                .expect("one sample a pixel")
+                .copy_from_slice(&px[ch * C..(ch + 1) * C]);
+        }
+        z.copy_from_slice(&px[4 * C..]);
     }
 }
 

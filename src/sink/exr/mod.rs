@@ -24,6 +24,7 @@ use std::sync::Arc;
 
 use exr::prelude::Compression;
 
+use super::buffers::BufferPool;
 use super::resume::{journal_path, Journal};
 use super::{ImageInfo, PartialFile, Sink, StripEncoder};
 use crate::band::PartInfo;
@@ -86,6 +87,8 @@ pub struct ExrSink {
 struct Writing {
     layout: Arc<Layout>,
     partial: PartialFile,
+    /// The partial file's name, for errors.
+    temp: PathBuf,
     file: BufWriter<File>,
     /// Bytes in the file so far.
     pos: u64,
@@ -98,6 +101,8 @@ struct Writing {
     journal: Option<Journal>,
     /// Rows already in the file when a resumed render began.
     resumed_rows: u32,
+    /// The strips' encoded buffers, recycled.
+    buffers: Arc<BufferPool>,
 }
 
 impl ExrSink {
@@ -133,8 +138,10 @@ impl ExrSink {
 }
 
 impl Writing {
-    fn write(&mut self, bytes: &[u8]) -> std::io::Result<()> {
-        self.file.write_all(bytes)?;
+    fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        self.file
+            .write_all(bytes)
+            .map_err(|e| Error::io(&self.temp, e))?;
         if let Some(j) = &mut self.journal {
             j.wrote(bytes);
         }
@@ -143,7 +150,7 @@ impl Writing {
     }
 
     /// Appends whole chunks, noting where each one starts.
-    fn write_chunks(&mut self, bytes: &[u8]) -> Result<std::io::Result<()>> {
+    fn write_chunks(&mut self, bytes: &[u8]) -> Result<()> {
         let spans = chunk_spans(bytes)
             .ok_or_else(|| Error::Render("EXR encoding: malformed chunk bytes".into()))?;
         for (y, span) in spans {
@@ -157,12 +164,12 @@ impl Writing {
                 }
             }
         }
-        Ok(self.write(bytes))
+        self.write(bytes)
     }
 
     /// Adds output row `y` (encoded) to the block being assembled, and writes the
     /// block when it is complete (compressed here, on the writing thread).
-    fn add_row(&mut self, y: usize, row: &[u8]) -> Result<std::io::Result<()>> {
+    fn add_row(&mut self, y: usize, row: &[u8]) -> Result<()> {
         let b = y / self.layout.lines_per_block;
         let (_, data) = self.pending.get_or_insert_with(|| (b, Vec::new()));
         self.layout.pack_row(row, data);
@@ -172,7 +179,7 @@ impl Writing {
             self.layout.compress_block(b, data, &mut chunk)?;
             return self.write_chunks(&chunk);
         }
-        Ok(Ok(()))
+        Ok(())
     }
 }
 
@@ -243,6 +250,7 @@ impl Sink for ExrSink {
         let mut w = Writing {
             layout,
             partial,
+            temp: PartialFile::temp_path(&self.path),
             // 1 MiB: few, large writes of the compressed chunks.
             file: BufWriter::with_capacity(1 << 20, file),
             pos,
@@ -251,6 +259,7 @@ impl Sink for ExrSink {
             pending: None,
             journal,
             resumed_rows,
+            buffers: Arc::default(),
         };
         if pos == 0 {
             // Not through `write`: the journal checks the prefix by comparison,
@@ -263,8 +272,9 @@ impl Sink for ExrSink {
     }
 
     fn encoder(&self) -> Option<StripEncoder> {
-        let layout = self.state.as_ref()?.layout.clone();
-        let finish = layout.clone();
+        let w = self.state.as_ref()?;
+        let (layout, pool) = (w.layout.clone(), w.buffers.clone());
+        let (finish, buffers) = (layout.clone(), pool.clone());
         Some(StripEncoder {
             bytes_per_pixel: layout.pixel_bytes(),
             uses_depth: true,
@@ -273,10 +283,12 @@ impl Sink for ExrSink {
             }),
             finish: Some(Arc::new(move |strip: &mut Strip| {
                 let y0 = strip.y0 as usize;
+                let encoded = std::mem::take(&mut strip.encoded);
                 strip.encoded =
-                    finish.finish_strip(y0..y0 + strip.rows as usize, &strip.encoded)?;
+                    finish.finish_strip(y0..y0 + strip.rows as usize, encoded, &pool)?;
                 Ok(())
             })),
+            buffers: Some(buffers),
         })
     }
 
@@ -309,22 +321,18 @@ impl Sink for ExrSink {
         let mut before = true;
         for (i, y) in other.enumerate() {
             if before && y >= covered.end && !chunks.is_empty() {
-                w.write_chunks(chunks)?.map_err(io)?;
+                w.write_chunks(chunks)?;
                 before = false;
             }
-            w.add_row(y, &rows[i * rb..(i + 1) * rb])?.map_err(io)?;
+            w.add_row(y, &rows[i * rb..(i + 1) * rb])?;
         }
         if before && !chunks.is_empty() {
-            w.write_chunks(chunks)?.map_err(io)?;
+            w.write_chunks(chunks)?;
         }
         // A resumable render checkpoints whenever the file ends on a strip boundary.
-        if w.journal.is_some() && w.pending.is_none() {
+        if let (Some(j), None) = (&mut w.journal, &w.pending) {
             w.file.flush().map_err(io)?;
-            let pos = w.pos;
-            w.journal
-                .as_mut()
-                .expect("checked")
-                .checkpoint(y1 as u32, pos)?;
+            j.checkpoint(y1 as u32, w.pos)?;
         }
         Ok(())
     }
