@@ -106,15 +106,6 @@ fn part_set(dir: &Path) -> (Vec<PathBuf>, PathBuf) {
     (parts, foreign)
 }
 
-fn assert_refused(dir: &Path, out: &Path, o: &std::process::Output, says: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains(says), "expected \"{says}\" in: {err}");
-    assert!(!out.exists(), "{} was written", out.display());
-    let partial = format!("{}.partial", out.file_name().unwrap().to_string_lossy());
-    assert!(!files_in(dir).contains(&partial));
-}
-
 #[test]
 fn merge_refuses_gaps_overlaps_and_foreign_parts() {
     let dir = tempfile::tempdir().unwrap();

@@ -160,14 +160,6 @@ fn interrupted(dir: &Path, ext: &str, extra: &[&str]) -> (PathBuf, PathBuf) {
     (scene, out)
 }
 
-fn assert_refused(dir: &Path, out: &Path, o: &std::process::Output, says: &str) {
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains(says), "expected \"{says}\" in: {err}");
-    assert!(!out.exists(), "{} was written", out.display());
-    let _ = dir;
-}
-
 #[test]
 fn resume_with_other_settings_is_refused() {
     for ext in ["png", "exr"] {

@@ -135,3 +135,20 @@ pub fn add_wall(
         shading_rate,
     });
 }
+
+/// Asserts that a run failed with exit code 2, saying `says` on stderr, and left
+/// nothing under `out`, nor `out.partial` in `dir` unless it is the kept state of
+/// a resumable render (beside its journal `out.resume`).
+pub fn assert_refused(dir: &Path, out: &Path, o: &Output, says: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(says), "expected \"{says}\" in: {err}");
+    assert!(!out.exists(), "{} was written", out.display());
+    let name = out.file_name().unwrap().to_string_lossy();
+    let (partial, journal) = (format!("{name}.partial"), format!("{name}.resume"));
+    let files = files_in(dir);
+    assert!(
+        files.contains(&journal) || !files.contains(&partial),
+        "{partial} was left"
+    );
+}
