@@ -223,26 +223,35 @@ impl Sink for ExrSink {
         let mut pos = 0;
         if let Some(at) = resumed {
             // The chunks already in the file, found by walking their headers (the
-            // journal vouched for the bytes).
-            let mut body = vec![0u8; (at.data_len - prefix.len() as u64) as usize];
-            file.seek(SeekFrom::Start(prefix.len() as u64))
-                .and_then(|_| std::io::Read::read_exact(&mut file, &mut body))
-                .map_err(|e| self.io(e))?;
-            let spans = chunk_spans(&body).ok_or_else(|| {
+            // journal vouched for the bytes): [i32 y][i32 size], then `size` bytes.
+            let corrupt = |what: String| {
                 Error::Usage(format!(
-                    "{}: partial output corrupt (malformed chunks); delete it to start over",
-                    PartialFile::temp_path(&self.path).display()
+                    "{}: partial output corrupt ({what}); delete it and {} to start over",
+                    PartialFile::temp_path(&self.path).display(),
+                    journal_path(&self.path).display()
                 ))
-            })?;
-            for (k, (y, span)) in spans.iter().enumerate() {
-                if usize::try_from(*y).ok() != Some(layout.block_rows(k).start) {
-                    return Err(Error::Usage(format!(
-                        "{}: partial output corrupt (chunk {k} at row {y}); delete it to start over",
-                        PartialFile::temp_path(&self.path).display()
-                    )));
+            };
+            let mut at_byte = prefix.len() as u64;
+            let mut k = 0;
+            let mut read = std::io::BufReader::new(&mut file);
+            read.seek(SeekFrom::Start(at_byte)).map_err(|e| self.io(e))?;
+            while at_byte < at.data_len {
+                let mut head = [0u8; 8];
+                std::io::Read::read_exact(&mut read, &mut head).map_err(|e| self.io(e))?;
+                let y = i32::from_le_bytes(head[..4].try_into().expect("4 bytes"));
+                let size = i32::from_le_bytes(head[4..].try_into().expect("4 bytes"));
+                let rows_ok = k < offsets.len()
+                    && usize::try_from(y).ok() == Some(layout.block_rows(k).start);
+                let end = at_byte + 8 + u64::try_from(size).unwrap_or(u64::MAX);
+                if !rows_ok || end > at.data_len {
+                    return Err(corrupt(format!("chunk {k} at row {y}, {size} bytes")));
                 }
-                offsets[k] = prefix.len() as u64 + span.start as u64;
+                offsets[k] = at_byte;
+                read.seek_relative(i64::from(size)).map_err(|e| self.io(e))?;
+                at_byte = end;
+                k += 1;
             }
+            drop(read);
             resumed_rows = at.rows;
             pos = at.data_len;
             file.seek(SeekFrom::Start(pos)).map_err(|e| self.io(e))?;
