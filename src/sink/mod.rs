@@ -129,6 +129,13 @@ pub(crate) fn repeat_head(dst: &mut [u8], n: usize) {
     }
 }
 
+/// `NAME.partial` for `NAME`: where a render writes before the rename.
+pub fn partial_path(final_path: &Path) -> PathBuf {
+    let mut name = final_path.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
+}
+
 /// Output file discipline: everything is written to `NAME.partial` beside the final
 /// name and renamed only when complete, so a failed or interrupted render never
 /// leaves a truncated file under the output name. Dropping without [`commit`] removes
@@ -146,7 +153,7 @@ pub struct PartialFile {
 
 impl PartialFile {
     pub fn create(final_path: &Path) -> Result<(PartialFile, fs::File)> {
-        let temp_path = Self::temp_path(final_path);
+        let temp_path = partial_path(final_path);
         let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
         Ok((
             PartialFile {
@@ -162,7 +169,7 @@ impl PartialFile {
     /// Opens the partial file of a resumable render for reading and writing,
     /// creating it if missing but keeping what it holds; it is not removed on drop.
     pub fn open_resumable(final_path: &Path) -> Result<(PartialFile, fs::File)> {
-        let temp_path = Self::temp_path(final_path);
+        let temp_path = partial_path(final_path);
         let file = fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -179,13 +186,6 @@ impl PartialFile {
             },
             file,
         ))
-    }
-
-    /// `NAME.partial` for `NAME`.
-    pub fn temp_path(final_path: &Path) -> PathBuf {
-        let mut name = final_path.as_os_str().to_owned();
-        name.push(".partial");
-        PathBuf::from(name)
     }
 
     /// Renames the finished file into place.

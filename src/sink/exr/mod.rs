@@ -26,7 +26,7 @@ use exr::prelude::Compression;
 
 use super::buffers::BufferPool;
 use super::resume::{journal_path, Journal};
-use super::{ImageInfo, PartialFile, Sink, StripEncoder};
+use super::{partial_path, ImageInfo, PartialFile, Sink, StripEncoder};
 use crate::band::PartInfo;
 use crate::error::{Error, Result};
 use crate::film::Strip;
@@ -133,7 +133,7 @@ impl ExrSink {
     }
 
     fn io(&self, e: std::io::Error) -> Error {
-        Error::io(&PartialFile::temp_path(&self.path), e)
+        Error::io(&partial_path(&self.path), e)
     }
 }
 
@@ -204,7 +204,7 @@ impl Sink for ExrSink {
                 // The key: the scene and settings, the window, and the encoding
                 // (which the header bytes spell out).
                 let key = fp.with(&[format!("exr {info:?}").as_bytes(), &prefix].concat());
-                let temp = PartialFile::temp_path(&self.path);
+                let temp = partial_path(&self.path);
                 let head = &prefix[..table_at as usize];
                 let table = prefix.len() as u64 - table_at;
                 let (j, at) = Journal::open(
@@ -227,14 +227,15 @@ impl Sink for ExrSink {
             let corrupt = |what: String| {
                 Error::Usage(format!(
                     "{}: partial output corrupt ({what}); delete it and {} to start over",
-                    PartialFile::temp_path(&self.path).display(),
+                    partial_path(&self.path).display(),
                     journal_path(&self.path).display()
                 ))
             };
             let mut at_byte = prefix.len() as u64;
             let mut k = 0;
             let mut read = std::io::BufReader::new(&mut file);
-            read.seek(SeekFrom::Start(at_byte)).map_err(|e| self.io(e))?;
+            read.seek(SeekFrom::Start(at_byte))
+                .map_err(|e| self.io(e))?;
             while at_byte < at.data_len {
                 let mut head = [0u8; 8];
                 std::io::Read::read_exact(&mut read, &mut head).map_err(|e| self.io(e))?;
@@ -247,7 +248,8 @@ impl Sink for ExrSink {
                     return Err(corrupt(format!("chunk {k} at row {y}, {size} bytes")));
                 }
                 offsets[k] = at_byte;
-                read.seek_relative(i64::from(size)).map_err(|e| self.io(e))?;
+                read.seek_relative(i64::from(size))
+                    .map_err(|e| self.io(e))?;
                 at_byte = end;
                 k += 1;
             }
@@ -259,7 +261,7 @@ impl Sink for ExrSink {
         let mut w = Writing {
             layout,
             partial,
-            temp: PartialFile::temp_path(&self.path),
+            temp: partial_path(&self.path),
             // 1 MiB: few, large writes of the compressed chunks.
             file: BufWriter::with_capacity(1 << 20, file),
             pos,
@@ -306,7 +308,7 @@ impl Sink for ExrSink {
     }
 
     fn write_strip(&mut self, strip: Strip) -> Result<()> {
-        let path = PartialFile::temp_path(&self.path);
+        let path = partial_path(&self.path);
         let w = self.state.as_mut().expect("begin() first");
         let y0 = strip.y0 as usize;
         let y1 = y0 + strip.rows as usize;
@@ -347,7 +349,7 @@ impl Sink for ExrSink {
     }
 
     fn finish(&mut self) -> Result<()> {
-        let path = PartialFile::temp_path(&self.path);
+        let path = partial_path(&self.path);
         let mut w = self.state.take().expect("begin() first");
         if w.pending.is_some() || w.offsets.contains(&0) {
             return Err(Error::Render(format!(
