@@ -31,7 +31,8 @@ cargo build --release -q
 bin=target/release/scanrender
 
 # Everything of this run — configuration, daemon state and logs, the parts and
-# the images — under one directory inside the repository's target/ (ignored by git).
+# the images — under one directory inside the repository's target/ (ignored by
+# git), removed when the images are identical and kept for a look otherwise.
 work=$(mktemp -d "$PWD/target/slurm-local.XXXXXX")
 host=$(hostname -s)
 cpus=$(nproc)
@@ -70,6 +71,7 @@ PartitionName=local Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 
 munged_pid=
+keep=1 # the run's directory (logs) stays unless the images are identical
 stop() {
   # Only what this script started: the cluster through its own controller, munged by pid.
   scontrol shutdown >/dev/null 2>&1 || true
@@ -81,6 +83,8 @@ stop() {
     fi
   done
   [ -n "$munged_pid" ] && kill "$munged_pid" 2>/dev/null || true
+  [ "$keep" = 0 ] && rm -rf "$work"
+  return 0
 }
 trap stop EXIT
 
@@ -124,7 +128,7 @@ printf 'farm: %d-task Slurm array + merge, %s² %s: %.2f s wall\n' "$tasks" "$si
 printf 'one process (%d threads), %s² %s: %.2f s wall\n' "$cpus" "$size" "$format" "$(echo "$t3 - $t2" | bc -l)"
 if cmp -s "$out" "$one"; then
   echo "the images are identical ($(stat -c %s "$one") bytes, sha256 $(sha256sum "$one" | cut -c1-16)…)"
-  rm -rf "$work/parts" "$out" "$one"
+  keep=0
 else
   echo "the images DIFFER: $out vs $one" >&2
   exit 1

@@ -118,29 +118,27 @@ impl PartInfo {
         let nums = |v: &str, sep: char| -> Option<Vec<i64>> {
             v.split(sep).map(|t| t.parse::<i64>().ok()).collect()
         };
+        let pair = |v: &str, sep: char| -> Option<(u32, u32)> {
+            match nums(v, sep)?.as_slice() {
+                &[a, b] => Some((u32::try_from(a).ok()?, u32::try_from(b).ok()?)),
+                _ => None,
+            }
+        };
         for w in words {
             let (k, v) = w.split_once('=')?;
             match k {
                 "fingerprint" => fp = Fingerprint::from_hex(v),
                 "band" => {
-                    let b = nums(v, '/')?;
-                    band = (b.len() == 2).then(|| Band {
-                        index: b[0] as u32,
-                        count: b[1] as u32,
-                    });
+                    band = pair(v, '/').map(|(index, count)| Band { index, count });
                 }
-                "image" => {
-                    let b = nums(v, 'x')?;
-                    image = (b.len() == 2).then(|| (b[0] as u32, b[1] as u32));
-                }
+                "image" => image = pair(v, 'x'),
                 "window" => {
-                    let b = nums(v, ',')?;
-                    window = (b.len() == 4).then(|| Rect::new(b[0], b[2], b[1], b[3]));
+                    window = match nums(v, ',')?.as_slice() {
+                        &[x0, x1, y0, y1] => Some(Rect::new(x0, y0, x1, y1)),
+                        _ => None,
+                    };
                 }
-                "rows" => {
-                    let b = nums(v, ',')?;
-                    rows = (b.len() == 2).then(|| (b[0] as u32, b[1] as u32));
-                }
+                "rows" => rows = pair(v, ','),
                 "strip" => strip = v.parse().ok(),
                 _ => return None,
             }

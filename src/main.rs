@@ -261,7 +261,6 @@ fn make_sink(
 }
 
 fn run_merge(a: MergeArgs) -> Result<()> {
-    output_format(&a.out)?;
     let mut sink = make_sink(&a.out, None, None)?;
     scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
 }
