@@ -183,6 +183,40 @@ impl Writing {
     }
 }
 
+/// Finds the chunks a resumed partial file holds between byte `start` (after the
+/// offset table) and `end` by walking their headers — `[i32 y][i32 size]`, then
+/// `size` bytes — and notes each one's position in `offsets`. The journal vouched
+/// for the bytes, so a header that does not follow on is damage (`Err(Ok(what))`).
+fn find_chunks(
+    file: &mut File,
+    layout: &Layout,
+    start: u64,
+    end: u64,
+    offsets: &mut [u64],
+) -> std::result::Result<(), std::result::Result<String, std::io::Error>> {
+    let mut read = std::io::BufReader::new(file);
+    read.seek(SeekFrom::Start(start)).map_err(Err)?;
+    let mut at = start;
+    let mut k = 0;
+    while at < end {
+        let mut head = [0u8; 8];
+        std::io::Read::read_exact(&mut read, &mut head).map_err(Err)?;
+        let y = i32::from_le_bytes(head[..4].try_into().expect("4 bytes"));
+        let size = i32::from_le_bytes(head[4..].try_into().expect("4 bytes"));
+        let in_order =
+            k < offsets.len() && usize::try_from(y).ok() == Some(layout.block_rows(k).start);
+        let next = u64::try_from(size).map_or(u64::MAX, |n| at.saturating_add(8 + n));
+        if !in_order || next > end {
+            return Err(Ok(format!("chunk {k} at row {y}, {size} bytes")));
+        }
+        offsets[k] = at;
+        read.seek_relative(i64::from(size)).map_err(Err)?;
+        at = next;
+        k += 1;
+    }
+    Ok(())
+}
+
 impl Sink for ExrSink {
     fn begin(&mut self, info: &ImageInfo) -> Result<()> {
         let layout = Arc::new(Layout::new(
@@ -222,38 +256,21 @@ impl Sink for ExrSink {
         let mut resumed_rows = 0;
         let mut pos = 0;
         if let Some(at) = resumed {
-            // The chunks already in the file, found by walking their headers (the
-            // journal vouched for the bytes): [i32 y][i32 size], then `size` bytes.
-            let corrupt = |what: String| {
-                Error::Usage(format!(
+            find_chunks(
+                &mut file,
+                &layout,
+                prefix.len() as u64,
+                at.data_len,
+                &mut offsets,
+            )
+            .map_err(|e| match e {
+                Ok(what) => Error::Usage(format!(
                     "{}: partial output corrupt ({what}); delete it and {} to start over",
                     partial_path(&self.path).display(),
                     journal_path(&self.path).display()
-                ))
-            };
-            let mut at_byte = prefix.len() as u64;
-            let mut k = 0;
-            let mut read = std::io::BufReader::new(&mut file);
-            read.seek(SeekFrom::Start(at_byte))
-                .map_err(|e| self.io(e))?;
-            while at_byte < at.data_len {
-                let mut head = [0u8; 8];
-                std::io::Read::read_exact(&mut read, &mut head).map_err(|e| self.io(e))?;
-                let y = i32::from_le_bytes(head[..4].try_into().expect("4 bytes"));
-                let size = i32::from_le_bytes(head[4..].try_into().expect("4 bytes"));
-                let rows_ok = k < offsets.len()
-                    && usize::try_from(y).ok() == Some(layout.block_rows(k).start);
-                let end = at_byte + 8 + u64::try_from(size).unwrap_or(u64::MAX);
-                if !rows_ok || end > at.data_len {
-                    return Err(corrupt(format!("chunk {k} at row {y}, {size} bytes")));
-                }
-                offsets[k] = at_byte;
-                read.seek_relative(i64::from(size))
-                    .map_err(|e| self.io(e))?;
-                at_byte = end;
-                k += 1;
-            }
-            drop(read);
+                )),
+                Err(e) => self.io(e),
+            })?;
             resumed_rows = at.rows;
             pos = at.data_len;
             file.seek(SeekFrom::Start(pos)).map_err(|e| self.io(e))?;
