@@ -121,6 +121,21 @@ fn merge_refuses_gaps_overlaps_and_foreign_parts() {
         assert_refused(dir.path(), &out, &o, "overlap: band 1/3");
         let o = merge(&out, &[p[0].clone(), foreign.clone(), p[2].clone()]);
         assert_refused(dir.path(), &out, &o, "scene or settings differ");
+        // Band 1 of another scene of the same size and settings.
+        let other = write(
+            dir.path(),
+            "other.toml",
+            &square_scene("").replace("0.25]", "0.3]"),
+        );
+        let alien = dir.path().join("alien.exr");
+        let r = render_cli(
+            &other,
+            &alien,
+            &["--quiet", "--strip-height", "4", "--band", "1/3"],
+        );
+        assert!(r.status.success());
+        let o = merge(&out, &[p[0].clone(), alien, p[2].clone()]);
+        assert_refused(dir.path(), &out, &o, "scene or settings differ");
         // A part of a render split into another number of bands.
         let scene = dir.path().join("scene.toml");
         let two = dir.path().join("two.exr");
