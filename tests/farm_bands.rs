@@ -187,3 +187,37 @@ fn bad_bands_are_refused() {
     assert_refused(dir.path(), &out, &o, "without --exr-half");
     assert_eq!(files_in(dir.path()), ["scene.toml"]);
 }
+
+/// The fingerprint covers the contents of a referenced OBJ file, not just its name:
+/// a part rendered after the mesh changed does not merge with parts from before.
+#[test]
+fn a_changed_obj_file_makes_a_foreign_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = |z: &str| format!("v -1 -1 {z}\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n");
+    write(dir.path(), "tri.obj", &obj("0"));
+    let scene = write(
+        dir.path(),
+        "scene.toml",
+        &square_scene("").replace(
+            "type = \"polygon\"\nvertices = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]]",
+            "type = \"mesh\"\nfile = \"tri.obj\"",
+        ),
+    );
+    let band = |k: u32, name: &str| {
+        let p = dir.path().join(name);
+        let b = format!("{k}/2");
+        let o = render_cli(
+            &scene,
+            &p,
+            &["--quiet", "--strip-height", "8", "--band", &b],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        p
+    };
+    let p0 = band(0, "p0.exr");
+    write(dir.path(), "tri.obj", &obj("0.5"));
+    let p1 = band(1, "p1.exr");
+    let out = dir.path().join("out.png");
+    let o = merge(&out, &[p0, p1]);
+    assert_refused(dir.path(), &out, &o, "scene or settings differ");
+}
