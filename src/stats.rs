@@ -3,6 +3,8 @@
 use std::fmt;
 use std::time::Duration;
 
+use crate::shading::ShadingStats;
+
 #[derive(Clone, Debug, Default)]
 pub struct Stats {
     pub triangles_in: u64,
@@ -71,6 +73,10 @@ pub struct Stats {
     pub reyes_upolys_sampled: u64,
     pub t_reyes_split: Duration,
     pub t_reyes_dice: Duration,
+    /// Shade-tree programs run and lights evaluated or skipped (src/shading).
+    pub shading: ShadingStats,
+    /// Messages to show once (deduplicated).
+    pub warnings: Vec<String>,
 }
 
 impl Stats {
@@ -112,6 +118,17 @@ impl Stats {
         self.reyes_upolys_sampled += o.reyes_upolys_sampled;
         self.t_reyes_split += o.t_reyes_split;
         self.t_reyes_dice += o.t_reyes_dice;
+        self.shading.merge(&o.shading);
+        for w in &o.warnings {
+            self.warn(w);
+        }
+    }
+
+    /// Records `msg` to be shown once.
+    pub fn warn(&mut self, msg: &str) {
+        if !self.warnings.iter().any(|w| w == msg) {
+            self.warnings.push(msg.to_string());
+        }
     }
 }
 
@@ -189,6 +206,49 @@ impl fmt::Display for Stats {
             writeln!(f, "  upolys shaded      {:>14}", self.reyes_upolys_shaded)?;
             writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
             write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
+        }
+        let sh = &self.shading;
+        if !sh.shaders.is_empty() || !sh.lights.is_empty() {
+            writeln!(f)?;
+            write!(
+                f,
+                "shading (instructions: per chunk of ≤ 256 points; inst×pts: per point):"
+            )?;
+            let mut shaders = sh.shaders.clone();
+            shaders.sort_by(|a, b| a.name.cmp(&b.name));
+            for s in &shaders {
+                let c = &s.compile;
+                write!(
+                    f,
+                    "\n  {:<28} {} instrs ({} nodes, {} dead, {} folded, {} merged, {} removed)\n    points {:>12}  chunks {:>9}  instructions {:>11}  inst×pts {:>13}",
+                    s.name,
+                    s.point_instructions.checked_div(s.points).unwrap_or(0),
+                    c.nodes,
+                    c.nodes_dead,
+                    c.folded,
+                    c.merged,
+                    c.dead_instrs,
+                    s.points,
+                    s.chunks,
+                    s.instructions,
+                    s.point_instructions
+                )?;
+            }
+            let mut lights = sh.lights.clone();
+            lights.sort_by(|a, b| a.name.cmp(&b.name));
+            write!(
+                f,
+                "\n  lights evaluated   {:>14}  (light × chunk)\n  lights skipped     {:>14}  (could not reach the chunk)",
+                sh.lights_evaluated(),
+                sh.lights_skipped()
+            )?;
+            for l in &lights {
+                write!(
+                    f,
+                    "\n    {:<26} evaluated {:>10}  skipped {:>10}",
+                    l.name, l.evaluated, l.skipped
+                )?;
+            }
         }
         Ok(())
     }

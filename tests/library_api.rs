@@ -6,7 +6,7 @@ use scanrender::camera::Camera;
 use scanrender::film::Strip;
 use scanrender::geometry::mesh::TriangleMesh;
 use scanrender::scene::{ImageSettings, Object, RenderSettings, Shape};
-use scanrender::shading::{Light, Material, Shader};
+use scanrender::shading::{param, Light, Material};
 use scanrender::sink::{ImageInfo, Sink};
 use scanrender::{render, RenderOptions, Scene};
 
@@ -79,18 +79,20 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
         },
         camera: front_camera(),
         lights: vec![Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)],
-        materials: vec![Material {
-            shader: Shader::Matte,
-            ka: 0.0,
-            kd: 1.0,
-            ..Material::default_named("m")
-        }],
+        atmosphere: None,
+        materials: vec![Material::from_library(
+            "m",
+            "matte",
+            &[param("Ka", 0.0), param("Kd", 1.0)],
+        )
+        .unwrap()],
         objects: vec![Object {
             name: "tri".into(),
             shape: Shape::Mesh(mesh),
             material: 0,
             two_sided: false,
             shading_rate: None,
+            transform: glam::Mat4::IDENTITY,
         }],
     };
     let mut sink = Summer::default();
@@ -123,16 +125,15 @@ fn one_sided_objects_cull_back_faces() {
         render: RenderSettings::default(),
         camera: front_camera(),
         lights: vec![],
-        materials: vec![Material {
-            shader: Shader::Constant,
-            ..Material::default_named("c")
-        }],
+        atmosphere: None,
+        materials: vec![Material::from_library("c", "constant", &[]).unwrap()],
         objects: vec![Object {
             name: "t".into(),
             shape: Shape::Mesh(mesh),
             material: 0,
             two_sided: false,
             shading_rate: None,
+            transform: glam::Mat4::IDENTITY,
         }],
     };
     let mut sink = scanrender::sink::MemorySink::default();

@@ -15,7 +15,7 @@ use scanrender::filter::FilterKind;
 use scanrender::geometry::bicubic::BezierPatch;
 use scanrender::patchscan::{to_camera, PatchScan, Quad};
 use scanrender::scene::{HiderKind, ImageSettings, Object, RenderSettings, Shape};
-use scanrender::shading::{Light, Material, Shader};
+use scanrender::shading::{Light, Material};
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene};
 
@@ -145,17 +145,17 @@ fn scene(patches: Vec<BezierPatch>, camera: Camera, hider: HiderKind) -> Scene {
             Light::ambient(Vec3::ONE, 0.3),
             Light::distant(Vec3::new(0.3, -1.0, -0.5), Vec3::ONE, 0.8),
         ],
-        materials: vec![Material {
-            shader: Shader::Matte,
-            color: Vec3::new(0.2, 0.8, 0.3),
-            ..Material::default_named("green")
-        }],
+        atmosphere: None,
+        materials: vec![Material::from_library("green", "matte", &[])
+            .unwrap()
+            .with_color(Vec3::new(0.2, 0.8, 0.3))],
         objects: vec![Object {
             name: "cube-sphere".into(),
             shape: Shape::Patches(patches),
             material: 0,
             two_sided: true,
             shading_rate: None,
+            transform: glam::Mat4::IDENTITY,
         }],
     }
 }

@@ -10,7 +10,7 @@ use scanrender::camera::Camera;
 use scanrender::filter::FilterKind;
 use scanrender::geometry::bicubic::BezierPatch;
 use scanrender::scene::{load_teaset, HiderKind, ImageSettings, Object, RenderSettings, Shape};
-use scanrender::shading::{Light, Material, Shader};
+use scanrender::shading::{Light, Material};
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene};
 
@@ -93,17 +93,15 @@ fn scene(patches: &[BezierPatch], camera: Camera, hider: HiderKind, recon: Recon
             Light::distant(Vec3::new(-0.4, -1.0, -0.6), Vec3::ONE, 0.9),
             Light::distant(Vec3::new(0.3, 1.0, 0.2), Vec3::ONE, 0.4),
         ],
-        materials: vec![Material {
-            shader: Shader::Plastic,
-            color: Vec3::new(0.9, 0.5, 0.3),
-            ..Material::default_named("porcelain")
-        }],
+        atmosphere: None,
+        materials: vec![Material::default_named("porcelain").with_color(Vec3::new(0.9, 0.5, 0.3))],
         objects: vec![Object {
             name: "teaset".into(),
             shape: Shape::Patches(patches.to_vec()),
             material: 0,
             two_sided: true,
             shading_rate: None,
+            transform: glam::Mat4::IDENTITY,
         }],
     }
 }

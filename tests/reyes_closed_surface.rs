@@ -11,7 +11,7 @@ use scanrender::camera::Camera;
 use scanrender::geometry::bicubic::BezierPatch;
 use scanrender::geometry::mesh::TriangleMesh;
 use scanrender::scene::{HiderKind, ImageSettings, Object, RenderSettings, Shape};
-use scanrender::shading::{Material, Shader};
+use scanrender::shading::Material;
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene};
 
@@ -185,17 +185,17 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
                 far: 100.0,
             },
             lights: vec![],
-            materials: vec![Material {
-                shader: Shader::Constant,
-                color: Vec3::new(0.5, 0.5, 0.5),
-                ..Material::default_named("white")
-            }],
+            atmosphere: None,
+            materials: vec![Material::from_library("white", "constant", &[])
+                .unwrap()
+                .with_color(Vec3::new(0.5, 0.5, 0.5))],
             objects: vec![Object {
                 name: "closed".into(),
                 shape: shape(view, &mut rng),
                 material: 0,
                 two_sided: true,
                 shading_rate: None,
+                transform: glam::Mat4::IDENTITY,
             }],
         };
         let mut sink = MemorySink::default();

@@ -17,11 +17,11 @@ fn scene() -> Scene {
     s.image.samples = 4;
     s.render.hider = HiderKind::Reyes;
     // A half-transparent quad (two triangles) across the teapot.
-    s.materials.push(Material {
-        opacity: 0.5,
-        color: Vec3::new(0.2, 0.4, 1.0),
-        ..Material::default_named("glass")
-    });
+    s.materials.push(
+        Material::default_named("glass")
+            .with_opacity(0.5)
+            .with_color(Vec3::new(0.2, 0.4, 1.0)),
+    );
     let mesh = TriangleMesh {
         positions: vec![
             Vec3::new(-2.5, 0.5, 2.0),
@@ -39,6 +39,7 @@ fn scene() -> Scene {
         material: s.materials.len() - 1,
         two_sided: true,
         shading_rate: None,
+        transform: glam::Mat4::IDENTITY,
     });
     s
 }

@@ -8,8 +8,9 @@
 pub mod reference;
 pub mod reyes;
 pub mod scanline;
+pub(crate) mod surface;
 
-use glam::{Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3};
 
 use crate::camera::Projection;
 use std::time::Instant;
@@ -20,9 +21,12 @@ use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
 use crate::scene::Scene;
 use crate::screen::{PrimTable, ScreenTri, WorldTriangles};
-use crate::shading::{shade, Interpolation, ShadeBatch, ShadingContext};
+use crate::shading::{
+    shade, Interpolation, Material, ShadeOut, ShadeScratch, ShadingBatch, ShadingContext,
+};
 use crate::sink::{repeat_head, StripEncoder};
 use crate::stats::Stats;
+use surface::{SurfacePlanes, Wants};
 
 /// Everything read-only a hider needs during a render.
 pub struct HiderContext<'a> {
@@ -230,14 +234,79 @@ pub struct Hit {
     pub prim: u32,
 }
 
-/// Shades visible samples: interpolates the source triangle's attributes
-/// perspective-correctly at each sample, groups the points by material and calls the
-/// batch shader once per material. Writes colour and alpha into `samples`.
+/// The shading context of a render: the scene's lights and atmosphere, the eye, and
+/// RenderMan's camera space (left-handed, z forward: our camera space with z
+/// negated). Displacement is applied as bump mapping except by the Reyes hider,
+/// which moves its micropolygons.
+pub fn shading_context<'a>(ctx: &HiderContext<'a>) -> ShadingContext<'a> {
+    let s = ctx.scene;
+    ShadingContext {
+        lights: &s.lights,
+        atmosphere: s.atmosphere.as_deref(),
+        eye: ctx.projection.eye,
+        world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0))
+            * ctx.projection.world_to_camera,
+        bump_displacement: s.render.hider != crate::scene::HiderKind::Reyes,
+    }
+}
+
+/// The batch a visible point of `object` is shaded in: its material's — or, for a
+/// material whose shaders read "object" space, its own (one object per batch, so
+/// the batch has one object transform). Numbered below `materials.len()` for
+/// materials, above for objects.
+#[inline]
+pub(crate) fn shade_group(scene: &Scene, object: u32) -> u32 {
+    let m = scene.objects[object as usize].material;
+    if scene.materials[m].object_space() {
+        (scene.materials.len() + object as usize) as u32
+    } else {
+        m as u32
+    }
+}
+
+/// The material and object transform of a shading group.
+pub(crate) fn group_material(scene: &Scene, g: u32) -> (&Material, Mat4) {
+    let nm = scene.materials.len();
+    if (g as usize) < nm {
+        (&scene.materials[g as usize], Mat4::IDENTITY)
+    } else {
+        let o = &scene.objects[g as usize - nm];
+        (&scene.materials[o.material], o.transform)
+    }
+}
+
+/// The colour a hider that draws every surface opaque stores for a shaded point:
+/// Ci with the premultiplication by Oi undone.
+#[inline]
+pub(crate) fn opaque_color(ci: Vec3, oi: Vec3) -> Vec3 {
+    if oi == Vec3::ONE {
+        return ci;
+    }
+    Vec3::select(oi.cmpgt(Vec3::ZERO), ci / oi, Vec3::ZERO)
+}
+
+/// Per-thread working storage for shading batches.
+#[derive(Default)]
+pub(crate) struct ShadeWork {
+    pub batch: ShadingBatch,
+    pub out: ShadeOut,
+    pub scratch: ShadeScratch,
+    /// A direct-mapped cache of triangles' planes, by table index.
+    planes: Vec<(u32, Option<SurfacePlanes>)>,
+}
+
+thread_local! {
+    static SHADE_WORK: std::cell::RefCell<ShadeWork> = std::cell::RefCell::new(ShadeWork::default());
+}
+
+/// Shades visible samples: evaluates the source triangle's attributes
+/// perspective-correctly at each sample ([`surface::SurfacePlanes`]), groups the
+/// points by material and shades each group as one batch. Writes colour and alpha
+/// into `samples`.
 ///
 /// Materials with [`Interpolation::Gouraud`] are lit at the three vertices of each
-/// visible triangle (one batch per material, through the same [`shade`]) and the
-/// colours interpolated perspective-correctly at the samples (Foley §16.2.4).
-#[allow(clippy::needless_range_loop)] // the 3×3 barycentric map reads best indexed
+/// visible triangle (one batch per material) and the colours interpolated
+/// perspective-correctly at the samples (Foley §16.2.4).
 pub fn shade_hits(
     ctx: &HiderContext,
     hits: &mut [Hit],
@@ -248,97 +317,100 @@ pub fn shade_hits(
         return;
     }
     let scene = ctx.scene;
-    // Group by material (stable: within a material the hits keep their sample
+    // Group by shading group (stable: within a group the hits keep their sample
     // order, in which neighbouring hits mostly share a triangle). Most tiles see one
     // material, and then nothing is sorted — a full sort cost as much as shading.
-    let mat_of = |h: &Hit| scene.objects[ctx.table.tris[h.prim as usize].object as usize].material;
-    let first = mat_of(&hits[0]);
-    if hits.iter().any(|h| mat_of(h) != first) {
-        hits.sort_by_cached_key(mat_of);
+    let group_of = |h: &Hit| shade_group(scene, ctx.table.tris[h.prim as usize].object);
+    let first = group_of(&hits[0]);
+    if hits.iter().any(|h| group_of(h) != first) {
+        hits.sort_by_cached_key(group_of);
     }
-    let sctx = ShadingContext {
-        lights: &scene.lights,
-        eye: ctx.projection.eye,
-    };
-    let mut batch = ShadeBatch::default();
-    let mut out = Vec::new();
-    for (mat, run) in runs(hits, mat_of) {
-        let (start, end) = (run.start, run.end);
-        let material = &scene.materials[mat];
-        batch.clear();
-        if material.interpolation == Interpolation::Gouraud {
-            // Vertex colours of every distinct visible triangle, in one batch.
-            let mut prims: Vec<u32> = hits[start..end].iter().map(|h| h.prim).collect();
-            prims.sort_unstable();
-            prims.dedup();
-            for &pi in &prims {
-                let tri = &ctx.table.tris[pi as usize];
-                for k in 0..3 {
-                    let (p, n, uv) = surface_point(ctx, tri, tri.bary[k]);
-                    batch.push(p, n, uv);
-                }
-            }
-            out.clear();
-            out.resize(batch.len(), Vec3::ZERO);
-            shade(&sctx, material, &batch, &mut out);
-            stats.points_shaded += batch.len() as u64;
-            let mut cached: Option<(u32, TriSetup, usize)> = None;
-            for h in &hits[start..end] {
-                let (setup, slot) = match cached {
-                    Some((p, s, slot)) if p == h.prim => (s, slot),
-                    _ => {
-                        let tri = &ctx.table.tris[h.prim as usize];
-                        let s = TriSetup::new(&tri.x, &tri.y, &tri.z)
-                            .expect("visible triangles have area");
-                        let slot = prims.binary_search(&h.prim).expect("collected above");
-                        cached = Some((h.prim, s, slot));
-                        (s, slot)
+    let sctx = shading_context(ctx);
+    SHADE_WORK.with(|w| {
+        let w = &mut *w.borrow_mut();
+        for (group, run) in runs(hits, group_of) {
+            let (material, xf) = group_material(scene, group);
+            let needs = sctx.needs(material);
+            let wants = Wants::of(needs);
+            let group = &hits[run];
+            if material.interpolation == Interpolation::Gouraud {
+                let mut prims: Vec<u32> = group.iter().map(|h| h.prim).collect();
+                prims.sort_unstable();
+                prims.dedup();
+                w.batch.begin(needs, 3 * prims.len());
+                w.batch.object_to_world = xf;
+                for (i, &pi) in prims.iter().enumerate() {
+                    let tri = &ctx.table.tris[pi as usize];
+                    let planes = SurfacePlanes::new(ctx, pi);
+                    for k in 0..3 {
+                        planes.fill(&mut w.batch, 3 * i + k, tri.x[k], tri.y[k], &wants);
                     }
-                };
+                }
+                surface::finish_normals(&mut w.batch);
+                shade(
+                    &sctx,
+                    material,
+                    &w.batch,
+                    &mut w.out,
+                    &mut w.scratch,
+                    &mut stats.shading,
+                );
+                stats.points_shaded += w.batch.len() as u64;
+                let mut cached: Option<(u32, TriSetup, usize)> = None;
+                for h in group {
+                    let (setup, slot) = match cached {
+                        Some((p, s, slot)) if p == h.prim => (s, slot),
+                        _ => {
+                            let tri = &ctx.table.tris[h.prim as usize];
+                            let s = TriSetup::new(&tri.x, &tri.y, &tri.z)
+                                .expect("visible triangles have area");
+                            let slot = prims.binary_search(&h.prim).expect("collected above");
+                            cached = Some((h.prim, s, slot));
+                            (s, slot)
+                        }
+                    };
+                    let (x, y) = samples.position(h.sample as usize);
+                    let b = setup.perspective_bary(x, y);
+                    let c: [Vec3; 3] = std::array::from_fn(|k| {
+                        opaque_color(w.out.ci[3 * slot + k], w.out.oi[3 * slot + k])
+                    });
+                    samples.color[h.sample as usize] = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
+                    samples.alpha[h.sample as usize] = 1.0;
+                }
+                continue;
+            }
+            w.batch.begin(needs, group.len());
+            w.batch.object_to_world = xf;
+            // Hits in sample order revisit the few triangles of the last pixels over
+            // and over: their planes are cached (the table is the strip's own, so
+            // the cache starts empty for each call).
+            w.planes.clear();
+            w.planes.resize_with(64, || (u32::MAX, None));
+            for (i, h) in group.iter().enumerate() {
+                let slot = &mut w.planes[(h.prim & 63) as usize];
+                if slot.0 != h.prim || slot.1.is_none() {
+                    *slot = (h.prim, Some(SurfacePlanes::new(ctx, h.prim)));
+                }
                 let (x, y) = samples.position(h.sample as usize);
-                let b = setup.perspective_bary(x, y);
-                let c = &out[3 * slot..3 * slot + 3];
-                samples.color[h.sample as usize] = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
+                let pl = slot.1.as_ref().expect("set above");
+                pl.fill(&mut w.batch, i, x, y, &wants);
+            }
+            surface::finish_normals(&mut w.batch);
+            shade(
+                &sctx,
+                material,
+                &w.batch,
+                &mut w.out,
+                &mut w.scratch,
+                &mut stats.shading,
+            );
+            for (k, h) in group.iter().enumerate() {
+                samples.color[h.sample as usize] = opaque_color(w.out.ci[k], w.out.oi[k]);
                 samples.alpha[h.sample as usize] = 1.0;
             }
-            continue;
+            stats.points_shaded += group.len() as u64;
         }
-        // A small direct-mapped cache of triangle setups: hits in sample order revisit
-        // the few triangles of the last pixels over and over.
-        let mut cache: [(u32, Option<TriSetup>); 64] = [(u32::MAX, None); 64];
-        for h in &hits[start..end] {
-            let tri = &ctx.table.tris[h.prim as usize];
-            let slot = &mut cache[(h.prim & 63) as usize];
-            let setup = match slot {
-                (p, Some(s)) if *p == h.prim => *s,
-                _ => {
-                    let s =
-                        TriSetup::new(&tri.x, &tri.y, &tri.z).expect("visible triangles have area");
-                    *slot = (h.prim, Some(s));
-                    s
-                }
-            };
-            let (x, y) = samples.position(h.sample as usize);
-            let b = setup.perspective_bary(x, y);
-            // Map to the source triangle's barycentrics (identity unless clipped).
-            let mut w = [0f32; 3];
-            for k in 0..3 {
-                for j in 0..3 {
-                    w[j] += b[k] * tri.bary[k][j];
-                }
-            }
-            let (p, n, uv) = surface_point(ctx, tri, w);
-            batch.push(p, n, uv);
-        }
-        out.clear();
-        out.resize(batch.len(), Vec3::ZERO);
-        shade(&sctx, material, &batch, &mut out);
-        for (h, c) in hits[start..end].iter().zip(&out) {
-            samples.color[h.sample as usize] = *c;
-            samples.alpha[h.sample as usize] = 1.0;
-        }
-        stats.points_shaded += (end - start) as u64;
-    }
+    });
 }
 
 /// The maximal runs of consecutive `items` with equal `key`, as (key, index range):
@@ -358,26 +430,8 @@ pub(crate) fn runs<'a, T, K: PartialEq + Copy>(
     })
 }
 
-/// Position, viewer-facing shading normal and texture coordinates of the point with
-/// barycentrics `w` in the source triangle of `tri`.
-fn surface_point(ctx: &HiderContext, tri: &ScreenTri, w: [f32; 3]) -> (Vec3, Vec3, Vec2) {
-    let r = raw_point(ctx, tri, w);
-    let mut n = match r.n {
-        Some(n) => n.normalize_or_zero(),
-        None => r.ng.normalize_or_zero(),
-    };
-    if n == Vec3::ZERO {
-        n = r.ng.normalize_or_zero();
-    }
-    // faceforward(N, I) with the geometric normal as reference (RenderMan).
-    if r.ng.dot(r.p - ctx.projection.eye) > 0.0 {
-        n = -n;
-    }
-    (r.p, n, r.uv)
-}
-
 /// The source-triangle attributes of a point, before normalisation: what both the
-/// per-sample path ([`surface_point`]) and the scan-line hider's attribute planes
+/// attribute planes of the triangle hiders ([`surface::SurfacePlanes`])
 /// interpolate.
 pub(crate) struct RawPoint {
     pub p: Vec3,

@@ -4,20 +4,23 @@
 //! `docs/scene-format.md`) or in code by a library caller. Geometry is stored in
 //! world space; the camera decides how it reaches the screen (see [`crate::camera`]).
 
+mod materials;
 mod obj;
 mod parse;
 mod teaset;
 
 use std::path::Path;
 
-use glam::Vec3;
+use std::sync::Arc;
+
+use glam::{Mat4, Vec3};
 
 use crate::camera::Camera;
 use crate::error::Result;
 use crate::filter::FilterKind;
 use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
-use crate::shading::{Light, Material};
+use crate::shading::{Light, Material, NodeRegistry, Program};
 
 pub use obj::load_obj;
 pub use teaset::load_teaset;
@@ -152,6 +155,9 @@ pub struct Object {
     /// hider, which dices each primitive at its object's rate; the scan-line hider's
     /// per-pixel or per-sample shading follows the render setting only.
     pub shading_rate: Option<f32>,
+    /// Object → world (the composed `transform` list; the geometry is already in
+    /// world space): shaders' "object" space.
+    pub transform: Mat4,
 }
 
 impl Object {
@@ -169,6 +175,8 @@ pub struct Scene {
     pub camera: Camera,
     pub lights: Vec<Light>,
     pub materials: Vec<Material>,
+    /// Applied to every shaded point after its surface (`[atmosphere]`).
+    pub atmosphere: Option<Arc<Program>>,
     pub objects: Vec<Object>,
 }
 
@@ -176,18 +184,23 @@ impl Scene {
     /// Reads and validates a TOML scene file. Relative paths inside it resolve
     /// against the file's folder. Errors carry `file:line`.
     pub fn load(path: &Path) -> Result<Scene> {
+        Scene::load_with(path, &NodeRegistry::default())
+    }
+
+    /// [`Scene::load`] with shade-tree node types registered from Rust.
+    pub fn load_with(path: &Path, registry: &NodeRegistry) -> Result<Scene> {
         // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
         // failure of the renderer.
         let text = std::fs::read_to_string(path).map_err(|e| {
             crate::Error::Usage(format!("cannot read scene file {}: {e}", path.display()))
         })?;
-        parse::parse_scene(path, &text)
+        parse::parse_scene(path, &text, registry)
     }
 
     /// Parses scene text as if it were read from `path` (used for error messages
     /// and to resolve relative file names).
     pub fn from_toml_str(path: &Path, text: &str) -> Result<Scene> {
-        parse::parse_scene(path, text)
+        parse::parse_scene(path, text, &NodeRegistry::default())
     }
 
     /// Approximate bytes held by the scene's geometry (for memory reports).

@@ -12,7 +12,7 @@ use glam::{Vec2, Vec3};
 
 use crate::error::{Error, Result};
 use crate::geometry::mesh::TriangleMesh;
-use crate::shading::{Material, Shader};
+use crate::shading::{param, Material};
 
 /// A `BufRead` that counts the bytes handed to its consumer, so that an error can
 /// be placed on its line afterwards (counting newlines as they pass cost ~5 % of
@@ -162,26 +162,33 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
     Ok(out)
 }
 
-/// An MTL material as a plastic: Kd → colour, Ks → specular colour, Ns → exponent.
+/// An MTL material as the library's plastic (matte when it has no specular colour):
+/// Kd → Cs, Ks → specularcolor, Ns → the Blinn exponent (roughness = scale / Ns).
 fn material_from_mtl(m: &tobj::Material) -> Material {
     let kd = m.diffuse.unwrap_or([0.8; 3]);
     let ks = m.specular.unwrap_or([0.0; 3]);
     let has_spec = ks.iter().any(|&v| v > 0.0);
-    Material {
-        name: m.name.clone(),
-        shader: if has_spec {
-            Shader::Plastic
-        } else {
-            Shader::Matte
-        },
-        color: Vec3::from(kd),
-        ka: 1.0,
-        kd: 1.0,
-        ks: if has_spec { 1.0 } else { 0.0 },
-        exponent: m.shininess.filter(|&n| n > 0.0).unwrap_or(10.0),
-        specular_color: Vec3::from(ks),
-        ..Material::default_named(&m.name)
-    }
+    let exponent = m.shininess.filter(|&n| n > 0.0).unwrap_or(10.0);
+    let sanitize = |c: [f32; 3]| Vec3::from(c).max(Vec3::ZERO).min(Vec3::splat(f32::MAX));
+    let mat = if has_spec {
+        Material::from_library(
+            &m.name,
+            "plastic",
+            &[
+                param("Kd", 1.0),
+                param("Ks", 1.0),
+                param("specularcolor", sanitize(ks)),
+                param(
+                    "roughness",
+                    crate::shading::SPECULAR_SCALE / exponent.min(1e6),
+                ),
+            ],
+        )
+    } else {
+        Material::from_library(&m.name, "matte", &[])
+    };
+    mat.map(|x| x.with_color(sanitize(kd)))
+        .unwrap_or_else(|_| Material::default_named(&m.name))
 }
 
 /// The first face line that refers to a vertex, texture coordinate or normal that

@@ -11,13 +11,14 @@ use glam::{Mat4, Vec3};
 use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
+use super::materials::{self, ShaderTable};
 use super::{HiderKind, ImageSettings, Object, RenderSettings, Scene, Shape, MAX_IMAGE_SIDE};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::filter::FilterKind;
 use crate::geometry::bicubic::{Basis, BezierPatch};
 use crate::geometry::mesh::TriangleMesh;
-use crate::shading::{Interpolation, Light, LightKind, Material, Shader};
+use crate::shading::{Material, NodeRegistry};
 
 /// A finite number (integer or float in the file).
 #[derive(Clone, Copy, Debug)]
@@ -60,9 +61,12 @@ struct RawScene {
     render: Option<RawRender>,
     camera: Option<Spanned<RawCamera>>,
     #[serde(default)]
-    light: Vec<Spanned<RawLight>>,
+    light: Vec<Spanned<ShaderTable>>,
     #[serde(default)]
-    material: Vec<Spanned<RawMaterial>>,
+    material: Vec<Spanned<ShaderTable>>,
+    #[serde(default)]
+    displacement: Vec<Spanned<ShaderTable>>,
+    atmosphere: Option<Spanned<ShaderTable>>,
     #[serde(default)]
     object: Vec<Spanned<RawObject>>,
 }
@@ -104,40 +108,6 @@ struct RawCamera {
     fov_y: Option<Spanned<Num>>,
     near: Option<Spanned<Num>>,
     far: Option<Spanned<Num>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawLight {
-    #[serde(rename = "type")]
-    kind: Spanned<String>,
-    color: Option<Spanned<V3>>,
-    intensity: Option<Spanned<Num>>,
-    direction: Option<Spanned<V3>>,
-    position: Option<Spanned<V3>>,
-    c1: Option<Spanned<Num>>,
-    c2: Option<Spanned<Num>>,
-    c3: Option<Spanned<Num>>,
-    exponent: Option<Spanned<Num>>,
-    cone_deg: Option<Spanned<Num>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawMaterial {
-    name: Spanned<String>,
-    shader: Option<Spanned<String>>,
-    color: Option<Spanned<V3>>,
-    ka: Option<Spanned<Num>>,
-    kd: Option<Spanned<Num>>,
-    ks: Option<Spanned<Num>>,
-    roughness: Option<Spanned<Num>>,
-    exponent: Option<Spanned<Num>>,
-    specular_color: Option<Spanned<V3>>,
-    opacity: Option<Spanned<Num>>,
-    shading: Option<Spanned<String>>,
-    checker_scale: Option<Spanned<Num>>,
-    color2: Option<Spanned<V3>>,
 }
 
 #[derive(Deserialize)]
@@ -275,9 +245,9 @@ fn color(c: &Ctx, v: &Option<Spanned<V3>>, key: &str, default: Vec3) -> Result<V
     }
 }
 
-pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
+pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> Result<Scene> {
     let c = Ctx { path, text };
-    let raw: RawScene = toml::from_str(text).map_err(|e| {
+    let mut raw: RawScene = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
         // toml's message repeats the source excerpt; keep the first line only.
         let msg = e
@@ -295,22 +265,15 @@ pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
         None => return Err(Error::input(path, 1, "missing [camera] table")),
         Some(cam) => parse_camera(&c, cam)?,
     };
-    let lights = raw
-        .light
-        .iter()
-        .map(|l| parse_light(&c, l))
-        .collect::<Result<Vec<_>>>()?;
-    let mut materials = Vec::new();
-    for m in &raw.material {
-        let mat = parse_material(&c, m)?;
-        if materials.iter().any(|x: &Material| x.name == mat.name) {
-            return Err(c.err(
-                m.get_ref().name.span(),
-                format!("material \"{}\" defined twice", mat.name),
-            ));
-        }
-        materials.push(mat);
-    }
+    let env = materials::Env {
+        path,
+        text,
+        registry,
+    };
+    let lights = materials::parse_lights(&env, &mut raw.light)?;
+    let displacements = materials::parse_displacements(&env, &mut raw.displacement)?;
+    let mut materials = materials::parse_materials(&env, &mut raw.material, &displacements)?;
+    let atmosphere = materials::parse_atmosphere(&env, raw.atmosphere.as_mut())?;
     let mut objects = Vec::new();
     for (i, o) in raw.object.iter().enumerate() {
         parse_object(&c, o, i, &mut materials, &mut objects)?;
@@ -321,6 +284,7 @@ pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
         camera,
         lights,
         materials,
+        atmosphere,
         objects,
     })
 }
@@ -456,132 +420,6 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
     Ok(camera)
 }
 
-fn parse_light(c: &Ctx, l: &Spanned<RawLight>) -> Result<Light> {
-    let r = l.get_ref();
-    let color = color(c, &r.color, "color", Vec3::ONE)?;
-    let intensity = positive(c, &r.intensity, "intensity", 1.0, true)?;
-    let need = |v: &Option<Spanned<V3>>, key: &str| -> Result<Vec3> {
-        v.as_ref().map(|s| v3(s.get_ref())).ok_or_else(|| {
-            c.err(
-                r.kind.span(),
-                format!("{} light needs `{key}`", r.kind.get_ref()),
-            )
-        })
-    };
-    let unit = |v: &Option<Spanned<V3>>, key: &str| -> Result<Vec3> {
-        let d = need(v, key)?;
-        d.try_normalize().ok_or_else(|| {
-            c.err(
-                v.as_ref().expect("checked").span(),
-                format!("{key} must not be zero"),
-            )
-        })
-    };
-    let atten = [
-        positive(c, &r.c1, "c1", 1.0, true)?,
-        positive(c, &r.c2, "c2", 0.0, true)?,
-        positive(c, &r.c3, "c3", 0.0, true)?,
-    ];
-    let kind = match r.kind.get_ref().as_str() {
-        "ambient" => LightKind::Ambient,
-        "distant" => LightKind::Distant {
-            direction: unit(&r.direction, "direction")?,
-        },
-        "point" => LightKind::Point {
-            position: need(&r.position, "position")?,
-            c: atten,
-        },
-        "spot" => {
-            let cone = positive(c, &r.cone_deg, "cone_deg", 30.0, false)?;
-            if cone > 180.0 {
-                let s = r.cone_deg.as_ref().expect("set");
-                return Err(c.err(s.span(), "cone_deg must be at most 180"));
-            }
-            LightKind::Spot {
-                position: need(&r.position, "position")?,
-                direction: unit(&r.direction, "direction")?,
-                exponent: positive(c, &r.exponent, "exponent", 1.0, true)?,
-                cos_cone: cone.to_radians().cos(),
-                c: atten,
-            }
-        }
-        other => {
-            return Err(c.err(
-                r.kind.span(),
-                format!(
-                "unknown light type \"{other}\" (expected one of ambient, distant, point, spot)"
-            ),
-            ))
-        }
-    };
-    Ok(Light {
-        kind,
-        color,
-        intensity,
-    })
-}
-
-fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
-    let r = m.get_ref();
-    let d = Material::default_named(r.name.get_ref());
-    let shader = match r.shader.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
-        None | Some(("plastic", _)) => Shader::Plastic,
-        Some(("matte", _)) => Shader::Matte,
-        Some(("constant", _)) => Shader::Constant,
-        Some(("checker", _)) => Shader::Checker,
-        Some((other, span)) => {
-            return Err(c.err(
-                span,
-                format!(
-                    "unknown shader \"{other}\" (expected one of constant, matte, plastic, checker)"
-                ),
-            ))
-        }
-    };
-    let interpolation = match r.shading.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
-        None => d.interpolation,
-        Some(("phong", _)) => Interpolation::Phong,
-        Some(("gouraud", _)) => Interpolation::Gouraud,
-        Some((other, span)) => {
-            return Err(c.err(
-                span,
-                format!("unknown shading \"{other}\" (expected phong or gouraud)"),
-            ))
-        }
-    };
-    let exponent = match (&r.exponent, &r.roughness) {
-        (Some(_), Some(rs)) => {
-            return Err(c.err(rs.span(), "give either roughness or exponent, not both"))
-        }
-        (Some(_), None) => positive(c, &r.exponent, "exponent", d.exponent, false)?,
-        (None, Some(_)) => 1.0 / positive(c, &r.roughness, "roughness", 0.1, false)?,
-        (None, None) => d.exponent,
-    };
-    Ok(Material {
-        name: r.name.get_ref().clone(),
-        shader,
-        color: color(c, &r.color, "color", d.color)?,
-        ka: positive(c, &r.ka, "ka", d.ka, true)?,
-        kd: positive(c, &r.kd, "kd", d.kd, true)?,
-        ks: positive(c, &r.ks, "ks", d.ks, true)?,
-        exponent,
-        specular_color: color(c, &r.specular_color, "specular_color", d.specular_color)?,
-        opacity: match &r.opacity {
-            None => d.opacity,
-            Some(o) => {
-                let v = positive(c, &r.opacity, "opacity", 1.0, true)?;
-                if v > 1.0 {
-                    return Err(c.err(o.span(), format!("opacity must be in [0, 1], got {v}")));
-                }
-                v
-            }
-        },
-        interpolation,
-        checker_scale: positive(c, &r.checker_scale, "checker_scale", d.checker_scale, false)?,
-        color2: color(c, &r.color2, "color2", d.color2)?,
-    })
-}
-
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
 /// the current transform, so the *last* entry is applied to the points first.
 fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
@@ -673,6 +511,7 @@ fn parse_object(
                 material,
                 two_sided,
                 shading_rate,
+                transform: xf,
             });
         };
     let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
@@ -714,6 +553,7 @@ fn parse_object(
                     material: mat,
                     two_sided,
                     shading_rate,
+                    transform: xf,
                 });
             }
         }
@@ -803,6 +643,7 @@ fn parse_object(
                 material,
                 two_sided,
                 shading_rate,
+                transform: xf,
             });
         }
         other => {

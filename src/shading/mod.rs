@@ -1,42 +1,65 @@
-//! Shading: lights, materials and the one batch interface every hider calls.
+//! Shading: pluggable shade trees compiled to batch programs, and the one batch
+//! interface every hider calls.
 //!
-//! A hider hands over a [`ShadeBatch`] — the visible points of one material in
-//! structure-of-arrays form (a run of samples or a grid of micropolygon vertices) —
-//! and gets colours back. Batching by material keeps the inner loops branch-free over
-//! plain arrays, which the compiler vectorises.
+//! ```text
+//!  graph (TOML: shaders/*.toml, a user's file, or inline in the scene)
+//!    │ graph     parse: nodes, inputs, parameters, output node (file:line kept)
+//!    │ compile   type check, cycles, lowering with constant folding, common
+//!    │           subexpressions and algebraic identities, derivatives, dead code
+//!    ▼
+//!  Program ── a flat instruction stream over SSA registers (program)
+//!    │
+//!  hider ─▶ ShadingBatch (batch: SoA, only the globals the programs read)
+//!    │ shade     per chunk of ≤ 256 points: lights that reach the chunk (lights),
+//!    │           the surface program (eval), then the atmosphere
+//!    ▼
+//!  Ci, Oi per point (premultiplied, as RenderMan's)
+//! ```
 //!
-//! The models are those of Foley et al. ch. 16: ambient plus Lambert diffuse
-//! (Eq. 16.9) plus a Blinn–Phong highlight (Eq. 16.15–16.17, the halfway vector form
-//! RenderMan's `specular()` uses), with light attenuation `f_att = min(1 / (c1 + c2·d + c3·d²), 1)`
-//! (Eq. 16.8) and Warn spotlights (§16.1.6).
+//! Cook's shade trees (SIGGRAPH 1984; Foley §16.14.3): every surface, light,
+//! displacement and atmosphere is a graph of nodes (`nodes`: arithmetic, vectors,
+//! noise, the illumination models of Foley ch. 16 in `brdf`, derivatives), compiled
+//! once at load into a program that runs over whole batches in structure-of-arrays
+//! form — one pass per instruction, no per-point recursion, dispatch or allocation
+//! (the OSL / Cycles SVM design). Node types can be added from Rust (`registry`).
+//! The materials and lights users know by name (RenderMan's `plastic`, `matte`,
+//! `spotlight`…) are graph files of the shipped `library`. See `docs/shading.md`.
 
-mod light;
+pub mod batch;
+pub mod brdf;
+pub mod compile;
+pub mod eval;
+pub mod graph;
+pub mod library;
+pub mod lights;
+pub mod nodes;
+pub mod noise;
+pub mod program;
+pub mod registry;
+pub mod types;
 
-pub use light::{Light, LightKind};
+use std::path::Path;
+use std::sync::Arc;
 
-use glam::{Vec2, Vec3};
+use glam::{Mat4, Vec3};
 
-/// How a material computes colour.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Shader {
-    /// Emits `color` exactly, no lighting (RenderMan `constant`).
-    Constant,
-    /// `ka·ambient + kd·diffuse` (RenderMan `matte`).
-    Matte,
-    /// Matte plus a Blinn highlight of `specular_color` (RenderMan `plastic`).
-    Plastic,
-    /// Unlit procedural checkerboard in texture space: `color` where
-    /// ⌊u·f⌋ + ⌊v·f⌋ is even, `color2` where odd (f = `checker_scale`).
-    Checker,
-}
+pub use batch::ShadingBatch;
+pub use compile::Override;
+pub use graph::{Input, Loc};
+pub use lights::Light;
+pub use program::{Global, Needs, Program};
+pub use registry::{NodeKernel, NodeRegistry, PortSpec};
+pub use types::{ShaderKind, ShaderType, Value};
 
-impl Shader {
-    /// Whether the shader reads texture coordinates (hiders may skip computing
-    /// them otherwise).
-    pub fn reads_uv(&self) -> bool {
-        matches!(self, Shader::Checker)
-    }
-}
+use crate::error::{Error, Result};
+use eval::{Arg, Frame, Inputs, Spaces, CHUNK};
+use lights::LightScratch;
+
+/// The exponent of the `specular` node is `roughness_scale / roughness`. The
+/// RenderMan Interface 3.2 writes 1/roughness; Aqsis, BMRT (and the shaders written
+/// for them) use 8/roughness, which we follow so that RIB scenes look as they do
+/// there. Set `roughness_scale = 1` on a specular node for the specification's.
+pub const SPECULAR_SCALE: f32 = 8.0;
 
 /// Where lighting is evaluated (Foley §16.2.4–16.2.5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,220 +70,577 @@ pub enum Interpolation {
     Gouraud,
 }
 
-/// A surface material (the scene's `[[material]]`).
-#[derive(Clone, Debug, PartialEq)]
+/// A surface material: its compiled shaders and the attributes that go with them.
+#[derive(Clone, Debug)]
 pub struct Material {
     pub name: String,
-    pub shader: Shader,
-    /// Surface colour Cs (linear RGB).
+    pub surface: Arc<Program>,
+    /// Moves the surface before it is sampled (Reyes), or bends its normal only
+    /// (the other hiders; see `docs/shading.md`).
+    pub displacement: Option<Arc<Program>>,
+    /// How far displacement may move a point (RenderMan `displacementbound`), in
+    /// world units: grows the bound used for culling and bucketing.
+    pub displacement_bound: f32,
+    /// Surface colour Cs and opacity Os (linear RGB).
     pub color: Vec3,
-    pub ka: f32,
-    pub kd: f32,
-    pub ks: f32,
-    /// Blinn exponent; RenderMan's `roughness` r gives exponent 1/r.
-    pub exponent: f32,
-    pub specular_color: Vec3,
-    /// Opacity in [0, 1] (RenderMan Os, grey); 1 = opaque. Only the Reyes hider
-    /// composites partial opacity; the triangle hiders treat every surface as opaque.
-    pub opacity: f32,
-    /// Phong or Gouraud (scene key `shading`).
+    pub opacity: Vec3,
     pub interpolation: Interpolation,
-    /// Checker frequency in texture space (`checker` shader).
-    pub checker_scale: f32,
-    /// Second checker colour.
-    pub color2: Vec3,
+}
+
+/// A parameter value given in code.
+pub fn param(name: &str, v: impl Into<Input>) -> (String, Input) {
+    (name.to_string(), v.into())
+}
+
+impl From<f32> for Input {
+    fn from(x: f32) -> Input {
+        Input::Num(f64::from(x))
+    }
+}
+
+impl From<Vec3> for Input {
+    fn from(v: Vec3) -> Input {
+        Input::List(
+            v.to_array()
+                .iter()
+                .map(|&x| Input::Num(f64::from(x)))
+                .collect(),
+        )
+    }
+}
+
+impl From<&str> for Input {
+    fn from(s: &str) -> Input {
+        Input::Str(s.to_string())
+    }
+}
+
+/// Compiles library shader `shader` (or a `.toml` file, relative to `dir`) with the
+/// parameter values `params`, as `label` in statistics.
+pub fn instantiate(
+    shader: &str,
+    dir: &Path,
+    params: &[(String, Input)],
+    registry: &NodeRegistry,
+    label: &str,
+) -> Result<Program> {
+    let g = library::load(shader, dir)?;
+    let loc = Loc {
+        file: Arc::from(Path::new("<code>")),
+        line: 1,
+    };
+    let ov: Vec<Override> = params
+        .iter()
+        .map(|(n, v)| Override {
+            name: n.clone(),
+            value: v.clone(),
+            loc: loc.clone(),
+        })
+        .collect();
+    let mut p = compile::compile(&g, &ov, registry)?;
+    p.name = label.to_string();
+    Ok(p)
 }
 
 impl Material {
-    /// RenderMan's default surface: matte-like plastic in white.
-    pub fn default_named(name: &str) -> Material {
-        Material {
+    /// A material from a library shader (`"plastic"`, `"matte"`, …) with parameter
+    /// values, for scenes built in code.
+    pub fn from_library(name: &str, shader: &str, params: &[(String, Input)]) -> Result<Material> {
+        let p = instantiate(
+            shader,
+            Path::new("."),
+            params,
+            &NodeRegistry::default(),
+            &format!("{name} ({shader})"),
+        )?;
+        if p.kind != ShaderKind::Surface {
+            return Err(Error::Usage(format!(
+                "shader \"{shader}\" is not a surface shader"
+            )));
+        }
+        Ok(Material {
             name: name.to_string(),
-            shader: Shader::Plastic,
+            surface: Arc::new(p),
+            displacement: None,
+            displacement_bound: 0.0,
             color: Vec3::ONE,
-            ka: 1.0,
-            kd: 0.5,
-            ks: 0.5,
-            exponent: 10.0,
-            specular_color: Vec3::ONE,
-            opacity: 1.0,
+            opacity: Vec3::ONE,
             interpolation: Interpolation::Phong,
-            checker_scale: 8.0,
-            color2: Vec3::ZERO,
+        })
+    }
+
+    /// The scene's default surface (objects without a material): white plastic
+    /// with the library defaults.
+    pub fn default_named(name: &str) -> Material {
+        Material::from_library(name, "plastic", &[]).expect("the library's plastic compiles")
+    }
+
+    pub fn with_color(mut self, c: Vec3) -> Material {
+        self.color = c;
+        self
+    }
+
+    pub fn with_opacity(mut self, o: f32) -> Material {
+        self.opacity = Vec3::splat(o);
+        self
+    }
+
+    /// Whether the material's shaders read "object" space.
+    pub fn object_space(&self) -> bool {
+        self.surface.object_space || self.displacement.as_ref().is_some_and(|d| d.object_space)
+    }
+
+    /// Whether every point is opaque whatever the batch (Oi is the constant 1, or
+    /// Os and Oi = Os).
+    pub fn opaque(&self) -> bool {
+        match self.surface.outputs[1] {
+            program::Operand::Const(c) => match &self.surface.consts[c as usize] {
+                Value::Triple(_, v) => v.min_element() >= 1.0,
+                Value::Float(x) => *x >= 1.0,
+                _ => false,
+            },
+            program::Operand::Global(Global::Os) => self.opacity.min_element() >= 1.0,
+            _ => false,
         }
     }
 }
 
-/// The visible points to shade, structure-of-arrays, all in world space.
-/// `n` are unit shading normals already turned to face the viewer.
-#[derive(Clone, Debug, Default)]
-pub struct ShadeBatch {
-    pub p: Vec<Vec3>,
-    pub n: Vec<Vec3>,
-    pub uv: Vec<Vec2>,
+impl Light {
+    /// A light from a library light shader (`"distant"`, `"spotlight"`, …).
+    pub fn from_library(name: &str, shader: &str, params: &[(String, Input)]) -> Result<Light> {
+        let p = instantiate(
+            shader,
+            Path::new("."),
+            params,
+            &NodeRegistry::default(),
+            &format!("{name} ({shader})"),
+        )?;
+        if p.kind != ShaderKind::Light {
+            return Err(Error::Usage(format!(
+                "shader \"{shader}\" is not a light shader"
+            )));
+        }
+        Ok(Light {
+            name: name.to_string(),
+            program: Arc::new(p),
+        })
+    }
+
+    fn library(shader: &str, params: &[(String, Input)]) -> Light {
+        Light::from_library(shader, shader, params).expect("library lights compile")
+    }
+
+    pub fn ambient(color: Vec3, intensity: f32) -> Light {
+        Light::library(
+            "ambient",
+            &[param("color", color), param("intensity", intensity)],
+        )
+    }
+
+    /// Parallel light travelling along `direction`.
+    pub fn distant(direction: Vec3, color: Vec3, intensity: f32) -> Light {
+        Light::library(
+            "distant",
+            &[
+                param("direction", direction),
+                param("color", color),
+                param("intensity", intensity),
+            ],
+        )
+    }
+
+    /// A point light with Foley's attenuation coefficients `c` (Eq. 16.8).
+    pub fn point(position: Vec3, color: Vec3, intensity: f32, c: [f32; 3]) -> Light {
+        Light::library(
+            "point",
+            &[
+                param("position", position),
+                param("color", color),
+                param("intensity", intensity),
+                param("c1", c[0]),
+                param("c2", c[1]),
+                param("c3", c[2]),
+            ],
+        )
+    }
 }
 
-impl ShadeBatch {
-    pub fn clear(&mut self) {
-        self.p.clear();
-        self.n.clear();
-        self.uv.clear();
-    }
-
-    pub fn len(&self) -> usize {
-        self.p.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.p.is_empty()
-    }
-
-    pub fn push(&mut self, p: Vec3, n: Vec3, uv: Vec2) {
-        self.p.push(p);
-        self.n.push(n);
-        self.uv.push(uv);
-    }
-}
-
-/// Everything the shaders read besides the batch: lights and the eye.
-#[derive(Clone, Debug)]
+/// Everything shading reads besides the batch: the lights, the atmosphere and the
+/// camera.
+#[derive(Clone, Copy)]
 pub struct ShadingContext<'a> {
     pub lights: &'a [Light],
+    pub atmosphere: Option<&'a Program>,
     pub eye: Vec3,
+    /// World → RenderMan camera space (left-handed: x right, y up, z forward).
+    pub world_to_camera: Mat4,
+    /// Apply displacement shaders as bump mapping only (hiders that cannot move
+    /// the surface): the displaced normal replaces N, P stays.
+    pub bump_displacement: bool,
 }
 
-/// Shades `batch` with `material`, writing one linear RGB colour per point to `out`.
-///
-/// One material per call; hiders group their points by material first.
-pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out: &mut [Vec3]) {
+impl<'a> ShadingContext<'a> {
+    /// The globals a batch of `mat` must provide.
+    pub fn needs(&self, mat: &Material) -> Needs {
+        let mut n = mat.surface.needs;
+        if let Some(d) = &mat.displacement {
+            n = n.union(d.needs);
+        }
+        if let Some(a) = self.atmosphere {
+            n = n.union(a.needs);
+        }
+        // I is derived from P, the lights are evaluated at P; a degenerate normal
+        // falls back to the geometric one.
+        if n.has(Global::I) || mat.surface.uses_lights {
+            n = n.with(Global::P);
+        }
+        if n.has(Global::N) {
+            n = n.with(Global::Ng);
+        }
+        n
+    }
+}
+
+/// Colour and opacity per shaded point.
+#[derive(Clone, Debug, Default)]
+pub struct ShadeOut {
+    /// Premultiplied colour.
+    pub ci: Vec<Vec3>,
+    pub oi: Vec<Vec3>,
+}
+
+/// Per-thread working storage of [`shade`] and [`displace`], kept between calls.
+#[derive(Default)]
+pub struct ShadeScratch {
+    surface: Frame,
+    displacement: Frame,
+    atmosphere: Frame,
+    lights: LightScratch,
+    /// I = P − E, the bumped normal, and the surface's Ci/Oi for the atmosphere.
+    i: [Vec<f32>; 3],
+    bump_n: [Vec<f32>; 3],
+    ci: [Vec<f32>; 3],
+    oi: [Vec<f32>; 3],
+}
+
+/// Counts of shading work, per program (`--stats`).
+#[derive(Clone, Debug, Default)]
+pub struct ShadingStats {
+    pub shaders: Vec<ShaderCount>,
+    pub lights: Vec<LightCount>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ShaderCount {
+    pub name: String,
+    pub kind: Option<ShaderKind>,
+    /// Chunks run, points shaded, and instructions executed (per chunk: each
+    /// instruction runs once over the chunk's points).
+    pub chunks: u64,
+    pub points: u64,
+    pub instructions: u64,
+    /// Instruction × point pairs.
+    pub point_instructions: u64,
+    pub compile: program::CompileStats,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LightCount {
+    pub name: String,
+    /// Chunks the light was evaluated for, and skipped for (it could not reach them).
+    pub evaluated: u64,
+    pub skipped: u64,
+}
+
+impl ShadingStats {
+    fn shader(&mut self, p: &Program, points: usize) {
+        let i = match self.shaders.iter().position(|s| s.name == p.name) {
+            Some(i) => i,
+            None => {
+                self.shaders.push(ShaderCount {
+                    name: p.name.clone(),
+                    kind: Some(p.kind),
+                    compile: p.stats,
+                    ..Default::default()
+                });
+                self.shaders.len() - 1
+            }
+        };
+        let s = &mut self.shaders[i];
+        s.chunks += 1;
+        s.points += points as u64;
+        s.instructions += p.instrs.len() as u64;
+        s.point_instructions += (p.instrs.len() * points) as u64;
+    }
+
+    pub(crate) fn light(&mut self, l: &Light, evaluated: bool) {
+        let i = match self.lights.iter().position(|s| s.name == l.program.name) {
+            Some(i) => i,
+            None => {
+                self.lights.push(LightCount {
+                    name: l.program.name.clone(),
+                    ..Default::default()
+                });
+                self.lights.len() - 1
+            }
+        };
+        if evaluated {
+            self.lights[i].evaluated += 1;
+        } else {
+            self.lights[i].skipped += 1;
+        }
+    }
+
+    pub fn merge(&mut self, o: &ShadingStats) {
+        for s in &o.shaders {
+            match self.shaders.iter_mut().find(|x| x.name == s.name) {
+                Some(x) => {
+                    x.chunks += s.chunks;
+                    x.points += s.points;
+                    x.instructions += s.instructions;
+                    x.point_instructions += s.point_instructions;
+                }
+                None => self.shaders.push(s.clone()),
+            }
+        }
+        for l in &o.lights {
+            match self.lights.iter_mut().find(|x| x.name == l.name) {
+                Some(x) => {
+                    x.evaluated += l.evaluated;
+                    x.skipped += l.skipped;
+                }
+                None => self.lights.push(l.clone()),
+            }
+        }
+    }
+
+    /// Light evaluations (light × chunk) over all lights.
+    pub fn lights_evaluated(&self) -> u64 {
+        self.lights.iter().map(|l| l.evaluated).sum()
+    }
+
+    pub fn lights_skipped(&self) -> u64 {
+        self.lights.iter().map(|l| l.skipped).sum()
+    }
+}
+
+/// The resolved inputs of one chunk: the batch's globals, plus E, Cs, Os and I.
+fn chunk_inputs<'a>(
+    ctx: &ShadingContext,
+    mat: &Material,
+    batch: &'a ShadingBatch,
+    r: std::ops::Range<usize>,
+    i_lanes: &'a mut [Vec<f32>; 3],
+    needs_i: bool,
+) -> Inputs<'a> {
+    let mut inputs = Inputs::default();
+    for &g in batch::HIDER_GLOBALS {
+        if let Some(a) = batch.arg(g, r.clone()) {
+            inputs.set(g, a);
+        }
+    }
+    inputs.set(Global::E, Arg::uniform3(ctx.eye));
+    inputs.set(
+        Global::Cs,
+        batch
+            .arg(Global::Cs, r.clone())
+            .unwrap_or(Arg::uniform3(mat.color)),
+    );
+    inputs.set(
+        Global::Os,
+        batch
+            .arg(Global::Os, r.clone())
+            .unwrap_or(Arg::uniform3(mat.opacity)),
+    );
+    let n = r.len();
+    if needs_i {
+        if let Some(p) = inputs.get(Global::P) {
+            for (k, lane) in i_lanes.iter_mut().enumerate() {
+                lane.resize(CHUNK, 0.0);
+                let e = ctx.eye[k];
+                for j in 0..n {
+                    lane[j] = p.at(k, j) - e;
+                }
+            }
+            let i_lanes: &'a [Vec<f32>; 3] = i_lanes;
+            inputs.set(
+                Global::I,
+                Arg::varying3(std::array::from_fn(|k| &i_lanes[k][..n])),
+            );
+        }
+    }
+    inputs
+}
+
+fn spaces(ctx: &ShadingContext, batch: &ShadingBatch) -> Spaces {
+    Spaces {
+        world_to_camera: ctx.world_to_camera,
+        camera_to_world: ctx.world_to_camera.inverse(),
+        world_to_object: batch.object_to_world.inverse(),
+        object_to_world: batch.object_to_world,
+    }
+}
+
+/// A finite value or 0 (no NaN or infinity leaves a shader).
+#[inline]
+fn finite(v: Vec3) -> Vec3 {
+    Vec3::select(v.is_finite_mask(), v, Vec3::ZERO)
+}
+
+/// Shades `batch` with `mat`: the surface program (after the displacement as bump,
+/// if the context asks), then the atmosphere. Writes one premultiplied colour and
+/// opacity per point into `out`.
+pub fn shade(
+    ctx: &ShadingContext,
+    mat: &Material,
+    batch: &ShadingBatch,
+    out: &mut ShadeOut,
+    sc: &mut ShadeScratch,
+    stats: &mut ShadingStats,
+) {
     let n = batch.len();
-    assert_eq!(out.len(), n, "one output per shaded point");
-    match material.shader {
-        Shader::Constant => out.fill(material.color),
-        Shader::Checker => {
-            let f = material.checker_scale;
-            for (o, uv) in out.iter_mut().zip(&batch.uv) {
-                let k = (uv.x * f).floor() as i64 + (uv.y * f).floor() as i64;
-                *o = if k & 1 == 0 {
-                    material.color
-                } else {
-                    material.color2
-                };
+    out.ci.resize(n, Vec3::ZERO);
+    out.oi.resize(n, Vec3::ZERO);
+    let surf = &*mat.surface;
+    let bump = mat
+        .displacement
+        .as_deref()
+        .filter(|_| ctx.bump_displacement);
+    let needs_i = ctx.needs(mat).has(Global::I);
+    let sp = spaces(ctx, batch);
+    let ShadeScratch {
+        surface,
+        displacement,
+        atmosphere,
+        lights,
+        i,
+        bump_n,
+        ci,
+        oi,
+    } = sc;
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let m = end - start;
+        let mut inputs = chunk_inputs(ctx, mat, batch, start..end, i, needs_i);
+        if let Some(d) = bump {
+            eval::run(d, &inputs, &sp, &[], m, displacement);
+            stats.shader(d, m);
+            let nn = eval::output(d, 1, &inputs, displacement, m);
+            for lane in bump_n.iter_mut() {
+                lane.resize(CHUNK, 0.0);
             }
+            for j in 0..m {
+                let v = finite(nn.vec3(j)).normalize_or_zero();
+                (bump_n[0][j], bump_n[1][j], bump_n[2][j]) = (v.x, v.y, v.z);
+            }
+            let bn: &[Vec<f32>; 3] = bump_n;
+            inputs.set(
+                Global::N,
+                Arg::varying3(std::array::from_fn(|k| &bn[k][..m])),
+            );
         }
-        Shader::Matte | Shader::Plastic => {
-            let specular = material.shader == Shader::Plastic && material.ks > 0.0;
-            let ambient: Vec3 = ctx
-                .lights
-                .iter()
-                .filter(|l| matches!(l.kind, LightKind::Ambient))
-                .fold(Vec3::ZERO, |a, l| a + l.radiance());
-            let cs = material.color;
-            let amb = cs * ambient * material.ka;
-            // Point by point, lights in scene order: no per-batch temporaries (their
-            // allocation cost page faults on every tile).
-            for i in 0..n {
-                let (p, nn) = (batch.p[i], batch.n[i]);
-                let view = if specular {
-                    (ctx.eye - p).normalize_or_zero()
-                } else {
-                    Vec3::ZERO
-                };
-                let (mut diffuse, mut spec) = (Vec3::ZERO, Vec3::ZERO);
-                for light in ctx.lights {
-                    if let LightKind::Ambient = light.kind {
-                        continue;
-                    }
-                    let (l, cl) = light.illuminate(p);
-                    let nl = nn.dot(l);
-                    if nl <= 0.0 {
-                        continue;
-                    }
-                    diffuse += cl * nl;
-                    if specular {
-                        let h = (l + view).normalize_or_zero();
-                        let nh = nn.dot(h).max(0.0);
-                        spec += cl * nh.powf(material.exponent);
-                    }
+        let lit: &[eval::LitLight] = if surf.uses_lights {
+            let p = inputs.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
+            lights::evaluate(ctx.lights, p, m, ctx.eye, &sp, lights, stats);
+            &lights.lit[..ctx.lights.len()]
+        } else {
+            &[]
+        };
+        eval::run(surf, &inputs, &sp, lit, m, surface);
+        stats.shader(surf, m);
+        let (c, o) = (
+            eval::output(surf, 0, &inputs, surface, m),
+            eval::output(surf, 1, &inputs, surface, m),
+        );
+        for j in 0..m {
+            out.ci[start + j] = finite(c.vec3(j));
+            out.oi[start + j] = finite(o.vec3(j)).clamp(Vec3::ZERO, Vec3::ONE);
+        }
+        if let Some(atm) = ctx.atmosphere {
+            for k in 0..3 {
+                ci[k].resize(CHUNK, 0.0);
+                oi[k].resize(CHUNK, 0.0);
+                for j in 0..m {
+                    ci[k][j] = out.ci[start + j][k];
+                    oi[k][j] = out.oi[start + j][k];
                 }
-                out[i] = amb + cs * diffuse * material.kd;
-                if specular {
-                    out[i] += material.specular_color * spec * material.ks;
-                }
+            }
+            inputs.set(
+                Global::Ci,
+                Arg::varying3(std::array::from_fn(|k| &ci[k][..m])),
+            );
+            inputs.set(
+                Global::Oi,
+                Arg::varying3(std::array::from_fn(|k| &oi[k][..m])),
+            );
+            let lit: &[eval::LitLight] = if atm.uses_lights {
+                let p = inputs.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
+                lights::evaluate(ctx.lights, p, m, ctx.eye, &sp, lights, stats);
+                &lights.lit[..ctx.lights.len()]
+            } else {
+                &[]
+            };
+            eval::run(atm, &inputs, &sp, lit, m, atmosphere);
+            stats.shader(atm, m);
+            let (c, o) = (
+                eval::output(atm, 0, &inputs, atmosphere, m),
+                eval::output(atm, 1, &inputs, atmosphere, m),
+            );
+            for j in 0..m {
+                out.ci[start + j] = finite(c.vec3(j));
+                out.oi[start + j] = finite(o.vec3(j)).clamp(Vec3::ZERO, Vec3::ONE);
             }
         }
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn batch1(p: Vec3, n: Vec3) -> ShadeBatch {
-        let mut b = ShadeBatch::default();
-        b.push(p, n, Vec2::ZERO);
-        b
-    }
-
-    #[test]
-    fn constant_emits_its_colour_exactly() {
-        let m = Material {
-            shader: Shader::Constant,
-            color: Vec3::new(1.0, 0.25, 0.0),
-            ..Material::default_named("c")
-        };
-        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 3.0)];
-        let ctx = ShadingContext {
-            lights: &lights,
-            eye: Vec3::Z,
-        };
-        let mut out = [Vec3::ZERO];
-        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
-        assert_eq!(out[0], Vec3::new(1.0, 0.25, 0.0));
-    }
-
-    #[test]
-    fn lambert_follows_cosine_law() {
-        let m = Material {
-            shader: Shader::Matte,
-            kd: 1.0,
-            ka: 0.0,
-            ..Material::default_named("m")
-        };
-        // Light travelling along -z hits a +z-facing surface head-on, then at 60°.
-        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)];
-        let ctx = ShadingContext {
-            lights: &lights,
-            eye: Vec3::Z,
-        };
-        let mut out = [Vec3::ZERO];
-        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
-        assert!((out[0].x - 1.0).abs() < 1e-6);
-        let n = Vec3::new(60f32.to_radians().sin(), 0.0, 60f32.to_radians().cos());
-        shade(&ctx, &m, &batch1(Vec3::ZERO, n), &mut out);
-        assert!((out[0].x - 0.5).abs() < 1e-6, "{}", out[0].x);
-    }
-
-    #[test]
-    fn blinn_highlight_peaks_at_mirror_direction() {
-        let m = Material {
-            shader: Shader::Plastic,
-            kd: 0.0,
-            ka: 0.0,
-            ks: 1.0,
-            exponent: 50.0,
-            ..Material::default_named("p")
-        };
-        let lights = [Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)];
-        let ctx = ShadingContext {
-            lights: &lights,
-            eye: Vec3::new(0.0, 0.0, 10.0),
-        };
-        let mut out = [Vec3::ZERO];
-        shade(&ctx, &m, &batch1(Vec3::ZERO, Vec3::Z), &mut out);
-        assert!((out[0].x - 1.0).abs() < 1e-5);
-        let tilted = Vec3::new(0.3, 0.0, 1.0).normalize();
-        shade(&ctx, &m, &batch1(Vec3::ZERO, tilted), &mut out);
-        assert!(out[0].x < 0.5);
+/// Runs `mat`'s displacement shader over `batch`, writing the moved positions and
+/// their normals (as the shader computes them; unit length) into `p` and `n`. A
+/// material without one leaves the batch's P and N.
+pub fn displace(
+    ctx: &ShadingContext,
+    mat: &Material,
+    batch: &ShadingBatch,
+    p: &mut Vec<Vec3>,
+    nrm: &mut Vec<Vec3>,
+    sc: &mut ShadeScratch,
+    stats: &mut ShadingStats,
+) {
+    let n = batch.len();
+    p.resize(n, Vec3::ZERO);
+    nrm.resize(n, Vec3::ZERO);
+    let Some(d) = mat.displacement.as_deref() else {
+        for j in 0..n {
+            p[j] = batch.get(Global::P, j);
+            nrm[j] = batch.get(Global::N, j);
+        }
+        return;
+    };
+    let needs_i = d.needs.has(Global::I);
+    let sp = spaces(ctx, batch);
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let m = end - start;
+        let inputs = chunk_inputs(ctx, mat, batch, start..end, &mut sc.i, needs_i);
+        eval::run(d, &inputs, &sp, &[], m, &mut sc.displacement);
+        stats.shader(d, m);
+        let (po, no) = (
+            eval::output(d, 0, &inputs, &sc.displacement, m),
+            eval::output(d, 1, &inputs, &sc.displacement, m),
+        );
+        for j in 0..m {
+            let q = po.vec3(j);
+            p[start + j] = if q.is_finite() {
+                q
+            } else {
+                batch.get(Global::P, start + j)
+            };
+            let nn = finite(no.vec3(j)).normalize_or_zero();
+            nrm[start + j] = if nn == Vec3::ZERO {
+                batch.get(Global::N, start + j)
+            } else {
+                nn
+            };
+        }
     }
 }

@@ -111,12 +111,12 @@ pub fn add_wall(
     use glam::Vec3;
     use scanrender::geometry::mesh::TriangleMesh;
     use scanrender::scene::{Object, Shape};
-    use scanrender::shading::{Material, Shader};
-    s.materials.push(Material {
-        shader: Shader::Matte,
-        color: Vec3::new(0.3, 0.6, 0.3),
-        ..Material::default_named("wall")
-    });
+    use scanrender::shading::Material;
+    s.materials.push(
+        Material::from_library("wall", "matte", &[])
+            .unwrap()
+            .with_color(Vec3::new(0.3, 0.6, 0.3)),
+    );
     s.objects.push(Object {
         name: "wall".into(),
         shape: Shape::Mesh(TriangleMesh {
@@ -133,5 +133,6 @@ pub fn add_wall(
         material: s.materials.len() - 1,
         two_sided: true,
         shading_rate,
+        transform: glam::Mat4::IDENTITY,
     });
 }

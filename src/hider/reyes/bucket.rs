@@ -289,6 +289,7 @@ fn run(
         scene,
         sources: &h.sources,
         cam_to_world: h.cam_to_world,
+        shading: crate::hider::shading_context(ctx),
     };
     let culling = scene.render.occlusion_culling;
     let smooth = scene.render.reyes_smooth;
@@ -405,7 +406,7 @@ fn run(
                     } else {
                         if !g.shaded {
                             let tsh = Instant::now();
-                            let done = g.shade(&dcx, region, shade);
+                            let done = g.shade(&dcx, region, shade, &mut stats.shading);
                             stats.reyes_upolys_shaded += done.upolys;
                             stats.points_shaded += done.points;
                             stats.t_shade += tsh.elapsed();

@@ -29,7 +29,7 @@ use super::prim::{Edge, Prim, View};
 use crate::camera::Projection;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
-use crate::shading::{shade, ShadeBatch, ShadingContext};
+use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, ShadingStats};
 
 /// Where a primitive came from, for shading attributes.
 #[derive(Clone, Copy, Debug)]
@@ -66,8 +66,11 @@ pub struct Grid {
     pub full_nu: usize,
     /// Camera-space position per vertex (depth is −z).
     pub p: Vec<Vec3>,
-    /// Shaded colour per vertex (only the vertices the strip needed are meaningful).
+    /// Shaded colour per vertex, premultiplied (only the vertices the strip needed
+    /// are meaningful).
     pub c: Vec<Vec3>,
+    /// Shaded opacity per vertex; empty when every vertex is opaque.
+    pub o: Vec<Vec3>,
     /// The primitive this grid was diced from, kept until the grid is shaded.
     pub prim: Option<Box<Prim>>,
     pub shaded: bool,
@@ -75,7 +78,6 @@ pub struct Grid {
     pub path: u64,
     pub object: u32,
     pub two_sided: bool,
-    pub opacity: f32,
     /// Raster bound of the vertices and depth range.
     pub x0: f64,
     pub y0: f64,
@@ -90,17 +92,53 @@ pub struct DiceCtx<'a> {
     pub scene: &'a crate::scene::Scene,
     pub sources: &'a [Source],
     pub cam_to_world: Mat4,
+    pub shading: ShadingContext<'a>,
 }
 
 /// Reusable storage for [`Grid::shade`].
 #[derive(Default)]
 pub struct ShadeScratch {
-    pub batch: ShadeBatch,
+    pub batch: ShadingBatch,
     xs: Vec<f64>,
     ys: Vec<f64>,
     need: Vec<bool>,
     idx: Vec<u32>,
-    out: Vec<Vec3>,
+    out: ShadeOut,
+    shading: crate::shading::ShadeScratch,
+}
+
+/// The shading inputs of one grid vertex.
+#[derive(Clone, Copy, Debug)]
+struct Attrs {
+    /// World-space position, normal (unit, as the surface is oriented) and
+    /// geometric normal.
+    p: Vec3,
+    n: Vec3,
+    ng: Vec3,
+    /// Texture coordinates and surface parameters.
+    st: Vec2,
+    uv: Vec2,
+    dpdu: Vec3,
+    dpdv: Vec3,
+}
+
+/// dP/du and dP/dv of mesh triangle `tri` in its (u, v) (texture coordinates, or
+/// barycentrics): constant over the triangle, as the triangle hiders compute them.
+fn tri_dpduv(mesh: &TriangleMesh, tri: u32) -> (Vec3, Vec3) {
+    let idx = mesh.indices[tri as usize].map(|i| i as usize);
+    let pv = idx.map(|i| mesh.positions[i]);
+    let uv = match &mesh.uvs {
+        Some(uv) => idx.map(|i| uv[i]),
+        None => [Vec2::ZERO, Vec2::X, Vec2::Y],
+    };
+    let (e1, e2) = (pv[1] - pv[0], pv[2] - pv[0]);
+    let (d1, d2) = (uv[1] - uv[0], uv[2] - uv[0]);
+    let det = d1.x * d2.y - d2.x * d1.y;
+    if det != 0.0 && det.is_finite() {
+        ((e1 * d2.y - e2 * d1.y) / det, (e2 * d1.x - e1 * d2.x) / det)
+    } else {
+        (e1, e2)
+    }
 }
 
 /// What [`Grid::shade`] did.
@@ -244,13 +282,13 @@ impl Grid {
             full_nu: nu,
             p: Vec::with_capacity(nvert),
             c: Vec::new(),
+            o: Vec::new(),
             prim: None,
             shaded: false,
             src: prim.src,
             path: prim.path,
             object,
             two_sided: obj.two_sided,
-            opacity: cx.scene.materials[obj.material].opacity,
             x0: f64::INFINITY,
             y0: f64::INFINITY,
             x1: f64::NEG_INFINITY,
@@ -278,11 +316,97 @@ impl Grid {
         g
     }
 
+    /// The shading inputs of vertex (i, j) of the full diced grid, whose
+    /// camera-space position is `pc`.
+    #[allow(clippy::too_many_arguments)]
+    fn attrs(
+        &self,
+        prim: &Prim,
+        cx: &DiceCtx,
+        mesh: Option<&TriangleMesh>,
+        quad_opp: usize,
+        i: usize,
+        j: usize,
+        pc: Vec3,
+    ) -> Attrs {
+        let (nu, nv) = (self.nu, self.nv);
+        let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
+        let [s0, s1, t0, t1] = prim.dom;
+        let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
+        let m = cx.cam_to_world;
+        let pw = m.transform_point3(pc);
+        let src = cx.sources[prim.src as usize];
+        let mesh_attrs = |tri: u32, w: [f32; 3], mesh: &TriangleMesh| {
+            let (n, uv, ng) = mesh_point(mesh, tri, w);
+            let (dpdu, dpdv) = tri_dpduv(mesh, tri);
+            Attrs {
+                p: pw,
+                n,
+                ng: ng.normalize_or_zero(),
+                st: uv,
+                uv,
+                dpdu,
+                dpdv,
+            }
+        };
+        match (src, mesh) {
+            (Source::Tri { tri, .. }, Some(mesh)) => {
+                // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
+                let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
+                mesh_attrs(tri, w, mesh)
+            }
+            (Source::Quad { tri, .. }, Some(mesh)) => {
+                // The point lies in the quad's plane: find its triangle (the side of
+                // the diagonal a–c) and interpolate there.
+                let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
+                let w = bary(a, b, c, pw);
+                if w[quad_opp] >= 0.0 {
+                    mesh_attrs(tri, w, mesh)
+                } else {
+                    let [a, c, d] =
+                        mesh.indices[tri as usize + 1].map(|i| mesh.positions[i as usize]);
+                    mesh_attrs(tri + 1, bary(a, c, d, pw), mesh)
+                }
+            }
+            _ => {
+                let (_, ps, pt) = prim.patch.eval_derivs(sl, tl);
+                let nc = ps.cross(pt);
+                let l = nc.length();
+                let nc = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
+                    nc / l
+                } else {
+                    // Collapsed row (teapot lid, triangle apex): limit normal.
+                    prim.patch.normal(sl, tl)
+                };
+                let nw = m.transform_vector3(nc).normalize_or_zero();
+                let (ds, dt) = (
+                    (s1 - s0).max(f32::MIN_POSITIVE),
+                    (t1 - t0).max(f32::MIN_POSITIVE),
+                );
+                Attrs {
+                    p: pw,
+                    n: nw,
+                    ng: nw,
+                    st: Vec2::new(sg, tg),
+                    uv: Vec2::new(sg, tg),
+                    dpdu: m.transform_vector3(ps) / ds,
+                    dpdv: m.transform_vector3(pt) / dt,
+                }
+            }
+        }
+    }
+
     /// Shades the vertices of the micropolygons that meet the sample region
     /// `[rx0, rx1) × [ry0, ry1)` (the strip plus filter margin) and are not
     /// discarded by the sampler, in one batch, crops the grid to them and frees the
     /// primitive. Nothing outside the region may be sampled afterwards.
-    pub fn shade(&mut self, cx: &DiceCtx, region: [f64; 4], sc: &mut ShadeScratch) -> Shaded {
+    pub fn shade(
+        &mut self,
+        cx: &DiceCtx,
+        region: [f64; 4],
+        sc: &mut ShadeScratch,
+        stats: &mut ShadingStats,
+    ) -> Shaded {
         self.raster(cx.view.proj, &mut sc.xs, &mut sc.ys);
         let mut done = Shaded::default();
         if self.shaded {
@@ -319,19 +443,17 @@ impl Grid {
         if done.upolys == 0 {
             return done;
         }
-        self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
-        let crow = ci1 - ci0 + 1;
+        // The vertices to shade, as indices into the full grid (the derivatives
+        // difference neighbours of the full grid, whatever this strip crops).
         sc.idx.clear();
         for j in cj0..=cj1 {
             for i in ci0..=ci1 {
                 if sc.need[j * row + i] {
-                    sc.idx.push(((j - cj0) * crow + (i - ci0)) as u32);
+                    sc.idx.push((j * row + i) as u32);
                 }
             }
         }
         done.points = sc.idx.len() as u64;
-        self.c.clear();
-        self.c.resize(self.p.len(), Vec3::ZERO);
         let src = cx.sources[prim.src as usize];
         let mesh = match src {
             Source::Tri { object, .. } | Source::Quad { object, .. } => {
@@ -351,65 +473,114 @@ impl Grid {
             }
             _ => 1,
         };
+        let obj = &cx.scene.objects[self.object as usize];
+        let mat = &cx.scene.materials[obj.material];
+        let needs = cx.shading.needs(mat);
+        let derivs = needs.any(&[
+            Global::DxP,
+            Global::DyP,
+            Global::DxN,
+            Global::DyN,
+            Global::DxS,
+            Global::DyS,
+            Global::DxT,
+            Global::DyT,
+            Global::DxU,
+            Global::DyU,
+            Global::DxV,
+            Global::DyV,
+        ]);
         let [s0, s1, t0, t1] = prim.dom;
-        let eye = cx.view.proj.eye;
-        let m = cx.cam_to_world;
-        sc.batch.clear();
-        for &k in &sc.idx {
-            let (i, j) = (ci0 + k as usize % crow, cj0 + k as usize / crow);
-            let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
-            let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
-            let (pc, ps, pt) = prim.patch.eval_derivs(sl, tl);
-            let pc = boundary_point(&prim, i, j, nu, nv).unwrap_or(pc);
-            let pw = m.transform_point3(pc);
-            let (mut n, uv, ng) = match (src, mesh) {
-                (Source::Tri { tri, .. }, Some(mesh)) => {
-                    // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
-                    let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
-                    mesh_point(mesh, tri, w)
-                }
-                (Source::Quad { tri, .. }, Some(mesh)) => {
-                    // The point lies in the quad's plane: find its triangle (the side
-                    // of the diagonal a–c) and interpolate there.
-                    let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
-                    let w = bary(a, b, c, pw);
-                    if w[quad_opp] >= 0.0 {
-                        mesh_point(mesh, tri, w)
-                    } else {
-                        let [a, c, d] =
-                            mesh.indices[tri as usize + 1].map(|i| mesh.positions[i as usize]);
-                        mesh_point(mesh, tri + 1, bary(a, c, d, pw))
-                    }
-                }
-                _ => {
-                    let nc = ps.cross(pt);
-                    let l = nc.length();
-                    let nc = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
-                        nc / l
-                    } else {
-                        // Collapsed row (teapot lid, triangle apex): limit normal.
-                        prim.patch.normal(sl, tl)
-                    };
-                    let nw = m.transform_vector3(nc).normalize_or_zero();
-                    (nw, Vec2::new(sg, tg), nw)
+        let batch = &mut sc.batch;
+        batch.begin(needs, sc.idx.len());
+        batch.object_to_world = obj.transform;
+        batch.set_uniform(Global::Du, Vec3::splat((s1 - s0) / nu as f32));
+        batch.set_uniform(Global::Dv, Vec3::splat((t1 - t0) / nv as f32));
+        for (b, &k) in sc.idx.iter().enumerate() {
+            let (i, j) = (k as usize % row, k as usize / row);
+            let a = self.attrs(&prim, cx, mesh, quad_opp, i, j, self.p[k as usize]);
+            let put = |batch: &mut ShadingBatch, g: Global, v: Vec3| {
+                if batch.has(g) {
+                    batch.set(g, b, v);
                 }
             };
-            // faceforward(N, I), as the triangle hiders do.
-            if ng.dot(pw - eye) > 0.0 {
-                n = -n;
+            let put1 = |batch: &mut ShadingBatch, g: Global, v: f32| {
+                if batch.has(g) {
+                    batch.set1(g, b, v);
+                }
+            };
+            put(batch, Global::P, a.p);
+            put(batch, Global::N, a.n);
+            put(batch, Global::Ng, a.ng);
+            put(batch, Global::DPdu, a.dpdu);
+            put(batch, Global::DPdv, a.dpdv);
+            put1(batch, Global::S, a.st.x);
+            put1(batch, Global::T, a.st.y);
+            put1(batch, Global::U, a.uv.x);
+            put1(batch, Global::V, a.uv.y);
+            if !derivs {
+                continue;
             }
-            sc.batch.push(pw, n, uv);
+            // Screen derivatives from differences to the grid neighbours (forward,
+            // backward on the last row or column) through the inverse Jacobian of
+            // the raster positions (Cook et al. 1987: shading on grids).
+            let (ia, si) = if i < nu { (i + 1, 1.0) } else { (i - 1, -1.0) };
+            let (ja, sj) = if j < nv { (j + 1, 1.0) } else { (j - 1, -1.0) };
+            let (ki, kj) = (j * row + ia, ja * row + i);
+            let k = k as usize;
+            let (xi, yi) = ((sc.xs[ki] - sc.xs[k]) * si, (sc.ys[ki] - sc.ys[k]) * si);
+            let (xj, yj) = ((sc.xs[kj] - sc.xs[k]) * sj, (sc.ys[kj] - sc.ys[k]) * sj);
+            let det = xi * yj - xj * yi;
+            if det == 0.0 || !det.is_finite() {
+                continue;
+            }
+            // (∂i/∂x, ∂j/∂x) and (∂i/∂y, ∂j/∂y).
+            let (idx_, jdx) = ((yj / det) as f32, (-yi / det) as f32);
+            let (idy, jdy) = ((-xj / det) as f32, (xi / det) as f32);
+            let ai = self.attrs(&prim, cx, mesh, quad_opp, ia, j, self.p[ki]);
+            let aj = self.attrs(&prim, cx, mesh, quad_opp, i, ja, self.p[kj]);
+            let (si, sj) = (si as f32, sj as f32);
+            let dd = |fi: Vec3, fj: Vec3| (fi * idx_ + fj * jdx, fi * idy + fj * jdy);
+            let (px, py) = dd((ai.p - a.p) * si, (aj.p - a.p) * sj);
+            let (nx, ny) = dd((ai.n - a.n) * si, (aj.n - a.n) * sj);
+            let (tx, ty) = dd(
+                (ai.st - a.st).extend(0.0) * si,
+                (aj.st - a.st).extend(0.0) * sj,
+            );
+            let (ux, uy) = dd(
+                (ai.uv - a.uv).extend(0.0) * si,
+                (aj.uv - a.uv).extend(0.0) * sj,
+            );
+            put(batch, Global::DxP, px);
+            put(batch, Global::DyP, py);
+            put(batch, Global::DxN, nx);
+            put(batch, Global::DyN, ny);
+            put1(batch, Global::DxS, tx.x);
+            put1(batch, Global::DyS, ty.x);
+            put1(batch, Global::DxT, tx.y);
+            put1(batch, Global::DyT, ty.y);
+            put1(batch, Global::DxU, ux.x);
+            put1(batch, Global::DyU, uy.x);
+            put1(batch, Global::DxV, ux.y);
+            put1(batch, Global::DyV, uy.y);
         }
-        let mat = &cx.scene.materials[cx.scene.objects[self.object as usize].material];
-        let sctx = ShadingContext {
-            lights: &cx.scene.lights,
-            eye,
-        };
-        sc.out.clear();
-        sc.out.resize(sc.idx.len(), Vec3::ZERO);
-        shade(&sctx, mat, &sc.batch, &mut sc.out);
-        for (&k, &c) in sc.idx.iter().zip(&sc.out) {
-            self.c[k as usize] = c;
+        shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
+        self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
+        let crow = ci1 - ci0 + 1;
+        self.c.clear();
+        self.c.resize(self.p.len(), Vec3::ZERO);
+        let opaque = sc.out.oi.iter().all(|o| o.min_element() >= 1.0);
+        self.o.clear();
+        if !opaque {
+            self.o.resize(self.p.len(), Vec3::ONE);
+        }
+        for (b, &k) in sc.idx.iter().enumerate() {
+            let (i, j) = (k as usize % row, k as usize / row);
+            let ck = (j - cj0) * crow + (i - ci0);
+            self.c[ck] = sc.out.ci[b];
+            if !opaque {
+                self.o[ck] = sc.out.oi[b];
+            }
         }
         done
     }
@@ -436,6 +607,9 @@ impl Grid {
                 if !self.c.is_empty() {
                     self.c[n] = self.c[k];
                 }
+                if !self.o.is_empty() {
+                    self.o[n] = self.o[k];
+                }
                 n += 1;
                 self.x0 = self.x0.min(x);
                 self.x1 = self.x1.max(x);
@@ -449,6 +623,10 @@ impl Grid {
         if !self.c.is_empty() {
             self.c.truncate(n);
             self.c.shrink_to_fit();
+        }
+        if !self.o.is_empty() {
+            self.o.truncate(n);
+            self.o.shrink_to_fit();
         }
         self.i0 += ci0;
         self.j0 += cj0;

@@ -28,14 +28,15 @@ const TILE: i64 = 4;
 
 type Key = (u32, u64, u32);
 
-/// A partially transparent surface sample.
+/// A partially transparent surface sample: premultiplied colour and opacity
+/// (RenderMan's Ci and Oi).
 #[derive(Clone, Copy, Debug)]
 struct Frag {
     sample: u32,
     z: f32,
     key: Key,
     c: Vec3,
-    a: f32,
+    o: Vec3,
 }
 
 pub struct ZBuffer {
@@ -167,7 +168,7 @@ impl ZBuffer {
         let sx = self.s.sx;
         let sy = spp / sx;
         let w = r.width();
-        let opaque = g.opacity >= 1.0;
+        let opaque = g.o.is_empty();
         let row = g.nu + 1;
         for j in 0..g.nv {
             for i in 0..g.nu {
@@ -178,6 +179,11 @@ impl ZBuffer {
                 let Upoly { v, xs, ys, .. } = q;
                 stats.reyes_upolys_sampled += 1;
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
+                let flat_o = if opaque {
+                    Vec3::ONE
+                } else {
+                    (g.o[v[0]] + g.o[v[1]] + g.o[v[2]] + g.o[v[3]]) * 0.25
+                };
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
@@ -193,6 +199,11 @@ impl ZBuffer {
                     };
                     let key = (g.src, g.path, quad * 2 + t as u32);
                     let cols = tri.map(|k| g.c[v[k]]);
+                    let ops = if opaque {
+                        [Vec3::ONE; 3]
+                    } else {
+                        tri.map(|k| g.o[v[k]])
+                    };
                     let Some((px0, px1, py0, py1)) = self.pixels(
                         tx[0].min(tx[1]).min(tx[2]),
                         ty[0].min(ty[1]).min(ty[2]),
@@ -224,13 +235,13 @@ impl ZBuffer {
                                 if !(z < cur || (z == cur && key < self.key[k])) {
                                     continue;
                                 }
-                                let c = if smooth {
-                                    let l = setup.screen_bary(x, y);
-                                    cols[0] * l[0] as f32
-                                        + cols[1] * l[1] as f32
-                                        + cols[2] * l[2] as f32
+                                let (c, o) = if smooth {
+                                    let l = setup.screen_bary(x, y).map(|w| w as f32);
+                                    let mix =
+                                        |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
+                                    (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
                                 } else {
-                                    flat
+                                    (flat, flat_o)
                                 };
                                 if opaque {
                                     self.s.depth[k] = z;
@@ -244,7 +255,7 @@ impl ZBuffer {
                                         z,
                                         key,
                                         c,
-                                        a: g.opacity,
+                                        o,
                                     });
                                 }
                             }
@@ -279,21 +290,25 @@ impl ZBuffer {
             let k = self.frags[i].sample as usize;
             let opaque_z = self.s.depth[k];
             let mut acc = Vec3::ZERO;
-            let mut t = 1.0f32;
+            // Transmittance so far, per channel (Foley Eq. 16.25–16.26 front to
+            // back, with premultiplied colours).
+            let mut t = Vec3::ONE;
             let mut zmin = opaque_z;
             while i < self.frags.len() && self.frags[i].sample as usize == k {
                 let f = self.frags[i];
                 if f.z < opaque_z {
-                    acc += f.c * (f.a * t);
-                    t *= 1.0 - f.a;
+                    acc += f.c * t;
+                    t *= Vec3::ONE - f.o;
                     zmin = zmin.min(f.z);
                 }
                 i += 1;
             }
             // Behind the fragments: the opaque surface, or nothing (colour 0, alpha
-            // 0: premultiplied; the filter composites the background in).
+            // 0: premultiplied; the filter composites the background in). Coverage
+            // is scalar: the mean transmittance of the three channels.
             self.s.color[k] = acc + self.s.color[k] * t;
-            self.s.alpha[k] = 1.0 - t * (1.0 - self.s.alpha[k]);
+            let tm = (t.x + t.y + t.z) / 3.0;
+            self.s.alpha[k] = 1.0 - tm * (1.0 - self.s.alpha[k]);
             self.s.depth[k] = zmin;
         }
         self.frags.clear();
@@ -313,6 +328,7 @@ mod tests {
             nv: n,
             p: Vec::new(),
             c: Vec::new(),
+            o: Vec::new(),
             prim: None,
             i0: 0,
             j0: 0,
@@ -322,7 +338,6 @@ mod tests {
             path: 1,
             object: 0,
             two_sided: true,
-            opacity: 1.0,
             x0: 0.0,
             y0: 0.0,
             x1: n as f64,
@@ -432,8 +447,9 @@ mod tests {
         back.c = vec![Vec3::new(0.0, 0.0, 1.0); 4];
         let mut front = back.clone();
         front.p = vec![Vec3::new(0.0, 0.0, -2.0); 4];
-        front.c = vec![Vec3::new(1.0, 0.0, 0.0); 4];
-        front.opacity = 0.25;
+        // Premultiplied: red at opacity 0.25.
+        front.c = vec![Vec3::new(0.25, 0.0, 0.0); 4];
+        front.o = vec![Vec3::splat(0.25); 4];
         front.path = 2;
         // Order must not matter.
         zb.sample_grid(&front, &x, &y, true, &mut st);

@@ -1,0 +1,213 @@
+//! The one batch interface between hiders and shading.
+//!
+//! A hider collects the visible points of one material — a scan-line run of
+//! samples, or the vertices of a micropolygon grid — into a [`ShadingBatch`]:
+//! structure of arrays, one slice per lane of each global. It fills only what the
+//! material's programs read ([`ShadingBatch::needs`]), so a shader that never reads
+//! the texture coordinates, the surface derivatives or the screen derivatives costs
+//! the hider nothing for them.
+//!
+//! Conventions (RenderMan's, §12.1): positions and directions are in world space;
+//! `N` and `Ng` are unit length and oriented as the surface is (the shader turns them
+//! to the viewer with `faceforward`); `u`, `v` are the surface parameters and `s`,
+//! `t` the texture coordinates; `du`, `dv` the parametric spacing between shaded
+//! points; `dPdu`, `dPdv` the surface derivatives; `DxP` … `DyV` the derivatives per
+//! raster pixel in x and y.
+
+use glam::{Mat4, Vec3};
+
+use super::eval::Arg;
+use super::program::{Global, Needs};
+
+const fn slots() -> ([u16; Global::ALL.len()], usize) {
+    let mut base = [0u16; Global::ALL.len()];
+    let mut next = 0usize;
+    let mut i = 0;
+    while i < Global::ALL.len() {
+        base[i] = next as u16;
+        next += if matches!(
+            Global::ALL[i],
+            Global::S
+                | Global::T
+                | Global::U
+                | Global::V
+                | Global::Du
+                | Global::Dv
+                | Global::DxS
+                | Global::DyS
+                | Global::DxT
+                | Global::DyT
+                | Global::DxU
+                | Global::DyU
+                | Global::DxV
+                | Global::DyV
+        ) {
+            1
+        } else {
+            3
+        };
+        i += 1;
+    }
+    (base, next)
+}
+
+const SLOTS: ([u16; Global::ALL.len()], usize) = slots();
+
+/// Globals a hider provides (the rest the shading runtime derives: I from P and
+/// the eye, E, Cs and Os from the material, the light and atmosphere inputs).
+pub const HIDER_GLOBALS: &[Global] = &[
+    Global::P,
+    Global::N,
+    Global::Ng,
+    Global::S,
+    Global::T,
+    Global::U,
+    Global::V,
+    Global::Du,
+    Global::Dv,
+    Global::DPdu,
+    Global::DPdv,
+    Global::DxP,
+    Global::DyP,
+    Global::DxN,
+    Global::DyN,
+    Global::DxS,
+    Global::DyS,
+    Global::DxT,
+    Global::DyT,
+    Global::DxU,
+    Global::DyU,
+    Global::DxV,
+    Global::DyV,
+];
+
+/// The shading inputs of a batch of points, structure of arrays.
+#[derive(Clone, Debug)]
+pub struct ShadingBatch {
+    len: usize,
+    needs: Needs,
+    lanes: Vec<Vec<f32>>,
+    /// Globals set to one value for the whole batch instead of per point.
+    uniform: [Option<Vec3>; Global::ALL.len()],
+    /// The object's own space, for `transform(…, "object")`.
+    pub object_to_world: Mat4,
+}
+
+impl Default for ShadingBatch {
+    fn default() -> Self {
+        ShadingBatch {
+            len: 0,
+            needs: Needs::NONE,
+            lanes: vec![Vec::new(); SLOTS.1],
+            uniform: [None; Global::ALL.len()],
+            object_to_world: Mat4::IDENTITY,
+        }
+    }
+}
+
+impl ShadingBatch {
+    /// Starts a batch of `len` points that must provide `needs` (the material's
+    /// [`super::Material::needs`]). Storage is kept from batch to batch.
+    pub fn begin(&mut self, needs: Needs, len: usize) {
+        self.len = len;
+        self.needs = needs;
+        self.uniform = [None; Global::ALL.len()];
+        self.object_to_world = Mat4::IDENTITY;
+        for &g in HIDER_GLOBALS {
+            if needs.has(g) {
+                let b = SLOTS.0[g as usize] as usize;
+                for k in 0..g.lanes() {
+                    self.lanes[b + k].resize(len, 0.0);
+                }
+            }
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// What the batch must provide.
+    pub fn needs(&self) -> Needs {
+        self.needs
+    }
+
+    #[inline]
+    pub fn has(&self, g: Global) -> bool {
+        self.needs.has(g)
+    }
+
+    /// Sets the triple `g` at point `i`.
+    #[inline]
+    pub fn set(&mut self, g: Global, i: usize, v: Vec3) {
+        let b = SLOTS.0[g as usize] as usize;
+        self.lanes[b][i] = v.x;
+        self.lanes[b + 1][i] = v.y;
+        self.lanes[b + 2][i] = v.z;
+    }
+
+    /// Sets the float `g` at point `i`.
+    #[inline]
+    pub fn set1(&mut self, g: Global, i: usize, v: f32) {
+        self.lanes[SLOTS.0[g as usize] as usize][i] = v;
+    }
+
+    /// Lane `k` of `g`, to fill in place.
+    pub fn lane_mut(&mut self, g: Global, k: usize) -> &mut [f32] {
+        &mut self.lanes[SLOTS.0[g as usize] as usize + k][..self.len]
+    }
+
+    /// The three lanes of the triple `g`.
+    pub fn lanes3_mut(&mut self, g: Global) -> [&mut [f32]; 3] {
+        let b = SLOTS.0[g as usize] as usize;
+        let len = self.len;
+        let (_, rest) = self.lanes.split_at_mut(b);
+        let (x, rest) = rest.split_first_mut().expect("three lanes");
+        let (y, rest) = rest.split_first_mut().expect("three lanes");
+        let z = &mut rest[0];
+        [&mut x[..len], &mut y[..len], &mut z[..len]]
+    }
+
+    /// The triple `g` at point `i` (as set).
+    pub fn get(&self, g: Global, i: usize) -> Vec3 {
+        if let Some(u) = self.uniform[g as usize] {
+            return u;
+        }
+        let b = SLOTS.0[g as usize] as usize;
+        Vec3::new(self.lanes[b][i], self.lanes[b + 1][i], self.lanes[b + 2][i])
+    }
+
+    /// Gives `g` one value for every point of the batch (a float global takes the
+    /// x component).
+    pub fn set_uniform(&mut self, g: Global, v: Vec3) {
+        self.uniform[g as usize] = Some(v);
+    }
+
+    /// `g` over points `r` as an evaluator argument (`None` if not provided).
+    pub(crate) fn arg(&self, g: Global, r: std::ops::Range<usize>) -> Option<Arg<'_>> {
+        if let Some(u) = self.uniform[g as usize] {
+            return Some(if g.lanes() == 1 {
+                Arg::uniform1(u.x)
+            } else {
+                Arg::uniform3(u)
+            });
+        }
+        if !self.needs.has(g) || !HIDER_GLOBALS.contains(&g) {
+            return None;
+        }
+        let b = SLOTS.0[g as usize] as usize;
+        Some(if g.lanes() == 1 {
+            Arg::varying1(&self.lanes[b][r])
+        } else {
+            Arg::varying3([
+                &self.lanes[b][r.clone()],
+                &self.lanes[b + 1][r.clone()],
+                &self.lanes[b + 2][r],
+            ])
+        })
+    }
+}
