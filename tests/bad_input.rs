@@ -312,3 +312,227 @@ fn bad_shading_rates() {
         "invalid type",
     );
 }
+
+// --- Shade trees (docs/shading.md): graph errors and out-of-range parameters.
+
+/// The square scene with its material replaced by `material` (a [[material]] table
+/// named "white", which the square uses) and `extra` appended.
+fn with_material(material: &str, extra: &str) -> String {
+    let s = square_scene(extra);
+    let start = s.find("[[material]]").unwrap();
+    let end = s.find("[[object]]").unwrap();
+    format!("{}{material}\n\n{}", &s[..start], &s[end..])
+}
+
+fn graph(nodes: &str, output: &str) -> String {
+    with_material(
+        &format!(
+            "[[material]]\nname = \"white\"\noutput = \"{output}\"\n\n[material.nodes]\n{nodes}"
+        ),
+        "",
+    )
+}
+
+#[test]
+fn graph_unknown_node_type() {
+    let s = graph(
+        "c = { type = \"glitter\" }\nout = { type = \"surface\", Ci = \"c\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "glitter"),
+        "unknown node type \"glitter\"",
+    );
+}
+
+#[test]
+fn graph_unknown_input() {
+    let s = graph(
+        "d = { type = \"diffuse\", N = \"N\", Q = 1 }\nout = { type = \"surface\", Ci = \"d\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "Q = 1"),
+        "has no input \"Q\"",
+    );
+}
+
+#[test]
+fn graph_type_mismatch() {
+    // A colour into a normal input.
+    let s = graph(
+        "d = { type = \"diffuse\", N = \"Cs\" }\nout = { type = \"surface\", Ci = \"d\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "N = \"Cs\""),
+        "expected normal, got color",
+    );
+    // A triple where a float goes.
+    let s = graph(
+        "c = { type = \"sqrt\", a = \"P\" }\nm = { type = \"comp\", v = \"Cs\", index = \"c\" }\nout = { type = \"surface\", Ci = \"m\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "index = \"c\""),
+        "expected float, got point",
+    );
+}
+
+#[test]
+fn graph_cycle() {
+    let s = graph(
+        "a = { type = \"add\", a = \"b\", b = 1 }\nb = { type = \"mul\", a = \"a\", b = 2 }\nout = { type = \"surface\", Ci = \"a\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "a = { type"),
+        "cycle in the shade tree",
+    );
+}
+
+#[test]
+fn graph_missing_output() {
+    let s = with_material(
+        "[[material]]\nname = \"white\"\n\n[material.nodes]\nc = { type = \"mul\", a = \"Cs\", b = 2 }",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "name = \"white\"") - 1,
+        "no `output` node",
+    );
+    let s = graph("c = { type = \"mul\", a = \"Cs\", b = 2 }", "c");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "output ="),
+        "must be a surface output node",
+    );
+    let s = graph("c = { type = \"mul\", a = \"Cs\", b = 2 }", "nothere");
+    fails(&s, &[], "scene.toml", line_of(&s, "output ="), "not a node");
+}
+
+#[test]
+fn graph_unknown_reference_and_wrong_kind_global() {
+    let s = graph("out = { type = \"surface\", Ci = \"colour\" }", "out");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "colour"),
+        "is not a node, parameter or global",
+    );
+    let s = graph("out = { type = \"surface\", Ci = \"L\" }", "out");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "Ci = \"L\""),
+        "not available in surface shaders",
+    );
+}
+
+#[test]
+fn shader_parameters_out_of_range() {
+    for (key, needle) in [
+        ("roughness = -0.1", "roughness must be > 0"),
+        ("Ks = -1", "Ks must be >= 0"),
+    ] {
+        let s = with_material(
+            &format!("[[material]]\nname = \"white\"\nshader = \"plastic\"\n{key}"),
+            "",
+        );
+        fails(&s, &[], "scene.toml", line_of(&s, key), needle);
+    }
+    let s = with_material(
+        "[[material]]\nname = \"white\"\nshader = \"cooktorrance\"\nior = 0",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "ior = 0"),
+        "ior must be > 0",
+    );
+    for (key, needle) in [
+        ("cone_deg = 180", "cone_deg must be in (0, 180)"),
+        ("cone_deg = 0", "cone_deg must be in (0, 180)"),
+    ] {
+        let s = square_scene(&format!(
+            "[[light]]\ntype = \"spot\"\nposition = [0, 0, 3]\ndirection = [0, 0, -1]\n{key}\n"
+        ));
+        fails(&s, &[], "scene.toml", line_of(&s, key), needle);
+    }
+    let s = square_scene("[[light]]\nshader = \"spotlight\"\nfrom = [0, 0, 3]\nconeangle = 3.5\n");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "coneangle"),
+        "coneangle must be in (0, π)",
+    );
+}
+
+#[test]
+fn unknown_shader_parameter_and_kind() {
+    let s = with_material(
+        "[[material]]\nname = \"white\"\nshader = \"matte\"\nKs = 0.5",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "Ks = 0.5"),
+        "has no parameter \"Ks\"",
+    );
+    let s = with_material("[[material]]\nname = \"white\"\nshader = \"velvet\"", "");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "velvet"),
+        "unknown shader \"velvet\"",
+    );
+    let s = with_material("[[material]]\nname = \"white\"\nshader = \"spotlight\"", "");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "spotlight"),
+        "is a light shader",
+    );
+}
+
+#[test]
+fn errors_in_a_shader_file_name_its_own_line() {
+    let shader = "kind = \"surface\"\noutput = \"out\"\n\n[nodes]\nd = { type = \"diffuse\", N = \"Cs\" }\nout = { type = \"surface\", Ci = \"d\" }\n";
+    let s = with_material("[[material]]\nname = \"white\"\nshader = \"mine.toml\"", "");
+    fails(
+        &s,
+        &[("mine.toml", shader)],
+        "mine.toml",
+        5,
+        "expected normal, got color",
+    );
+}
