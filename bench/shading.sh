@@ -11,13 +11,16 @@ set -euo pipefail
 RUNS=${1:-7}
 BASE_REV=${2:-f155b26}
 cargo build --release -q
-NEW=target/release/scanrender
 BASE_DIR=$(mktemp -d)
 OUT=$(mktemp -d)
 trap 'git worktree remove --force "$BASE_DIR" >/dev/null 2>&1 || true; rm -rf "$OUT"' EXIT
+# A copy, so that a rebuild during the run cannot change the binary under test.
+cp target/release/scanrender "$OUT/new"
+NEW="$OUT/new"
 git worktree add --detach -f "$BASE_DIR" "$BASE_REV" >/dev/null 2>&1
 (cd "$BASE_DIR" && cargo build --release -q --target-dir "$PWD/target")
-OLD="$BASE_DIR/target/release/scanrender"
+cp "$BASE_DIR/target/release/scanrender" "$OUT/old"
+OLD="$OUT/old"
 now() { date +%s.%N; }
 t() { local a b; a=$(now); "$@" >/dev/null 2>&1; b=$(now); echo "$b - $a" | bc -l; }
 median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }

@@ -289,6 +289,9 @@ fn run_render(a: RenderArgs) -> Result<()> {
     };
     let mut stats = render(&scene, &opts, &mut progress)?;
     stats.t_load = load_time;
+    for w in &stats.warnings {
+        eprintln!("warning: {w}");
+    }
     if stats.reyes_eye_dropped > 0 {
         eprintln!(
             "warning: {} primitive pieces spanning the eye plane were dropped after the eye-split limit",

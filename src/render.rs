@@ -51,6 +51,19 @@ pub struct RenderOptions {
 pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Result<Stats> {
     let t_start = Instant::now();
     let mut stats = Stats::default();
+    if scene.materials.iter().any(|m| m.displacement.is_some()) {
+        // Only micropolygons can move: the triangle hiders bend the normal instead.
+        let hider = match scene.render.hider {
+            HiderKind::Reference => "reference",
+            HiderKind::Scanline => "scanline",
+            HiderKind::Reyes => "reyes",
+        };
+        if scene.render.hider != HiderKind::Reyes || !crate::hider::reyes::DISPLACES {
+            stats.warn(&format!(
+                "the {hider} hider applies displacement shaders as bump mapping only (the reyes hider moves the surface)"
+            ));
+        }
+    }
     let (w, h) = (scene.image.width, scene.image.height);
     let full = Rect {
         x0: 0,

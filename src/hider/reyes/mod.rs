@@ -50,6 +50,10 @@ use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
 
+/// Whether the hider moves micropolygons by displacement shaders (until then it,
+/// too, applies them as bump mapping).
+pub const DISPLACES: bool = false;
+
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
 
