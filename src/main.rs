@@ -301,6 +301,23 @@ fn run_render(a: RenderArgs) -> Result<()> {
     if a.stats {
         eprintln!("{stats}");
         eprintln!("  geometry bytes     {:>14}", scene.geometry_bytes());
+        let textures = scene.textures();
+        eprintln!(
+            "textures           {:>14}  ({} bytes, {} lookups)",
+            textures.len(),
+            textures.iter().map(|t| t.bytes()).sum::<usize>(),
+            textures.iter().map(|t| t.lookups()).sum::<u64>()
+        );
+        for t in &textures {
+            let (w, h) = t.size().unwrap_or((0, 0));
+            eprintln!(
+                "  {} ({w}×{h}, {:?}): {} bytes, {} lookups",
+                t.path.display(),
+                t.colorspace,
+                t.bytes(),
+                t.lookups()
+            );
+        }
     }
     Ok(())
 }

@@ -22,6 +22,7 @@ use toml::Spanned;
 use crate::error::{Error, Result};
 use crate::shading::compile::{self, Override};
 use crate::shading::graph::{nodes_from_raw, Graph, RawNode};
+use crate::shading::texture::TextureCache;
 use crate::shading::{
     library, Input, Interpolation, Light, Loc, Material, NodeRegistry, Program, ShaderKind,
     SPECULAR_SCALE,
@@ -85,6 +86,23 @@ pub(super) struct Env<'a> {
     pub path: &'a Path,
     pub text: &'a str,
     pub registry: &'a NodeRegistry,
+    /// The scene's textures: one instance per file and colour space.
+    pub textures: Arc<TextureCache>,
+}
+
+/// Opens the textures `p` reads; a file that cannot be read is an error at its
+/// node's line, or at `table` (the scene's line) for a node of a library shader.
+pub(super) fn open_textures(p: &Program, table: &Loc) -> Result<()> {
+    for (t, loc) in p.textures() {
+        t.open().map_err(|m| {
+            if library::is_library(&loc.file) {
+                table.err(m)
+            } else {
+                loc.err(m)
+            }
+        })?;
+    }
+    Ok(())
 }
 
 impl Env<'_> {
@@ -298,13 +316,19 @@ fn program(
         check_param(&name, &value).map_err(|m| loc.err(m))?;
         overrides.push(Override { name, value, loc });
     }
-    let mut p = compile::compile(&graph, &overrides, env.registry).map_err(|e| match e {
-        // A library shader's own lines mean nothing to the user: report at the table.
-        Error::Input { file, msg, .. } if from_library && *file != *env.path => {
-            env.err(span.clone(), format!("shader \"{}\": {msg}", graph.name))
-        }
-        other => other,
-    })?;
+    let tex = compile::TexCtx {
+        dir: env.dir(),
+        cache: env.textures.clone(),
+    };
+    let mut p = compile::compile_with(&graph, &overrides, env.registry, Some(tex)).map_err(
+        |e| match e {
+            // A library shader's own lines mean nothing to the user: report at the table.
+            Error::Input { file, msg, .. } if from_library && *file != *env.path => {
+                env.err(span.clone(), format!("shader \"{}\": {msg}", graph.name))
+            }
+            other => other,
+        },
+    )?;
     p.name = label.to_string();
     Ok(p)
 }
@@ -375,10 +399,12 @@ pub(super) fn parse_materials(
     env: &Env,
     raw: &mut [Spanned<ShaderTable>],
     displacements: &[(String, Arc<Program>)],
-) -> Result<Vec<Material>> {
+) -> Result<(Vec<Material>, Vec<Loc>)> {
     let mut out: Vec<Material> = Vec::new();
+    let mut locs = Vec::new();
     for t in raw.iter_mut() {
         let span = t.span();
+        locs.push(env.loc(span.clone()));
         let table = t.get_mut();
         let name_v = table
             .take("name")
@@ -480,7 +506,7 @@ pub(super) fn parse_materials(
             interpolation,
         });
     }
-    Ok(out)
+    Ok((out, locs))
 }
 
 /// `[[light]]` entries. `type` names a library light shader (the scene format's
@@ -521,12 +547,13 @@ pub(super) fn parse_lights(env: &Env, raw: &mut [Spanned<ShaderTable>]) -> Resul
         let p = program(
             env,
             table,
-            span,
+            span.clone(),
             ShaderKind::Light,
             "",
             &format!("{name} ({shader})"),
             &|_, _, _| None,
         )?;
+        open_textures(&p, &env.loc(span))?;
         out.push(Light {
             name,
             program: Arc::new(p),
@@ -555,11 +582,12 @@ pub(super) fn parse_atmosphere(
     let p = program(
         env,
         table,
-        span,
+        span.clone(),
         ShaderKind::Atmosphere,
         "",
         &format!("atmosphere ({shader})"),
         &|_, _, _| None,
     )?;
+    open_textures(&p, &env.loc(span))?;
     Ok(Some(Arc::new(p)))
 }

@@ -203,6 +203,25 @@ impl Scene {
         parse::parse_scene(path, text, &NodeRegistry::default())
     }
 
+    /// The opened textures of the scene's shaders (each once).
+    pub fn textures(&self) -> Vec<Arc<crate::shading::texture::Texture>> {
+        let mut out: Vec<Arc<crate::shading::texture::Texture>> = Vec::new();
+        let programs = self
+            .materials
+            .iter()
+            .flat_map(|m| std::iter::once(&m.surface).chain(m.displacement.iter()))
+            .chain(self.lights.iter().map(|l| &l.program))
+            .chain(self.atmosphere.iter());
+        for p in programs {
+            for (t, _) in p.textures() {
+                if t.is_open() && !out.iter().any(|o| Arc::ptr_eq(o, t)) {
+                    out.push(t.clone());
+                }
+            }
+        }
+        out
+    }
+
     /// Approximate bytes held by the scene's geometry (for memory reports).
     pub fn geometry_bytes(&self) -> usize {
         self.objects

@@ -124,9 +124,13 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
             );
         }
         if has_uv {
-            mesh.uvs
-                .get_or_insert_with(Vec::new)
-                .extend(m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], t[1])));
+            // OBJ's v runs up the image, RenderMan's t down it: (s, t) = (u, 1 − v),
+            // so that texture maps made for OBJ files come out upright.
+            mesh.uvs.get_or_insert_with(Vec::new).extend(
+                m.texcoords
+                    .chunks_exact(2)
+                    .map(|t| Vec2::new(t[0], 1.0 - t[1])),
+            );
         }
         mesh.indices.extend(
             m.indices

@@ -269,14 +269,34 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
         path,
         text,
         registry,
+        textures: Default::default(),
     };
     let lights = materials::parse_lights(&env, &mut raw.light)?;
     let displacements = materials::parse_displacements(&env, &mut raw.displacement)?;
-    let mut materials = materials::parse_materials(&env, &mut raw.material, &displacements)?;
+    let (mut materials, material_locs) =
+        materials::parse_materials(&env, &mut raw.material, &displacements)?;
     let atmosphere = materials::parse_atmosphere(&env, raw.atmosphere.as_mut())?;
     let mut objects = Vec::new();
     for (i, o) in raw.object.iter().enumerate() {
         parse_object(&c, o, i, &mut materials, &mut objects)?;
+    }
+    // Textures are opened only for the materials an object uses (an unused
+    // textured material needs no file), after everything is compiled.
+    for (i, m) in materials.iter().enumerate() {
+        if !objects.iter().any(|o| o.material == i) {
+            continue;
+        }
+        let at = material_locs
+            .get(i)
+            .cloned()
+            .unwrap_or(crate::shading::Loc {
+                file: std::sync::Arc::from(path),
+                line: 1,
+            });
+        materials::open_textures(&m.surface, &at)?;
+        if let Some(d) = &m.displacement {
+            materials::open_textures(d, &at)?;
+        }
     }
     Ok(Scene {
         image,

@@ -109,6 +109,32 @@ impl ShadingBatch {
     /// Starts a batch of `len` points that must provide `needs` (the material's
     /// [`super::Material::needs`]). Storage is kept from batch to batch.
     pub fn begin(&mut self, needs: Needs, len: usize) {
+        // Globals a hider computes together are provided together.
+        const GROUPS: &[&[Global]] = &[
+            &[Global::S, Global::T, Global::U, Global::V],
+            &[Global::Du, Global::Dv],
+            &[Global::DPdu, Global::DPdv],
+            &[Global::DxP, Global::DyP],
+            &[Global::DxN, Global::DyN],
+            &[
+                Global::DxS,
+                Global::DyS,
+                Global::DxT,
+                Global::DyT,
+                Global::DxU,
+                Global::DyU,
+                Global::DxV,
+                Global::DyV,
+            ],
+        ];
+        let mut needs = needs;
+        for g in GROUPS {
+            if needs.any(g) {
+                for &x in *g {
+                    needs = needs.with(x);
+                }
+            }
+        }
         self.len = len;
         self.needs = needs;
         self.uniform = [None; Global::ALL.len()];

@@ -32,6 +32,7 @@ use super::program::{
     CompileStats, Emission, Flaps, Global, Instr, Needs, Op, Operand, Program, XformKind,
 };
 use super::registry::{NodeKernel, NodeRegistry, PortSpec};
+use super::texture::{ColorSpace, Texture, TextureCache};
 use super::types::{ShaderKind, ShaderType, Value};
 use crate::error::Error;
 
@@ -68,6 +69,17 @@ pub struct Builder {
     cse: HashMap<(String, Vec<Operand>), Operand>,
     derivs: HashMap<(Operand, Axis), Operand>,
     stats: CompileStats,
+    /// Where texture names resolve, and the scene's textures.
+    textures: Option<TexCtx>,
+    /// The node being lowered (for the errors of what it creates).
+    pub(crate) loc: Option<Loc>,
+}
+
+/// Where a graph's texture names resolve: a folder and the scene's texture cache.
+#[derive(Clone)]
+pub struct TexCtx {
+    pub dir: std::path::PathBuf,
+    pub cache: Arc<TextureCache>,
 }
 
 fn lanes_of_value(v: &Value) -> u8 {
@@ -83,7 +95,7 @@ fn commutative(op: &Op) -> bool {
 /// kernel).
 fn foldable(op: &Op) -> bool {
     match op {
-        Op::Transform { .. } => false,
+        Op::Transform { .. } | Op::Texture(_) | Op::Environment(_) => false,
         Op::Custom(k) => k.pure(),
         o => !o.reads_lights(),
     }
@@ -97,7 +109,19 @@ impl Builder {
             cse: HashMap::new(),
             derivs: HashMap::new(),
             stats: CompileStats::default(),
+            textures: None,
+            loc: None,
         }
+    }
+
+    /// The texture `name` (resolved against the graph's folder) in colour space
+    /// `cs` — not opened (the scene opens the textures of live nodes).
+    pub fn texture(&mut self, name: &str, cs: ColorSpace) -> Arc<Texture> {
+        let ctx = self.textures.get_or_insert_with(|| TexCtx {
+            dir: std::path::PathBuf::from("."),
+            cache: Arc::new(TextureCache::default()),
+        });
+        ctx.cache.get(&ctx.dir, name, cs)
     }
 
     /// A constant (deduplicated).
@@ -170,7 +194,15 @@ impl Builder {
             | Op::Specular
             | Op::Phong
             | Op::Blinn
-            | Op::CookTorrance { .. } => 3,
+            | Op::CookTorrance { .. }
+            | Op::Environment(_) => 3,
+            Op::Texture(t) => {
+                if t.channel.is_some() {
+                    1
+                } else {
+                    3
+                }
+            }
             Op::Spline => max(&args[1..]),
             Op::Select => max(&args[1..]),
             Op::Custom(k) => k.output().lanes() as u8,
@@ -1142,6 +1174,7 @@ impl<'g> Compiler<'g> {
                         _ => generic,
                     },
                 };
+                self.b.loc = Some(node.loc.clone());
                 let o = (b.lower)(&mut self.b, &bound, out)
                     .map_err(|m| node.loc.err(format!("node \"{}\": {m}", node.name)))?
                     .expect("value nodes lower to a value");
@@ -1192,6 +1225,17 @@ pub fn compile(
     graph: &Graph,
     overrides: &[Override],
     registry: &NodeRegistry,
+) -> Result<Program, Error> {
+    compile_with(graph, overrides, registry, None)
+}
+
+/// [`compile`] with texture names resolved in `textures` (a scene's folder and
+/// texture cache).
+pub fn compile_with(
+    graph: &Graph,
+    overrides: &[Override],
+    registry: &NodeRegistry,
+    textures: Option<TexCtx>,
 ) -> Result<Program, Error> {
     // Parameters: declared defaults, then the overrides.
     let mut params = HashMap::new();
@@ -1260,7 +1304,10 @@ pub fn compile(
         state: vec![State::Fresh; graph.nodes.len()],
         result: vec![None; graph.nodes.len()],
         stack: Vec::new(),
-        b: Builder::new(),
+        b: Builder {
+            textures,
+            ..Builder::new()
+        },
         outputs_of: HashMap::new(),
     };
     for i in 0..graph.nodes.len() {

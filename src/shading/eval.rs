@@ -726,6 +726,8 @@ fn exec(op: &Op, a: &[Arg], d: &mut [&mut [f32]], spaces: &Spaces, lights: &[Lit
                 .collect();
             brdf::cook_torrance(d, nn, v, ior, kappa, &lobes, lights, n);
         }
+        Op::Texture(t) => t.eval(a, d, n),
+        Op::Environment(e) => e.eval(a, d, n),
         Op::Custom(k) => k.eval(a, d),
     }
 }

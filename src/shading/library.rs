@@ -24,6 +24,8 @@ pub static LIBRARY: &[(&str, &str)] = shaders![
     "blinn",
     "cooktorrance",
     "copper",
+    "paintedplastic",
+    "shinymetal",
     "ambient",
     "distant",
     "point",
@@ -43,7 +45,16 @@ pub fn graph(name: &str) -> Option<Result<Graph>> {
     Some(parse_graph_file(Path::new(&path), text))
 }
 
-/// Names of the library's shaders of one kind, for error messages.
+/// Whether `path` names a library shader (as its graphs' locations do).
+pub fn is_library(path: &Path) -> bool {
+    path.parent() == Some(Path::new("shaders"))
+        && path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .is_some_and(|s| LIBRARY.iter().any(|(n, _)| *n == s))
+}
+
+/// Names of the library's shaders, for error messages.
 pub fn names() -> Vec<&'static str> {
     LIBRARY.iter().map(|(n, _)| *n).collect()
 }

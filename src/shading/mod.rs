@@ -36,6 +36,7 @@ pub mod nodes;
 pub mod noise;
 pub mod program;
 pub mod registry;
+pub mod texture;
 pub mod types;
 
 use std::path::Path;

@@ -10,6 +10,7 @@ use glam::Vec3;
 
 use super::compile::{Axis, Bound, Builder};
 use super::program::{Op, Operand, Space, XformKind};
+use super::texture::{ColorSpace, EnvOp, Filter, TexOp, Wrap, DEFAULT_FILTER};
 use super::types::{ShaderKind, ShaderType, Value};
 
 /// The type an input accepts.
@@ -190,8 +191,169 @@ fn list(a: &Bound) -> Vec<Operand> {
     }
 }
 
+fn choice<T>(
+    a: &Bound,
+    what: &str,
+    names: &[&str],
+    parse: fn(&str) -> Option<T>,
+) -> Result<T, String> {
+    let s = string(a, what)?;
+    parse(s).ok_or_else(|| {
+        format!(
+            "unknown {what} \"{s}\" (expected one of {})",
+            names.join(", ")
+        )
+    })
+}
+
+fn filter_of(a: &Bound) -> Result<Filter, String> {
+    match string(a, "filter")? {
+        "" => Ok(DEFAULT_FILTER),
+        _ => choice(a, "filter", Filter::NAMES, Filter::from_name),
+    }
+}
+
+/// `texture` / `ftexture`: an image lookup over the footprint of (s, t).
+fn lower_texture(b: &mut Builder, a: &[Bound], float: bool) -> Result<Option<Operand>, String> {
+    let name = string(&a[0], "file")?;
+    if name.is_empty() {
+        // No texture: the identity of a product (RenderMan's shaders test
+        // `texturename != ""` before multiplying).
+        return Ok(Some(if float {
+            b.f(1.0)
+        } else {
+            b.konst(Value::Triple(Color, Vec3::ONE))
+        }));
+    }
+    let filter = filter_of(&a[3])?;
+    let swrap = choice(&a[6], "swrap", Wrap::NAMES, Wrap::from_name)?;
+    let twrap = choice(&a[7], "twrap", Wrap::NAMES, Wrap::from_name)?;
+    let cs = match string(&a[8], "colorspace")? {
+        "auto" if float => ColorSpace::Linear,
+        "auto" | "srgb" => ColorSpace::Srgb,
+        "linear" => ColorSpace::Linear,
+        other => {
+            return Err(format!(
+                "unknown colorspace \"{other}\" (expected auto, srgb or linear)"
+            ))
+        }
+    };
+    let channel = if float {
+        let c = constant(b, &a[9], "channel")?.as_float().unwrap_or(-1.0);
+        if !(c == 0.0 || c == 1.0 || c == 2.0 || c == 3.0) {
+            return Err(format!(
+                "texture channel must be 0, 1, 2 or 3 (alpha), got {c}"
+            ));
+        }
+        Some(c as u8)
+    } else {
+        None
+    };
+    let texture = b.texture(name, cs);
+    let (s, t) = (one(&a[1]), one(&a[2]));
+    let d = if filter.needs_footprint() {
+        [
+            b.deriv(s, Axis::X),
+            b.deriv(t, Axis::X),
+            b.deriv(s, Axis::Y),
+            b.deriv(t, Axis::Y),
+        ]
+    } else {
+        [b.f(0.0); 4]
+    };
+    let op = TexOp {
+        texture,
+        filter,
+        swrap,
+        twrap,
+        channel,
+        loc: b.loc.clone().expect("set by the compiler"),
+    };
+    Ok(Some(b.op(
+        Op::Texture(std::sync::Arc::new(op)),
+        &[s, t, d[0], d[1], d[2], d[3], one(&a[4]), one(&a[5])],
+    )))
+}
+
+const TEXTURE_PORTS: [Port; 10] = [
+    p("file", Is(Str), Required),
+    p("s", Is(Float), G("s")),
+    p("t", Is(Float), G("t")),
+    p("filter", Is(Str), S("")),
+    p("blur", Is(Float), F(0.0)),
+    p("width", Is(Float), F(1.0)),
+    p("swrap", Is(Str), S("periodic")),
+    p("twrap", Is(Str), S("periodic")),
+    p("colorspace", Is(Str), S("auto")),
+    p("channel", Is(Float), F(0.0)),
+];
+
 /// The built-in node types.
 pub static BUILTINS: &[Builtin] = &[
+    // --- textures (Foley §16.3.2, §17.4; RenderMan texture(), environment())
+    Builtin {
+        name: "texture",
+        ports: {
+            const P: [Port; 9] = [
+                TEXTURE_PORTS[0],
+                TEXTURE_PORTS[1],
+                TEXTURE_PORTS[2],
+                TEXTURE_PORTS[3],
+                TEXTURE_PORTS[4],
+                TEXTURE_PORTS[5],
+                TEXTURE_PORTS[6],
+                TEXTURE_PORTS[7],
+                TEXTURE_PORTS[8],
+            ];
+            &P
+        },
+        out: OutTy::Is(Color),
+        scope: Scope::Any,
+        lower: |b, a, _| lower_texture(b, a, false),
+    },
+    Builtin {
+        name: "ftexture",
+        ports: &TEXTURE_PORTS,
+        out: OutTy::Is(Float),
+        scope: Scope::Any,
+        lower: |b, a, _| lower_texture(b, a, true),
+    },
+    Builtin {
+        name: "environment",
+        ports: &[
+            p("file", Is(Str), Required),
+            p("R", Is(Vector), Required),
+            p("filter", Is(Str), S("")),
+            p("blur", Is(Float), F(0.0)),
+            p("width", Is(Float), F(1.0)),
+        ],
+        out: OutTy::Is(Color),
+        scope: Scope::Any,
+        lower: |b, a, _| {
+            let name = string(&a[0], "file")?;
+            if name.is_empty() {
+                return Ok(Some(b.konst(Value::Triple(Color, Vec3::ZERO))));
+            }
+            let filter = filter_of(&a[2])?;
+            let texture = b.texture(name, ColorSpace::Srgb);
+            let r = one(&a[1]);
+            let (dx, dy) = if filter.needs_footprint() {
+                (b.deriv(r, Axis::X), b.deriv(r, Axis::Y))
+            } else {
+                let z = b.konst(Value::Triple(Vector, Vec3::ZERO));
+                (z, z)
+            };
+            let op = EnvOp {
+                texture,
+                filter,
+                loc: b.loc.clone().expect("set by the compiler"),
+            };
+            Ok(Some(b.op(
+                Op::Environment(std::sync::Arc::new(op)),
+                &[r, dx, dy, one(&a[3]), one(&a[4])],
+            )))
+        },
+    },
     // --- arithmetic (float or any triple, element-wise)
     simple!("add", BINARY, OutTy::T, Op::Add),
     simple!("sub", BINARY, OutTy::T, Op::Sub),

@@ -275,6 +275,10 @@ pub enum Op {
     CookTorrance {
         lobes: u8,
     },
+    /// A texture lookup (args: s, t, ∂s/∂x, ∂t/∂x, ∂s/∂y, ∂t/∂y, blur, width).
+    Texture(Arc<super::texture::TexOp>),
+    /// An environment lookup (args: R, ∂R/∂x, ∂R/∂y, blur, width).
+    Environment(Arc<super::texture::EnvOp>),
     /// A node type registered from Rust ([`super::registry`]).
     Custom(Arc<dyn NodeKernel>),
 }
@@ -288,6 +292,17 @@ impl Op {
             Op::Noise(n) => format!("noise{n}"),
             Op::Turbulence(o) => format!("turbulence{o}"),
             Op::CookTorrance { lobes } => format!("cooktorrance{lobes}"),
+            Op::Texture(t) => format!(
+                "texture({}, {:?}, {:?}/{:?}, {:?})",
+                t.texture.path.display(),
+                t.filter,
+                t.swrap,
+                t.twrap,
+                t.channel
+            ),
+            Op::Environment(e) => {
+                format!("environment({}, {:?})", e.texture.path.display(), e.filter)
+            }
             Op::Custom(k) => k.name().to_string(),
             other => format!("{other:?}").to_lowercase(),
         }
@@ -312,6 +327,8 @@ impl Op {
         match self {
             Op::Custom(k) if !k.pure() => None,
             Op::Custom(k) => Some(format!("custom:{}:{:p}", k.name(), Arc::as_ptr(k))),
+            Op::Texture(t) => Some(format!("{}:{:p}", self.name(), Arc::as_ptr(&t.texture))),
+            Op::Environment(e) => Some(format!("{}:{:p}", self.name(), Arc::as_ptr(&e.texture))),
             other => Some(other.name()),
         }
     }
@@ -461,6 +478,17 @@ impl Program {
             Operand::Const(c) => Some(&self.consts[c as usize]),
             _ => None,
         }
+    }
+
+    /// The textures the program reads, with the lines of their nodes.
+    pub fn textures(
+        &self,
+    ) -> impl Iterator<Item = (&Arc<super::texture::Texture>, &super::graph::Loc)> {
+        self.instrs.iter().filter_map(|i| match &i.op {
+            Op::Texture(t) => Some((&t.texture, &t.loc)),
+            Op::Environment(e) => Some((&e.texture, &e.loc)),
+            _ => None,
+        })
     }
 
     /// A readable listing (for `--stats` debugging and tests).

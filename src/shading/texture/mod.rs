@@ -1,0 +1,396 @@
+//! Image textures (Foley §16.3.2, §17.4.2–17.4.3; RenderMan `texture()`,
+//! `environment()`): files read once, shared by every thread, filtered over each
+//! point's footprint.
+//!
+//! * `point` — the nearest texel of the full-resolution image (aliases).
+//! * `bilinear` — the four nearest texels of the full-resolution image.
+//! * `trilinear` — Williams' MIP map: bilinear in the two pyramid levels around the
+//!   footprint's size, blended (`level`).
+//! * `sat` — Crow's summed-area table: the box mean over the footprint's bounding
+//!   rectangle (`sat`).
+//! * `ewa` — Heckbert's elliptical weighted average over the MIP level of the
+//!   footprint's minor axis (`ewa`).
+//!
+//! The footprint is the pixel's image in texture space: the screen derivatives
+//! (∂s/∂x, ∂t/∂x) and (∂s/∂y, ∂t/∂y), which the compiler derives from the hiders'
+//! analytic (scan-line) or grid-difference (Reyes) derivatives — whatever node
+//! computes s and t. `blur` widens it by a distance in texture space and `width`
+//! scales it (RenderMan's options of those names).
+//!
+//! Textures are opened only when a live node of a used material reads them (the
+//! scene loader opens them after compiling, so a missing file is a load error with
+//! the node's line); the MIP pyramid and the summed-area table are built on their
+//! first use. 8-bit images stay 8-bit at every level.
+
+mod ewa;
+mod level;
+mod load;
+mod sat;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+
+use glam::Vec3;
+
+use level::Level;
+use sat::Sat;
+
+/// How a lookup filters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Filter {
+    Point,
+    Bilinear,
+    Trilinear,
+    Sat,
+    Ewa,
+}
+
+impl Filter {
+    pub const NAMES: &'static [&'static str] = &["point", "bilinear", "trilinear", "sat", "ewa"];
+
+    pub fn from_name(s: &str) -> Option<Filter> {
+        Some(match s {
+            "point" => Filter::Point,
+            "bilinear" => Filter::Bilinear,
+            "trilinear" => Filter::Trilinear,
+            "sat" => Filter::Sat,
+            "ewa" => Filter::Ewa,
+            _ => return None,
+        })
+    }
+
+    /// Whether it reads the footprint (the derivatives of s and t).
+    pub fn needs_footprint(self) -> bool {
+        matches!(self, Filter::Trilinear | Filter::Sat | Filter::Ewa)
+    }
+}
+
+/// The filter of lookups that name none. Chosen from the measurements in
+/// docs/benchmarks.md ("Texture filters").
+pub const DEFAULT_FILTER: Filter = Filter::Trilinear;
+
+/// What lies beyond [0, 1] in s or t.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Wrap {
+    Periodic,
+    Clamp,
+    Black,
+}
+
+impl Wrap {
+    pub const NAMES: &'static [&'static str] = &["periodic", "clamp", "black"];
+
+    pub fn from_name(s: &str) -> Option<Wrap> {
+        Some(match s {
+            "periodic" => Wrap::Periodic,
+            "clamp" => Wrap::Clamp,
+            "black" => Wrap::Black,
+            _ => return None,
+        })
+    }
+}
+
+/// How 8-bit texels are decoded: colour images are sRGB-encoded; data (bump
+/// heights, masks) is linear. Float images are always linear.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ColorSpace {
+    Srgb,
+    Linear,
+}
+
+struct Loaded {
+    base: Level,
+    /// Whether the file was 8-bit (then the colour space applies).
+    pyramid: OnceLock<Vec<Level>>,
+    sat: OnceLock<Sat>,
+}
+
+/// One texture file as a colour space reads it.
+pub struct Texture {
+    pub path: PathBuf,
+    pub colorspace: ColorSpace,
+    loaded: OnceLock<Result<Loaded, String>>,
+    lookups: AtomicU64,
+}
+
+impl std::fmt::Debug for Texture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Texture({}, {:?})", self.path.display(), self.colorspace)
+    }
+}
+
+impl Texture {
+    fn new(path: PathBuf, colorspace: ColorSpace) -> Texture {
+        Texture {
+            path,
+            colorspace,
+            loaded: OnceLock::new(),
+            lookups: AtomicU64::new(0),
+        }
+    }
+
+    /// Reads the file (once; later calls return the first result).
+    pub fn open(&self) -> Result<(), String> {
+        let r = self.loaded.get_or_init(|| {
+            let (base, eight) = load::read(&self.path)?;
+            let _ = eight;
+            Ok(Loaded {
+                base,
+                pyramid: OnceLock::new(),
+                sat: OnceLock::new(),
+            })
+        });
+        r.as_ref().map(|_| ()).map_err(Clone::clone)
+    }
+
+    pub fn is_open(&self) -> bool {
+        matches!(self.loaded.get(), Some(Ok(_)))
+    }
+
+    /// Lookups made so far.
+    pub fn lookups(&self) -> u64 {
+        self.lookups.load(Ordering::Relaxed)
+    }
+
+    /// Bytes held: the image, and the pyramid and table if built.
+    pub fn bytes(&self) -> usize {
+        match self.loaded.get() {
+            Some(Ok(l)) => {
+                let pyr: usize = l
+                    .pyramid
+                    .get()
+                    .map_or(0, |p| p.iter().skip(1).map(Level::bytes).sum());
+                l.base.bytes() + pyr + l.sat.get().map_or(0, Sat::bytes)
+            }
+            _ => 0,
+        }
+    }
+
+    /// (width, height) of the image, if open.
+    pub fn size(&self) -> Option<(usize, usize)> {
+        match self.loaded.get() {
+            Some(Ok(l)) => Some((l.base.w, l.base.h)),
+            _ => None,
+        }
+    }
+
+    fn levels<'a>(&self, l: &'a Loaded) -> &'a [Level] {
+        l.pyramid
+            .get_or_init(|| level::pyramid(&l.base, self.colorspace))
+    }
+
+    /// RGBA at (s, t) filtered over the footprint axes d0, d1 (texture space).
+    pub fn lookup(&self, q: &Query) -> [f32; 4] {
+        let Some(Ok(l)) = self.loaded.get() else {
+            return [0.0; 4];
+        };
+        let cs = self.colorspace;
+        let (s, t) = (q.s, q.t);
+        match q.filter {
+            Filter::Point => l.base.point(s, t, q.swrap, q.twrap, cs),
+            Filter::Bilinear => l.base.bilinear(s, t, q.swrap, q.twrap, cs),
+            Filter::Trilinear => {
+                let levels = self.levels(l);
+                let (w, h) = (l.base.w as f32, l.base.h as f32);
+                let len = |d: [f32; 2]| ((d[0] * w).powi(2) + (d[1] * h).powi(2)).sqrt();
+                // The longer axis, so that no frequency above the level's aliases.
+                let width = len(q.d0).max(len(q.d1));
+                let lod = if width.is_finite() && width > 1.0 {
+                    width.log2()
+                } else if width.is_finite() {
+                    0.0
+                } else {
+                    f32::MAX
+                };
+                let top = (levels.len() - 1) as f32;
+                if lod >= top {
+                    return levels[levels.len() - 1].texel(0, 0, cs);
+                }
+                let il = lod.floor() as usize;
+                let f = lod - il as f32;
+                let a = levels[il].bilinear(s, t, q.swrap, q.twrap, cs);
+                if f == 0.0 {
+                    return a;
+                }
+                let b = levels[il + 1].bilinear(s, t, q.swrap, q.twrap, cs);
+                std::array::from_fn(|i| a[i] + (b[i] - a[i]) * f)
+            }
+            Filter::Sat => {
+                let sat = l.sat.get_or_init(|| Sat::build(&l.base, cs));
+                let (w, h) = (f64::from(l.base.w as u32), f64::from(l.base.h as u32));
+                // The footprint parallelogram's bounding box, at least a texel.
+                let hs = (0.5 * (q.d0[0].abs() + q.d1[0].abs()) as f64 * w).max(0.5);
+                let ht = (0.5 * (q.d0[1].abs() + q.d1[1].abs()) as f64 * h).max(0.5);
+                let (cx, cy) = (f64::from(s) * w, f64::from(t) * h);
+                let (hs, ht) = (hs.min(1e9), ht.min(1e9));
+                let m = sat.box_mean(cx - hs, cy - ht, cx + hs, cy + ht, q.swrap, q.twrap);
+                expand(m, l.base.ch)
+            }
+            Filter::Ewa => ewa::lookup(self.levels(l), s, t, q.d0, q.d1, q.swrap, q.twrap, cs),
+        }
+    }
+}
+
+fn expand(c: [f32; 4], ch: usize) -> [f32; 4] {
+    match ch {
+        1 => [c[0], c[0], c[0], 1.0],
+        2 => [c[0], c[0], c[0], c[1]],
+        3 => [c[0], c[1], c[2], 1.0],
+        _ => c,
+    }
+}
+
+/// One lookup.
+#[derive(Clone, Copy, Debug)]
+pub struct Query {
+    pub s: f32,
+    pub t: f32,
+    /// Footprint axes: (∂s/∂x, ∂t/∂x) and (∂s/∂y, ∂t/∂y), after blur and width.
+    pub d0: [f32; 2],
+    pub d1: [f32; 2],
+    pub filter: Filter,
+    pub swrap: Wrap,
+    pub twrap: Wrap,
+}
+
+impl Query {
+    /// The footprint scaled by `width` and widened by `blur` (RenderMan's texture
+    /// options): each axis keeps its direction and grows by blur.
+    pub fn widen(mut self, blur: f32, width: f32) -> Query {
+        let grow = |d: [f32; 2], fallback: [f32; 2]| {
+            let d = [d[0] * width, d[1] * width];
+            if blur <= 0.0 {
+                return d;
+            }
+            let l = (d[0] * d[0] + d[1] * d[1]).sqrt();
+            if l > 0.0 {
+                let k = (l + blur) / l;
+                [d[0] * k, d[1] * k]
+            } else {
+                [fallback[0] * blur, fallback[1] * blur]
+            }
+        };
+        self.d0 = grow(self.d0, [1.0, 0.0]);
+        self.d1 = grow(self.d1, [0.0, 1.0]);
+        self
+    }
+}
+
+/// What a texture instruction looks up: the texture, its filter and wrap modes,
+/// and whether it returns a colour (RGB) or one channel.
+#[derive(Debug)]
+pub struct TexOp {
+    pub texture: Arc<Texture>,
+    pub filter: Filter,
+    pub swrap: Wrap,
+    pub twrap: Wrap,
+    /// `None`: RGB; `Some(c)`: channel c (3 = alpha).
+    pub channel: Option<u8>,
+    /// Where the node was written (for errors when the file is opened).
+    pub loc: super::graph::Loc,
+}
+
+impl TexOp {
+    /// Runs the lookups of a chunk: `args` are s, t, ∂s/∂x, ∂t/∂x, ∂s/∂y, ∂t/∂y,
+    /// blur, width.
+    pub(crate) fn eval(&self, a: &[super::eval::Arg], d: &mut [&mut [f32]], n: usize) {
+        self.texture.lookups.fetch_add(n as u64, Ordering::Relaxed);
+        for i in 0..n {
+            let q = Query {
+                s: a[0].at(0, i),
+                t: a[1].at(0, i),
+                d0: [a[2].at(0, i), a[3].at(0, i)],
+                d1: [a[4].at(0, i), a[5].at(0, i)],
+                filter: self.filter,
+                swrap: self.swrap,
+                twrap: self.twrap,
+            }
+            .widen(a[6].at(0, i), a[7].at(0, i));
+            let c = self.texture.lookup(&q);
+            match self.channel {
+                None => {
+                    for k in 0..d.len() {
+                        d[k][i] = c[k];
+                    }
+                }
+                Some(ch) => d[0][i] = c[ch as usize],
+            }
+        }
+    }
+}
+
+/// An environment lookup (Blinn & Newell 1976; Foley §16.6): a latitude–longitude
+/// map read by direction.
+#[derive(Debug)]
+pub struct EnvOp {
+    pub texture: Arc<Texture>,
+    pub filter: Filter,
+    pub loc: super::graph::Loc,
+}
+
+impl EnvOp {
+    /// Runs the lookups of a chunk: `args` are R, ∂R/∂x, ∂R/∂y, blur, width. The
+    /// footprint in (s, t) is the difference of the map coordinates of R and of
+    /// R + ∂R (the seam in s taken the short way round).
+    pub(crate) fn eval(&self, a: &[super::eval::Arg], d: &mut [&mut [f32]], n: usize) {
+        self.texture.lookups.fetch_add(n as u64, Ordering::Relaxed);
+        let diff = |a: (f32, f32), b: (f32, f32)| {
+            let mut ds = b.0 - a.0;
+            ds -= ds.round();
+            [ds, b.1 - a.1]
+        };
+        for i in 0..n {
+            let r = a[0].vec3(i);
+            let c0 = latlong(r);
+            let q = Query {
+                s: c0.0,
+                t: c0.1,
+                d0: diff(c0, latlong(r + a[1].vec3(i))),
+                d1: diff(c0, latlong(r + a[2].vec3(i))),
+                filter: self.filter,
+                swrap: Wrap::Periodic,
+                twrap: Wrap::Clamp,
+            }
+            .widen(a[3].at(0, i), a[4].at(0, i));
+            let c = self.texture.lookup(&q);
+            for k in 0..3 {
+                d[k][i] = c[k];
+            }
+        }
+    }
+}
+
+/// (s, t) of direction `r` in a latitude–longitude map: s from the azimuth about
+/// +y (s = 0.5 looking down −z), t from the pole (t = 0 at +y).
+pub fn latlong(r: Vec3) -> (f32, f32) {
+    let r = r.normalize_or_zero();
+    let s = 0.5 + r.x.atan2(-r.z) / std::f32::consts::TAU;
+    let t = r.y.clamp(-1.0, 1.0).acos() / std::f32::consts::PI;
+    (s, t)
+}
+
+/// The textures of a scene, by file and colour space: one instance each, shared.
+#[derive(Default)]
+pub struct TextureCache {
+    map: Mutex<HashMap<(PathBuf, ColorSpace), Arc<Texture>>>,
+}
+
+impl std::fmt::Debug for TextureCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("TextureCache")
+    }
+}
+
+impl TextureCache {
+    /// The texture for `path` (resolved against `dir`) in colour space `cs`, not
+    /// opened.
+    pub fn get(&self, dir: &Path, path: &str, cs: ColorSpace) -> Arc<Texture> {
+        let p = dir.join(path);
+        let mut m = self.map.lock().unwrap_or_else(|e| e.into_inner());
+        m.entry((p.clone(), cs))
+            .or_insert_with(|| Arc::new(Texture::new(p, cs)))
+            .clone()
+    }
+}
