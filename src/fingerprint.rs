@@ -4,7 +4,8 @@
 //! image. Rather than list the settings that change pixels (and forget the next one
 //! added), the fingerprint hashes the whole [`Scene`] *as rendered*: after loading
 //! (so the contents of every referenced OBJ or patch file are in it, not their
-//! names) and after every command-line override. It is streamed through the
+//! names) and after every command-line override; texture files, which are read
+//! lazily, are hashed by content beside it. It is streamed through the
 //! scene's `Debug` form, which prints every field, and prints each float in its
 //! shortest round-trip form, so two scenes hash alike only if every value is equal
 //! bit for bit (up to the sign of zero and NaN payloads, which no scene parser
@@ -27,7 +28,18 @@ impl Fingerprint {
         let mut w = HashWriter(blake3::Hasher::new());
         // The format version first, so that a change of what is hashed (or of
         // the Debug form) never makes old parts look compatible by accident.
-        write!(w, "scanrender scene v1\n{scene:?}").expect("hashing cannot fail");
+        write!(w, "scanrender scene v2\n{scene:?}").expect("hashing cannot fail");
+        // Textures are read lazily, when first looked up, and a texture's Debug
+        // form is its file name: their contents are hashed here (an unreadable
+        // file hashes its error, and fails the render anyway).
+        for t in scene.texture_refs() {
+            w.0.update(b"\ntexture ");
+            w.0.update(t.path.as_os_str().as_encoded_bytes());
+            let read = std::fs::File::open(&t.path).and_then(|f| w.0.update_reader(f).map(|_| ()));
+            if let Err(e) = read {
+                w.0.update(format!(" unreadable: {e}").as_bytes());
+            }
+        }
         Fingerprint(*w.0.finalize().as_bytes())
     }
 
@@ -109,5 +121,29 @@ material = "m"
         assert_ne!(a, a.with(b"png8"));
         assert_eq!(Fingerprint::from_hex(&a.to_hex()), Some(a));
         assert_eq!(Fingerprint::from_hex("zz"), None);
+    }
+
+    /// A texture file's contents count, though the scene only names it.
+    #[test]
+    fn texture_contents_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let tex = dir.path().join("tex.png");
+        let save = |v: u8| {
+            image::RgbImage::from_pixel(4, 4, image::Rgb([v, 0, 0]))
+                .save(&tex)
+                .unwrap()
+        };
+        let text = SCENE.replace(
+            "shader = \"constant\"",
+            "shader = \"paintedplastic\"\ntexturename = \"tex.png\"",
+        );
+        let scene_path = dir.path().join("s.toml");
+        save(10);
+        let s = Scene::from_toml_str(&scene_path, &text).unwrap();
+        assert_eq!(s.texture_refs().len(), 1);
+        let a = Fingerprint::of_scene(&s);
+        assert_eq!(a, Fingerprint::of_scene(&s));
+        save(11);
+        assert_ne!(a, Fingerprint::of_scene(&s));
     }
 }

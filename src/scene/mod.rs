@@ -205,6 +205,13 @@ impl Scene {
 
     /// The opened textures of the scene's shaders (each once).
     pub fn textures(&self) -> Vec<Arc<crate::shading::texture::Texture>> {
+        let mut out = self.texture_refs();
+        out.retain(|t| t.is_open());
+        out
+    }
+
+    /// Every texture the scene's shaders refer to, opened or not (each once).
+    pub fn texture_refs(&self) -> Vec<Arc<crate::shading::texture::Texture>> {
         let mut out: Vec<Arc<crate::shading::texture::Texture>> = Vec::new();
         let programs = self
             .materials
@@ -214,7 +221,7 @@ impl Scene {
             .chain(self.atmosphere.iter());
         for p in programs {
             for (t, _) in p.textures() {
-                if t.is_open() && !out.iter().any(|o| Arc::ptr_eq(o, t)) {
+                if !out.iter().any(|o| Arc::ptr_eq(o, t)) {
                     out.push(t.clone());
                 }
             }
