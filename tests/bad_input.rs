@@ -536,3 +536,85 @@ fn errors_in_a_shader_file_name_its_own_line() {
         "expected normal, got color",
     );
 }
+
+// --- Textures: missing or corrupt files, unknown filters and wrap modes.
+
+fn textured(node: &str) -> String {
+    graph(
+        &format!(
+            "c = {{ type = \"texture\", {node} }}\nout = {{ type = \"surface\", Ci = \"c\" }}"
+        ),
+        "out",
+    )
+}
+
+#[test]
+fn texture_files_missing_or_corrupt() {
+    let s = textured("file = \"nothere.png\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "nothere.png"),
+        "cannot read texture",
+    );
+    let s = textured("file = \"bad.png\"");
+    fails(
+        &s,
+        &[("bad.png", "this is not a png")],
+        "scene.toml",
+        line_of(&s, "bad.png"),
+        "cannot decode texture",
+    );
+    // Through a library shader's parameter: reported at the material.
+    let s = with_material(
+        "[[material]]\nname = \"white\"\nshader = \"paintedplastic\"\ntexturename = \"gone.png\"",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "name = \"white\"") - 1,
+        "gone.png",
+    );
+}
+
+#[test]
+fn texture_unknown_filter_wrap_and_colorspace() {
+    let s = textured("file = \"t.png\", filter = \"cubic\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "cubic"),
+        "unknown filter \"cubic\"",
+    );
+    let s = textured("file = \"t.png\", swrap = \"mirror\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "mirror"),
+        "unknown swrap \"mirror\"",
+    );
+    let s = textured("file = \"t.png\", colorspace = \"rec709\"");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "rec709"),
+        "unknown colorspace",
+    );
+    let s = with_material(
+        "[[material]]\nname = \"white\"\nshader = \"paintedplastic\"\ntexturename = \"t.png\"\ntexture_filter = \"gauss\"",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "name = \"white\"") - 1,
+        "unknown filter \"gauss\"",
+    );
+}

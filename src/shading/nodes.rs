@@ -716,6 +716,40 @@ pub static BUILTINS: &[Builtin] = &[
             Ok(Some(b.op(Op::Length, &[c])))
         },
     },
+    Builtin {
+        // Blinn's bump mapping (SIGGRAPH 1978; Foley Eq. 16.23): the normal of the
+        // surface P + height·N̂, to first order,
+        //   N' = Pu × Pv + Fu (N̂ × Pv) − Fv (N̂ × Pu),
+        // with Fu, Fv the derivatives of the height along u and v; unit length, on
+        // the side of N.
+        name: "bump",
+        ports: &[
+            p("height", Is(Float), Required),
+            p("N", Is(Normal), G("N")),
+            p("dPdu", Is(Vector), G("dPdu")),
+            p("dPdv", Is(Vector), G("dPdv")),
+        ],
+        out: OutTy::Is(Normal),
+        scope: Scope::Any,
+        lower: |b, a, _| {
+            let h = one(&a[0]);
+            let (n, pu, pv) = (one(&a[1]), one(&a[2]), one(&a[3]));
+            let fu = b.param_deriv(h, false);
+            let fv = b.param_deriv(h, true);
+            let nh = b.op(Op::Normalize, &[n]);
+            let c = b.op(Op::Cross, &[pu, pv]);
+            let a1 = b.op(Op::Cross, &[nh, pv]);
+            let a2 = b.op(Op::Cross, &[nh, pu]);
+            let t1 = b.op(Op::Mul, &[fu, a1]);
+            let t2 = b.op(Op::Mul, &[fv, a2]);
+            let d = b.op(Op::Sub, &[t1, t2]);
+            let np = b.op(Op::Add, &[c, d]);
+            let unit = b.op(Op::Normalize, &[np]);
+            // On N's side: faceforward(unit, −N, unit) negates unit where unit·N < 0.
+            let neg = b.op(Op::Neg, &[n]);
+            Ok(Some(b.op(Op::FaceForward, &[unit, neg, unit])))
+        },
+    },
     // --- lights
     Builtin {
         // Foley Eq. 16.8: min(1 / (c1 + c2·d + c3·d²), 1).
