@@ -20,6 +20,17 @@ impl FilterKind {
     pub const NAMES: &'static [&'static str] =
         &["box", "triangle", "gaussian", "catmull-rom", "mitchell"];
 
+    /// The scene-file name of the filter (inverse of [`FilterKind::from_name`]).
+    pub fn name(self) -> &'static str {
+        match self {
+            FilterKind::Box => "box",
+            FilterKind::Triangle => "triangle",
+            FilterKind::Gaussian => "gaussian",
+            FilterKind::CatmullRom => "catmull-rom",
+            FilterKind::Mitchell => "mitchell",
+        }
+    }
+
     pub fn from_name(name: &str) -> Option<Self> {
         Some(match name {
             "box" => FilterKind::Box,

@@ -39,6 +39,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod band;
+pub mod bench;
 pub mod camera;
 pub mod error;
 pub mod film;
@@ -47,6 +48,7 @@ pub mod fingerprint;
 pub mod geometry;
 pub mod hider;
 pub mod merge;
+pub mod overrides;
 pub mod patchscan;
 pub mod raster;
 pub mod render;

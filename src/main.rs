@@ -9,8 +9,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use scanrender::band::{Band, PartInfo};
 use scanrender::film::{Rect, Strip};
+use scanrender::filter::FilterKind;
 use scanrender::fingerprint::Fingerprint;
-use scanrender::scene::{HiderKind, MAX_IMAGE_SIDE};
+use scanrender::overrides::Overrides;
+use scanrender::scene::HiderKind;
 use scanrender::sink::{exr::ExrCompression, exr::ExrSink, png::PngSink, ImageInfo, Sink};
 use scanrender::{render, Error, RenderOptions, Result, Scene};
 
@@ -32,6 +34,35 @@ enum Command {
     /// Join band parts (from `render --band K/N`) into one PNG or OpenEXR file,
     /// identical to rendering it in one process.
     Merge(MergeArgs),
+    /// Measure run time against error (Pareto fronts) and scaling, and write CSV,
+    /// Markdown tables and plots (run from the repository root; docs/benchmarks.md).
+    Bench(BenchArgs),
+}
+
+#[derive(Parser)]
+struct BenchArgs {
+    /// The CI-sized set: tiny images, few settings, one repeat (written to
+    /// target/bench-quick unless --out is given).
+    #[arg(long)]
+    quick: bool,
+    /// Which sets: all, pareto (time against error) or scaling.
+    #[arg(long, default_value = "all", value_parser = ["all", "pareto", "scaling"])]
+    set: String,
+    /// Only these scenes of the pareto set (bunny, teapot, textured-plane, showcase).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Renders per setting; the median time is kept (default 3, quick 1).
+    #[arg(long)]
+    repeats: Option<usize>,
+    /// Output folder for CSV, tables and plots (default docs/benchmarks).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Folder for cached references and generated geometry (default target/bench-cache).
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// The repository root, where scenes/ is (default: the current folder).
+    #[arg(long, default_value = ".")]
+    root: PathBuf,
 }
 
 /// The output file and its encoding (shared by render and merge).
@@ -118,6 +149,9 @@ struct RenderArgs {
     /// area in pixels, Reyes).
     #[arg(long)]
     shading_rate: Option<f32>,
+    /// Override [render] flatness (patch flatness tolerance in pixels).
+    #[arg(long)]
+    flatness: Option<f32>,
     /// Override [render] bucket_size.
     #[arg(long)]
     bucket_size: Option<u32>,
@@ -171,6 +205,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => run_render(args),
         Command::Merge(args) => run_merge(args),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -260,6 +295,73 @@ fn make_sink(
     })
 }
 
+impl RenderArgs {
+    /// The scene settings these options override.
+    fn overrides(&self) -> Result<Overrides> {
+        let coverage = self.coverage.as_deref();
+        Ok(Overrides {
+            width: self.width,
+            height: self.height,
+            samples: self.samples,
+            hider: self
+                .hider
+                .as_deref()
+                .map(|h| HiderKind::from_name(h).ok_or_else(|| usage(format!("unknown hider {h}"))))
+                .transpose()?,
+            filter: self
+                .filter
+                .as_deref()
+                .map(|f| FilterKind::from_name(f).expect("clap checked the name")),
+            filter_width: self.filter_width,
+            seed: self.seed,
+            strip_height: self.strip_height,
+            no_occlusion_culling: self.no_occlusion_culling,
+            shading_rate: self.shading_rate,
+            flatness: self.flatness,
+            bucket_size: self.bucket_size,
+            no_depth_coherence: self.no_depth_coherence,
+            no_invisibility_coherence: self.no_invisibility_coherence,
+            exact_coverage: coverage
+                .map(scanrender::scene::parse_coverage)
+                .transpose()
+                .map_err(usage)?,
+        })
+    }
+}
+
+fn run_bench(a: BenchArgs) -> Result<()> {
+    use scanrender::bench::{self, BenchConfig, Sets};
+    if !a.root.join("scenes").is_dir() {
+        return Err(usage(format!(
+            "bench: {} has no scenes/ folder (run from the repository root, or give --root)",
+            a.root.display()
+        )));
+    }
+    let exe = std::env::current_exe().map_err(|e| Error::Render(format!("bench: {e}")))?;
+    let cfg = BenchConfig {
+        exe,
+        out: a.out.unwrap_or_else(|| {
+            a.root.join(if a.quick {
+                "target/bench-quick"
+            } else {
+                "docs/benchmarks"
+            })
+        }),
+        cache: a.cache.unwrap_or_else(|| a.root.join("target/bench-cache")),
+        root: a.root,
+        quick: a.quick,
+        repeats: a.repeats.unwrap_or(if a.quick { 1 } else { 3 }).max(1),
+        sets: match a.set.as_str() {
+            "pareto" => Sets::Pareto,
+            "scaling" => Sets::Scaling,
+            _ => Sets::All,
+        },
+        only: a.only,
+        log: |m| eprintln!("{m}"),
+    };
+    bench::run(&cfg).map(|_| ())
+}
+
 fn run_merge(a: MergeArgs) -> Result<()> {
     let mut sink = make_sink(&a.out, None, None)?;
     scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
@@ -277,84 +379,7 @@ fn run_render(a: RenderArgs) -> Result<()> {
     }
     let t0 = std::time::Instant::now();
     let mut scene = Scene::load(&a.scene)?;
-    let side = |v: u32, what: &str| {
-        if v == 0 || v > MAX_IMAGE_SIDE {
-            Err(usage(format!(
-                "--{what} must be between 1 and {MAX_IMAGE_SIDE}, got {v}"
-            )))
-        } else {
-            Ok(v)
-        }
-    };
-    if let Some(w) = a.width {
-        scene.image.width = side(w, "width")?;
-    }
-    if let Some(h) = a.height {
-        scene.image.height = side(h, "height")?;
-    }
-    if let Some(s) = a.samples {
-        if s == 0 || s > 4096 {
-            return Err(usage(format!(
-                "--samples must be between 1 and 4096, got {s}"
-            )));
-        }
-        scene.image.samples = s;
-    }
-    if let Some(h) = &a.hider {
-        scene.render.hider =
-            HiderKind::from_name(h).ok_or_else(|| usage(format!("unknown hider {h}")))?;
-    }
-    if let Some(f) = &a.filter {
-        scene.image.filter =
-            scanrender::filter::FilterKind::from_name(f).expect("clap checked the name");
-    }
-    if let Some(w) = a.filter_width {
-        if !(w > 0.0 && w <= 32.0) {
-            return Err(usage(format!("--filter-width must be in (0, 32], got {w}")));
-        }
-        scene.image.filter_width = w;
-    }
-    if let Some(s) = a.seed {
-        scene.image.seed = s;
-    }
-    if let Some(h) = a.strip_height {
-        if h == 0 {
-            return Err(usage("--strip-height must be at least 1"));
-        }
-        scene.render.strip_height = h;
-    }
-    if a.no_occlusion_culling {
-        scene.render.occlusion_culling = false;
-    }
-    if let Some(r) = a.shading_rate {
-        if !(r > 0.0 && r.is_finite()) {
-            return Err(usage(format!("--shading-rate must be > 0, got {r}")));
-        }
-        // A command-line override is global, as in RenderMan: it replaces every
-        // object's own rate too.
-        scene.render.shading_rate = r;
-        for o in &mut scene.objects {
-            o.shading_rate = None;
-        }
-    }
-    if let Some(b) = a.bucket_size {
-        if b == 0 || b > 4096 {
-            return Err(usage(format!("--bucket-size must be in 1..=4096, got {b}")));
-        }
-        scene.render.bucket_size = b;
-    }
-    if a.no_depth_coherence {
-        scene.render.depth_coherence = false;
-    }
-    if a.no_invisibility_coherence {
-        scene.render.invisibility_coherence = false;
-    }
-    if let Some(c) = &a.coverage {
-        scene.render.exact_coverage = scanrender::scene::parse_coverage(c).map_err(usage)?;
-    }
-    if scene.render.exact_coverage && scene.render.hider != HiderKind::Scanline {
-        return Err(usage("exact coverage needs the scanline hider"));
-    }
+    a.overrides()?.apply(&mut scene)?;
     let mut crop = a.crop.as_deref().map(parse_crop).transpose()?;
     let fingerprint = (band.is_some() || a.resume).then(|| Fingerprint::of_scene(&scene));
     let (w, h) = (scene.image.width, scene.image.height);

@@ -69,11 +69,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let mut stats = Stats::default();
     if scene.materials.iter().any(|m| m.displacement.is_some()) {
         // Only micropolygons can move: the triangle hiders bend the normal instead.
-        let hider = match scene.render.hider {
-            HiderKind::Reference => "reference",
-            HiderKind::Scanline => "scanline",
-            HiderKind::Reyes => "reyes",
-        };
+        let hider = scene.render.hider.name();
         if scene.render.hider != HiderKind::Reyes || !crate::hider::reyes::DISPLACES {
             stats.warn(&format!(
                 "the {hider} hider applies displacement shaders as bump mapping only (the reyes hider moves the surface)"

@@ -43,6 +43,15 @@ pub enum HiderKind {
 impl HiderKind {
     pub const NAMES: &'static [&'static str] = &["scanline", "reference", "reyes"];
 
+    /// The scene-file name of the hider (inverse of [`HiderKind::from_name`]).
+    pub fn name(self) -> &'static str {
+        match self {
+            HiderKind::Reference => "reference",
+            HiderKind::Reyes => "reyes",
+            HiderKind::Scanline => "scanline",
+        }
+    }
+
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "reference" => Some(HiderKind::Reference),
