@@ -256,6 +256,9 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let tw = Instant::now();
     sink.finish()?;
     stats.t_write += tw.elapsed();
+    let textures = scene.texture_refs();
+    stats.textures_referenced = textures.len() as u64;
+    stats.textures_opened = textures.iter().filter(|t| t.is_open()).count() as u64;
     stats.t_total = t_start.elapsed();
     Ok(stats)
 }

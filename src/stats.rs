@@ -77,6 +77,21 @@ pub struct Stats {
     pub t_reyes_dice: Duration,
     /// Shade-tree programs run and lights evaluated or skipped (src/shading).
     pub shading: ShadingStats,
+    // --- The skip audit: work done only when the scene or output needs it. ---
+    /// Samples whose depth was interpolated for the output alone (the scan-line
+    /// hider settles pure spans without depth when the sink keeps none: PNG).
+    pub depth_samples: u64,
+    /// Shaded points whose texture coordinates (s, t, u, v, their derivatives)
+    /// were interpolated: only for shaders that read them.
+    pub st_points: u64,
+    /// Reyes: grids that kept per-vertex opacity, and transparent fragments
+    /// composited (both zero when every shaded surface is opaque).
+    pub transparent_grids: u64,
+    pub transparent_fragments: u64,
+    /// Textures the scene's shaders name, and those a render opened (read from
+    /// disk): only look-ups by shaded points open a texture.
+    pub textures_referenced: u64,
+    pub textures_opened: u64,
     /// Messages to show once (deduplicated).
     pub warnings: Vec<String>,
 }
@@ -122,9 +137,50 @@ impl Stats {
         self.t_reyes_split += o.t_reyes_split;
         self.t_reyes_dice += o.t_reyes_dice;
         self.shading.merge(&o.shading);
+        self.depth_samples += o.depth_samples;
+        self.st_points += o.st_points;
+        self.transparent_grids += o.transparent_grids;
+        self.transparent_fragments += o.transparent_fragments;
         for w in &o.warnings {
             self.warn(w);
         }
+    }
+
+    /// The skip audit: what this render did not compute, and why (`--stats`,
+    /// section "skipped").
+    pub fn skipped(&self) -> String {
+        let sh = &self.shading;
+        let lights_unused = sh.lights.iter().filter(|l| l.evaluated == 0).count();
+        [
+            "skipped (work a render does only when the scene or the output needs it):".to_string(),
+            format!(
+                "  depth samples      {:>14}  (interpolated for the output only when it keeps depth: EXR, not PNG)",
+                self.depth_samples
+            ),
+            format!(
+                "  (s,t) points       {:>14}  (texture coordinates interpolated only for shaders that read s, t, u, v)",
+                self.st_points
+            ),
+            format!(
+                "  lights skipped     {:>14}  (light × chunk pairs the light could not reach; {} of {} lights never evaluated)",
+                sh.lights_skipped(),
+                lights_unused,
+                sh.lights.len()
+            ),
+            format!(
+                "  textures opened    {:>14}  (of {} referenced: a texture is read only when a shaded point looks it up)",
+                self.textures_opened, self.textures_referenced
+            ),
+            format!(
+                "  transparent grids  {:>14}  (Reyes keeps opacity and composites fragments only for surfaces with Oi < 1)",
+                self.transparent_grids
+            ),
+            format!(
+                "  transparent frags  {:>14}  (fragments composited front to back)",
+                self.transparent_fragments
+            ),
+        ]
+        .join("\n")
     }
 
     /// Records `msg` to be shown once.
@@ -211,6 +267,8 @@ impl fmt::Display for Stats {
             writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
             write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
         }
+        writeln!(f)?;
+        write!(f, "{}", self.skipped())?;
         let sh = &self.shading;
         if !sh.shaders.is_empty() || !sh.lights.is_empty() {
             writeln!(f)?;

@@ -355,6 +355,9 @@ pub fn shade_hits(
                     }
                 }
                 surface::finish_normals(&mut w.batch);
+                if wants.any_uv() {
+                    stats.st_points += w.batch.len() as u64;
+                }
                 shade(
                     &sctx,
                     material,
@@ -404,6 +407,9 @@ pub fn shade_hits(
                 pl.fill(&mut w.batch, i, x, y, &wants);
             }
             surface::finish_normals(&mut w.batch);
+            if wants.any_uv() {
+                stats.st_points += w.batch.len() as u64;
+            }
             shade(
                 &sctx,
                 material,

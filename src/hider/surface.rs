@@ -79,7 +79,7 @@ impl Wants {
     }
 
     /// Whether any texture-coordinate plane is read.
-    fn any_uv(&self) -> bool {
+    pub fn any_uv(&self) -> bool {
         self.uv || self.duv || self.duvxy
     }
 }

@@ -409,6 +409,8 @@ fn run(
                             let done = g.shade(&dcx, region, shade, &mut stats.shading);
                             stats.reyes_upolys_shaded += done.upolys;
                             stats.points_shaded += done.points;
+                            stats.st_points += done.st_points;
+                            stats.transparent_grids += u64::from(done.transparent);
                             stats.t_shade += tsh.elapsed();
                             if done.upolys == 0 {
                                 // No micropolygon of it can win a sample in this

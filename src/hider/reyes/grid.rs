@@ -148,6 +148,11 @@ pub struct Shaded {
     pub upolys: u64,
     /// Vertices shaded.
     pub points: u64,
+    /// Vertices whose texture coordinates were interpolated (their shader reads
+    /// s, t, u or v).
+    pub st_points: u64,
+    /// Whether the grid kept per-vertex opacity (some vertex has Oi < 1).
+    pub transparent: bool,
 }
 
 /// Grid vertex `i` of `n` on a frozen edge with `k ≤ n` segments → edge vertex
@@ -246,7 +251,9 @@ fn bary(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
 
 /// Normal, texture coordinates and geometric normal of mesh triangle `tri` at the
 /// barycentrics `w` (the triangle hiders' `surface_point`).
-fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3]) -> (Vec3, Vec2, Vec3) {
+/// The normal, texture coordinates (only `if st`: zero otherwise) and geometric
+/// normal of point `w` (barycentric) of mesh triangle `tri`.
+fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3], st: bool) -> (Vec3, Vec2, Vec3) {
     let idx = mesh.indices[tri as usize].map(|i| i as usize);
     let pv = idx.map(|i| mesh.positions[i]);
     let ng = (pv[1] - pv[0]).cross(pv[2] - pv[0]);
@@ -260,6 +267,7 @@ fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3]) -> (Vec3, Vec2, Vec3) 
         n
     };
     let uv = match &mesh.uvs {
+        _ if !st => Vec2::ZERO,
         Some(uv) => uv[idx[0]] * w[0] + uv[idx[1]] * w[1] + uv[idx[2]] * w[2],
         None => Vec2::new(w[1], w[2]),
     };
@@ -328,6 +336,7 @@ impl Grid {
         i: usize,
         j: usize,
         pc: Vec3,
+        st: bool,
     ) -> Attrs {
         let (nu, nv) = (self.nu, self.nv);
         let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
@@ -337,7 +346,7 @@ impl Grid {
         let pw = m.transform_point3(pc);
         let src = cx.sources[prim.src as usize];
         let mesh_attrs = |tri: u32, w: [f32; 3], mesh: &TriangleMesh| {
-            let (n, uv, ng) = mesh_point(mesh, tri, w);
+            let (n, uv, ng) = mesh_point(mesh, tri, w, st);
             let (dpdu, dpdv) = tri_dpduv(mesh, tri);
             Attrs {
                 p: pw,
@@ -490,6 +499,23 @@ impl Grid {
             Global::DxV,
             Global::DyV,
         ]);
+        let st = needs.any(&[
+            Global::S,
+            Global::T,
+            Global::U,
+            Global::V,
+            Global::DxS,
+            Global::DyS,
+            Global::DxT,
+            Global::DyT,
+            Global::DxU,
+            Global::DyU,
+            Global::DxV,
+            Global::DyV,
+        ]);
+        if st {
+            done.st_points = done.points;
+        }
         let [s0, s1, t0, t1] = prim.dom;
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
@@ -498,7 +524,7 @@ impl Grid {
         batch.set_uniform(Global::Dv, Vec3::splat((t1 - t0) / nv as f32));
         for (b, &k) in sc.idx.iter().enumerate() {
             let (i, j) = (k as usize % row, k as usize / row);
-            let a = self.attrs(&prim, cx, mesh, quad_opp, i, j, self.p[k as usize]);
+            let a = self.attrs(&prim, cx, mesh, quad_opp, i, j, self.p[k as usize], st);
             let put = |batch: &mut ShadingBatch, g: Global, v: Vec3| {
                 if batch.has(g) {
                     batch.set(g, b, v);
@@ -537,8 +563,8 @@ impl Grid {
             // (∂i/∂x, ∂j/∂x) and (∂i/∂y, ∂j/∂y).
             let (idx_, jdx) = ((yj / det) as f32, (-yi / det) as f32);
             let (idy, jdy) = ((-xj / det) as f32, (xi / det) as f32);
-            let ai = self.attrs(&prim, cx, mesh, quad_opp, ia, j, self.p[ki]);
-            let aj = self.attrs(&prim, cx, mesh, quad_opp, i, ja, self.p[kj]);
+            let ai = self.attrs(&prim, cx, mesh, quad_opp, ia, j, self.p[ki], st);
+            let aj = self.attrs(&prim, cx, mesh, quad_opp, i, ja, self.p[kj], st);
             let (si, sj) = (si as f32, sj as f32);
             let dd = |fi: Vec3, fj: Vec3| (fi * idx_ + fj * jdx, fi * idy + fj * jdy);
             let (px, py) = dd((ai.p - a.p) * si, (aj.p - a.p) * sj);
@@ -570,6 +596,7 @@ impl Grid {
         self.c.clear();
         self.c.resize(self.p.len(), Vec3::ZERO);
         let opaque = sc.out.oi.iter().all(|o| o.min_element() >= 1.0);
+        done.transparent = !opaque;
         self.o.clear();
         if !opaque {
             self.o.resize(self.p.len(), Vec3::ONE);

@@ -250,6 +250,7 @@ impl ZBuffer {
                                     self.s.alpha[k] = 1.0;
                                     touched = true;
                                 } else {
+                                    stats.transparent_fragments += 1;
                                     self.frags.push(Frag {
                                         sample: k as u32,
                                         z,

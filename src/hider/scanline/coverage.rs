@@ -188,6 +188,7 @@ pub(crate) fn composite(
         samples.alpha[k] = cov;
         if depth {
             samples.depth[k] = z;
+            stats.depth_samples += 1;
         }
         covered += 1;
     }

@@ -334,7 +334,7 @@ fn resolve(
                 coverage::fill_line(walk, r, spp, line_base, line, frags);
             } else {
                 let py = r.y0 + row as i64;
-                fill_line(
+                stats.depth_samples += fill_line(
                     walk, pt, samples, ids, runs, prof, need_depth, line_base, line, py, y,
                 );
             }
@@ -372,7 +372,8 @@ fn resolve(
 /// Writes the visible polygon (and, if `depth`, the depth) of every covered sample
 /// of one sub-scanline from the walk's segments, lists the covered samples in
 /// `runs`, and, if asked, the line's invisibility profile (farthest depth per
-/// block, +∞ where background shows; see [`coherence`]).
+/// block, +∞ where background shows; see [`coherence`]). Returns how many depths
+/// it interpolated for the output alone (the pure spans' samples, with `depth`).
 ///
 /// Background runs are skipped a pixel at a time: the samples of a pixel lie in
 /// [px, px + 1), so every pixel left of a background segment's floor(end) is
@@ -390,9 +391,10 @@ fn fill_line(
     line: u32,
     py: i64,
     y: f64,
-) {
+) -> u64 {
     let r = samples.rect;
     let (spp, sx, w) = (samples.spp, samples.sx, r.width());
+    let mut depths = 0;
     // This sub-scanline's offset inside each pixel's samples (iy·sx).
     let iy_off = line_base % spp;
     let segs = &walk.segs;
@@ -437,6 +439,7 @@ fn fill_line(
                 let x0 = pxi as f64;
                 runs.push_run(ids, base, sx, pixel, line, x0 + f64::from(samples.ox[base]));
                 if depth {
+                    depths += sx as u64;
                     let setup = &pt.setup[kind as usize];
                     let mut far = 0f32;
                     for (k, &ox) in (base..base + sx).zip(&samples.ox[base..base + sx]) {
@@ -472,6 +475,7 @@ fn fill_line(
                 ids[k] = kind;
                 runs.push_sample(ids, k, pixel as usize, line, x);
                 if depth {
+                    depths += 1;
                     let z = pt.setup[kind as usize].depth(x, y);
                     samples.depth[k] = z;
                     far = coherence::fmax(far, z);
@@ -501,6 +505,7 @@ fn fill_line(
         }
         col = skip_to;
     }
+    depths
 }
 
 /// How a tile is resolved.

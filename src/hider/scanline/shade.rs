@@ -119,6 +119,9 @@ pub(crate) fn shade_visible(
             planes[slot[p] as usize].fill(batch, i, h.x, lines[h.line as usize], &wants);
         }
         finish_normals(batch);
+        if wants.any_uv() {
+            stats.st_points += batch.len() as u64;
+        }
         shade(
             &sctx,
             material,
@@ -165,6 +168,9 @@ fn gouraud(
         }
     }
     finish_normals(&mut work.batch);
+    if wants.any_uv() {
+        stats.st_points += work.batch.len() as u64;
+    }
     shade(
         sctx,
         material,
