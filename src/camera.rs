@@ -20,10 +20,19 @@ pub struct Camera {
 }
 
 /// The camera bound to an image size: everything needed to project points.
+///
+/// Geometry is stored relative to the scene's origin (`Scene::origin`): the
+/// f64 `stored_to_camera` maps it to camera space (f64 all the way to raster
+/// coordinates, so a scene far from the world origin projects as precisely as one
+/// at it). Shading works in world space, through the f32 `world_to_camera`.
 #[derive(Clone, Debug)]
 pub struct Projection {
-    /// World → camera (right-handed, looking down −z).
+    /// World → camera (right-handed, looking down −z), for shading.
     pub world_to_camera: Mat4,
+    /// Stored (origin-relative) geometry → camera.
+    pub stored_to_camera: DMat4,
+    /// The scene origin the stored geometry is relative to.
+    pub origin: DVec3,
     pub near: f32,
     pub far: f32,
     /// Raster x = cx + sx · x_cam / d, raster y = cy − sy · y_cam / d.
@@ -31,8 +40,8 @@ pub struct Projection {
     sy: f64,
     cx: f64,
     cy: f64,
-    /// Camera → world, f64, inverted once here rather than per point.
-    camera_to_world: DMat4,
+    /// Camera → stored geometry, f64, inverted once here rather than per point.
+    camera_to_stored: DMat4,
     pub eye: Vec3,
 }
 
@@ -72,7 +81,17 @@ impl Camera {
     /// Binds the camera to a `width`×`height` raster. The pixel aspect is square, the
     /// vertical extent is `fov_y` and the horizontal one follows from the aspect ratio.
     pub fn projection(&self, width: u32, height: u32) -> Projection {
-        let world_to_camera = Mat4::look_at_rh(self.eye, self.look_at, self.up);
+        self.projection_about(DVec3::ZERO, width, height)
+    }
+
+    /// [`projection`](Self::projection) for geometry stored relative to `origin`.
+    /// The view matrix is built in f64 from the eye and target relative to the
+    /// origin (for the loader's far-away scenes the eye is the origin, and the
+    /// matrix a pure rotation).
+    pub fn projection_about(&self, origin: DVec3, width: u32, height: u32) -> Projection {
+        let (eye, at) = (self.eye.as_dvec3(), self.look_at.as_dvec3());
+        let stored_to_camera = DMat4::look_at_rh(eye - origin, at - origin, self.up.as_dvec3());
+        let world_to_camera = (stored_to_camera * DMat4::from_translation(-origin)).as_mat4();
         let t = (f64::from(self.fov_y).to_radians() * 0.5).tan();
         let h = f64::from(height);
         let w = f64::from(width);
@@ -86,17 +105,21 @@ impl Camera {
             sy: s,
             cx: w * 0.5,
             cy: h * 0.5,
-            camera_to_world: world_to_camera.as_dmat4().inverse(),
+            stored_to_camera,
+            origin,
+            camera_to_stored: stored_to_camera.inverse(),
             eye: self.eye,
         }
     }
 }
 
 impl Projection {
-    /// World point → camera-space point (depth is `-z`).
+    /// Stored geometry point → camera-space point (depth is `-z`), through f64.
     #[inline]
     pub fn to_camera(&self, p: Vec3) -> Vec3 {
-        self.world_to_camera.transform_point3(p)
+        self.stored_to_camera
+            .transform_point3(p.as_dvec3())
+            .as_vec3()
     }
 
     /// Camera-space point with depth `d = -p.z > 0` → raster (x, y), f64 so that the
@@ -124,9 +147,19 @@ impl Projection {
         (self.cx * d + self.sx * q.x, self.cy * d - self.sy * q.y)
     }
 
-    /// Camera space → world space.
+    /// Camera space → stored geometry (world space less the origin).
+    pub fn camera_to_stored(&self, q: DVec3) -> DVec3 {
+        self.camera_to_stored.transform_point3(q)
+    }
+
+    /// Camera space → world space (f64).
     pub fn camera_to_world(&self, q: DVec3) -> DVec3 {
-        self.camera_to_world.transform_point3(q)
+        self.camera_to_stored(q) + self.origin
+    }
+
+    /// The matrix of [`camera_to_stored`](Self::camera_to_stored).
+    pub fn camera_to_stored_matrix(&self) -> DMat4 {
+        self.camera_to_stored
     }
 
     /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.

@@ -601,9 +601,9 @@ fn split_piece_t(p: &Piece) -> [Piece; 2] {
     [bottom, top]
 }
 
-/// A world-space patch to camera space, in f64.
+/// A stored (world-space, origin-relative) patch to camera space, in f64.
 pub fn to_camera(patch: &BezierPatch, proj: &Projection) -> DPatch {
-    let m = proj.world_to_camera.as_dmat4();
+    let m = proj.stored_to_camera;
     DPatch {
         cp: patch.cp.map(|p: Vec3| m.transform_point3(p.as_dvec3())),
     }

@@ -80,7 +80,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let window = render_window(w, h, opts.crop)?;
 
     let t0 = Instant::now();
-    let projection = scene.camera.projection(w, h);
+    let projection = scene.projection(w, h);
     // The Reyes hider dices the scene's own surfaces; it needs no triangle table.
     let reyes = scene.render.hider == HiderKind::Reyes;
     let world = if reyes {

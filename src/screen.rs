@@ -122,7 +122,7 @@ impl PrimTable {
             if !matches!(obj.shape, Shape::Mesh(_)) {
                 continue;
             }
-            let m = proj.world_to_camera.as_dmat4();
+            let m = proj.stored_to_camera;
             let cam: Vec<DVec3> = mesh
                 .positions
                 .iter()
@@ -430,7 +430,7 @@ fn add_quad(
         let st = q.st[k];
         normals.push(patch.normal(st.x as f32, st.y as f32));
         uvs.push(Vec2::new(st.x as f32, st.y as f32));
-        mesh.positions.push(proj.camera_to_world(q.p[k]).as_vec3());
+        mesh.positions.push(proj.camera_to_stored(q.p[k]).as_vec3());
     }
     for (half, tri) in [[0u32, 1, 2], [0, 2, 3]].into_iter().enumerate() {
         let ti = mesh.indices.len() as u32;

@@ -77,6 +77,7 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
             strip_height: 8,
             ..Default::default()
         },
+        origin: glam::DVec3::ZERO,
         camera: front_camera(),
         lights: vec![Light::distant(Vec3::new(0.0, 0.0, -1.0), Vec3::ONE, 1.0)],
         atmosphere: None,
@@ -123,6 +124,7 @@ fn one_sided_objects_cull_back_faces() {
             ..Default::default()
         },
         render: RenderSettings::default(),
+        origin: glam::DVec3::ZERO,
         camera: front_camera(),
         lights: vec![],
         atmosphere: None,

@@ -140,6 +140,7 @@ fn scene(patches: Vec<BezierPatch>, camera: Camera, hider: HiderKind) -> Scene {
             flatness: 0.5,
             ..Default::default()
         },
+        origin: glam::DVec3::ZERO,
         camera,
         lights: vec![
             Light::ambient(Vec3::ONE, 0.3),

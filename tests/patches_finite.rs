@@ -87,6 +87,7 @@ fn scene(patches: &[BezierPatch], camera: Camera, hider: HiderKind, recon: Recon
             hider,
             ..Default::default()
         },
+        origin: glam::DVec3::ZERO,
         camera,
         lights: vec![
             Light::ambient(Vec3::ONE, 0.1),

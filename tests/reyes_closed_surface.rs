@@ -176,6 +176,7 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
                 shading_rate: [1.0, 4.0, 0.5, 16.0, 0.25][view as usize % 5],
                 ..RenderSettings::default()
             },
+            origin: glam::DVec3::ZERO,
             camera: Camera {
                 eye,
                 look_at: look,

@@ -43,6 +43,7 @@ fn shade_with(
         lights,
         atmosphere,
         eye,
+        origin: Vec3::ZERO,
         // RenderMan camera space: looking down +z from the eye.
         world_to_camera: Mat4::look_at_lh(eye, eye + Vec3::Z, Vec3::Y),
         bump_displacement: true,

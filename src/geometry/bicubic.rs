@@ -502,6 +502,16 @@ impl BezierPatch {
         }
     }
 
+    /// The control points mapped by `m` in f64 and stored relative to `origin`
+    /// (`m·p − origin`, rounded to f32 once; see `TriangleMesh::transform_about`).
+    pub fn transform_about(&self, m: &glam::DMat4, origin: glam::DVec3) -> BezierPatch {
+        BezierPatch {
+            cp: self
+                .cp
+                .map(|p| (m.transform_point3(p.as_dvec3()) - origin).as_vec3()),
+        }
+    }
+
     /// Axis-aligned bound of the control hull. By the convex-hull property of
     /// Bernstein polynomials (Foley §11.2) the surface lies inside it.
     pub fn bound(&self) -> (Vec3, Vec3) {

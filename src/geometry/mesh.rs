@@ -1,6 +1,6 @@
 //! Indexed triangle meshes with optional per-vertex normals and texture coordinates.
 
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{DMat4, DVec3, Mat3, Mat4, Vec2, Vec3};
 
 /// An indexed triangle mesh. `normals` and `uvs`, when present, have one entry per
 /// position. Triangles are counter-clockwise when seen from their front side.
@@ -31,10 +31,17 @@ impl TriangleMesh {
     /// transpose (renormalised). A mirroring transform flips triangle winding, so the
     /// indices are reordered to keep "counter-clockwise = front".
     pub fn transform(&mut self, m: &Mat4) {
+        self.transform_about(&m.as_dmat4(), DVec3::ZERO);
+    }
+
+    /// [`transform`](Self::transform) in f64, storing each point as `m·p − origin`
+    /// (rounded to f32 once): far from the world origin, offsets from a nearby
+    /// origin keep the detail that f32 world coordinates lose.
+    pub fn transform_about(&mut self, m: &DMat4, origin: DVec3) {
         for p in &mut self.positions {
-            *p = m.transform_point3(*p);
+            *p = (m.transform_point3(p.as_dvec3()) - origin).as_vec3();
         }
-        let linear = Mat3::from_mat4(*m);
+        let linear = Mat3::from_mat4(m.as_mat4());
         if let Some(ns) = &mut self.normals {
             let nm = linear.inverse().transpose();
             for n in ns {

@@ -252,6 +252,7 @@ pub fn shading_context<'a>(ctx: &HiderContext<'a>) -> ShadingContext<'a> {
         lights: &s.lights,
         atmosphere: s.atmosphere.as_deref(),
         eye: ctx.projection.eye,
+        origin: ctx.projection.origin.as_vec3(),
         world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0))
             * ctx.projection.world_to_camera,
         bump_displacement: s.render.hider != crate::scene::HiderKind::Reyes || !reyes::DISPLACES,

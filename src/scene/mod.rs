@@ -13,7 +13,7 @@ use std::path::Path;
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec3};
+use glam::{DVec3, Mat4, Vec3};
 
 use crate::camera::Camera;
 use crate::error::Result;
@@ -181,6 +181,14 @@ impl Object {
 pub struct Scene {
     pub image: ImageSettings,
     pub render: RenderSettings,
+    /// The world point the stored geometry is measured from: every mesh position
+    /// and patch control point holds `world − origin` (in f32). Zero for scenes
+    /// near the world origin; [`Scene::origin_for`] the eye for scenes far from it
+    /// (the loader's choice), so that a scene translated by 1e5 keeps its
+    /// detail: f32 world coordinates there have a resolution of 1/128 unit, the
+    /// offsets from the eye that of the scene's own size. The camera, lights and
+    /// shading stay in world space; see docs/architecture.md ("Precision").
+    pub origin: DVec3,
     pub camera: Camera,
     pub lights: Vec<Light>,
     pub materials: Vec<Material>,
@@ -190,6 +198,28 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Scenes whose eye is farther than this (in any coordinate) from the world
+    /// origin are stored relative to the eye. (Nearer, f32 world coordinates keep
+    /// 1/65536 unit or better; and the scenes of every existing test and bundled
+    /// file keep their stored values.)
+    pub const FAR: f32 = 256.0;
+
+    /// The origin the loader stores `camera`'s scene relative to: the eye if it is
+    /// farther than [`Scene::FAR`] from the world origin, else the origin itself.
+    pub fn origin_for(camera: &Camera) -> DVec3 {
+        if camera.eye.abs().max_element() > Self::FAR {
+            camera.eye.as_dvec3()
+        } else {
+            DVec3::ZERO
+        }
+    }
+
+    /// The camera bound to a `width`×`height` raster, for this scene's stored
+    /// geometry (see [`Scene::origin`]).
+    pub fn projection(&self, width: u32, height: u32) -> crate::camera::Projection {
+        self.camera.projection_about(self.origin, width, height)
+    }
+
     /// Reads and validates a TOML scene file. Relative paths inside it resolve
     /// against the file's folder. Errors carry `file:line`.
     pub fn load(path: &Path) -> Result<Scene> {

@@ -7,7 +7,7 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use glam::{Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
@@ -276,9 +276,10 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
     let (mut materials, material_locs) =
         materials::parse_materials(&env, &mut raw.material, &displacements)?;
     let atmosphere = materials::parse_atmosphere(&env, raw.atmosphere.as_mut())?;
+    let origin = Scene::origin_for(&camera);
     let mut objects = Vec::new();
     for (i, o) in raw.object.iter().enumerate() {
-        parse_object(&c, o, i, &mut materials, &mut objects)?;
+        parse_object(&c, o, i, origin, &mut materials, &mut objects)?;
     }
     // Textures are opened only for the materials an object uses (an unused
     // textured material needs no file), after everything is compiled.
@@ -301,6 +302,7 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
     Ok(Scene {
         image,
         render,
+        origin,
         camera,
         lights,
         materials,
@@ -442,8 +444,11 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
 
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
 /// the current transform, so the *last* entry is applied to the points first.
-fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
-    let mut m = Mat4::IDENTITY;
+///
+/// Composed and applied in f64 (from the file's f32 numbers): far from the world
+/// origin f32 products lose the object's own detail (see [`Scene::origin`]).
+fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<DMat4> {
+    let mut m = DMat4::IDENTITY;
     for t in list {
         let r = t.get_ref();
         let given = r.translate.is_some() as u8
@@ -457,19 +462,19 @@ fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
             ));
         }
         let step = if let Some(v) = &r.translate {
-            Mat4::from_translation(v3(v))
+            DMat4::from_translation(v3(v).as_dvec3())
         } else if let Some(v) = &r.rotate {
             let axis = Vec3::new(v[1].0 as f32, v[2].0 as f32, v[3].0 as f32);
             let axis = axis
                 .try_normalize()
                 .ok_or_else(|| c.err(t.span(), "rotation axis must not be zero"))?;
-            Mat4::from_axis_angle(axis, (v[0].0 as f32).to_radians())
+            DMat4::from_axis_angle(axis.as_dvec3(), f64::from(v[0].0 as f32).to_radians())
         } else if let Some(v) = &r.scale {
             let s = v3(v);
             if s.x * s.y * s.z == 0.0 {
                 return Err(c.err(t.span(), "scale factors must not be zero"));
             }
-            Mat4::from_scale(s)
+            DMat4::from_scale(s.as_dvec3())
         } else {
             let v = r.matrix.as_ref().expect("one is set");
             if v.len() != 16 {
@@ -485,7 +490,7 @@ fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
             if mm.determinant() == 0.0 {
                 return Err(c.err(t.span(), "matrix is singular"));
             }
-            mm
+            mm.as_dmat4()
         };
         m *= step;
     }
@@ -496,12 +501,16 @@ fn parse_object(
     c: &Ctx,
     o: &Spanned<RawObject>,
     index: usize,
+    origin: DVec3,
     materials: &mut Vec<Material>,
     objects: &mut Vec<Object>,
 ) -> Result<()> {
     let r = o.get_ref();
     let kind = r.kind.get_ref().as_str();
-    let xf = parse_transform(c, &r.transform)?;
+    let xf64 = parse_transform(c, &r.transform)?;
+    // Object → world for shaders ("object" space), and object → stored geometry.
+    let xf = xf64.as_mat4();
+    let patch_xf = |p: &BezierPatch| p.transform_about(&xf64, origin);
     let two_sided = r.two_sided.unwrap_or(true);
     let shading_rate = parse_shading_rate(c, &r.shading_rate)?;
     let name = r.name.clone().unwrap_or_else(|| format!("object{index}"));
@@ -553,7 +562,7 @@ fn parse_object(
             let (path, span) = file("mesh")?;
             let parts = super::obj::load_obj(&path).map_err(|e| open_err(e, span))?;
             for (k, (mut mesh, mtl)) in parts.into_iter().enumerate() {
-                mesh.transform(&xf);
+                mesh.transform_about(&xf64, origin);
                 let mat = match (material, mtl) {
                     (Some(m), _) => m,
                     (None, Some(mut m)) => {
@@ -580,7 +589,7 @@ fn parse_object(
         "patches" => {
             let (path, span) = file("patches")?;
             let patches = super::teaset::load_teaset(&path).map_err(|e| open_err(e, span))?;
-            let patches = patches.iter().map(|p| p.transform(&xf)).collect();
+            let patches = patches.iter().map(patch_xf).collect();
             push_patches(objects, materials, patches);
         }
         "bicubic" => {
@@ -602,7 +611,7 @@ fn parse_object(
                 *dst = v3(p);
             }
             let (ub, vb) = parse_basis(c, r.basis.as_ref())?;
-            let patch = BezierPatch::from_basis(&cp, &ub, &vb).transform(&xf);
+            let patch = patch_xf(&BezierPatch::from_basis(&cp, &ub, &vb));
             push_patches(objects, materials, vec![patch]);
         }
         "patchmesh" => {
@@ -633,7 +642,7 @@ fn parse_object(
             let (uwrap, vwrap) = (r.uwrap.unwrap_or(false), r.vwrap.unwrap_or(false));
             let patches = crate::geometry::patchmesh::patch_mesh(&cp, nu, nv, &ub, &vb, uwrap, vwrap)
                 .map_err(|m| c.err(r.kind.span(), format!("patchmesh: {m}")))?;
-            let patches = patches.iter().map(|p| p.transform(&xf)).collect();
+            let patches = patches.iter().map(patch_xf).collect();
             push_patches(objects, materials, patches);
         }
         "polygon" => {
@@ -654,7 +663,7 @@ fn parse_object(
                 indices: (1..n as u32 - 1).map(|k| [0, k, k + 1]).collect(),
                 ..Default::default()
             };
-            mesh.transform(&xf);
+            mesh.transform_about(&xf64, origin);
             mesh.compute_vertex_normals();
             let material = material.unwrap_or_else(|| default_material(materials));
             objects.push(Object {

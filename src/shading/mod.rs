@@ -273,6 +273,11 @@ pub struct ShadingContext<'a> {
     pub lights: &'a [Light],
     pub atmosphere: Option<&'a Program>,
     pub eye: Vec3,
+    /// The world point the batch's P is measured from (`Scene::origin`; zero for
+    /// scenes near the world origin). P reaches the shaders in world space, P +
+    /// origin; I is formed from the batch's own P and `eye − origin`, so that far
+    /// from the world origin the view vector keeps the precision of the offsets.
+    pub origin: Vec3,
     /// World → RenderMan camera space (left-handed: x right, y up, z forward).
     pub world_to_camera: Mat4,
     /// Apply displacement shaders as bump mapping only (hiders that cannot move
@@ -317,8 +322,10 @@ pub struct ShadeScratch {
     displacement: Frame,
     atmosphere: Frame,
     lights: LightScratch,
-    /// I = P − E, the bumped normal, and the surface's Ci/Oi for the atmosphere.
+    /// I = P − E, world P (for a scene stored relative to an origin), the bumped
+    /// normal, and the surface's Ci/Oi for the atmosphere.
     i: [Vec<f32>; 3],
+    p_world: [Vec<f32>; 3],
     bump_n: [Vec<f32>; 3],
     ci: [Vec<f32>; 3],
     oi: [Vec<f32>; 3],
@@ -432,6 +439,7 @@ fn chunk_inputs<'a>(
     batch: &'a ShadingBatch,
     r: std::ops::Range<usize>,
     i_lanes: &'a mut [Vec<f32>; 3],
+    p_lanes: &'a mut [Vec<f32>; 3],
     needs_i: bool,
 ) -> Inputs<'a> {
     let mut inputs = Inputs::default();
@@ -456,9 +464,10 @@ fn chunk_inputs<'a>(
     let n = r.len();
     if needs_i {
         if let Some(p) = inputs.get(Global::P) {
+            let eye = ctx.eye - ctx.origin;
             for (k, lane) in i_lanes.iter_mut().enumerate() {
                 lane.resize(CHUNK, 0.0);
-                let e = ctx.eye[k];
+                let e = eye[k];
                 for j in 0..n {
                     lane[j] = p.at(k, j) - e;
                 }
@@ -467,6 +476,22 @@ fn chunk_inputs<'a>(
             inputs.set(
                 Global::I,
                 Arg::varying3(std::array::from_fn(|k| &i_lanes[k][..n])),
+            );
+        }
+    }
+    if ctx.origin != Vec3::ZERO {
+        if let Some(p) = inputs.get(Global::P) {
+            for (k, lane) in p_lanes.iter_mut().enumerate() {
+                lane.resize(CHUNK, 0.0);
+                let o = ctx.origin[k];
+                for j in 0..n {
+                    lane[j] = p.at(k, j) + o;
+                }
+            }
+            let p_lanes: &'a [Vec<f32>; 3] = p_lanes;
+            inputs.set(
+                Global::P,
+                Arg::varying3(std::array::from_fn(|k| &p_lanes[k][..n])),
             );
         }
     }
@@ -515,6 +540,7 @@ pub fn shade(
         atmosphere,
         lights,
         i,
+        p_world,
         bump_n,
         ci,
         oi,
@@ -522,7 +548,7 @@ pub fn shade(
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
         let m = end - start;
-        let mut inputs = chunk_inputs(ctx, mat, batch, start..end, i, needs_i);
+        let mut inputs = chunk_inputs(ctx, mat, batch, start..end, i, p_world, needs_i);
         if let Some(d) = bump {
             eval::run(d, &inputs, &sp, &[], m, displacement);
             stats.shader(d, m);
@@ -622,7 +648,15 @@ pub fn displace(
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
         let m = end - start;
-        let inputs = chunk_inputs(ctx, mat, batch, start..end, &mut sc.i, needs_i);
+        let inputs = chunk_inputs(
+            ctx,
+            mat,
+            batch,
+            start..end,
+            &mut sc.i,
+            &mut sc.p_world,
+            needs_i,
+        );
         eval::run(d, &inputs, &sp, &[], m, &mut sc.displacement);
         stats.shader(d, m);
         let (po, no) = (
@@ -630,7 +664,8 @@ pub fn displace(
             eval::output(d, 1, &inputs, &sc.displacement, m),
         );
         for j in 0..m {
-            let q = po.vec3(j);
+            // The shader moved world P; the batch (and the hider) hold P − origin.
+            let q = po.vec3(j) - ctx.origin;
             p[start + j] = if q.is_finite() {
                 q
             } else {

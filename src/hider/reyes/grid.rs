@@ -91,6 +91,7 @@ pub struct DiceCtx<'a> {
     pub view: &'a View<'a>,
     pub scene: &'a crate::scene::Scene,
     pub sources: &'a [Source],
+    /// Camera space → the scene's stored geometry (world less the origin).
     pub cam_to_world: Mat4,
     pub shading: ShadingContext<'a>,
 }

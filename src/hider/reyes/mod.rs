@@ -214,7 +214,7 @@ impl ReyesHider {
             region.x1 as f64,
             region.y1 as f64,
         );
-        let m = proj.world_to_camera;
+        let m = proj.stored_to_camera;
         let mut prims = Vec::new();
         let mut sources = Vec::new();
         let mut culled = 0;
@@ -236,7 +236,10 @@ impl ReyesHider {
             match &obj.shape {
                 Shape::Patches(ps) => {
                     for p in ps {
-                        add(p.transform(&m), Source::Patch { object });
+                        add(
+                            p.transform_about(&m, glam::DVec3::ZERO),
+                            Source::Patch { object },
+                        );
                     }
                 }
                 Shape::Mesh(mesh) => {
@@ -269,7 +272,7 @@ impl ReyesHider {
             prims,
             sources,
             sides,
-            cam_to_world: m.inverse(),
+            cam_to_world: proj.camera_to_stored_matrix().as_mat4(),
             culled,
         }
     }
