@@ -424,6 +424,11 @@ fn run_render(a: RenderArgs) -> Result<()> {
     if a.stats {
         eprintln!("{stats}");
         eprintln!("  geometry bytes     {:>14}", scene.geometry_bytes());
+        if let Some(peak) = peak_resident_bytes() {
+            // The process's own high-water mark (VmHWM): unlike getrusage's
+            // ru_maxrss it does not start from the parent's at exec.
+            eprintln!("  peak resident bytes {peak:>13}");
+        }
         let textures = scene.textures();
         eprintln!(
             "textures           {:>14}  ({} bytes, {} lookups)",
@@ -503,4 +508,19 @@ fn parse_bit_depth(s: &str) -> std::result::Result<u8, String> {
         "16" => Ok(16),
         _ => Err(format!("bit depth must be 8 or 16, got {s}")),
     }
+}
+
+/// This process's peak resident set (`VmHWM` of /proc/self/status), bytes; `None`
+/// where there is no such file.
+fn peak_resident_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 = s
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .trim()
+        .strip_suffix("kB")?
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
 }

@@ -48,6 +48,16 @@ use crate::geometry::bicubic::BezierPatch;
 /// Deepest subdivision in each direction (pieces 2⁻²⁰ of the patch).
 pub const MAX_DEPTH: u8 = 20;
 
+/// Deepest subdivision, in each direction, of a piece that reaches in front of the
+/// near plane (it has no raster flatness to test). Such pieces are emitted as
+/// quads and the triangle table clips them at the near plane. Splitting them to
+/// [`MAX_DEPTH`] followed the curve where the surface crosses the near plane down
+/// to 2⁻²⁰ of the patch: with the eye inside the teapot at a 179.9° field of view
+/// (nothing culled by the frustum's sides) that was millions of pieces and
+/// gigabytes (tests/stress_camera.rs). At 2⁻¹⁰ a piece of a unit patch departs from
+/// its quad by about 10⁻⁶ units, a small fraction of a pixel at the near plane.
+pub const MAX_NEAR_DEPTH: u8 = 10;
+
 /// A bicubic Bézier patch in camera space, f64, control points `cp[4v + u]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DPatch {
@@ -402,8 +412,9 @@ impl<'a> PatchScan<'a> {
                 let c = &p.cp.cp;
                 let ls = (c[3] - c[0]).length() + (c[15] - c[12]).length();
                 let lt = (c[12] - c[0]).length() + (c[15] - c[3]).length();
-                let s = (ls >= lt && p.depth[0] < MAX_DEPTH) || p.depth[1] >= MAX_DEPTH;
-                (s, !s)
+                let lim = MAX_NEAR_DEPTH;
+                let s = (ls >= lt && p.depth[0] < lim) || p.depth[1] >= lim;
+                (s && p.depth[0] < lim, !s && p.depth[1] < lim)
             }
         };
         if !split_s && !split_t {

@@ -1,9 +1,11 @@
 //! One render as a child process: its whole-process wall time and peak memory.
 //!
 //! Renders run as `scanrender render …` children rather than in the bench's own
-//! process so that each one's peak resident set is its own (`getrusage`-style
-//! accounting from `wait4`, the figure `/usr/bin/time %M` prints) and its time
-//! includes everything a user waits for: loading, the render and the file written.
+//! process so that each one's peak resident set is its own and its time includes
+//! everything a user waits for: loading, the render and the file written. The peak
+//! is the child's own `VmHWM`, which it prints with `--stats` (always passed):
+//! `wait4`'s `ru_maxrss` (what `/usr/bin/time %M` prints) starts from the parent's
+//! high-water mark at exec on Linux, so it is only the fallback.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -44,6 +46,7 @@ impl Runner {
             .arg(out)
             .arg("--quiet")
             .args(args)
+            .args((!args.iter().any(|a| a == "--stats")).then_some("--stats"))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::from(err));
@@ -60,6 +63,10 @@ impl Runner {
                 stderr.trim()
             )));
         }
+        // The child's own VmHWM from its --stats: wait4's ru_maxrss starts from the
+        // parent's high-water mark at exec (Linux carries it over), so every child
+        // of a bench holding images looked at least as big as the bench.
+        let peak_rss = super::scaling::stat(&stderr, "peak resident bytes").unwrap_or(peak_rss);
         Ok(Measured {
             seconds,
             peak_rss,

@@ -86,7 +86,7 @@ pub fn pareto(out: &Path, rows: &[Row], env: &Environment) -> Result<Vec<PathBuf
     let _ = writeln!(
         md,
         "# Run time against error\n\n`scanrender bench`: {}. Time is the whole process \
-         (load, render, 16-bit PNG written), peak RSS from `wait4`; error against the \
+         (load, render, 16-bit PNG written), peak RSS the render's own VmHWM (its `--stats`); error against the \
          scene's cached reference (reference hider, converged samples, flatness 0.05 px, \
          textures point-sampled; the same reconstruction filter), RMSE and PSNR over \
          sRGB-encoded RGB in [0, 1], SSIM of the 8-bit luma. **Bold**: on the Pareto \
@@ -238,7 +238,7 @@ pub fn scaling(out: &Path, rows: &[ScaleRow], env: &Environment) -> Result<Vec<P
     let _ = writeln!(
         md,
         "# Scaling\n\n`scanrender bench`: {}. Whole-process wall time (median of the \
-         runs), peak RSS from `wait4`, geometry bytes from the render's own `--stats`; \
+         runs), peak RSS (the render's own VmHWM) and geometry bytes from the render's own `--stats`; \
          threads 0 = one per core (2 here).\n",
         env.describe()
     );

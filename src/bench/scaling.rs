@@ -105,7 +105,7 @@ fn measure(runner: &Runner, out: &Path, j: &Job, log: fn(&str)) -> Result<ScaleR
 }
 
 /// The number after `key` on a line of a `--stats` report.
-fn stat(report: &str, key: &str) -> Option<u64> {
+pub(crate) fn stat(report: &str, key: &str) -> Option<u64> {
     report
         .lines()
         .find_map(|l| l.trim_start().strip_prefix(key))
@@ -123,6 +123,8 @@ fn with_data(scene: &Path, data: &Path, dir: &Path, name: &str) -> Result<PathBu
     let first = objs[0]
         .as_table_mut()
         .ok_or_else(|| Error::Render(format!("{}: bad [[object]]", scene.display())))?;
+    // Absolute: the variant lives in another folder than `data` is relative to.
+    let data = std::fs::canonicalize(data).map_err(|e| Error::io(data, e))?;
     first.insert(
         "file".into(),
         toml::Value::String(data.to_string_lossy().into_owned()),

@@ -288,17 +288,41 @@ impl BezierPatch {
         [self.cp[u], self.cp[4 + u], self.cp[8 + u], self.cp[12 + u]]
     }
 
-    /// Surface point (tensor-product Bernstein form).
+    /// Surface point (tensor-product Bernstein form), as the offset from the first
+    /// control point: `P₀₀ + Σ Bᵢ(s) Bⱼ(t) (Pᵢⱼ − P₀₀)`. Equal to the plain sum in
+    /// exact arithmetic, but a coordinate all control points share (a
+    /// fronto-parallel polygon's depth) comes out exactly, whatever (s, t) — so
+    /// coplanar surfaces tie exactly and the tie rule decides, as in the triangle
+    /// hiders (tests/stress_depth.rs).
     pub fn eval(&self, s: f32, t: f32) -> Vec3 {
         let bu = bern3(s);
         let bv = bern3(t);
+        let c0 = self.cp[0];
+        if let Some(c) = self.corner(s, t) {
+            return c;
+        }
         let mut p = Vec3::ZERO;
         for (j, bvj) in bv.iter().enumerate() {
             let r = &self.cp[4 * j..4 * j + 4];
-            let row = r[0] * bu[0] + r[1] * bu[1] + r[2] * bu[2] + r[3] * bu[3];
+            let row = (r[0] - c0) * bu[0]
+                + (r[1] - c0) * bu[1]
+                + (r[2] - c0) * bu[2]
+                + (r[3] - c0) * bu[3];
             p += row * *bvj;
         }
-        p
+        c0 + p
+    }
+
+    /// The control point at (s, t) if that is a corner of the domain (the offset
+    /// form of [`eval`](Self::eval) is not exact there).
+    #[inline]
+    fn corner(&self, s: f32, t: f32) -> Option<Vec3> {
+        let k = |x: f32| match x {
+            0.0 => Some(0),
+            1.0 => Some(3),
+            _ => None,
+        };
+        Some(self.cp[4 * k(t)? + k(s)?])
     }
 
     /// `(P, ∂P/∂s, ∂P/∂t)`. Derivatives use the difference form
@@ -311,6 +335,7 @@ impl BezierPatch {
         let du = bern2(s);
         let dv = bern2(t);
         let c = &self.cp;
+        let c0 = c[0];
         let mut p = Vec3::ZERO;
         let mut ps = Vec3::ZERO;
         let mut pt = Vec3::ZERO;
@@ -318,7 +343,8 @@ impl BezierPatch {
             let mut row = Vec3::ZERO;
             let mut drow = Vec3::ZERO;
             for i in 0..4 {
-                row += c[4 * j + i] * bu[i];
+                // The offset form of `eval`, bit for bit.
+                row += (c[4 * j + i] - c0) * bu[i];
                 if i < 3 {
                     drow += (c[4 * j + i + 1] - c[4 * j + i]) * du[i];
                 }
@@ -333,7 +359,7 @@ impl BezierPatch {
             }
             pt += dcol * bu[i];
         }
-        (p, ps * 3.0, pt * 3.0)
+        (self.corner(s, t).unwrap_or(c0 + p), ps * 3.0, pt * 3.0)
     }
 
     /// First and second derivatives in f64 (difference form, see

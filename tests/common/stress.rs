@@ -113,3 +113,64 @@ pub fn all_hiders(what: &str, scene: &Scene, min_psnr: f64) -> Vec<Out> {
 pub fn covered(o: &Out) -> f64 {
     o.rgba.iter().filter(|p| p[3] >= 1.0).count() as f64 / o.rgba.len().max(1) as f64
 }
+
+/// A stress scene from its parts: `[image]` keys, the `[camera]` table's keys and
+/// the rest (objects, extra lights and materials). Lights: an ambient, a distant
+/// and a point light; materials "red" and "green" (matte) and "clay" (plastic).
+/// Relative file names resolve against the repository root.
+pub fn scene(image: &str, camera: &str, rest: &str) -> Scene {
+    let text = format!(
+        r#"[image]
+{image}
+[camera]
+{camera}
+[[light]]
+type = "ambient"
+intensity = 0.1
+[[light]]
+type = "distant"
+direction = [-0.3, -1.0, -0.5]
+intensity = 0.7
+[[light]]
+type = "point"
+position = [3.0, 4.0, 5.0]
+intensity = 0.4
+[[material]]
+name = "red"
+shader = "matte"
+color = [0.9, 0.1, 0.1]
+[[material]]
+name = "green"
+shader = "matte"
+color = [0.1, 0.9, 0.1]
+[[material]]
+name = "clay"
+shader = "plastic"
+color = [0.6, 0.6, 0.8]
+ks = 0.5
+roughness = 0.2
+{rest}
+"#
+    );
+    let root = super::root();
+    Scene::from_toml_str(&root.join("stress.toml"), &text).unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+/// A polygon object (TOML) of `material` through `vertices`.
+pub fn polygon(material: &str, vertices: &[[f64; 3]]) -> String {
+    let v: Vec<String> = vertices
+        .iter()
+        .map(|p| format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2]))
+        .collect();
+    format!(
+        "[[object]]\ntype = \"polygon\"\nmaterial = \"{material}\"\nvertices = [{}]\n",
+        v.join(", ")
+    )
+}
+
+/// The fraction of `o`'s fully covered pixels whose colour is mostly red (the
+/// red channel above the green one).
+pub fn red_fraction(o: &Out) -> f64 {
+    let px: Vec<&[f32; 4]> = o.rgba.iter().filter(|p| p[3] >= 1.0).collect();
+    px.iter().filter(|p| p[0] > p[1]).count() as f64 / px.len().max(1) as f64
+}

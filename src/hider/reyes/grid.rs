@@ -42,14 +42,19 @@ pub enum Source {
     /// planar convex quad, as one bilinear patch. Attributes are interpolated in
     /// the triangle the point lies in, as the triangle hiders do.
     Quad { object: u32, tri: u32 },
+    /// A piece of mesh triangle `tri` cut at the near plane (module `clip`), as a
+    /// degenerate bilinear patch; attributes are interpolated in the whole
+    /// triangle at the point's barycentrics.
+    Clipped { object: u32, tri: u32 },
 }
 
 impl Source {
     pub fn object(&self) -> u32 {
         match *self {
-            Source::Patch { object } | Source::Tri { object, .. } | Source::Quad { object, .. } => {
-                object
-            }
+            Source::Patch { object }
+            | Source::Tri { object, .. }
+            | Source::Quad { object, .. }
+            | Source::Clipped { object, .. } => object,
         }
     }
 }
@@ -365,6 +370,10 @@ impl Grid {
                 let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
                 mesh_attrs(tri, w, mesh)
             }
+            (Source::Clipped { tri, .. }, Some(mesh)) => {
+                let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
+                mesh_attrs(tri, bary(a, b, c, pw), mesh)
+            }
             (Source::Quad { tri, .. }, Some(mesh)) => {
                 // The point lies in the quad's plane: find its triangle (the side of
                 // the diagonal a–c) and interpolate there.
@@ -466,12 +475,12 @@ impl Grid {
         done.points = sc.idx.len() as u64;
         let src = cx.sources[prim.src as usize];
         let mesh = match src {
-            Source::Tri { object, .. } | Source::Quad { object, .. } => {
-                match &cx.scene.objects[object as usize].shape {
-                    Shape::Mesh(mesh) => Some(mesh),
-                    Shape::Patches(_) => None,
-                }
-            }
+            Source::Tri { object, .. }
+            | Source::Quad { object, .. }
+            | Source::Clipped { object, .. } => match &cx.scene.objects[object as usize].shape {
+                Shape::Mesh(mesh) => Some(mesh),
+                Shape::Patches(_) => None,
+            },
             Source::Patch { .. } => None,
         };
         // A quad's first triangle: the corner off the shared diagonal, whose

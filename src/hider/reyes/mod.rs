@@ -32,6 +32,7 @@
 //! ([`crate::scene::Object::shading_rate`], inheriting `[render] shading_rate`).
 
 pub mod bucket;
+pub mod clip;
 pub mod grid;
 pub mod prim;
 pub mod zbuffer;
@@ -40,6 +41,7 @@ use std::collections::HashMap;
 
 use glam::{Mat4, Vec3};
 
+use self::clip::clip_near;
 use self::grid::Source;
 use self::prim::{hull_bound, Bound, Frustum, Prim, View};
 use super::{Frame, Hider, HiderContext, StripPixels};
@@ -215,6 +217,7 @@ impl ReyesHider {
             region.y1 as f64,
         );
         let m = proj.stored_to_camera;
+        let near = proj.near;
         let mut prims = Vec::new();
         let mut sources = Vec::new();
         let mut culled = 0;
@@ -250,10 +253,22 @@ impl ReyesHider {
                     let mut ti = 0;
                     while ti < tris.len() {
                         let tri = ti as u32;
+                        let too_near = |t: [u32; 3]| t.iter().any(|&i| -cam[i as usize].z < near);
                         let quad = tris
                             .get(ti + 1)
+                            .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
                             .and_then(|&t2| quad_of(mesh, tris[ti], t2, &uses));
-                        if let Some(q) = quad {
+                        if too_near(tris[ti]) {
+                            let v = tris[ti];
+                            let poly = clip_near(v, v.map(|i| cam[i as usize]), near);
+                            for k in 1..poly.len().saturating_sub(1) {
+                                add(
+                                    triangle_patch(poly[0], poly[k], poly[k + 1]),
+                                    Source::Clipped { object, tri },
+                                );
+                            }
+                            ti += 1;
+                        } else if let Some(q) = quad {
                             let [a, b, c, d] = q.map(|i| cam[i as usize]);
                             add(quad_patch(a, b, c, d), Source::Quad { object, tri });
                             ti += 2;

@@ -56,7 +56,9 @@ pub const MAX_DEPTH: u32 = 48;
 pub fn bez(p: &[Vec3; 4], t: f32) -> Vec3 {
     let u = 1.0 - t;
     let b = [u * u * u, 3.0 * u * u * t, 3.0 * u * t * t, t * t * t];
-    p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + p[3] * b[3]
+    // Offset form (see `BezierPatch::eval`): a coordinate the four points share
+    // comes out exactly.
+    p[0] + (p[1] - p[0]) * b[1] + (p[2] - p[0]) * b[2] + (p[3] - p[0]) * b[3]
 }
 
 /// de Casteljau split at ½, shared with the patch code (bitwise symmetric under
