@@ -7,6 +7,12 @@
 
 use glam::{DMat4, DVec3, Mat4, Vec3};
 
+/// Smallest vertical field of view, degrees. Below it the projection scale
+/// (pixels per unit at unit depth, up to 2^19 / tan(fov/2)) outgrows what f32
+/// camera-space positions can resolve: `fov_y = 1e-45` passed "> 0" and rendered
+/// an empty image.
+pub const MIN_FOV_Y: f32 = 1e-3;
+
 /// A validated perspective camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
@@ -37,11 +43,23 @@ pub struct Projection {
 }
 
 impl Camera {
-    /// Checks the geometric validity of the camera; returns a message naming the problem.
+    /// Checks the geometric validity of the camera *in the f32 arithmetic it is
+    /// used in*; returns a message naming the problem. (Values that differ in the
+    /// file's f64 may coincide, overflow or underflow as f32.)
     pub fn validate(&self) -> Result<(), String> {
+        if !(self.eye.is_finite() && self.look_at.is_finite() && self.up.is_finite()) {
+            return Err("camera eye, look_at and up must be finite".into());
+        }
         let dir = self.look_at - self.eye;
-        if dir.length_squared() <= 0.0 {
-            return Err("camera eye and look_at coincide".into());
+        if !dir.is_finite() {
+            return Err(
+                "camera eye and look_at are so far apart that their difference overflows f32"
+                    .into(),
+            );
+        }
+        // length² underflows to 0 for a tiny difference: as good as coincident.
+        if dir.length_squared() <= 0.0 || dir.normalize_or_zero() == Vec3::ZERO {
+            return Err("camera eye and look_at coincide (as f32)".into());
         }
         if dir
             .normalize()
@@ -51,20 +69,34 @@ impl Camera {
         {
             return Err("camera up is parallel to the viewing direction (or zero)".into());
         }
-        if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
+        if !(self.fov_y >= MIN_FOV_Y && self.fov_y < 180.0) {
             return Err(format!(
-                "fov_y must be in (0, 180) degrees, got {}",
+                "fov_y must be in [{MIN_FOV_Y}, 180) degrees, got {}",
                 self.fov_y
             ));
         }
         if self.near.is_nan() || self.near <= 0.0 {
             return Err(format!("near must be > 0, got {}", self.near));
         }
+        if !self.near.is_normal() {
+            return Err(format!(
+                "near must be at least {:e} (a normal f32), got {:e}",
+                f32::MIN_POSITIVE,
+                self.near
+            ));
+        }
         if self.near >= self.far {
             return Err(format!(
                 "near ({}) must be less than far ({})",
                 self.near, self.far
             ));
+        }
+        // The view matrix carries dot(eye, axis) terms: a huge eye overflows there.
+        let m = Mat4::look_at_rh(self.eye, self.look_at, self.up);
+        if !m.is_finite() || !m.determinant().is_finite() || m.determinant() == 0.0 {
+            return Err(
+                "camera eye is too far from the origin: its view transform overflows f32".into(),
+            );
         }
         Ok(())
     }

@@ -457,10 +457,27 @@ fn box1(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: Dest) {
 
 /// A filtered premultiplied colour and coverage, over the background: fully covered
 /// and fully empty pixels come out exactly (the colour; the background).
+///
+/// Every output pixel passes here, so this is where pixels are kept finite: inputs
+/// are finite f32 (the scene parser sees to it), but products of them — a light of
+/// intensity 1e30 on a colour of 1e30, or a filter summing several values near
+/// f32::MAX — can still overflow. Such a channel is clamped to ±f32::MAX, and NaN
+/// (inf − inf, 0 · inf) becomes 0, so no sink ever receives inf or NaN. For finite
+/// values this is the identity.
 #[inline]
 fn over_background(mean: Vec4, background: Vec3) -> [f32; 4] {
     let rgb = mean.truncate() + background * (1.0 - mean.w);
-    [rgb.x, rgb.y, rgb.z, mean.w]
+    [rgb.x, rgb.y, rgb.z, mean.w].map(finite)
+}
+
+/// `v` itself when finite; ±f32::MAX for ±inf; 0 for NaN.
+#[inline]
+fn finite(v: f32) -> f32 {
+    if v.is_nan() {
+        0.0
+    } else {
+        v.clamp(-f32::MAX, f32::MAX)
+    }
 }
 
 /// Exact floor of a small float as an integer, without `f32::floor` (a library

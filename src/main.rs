@@ -123,6 +123,11 @@ fn limit_allocator_retention() {}
 
 fn main() -> ExitCode {
     limit_allocator_retention();
+    // A killed render removes its `.partial` file (see sink::partial).
+    if let Err(e) = scanrender::sink::install_signal_cleanup() {
+        eprintln!("scanrender: {e}");
+        return ExitCode::from(1);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

@@ -4,6 +4,8 @@
 //! `docs/scene-format.md`) or in code by a library caller. Geometry is stored in
 //! world space; the camera decides how it reaches the screen (see [`crate::camera`]).
 
+pub mod input;
+mod mtl;
 mod obj;
 mod parse;
 mod teaset;
@@ -178,8 +180,13 @@ impl Scene {
     pub fn load(path: &Path) -> Result<Scene> {
         // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
         // failure of the renderer.
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            crate::Error::Usage(format!("cannot read scene file {}: {e}", path.display()))
+        // Only a regular file is read, and non-UTF-8 text is reported at its line.
+        let text = input::read_text(path).map_err(|e| match e {
+            crate::Error::Io { source, .. } => crate::Error::Usage(format!(
+                "cannot read scene file {}: {source}",
+                path.display()
+            )),
+            other => other,
         })?;
         parse::parse_scene(path, &text)
     }

@@ -2,9 +2,10 @@
 //!
 //! tobj reports *what* went wrong but not *where*; we count the lines it has consumed
 //! when it fails. Index-range errors are only found when tobj finishes a model, so
-//! for those we locate the first offending face line ourselves.
+//! for those (and for non-finite vertices) we locate the first offending line
+//! ourselves. MTL files are read by [`super::mtl`], which reports their own lines.
 
-use std::fs::File;
+use std::cell::RefCell;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
@@ -61,7 +62,7 @@ fn line_after(path: &Path, consumed: usize) -> usize {
 /// single index per vertex). Missing normals are computed (smooth, area-weighted).
 /// Materials come from the OBJ's MTL files when it has any.
 pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let (file, _) = super::input::open_regular(path)?;
     let mut reader = ByteCounter {
         inner: BufReader::new(file),
         consumed: 0,
@@ -72,7 +73,26 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         ..Default::default()
     };
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let result = tobj::load_obj_buf(&mut reader, &opts, |mtl| tobj::load_mtl(folder.join(mtl)));
+    // tobj's loader callback can only return its own error kinds: keep ours (with
+    // the MTL file's line) aside and return it once tobj is done.
+    let mtl_error: RefCell<Option<Error>> = RefCell::new(None);
+    let result = tobj::load_obj_buf(&mut reader, &opts, |mtl| {
+        let mtl_path = folder.join(mtl);
+        match super::mtl::load_mtl(&mtl_path) {
+            Ok(lib) => Ok(lib),
+            // A missing MTL file is not fatal (as in most OBJ readers).
+            Err(Error::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+            Err(e) => {
+                mtl_error.borrow_mut().get_or_insert(e);
+                Err(tobj::LoadError::MaterialParseError)
+            }
+        }
+    });
+    if let Some(e) = mtl_error.into_inner() {
+        return Err(e);
+    }
     let (models, mtls) = match result {
         Ok(v) => v,
         Err(e) => {
@@ -87,13 +107,9 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
             return Err(Error::input(path, line, format!("malformed OBJ: {e}")));
         }
     };
-    // Materials that failed to load are not fatal (as in most OBJ readers), but an
-    // MTL that exists and is malformed is.
-    let mtls = match mtls {
-        Ok(m) => m,
-        Err(tobj::LoadError::OpenFileFailed) => Vec::new(),
-        Err(e) => return Err(Error::input(path, 1, format!("malformed MTL file: {e}"))),
-    };
+    // Materials that failed to load are not fatal (as in most OBJ readers); an MTL
+    // that exists and is malformed was reported above.
+    let mtls = mtls.unwrap_or_default();
 
     let mut parts: Vec<(Option<usize>, TriangleMesh)> = Vec::new();
     for model in models {
@@ -155,7 +171,11 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         {
             mesh.uvs = None;
         }
-        mesh.validate().map_err(|m| Error::input(path, 1, m))?;
+        mesh.validate().map_err(|m| {
+            // tobj accepts numbers that overflow f32 ("1e39" is +inf): name the line.
+            let line = find_non_finite_vertex(path).unwrap_or(1);
+            Error::input(path, line, m)
+        })?;
         let mat = key.map(|i| material_from_mtl(&mtls[i]));
         out.push((mesh, mat));
     }
@@ -182,6 +202,20 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
         specular_color: Vec3::from(ks),
         ..Material::default_named(&m.name)
     }
+}
+
+/// The first `v`, `vn` or `vt` line with a number that is not finite as an f32
+/// (diagnostics only).
+fn find_non_finite_vertex(path: &Path) -> Option<usize> {
+    let text = std::fs::read(path).ok()?;
+    let text = String::from_utf8_lossy(&text);
+    text.lines()
+        .position(|line| {
+            let mut it = line.split_whitespace();
+            matches!(it.next(), Some("v" | "vn" | "vt"))
+                && it.any(|w| w.parse::<f32>().is_ok_and(|v| !v.is_finite()))
+        })
+        .map(|i| i + 1)
 }
 
 /// The first face line that refers to a vertex, texture coordinate or normal that

@@ -19,9 +19,26 @@ use crate::geometry::bicubic::{Basis, BezierPatch};
 use crate::geometry::mesh::TriangleMesh;
 use crate::shading::{Interpolation, Light, LightKind, Material, Shader};
 
-/// A finite number (integer or float in the file).
+/// A number of the file (integer or float), finite *as the f32 it is stored in*:
+/// every numeric key of every table goes through here, so a value such as `1e39`
+/// (finite in the file's f64, +inf as an f32) is refused at its own line, for the
+/// keys there are and the ones still to come.
 #[derive(Clone, Copy, Debug)]
 struct Num(f64);
+
+/// Why `v` cannot be stored as a finite f32, if it cannot.
+fn f32_range_problem(v: f64) -> Option<String> {
+    if !v.is_finite() {
+        Some(format!("non-finite number {v} (numbers must be finite)"))
+    } else if v.abs() > f64::from(f32::MAX) {
+        Some(format!(
+            "number {v:e} is beyond the single-precision range (at most {:e} in magnitude)",
+            f32::MAX
+        ))
+    } else {
+        None
+    }
+}
 
 impl<'de> Deserialize<'de> for Num {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
@@ -38,12 +55,9 @@ impl<'de> Deserialize<'de> for Num {
                 Ok(Num(v as f64))
             }
             fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Num, E> {
-                if v.is_finite() {
-                    Ok(Num(v))
-                } else {
-                    Err(E::custom(format!(
-                        "non-finite number {v} (numbers must be finite)"
-                    )))
+                match f32_range_problem(v) {
+                    None => Ok(Num(v)),
+                    Some(msg) => Err(E::custom(msg)),
                 }
             }
         }
@@ -312,8 +326,11 @@ pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
         materials.push(mat);
     }
     let mut objects = Vec::new();
+    let world_to_camera = glam::Mat4::look_at_rh(camera.eye, camera.look_at, camera.up);
     for (i, o) in raw.object.iter().enumerate() {
+        let first = objects.len();
         parse_object(&c, o, i, &mut materials, &mut objects)?;
+        check_positions(&c, o, &objects[first..], &world_to_camera)?;
     }
     Ok(Scene {
         image,
@@ -448,6 +465,8 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
             r.fov_y.as_ref().map(|s| s.span())
         } else if m.contains("up") {
             r.up.as_ref().map(|s| s.span())
+        } else if m.contains("eye is too far") || m.contains("must be finite") {
+            Some(r.eye.span())
         } else {
             Some(r.look_at.span())
         };
@@ -582,6 +601,32 @@ fn parse_material(c: &Ctx, m: &Spanned<RawMaterial>) -> Result<Material> {
     })
 }
 
+/// Every position of an object must stay finite as an f32 through its transform
+/// (world space) and the camera's (camera space, where the hiders work): a point
+/// at 3e38 scaled by 2, or a world point far beyond an eye far from the origin,
+/// overflows there and would reach the hiders as inf/NaN.
+fn check_positions(
+    c: &Ctx,
+    o: &Spanned<RawObject>,
+    objects: &[Object],
+    world_to_camera: &Mat4,
+) -> Result<()> {
+    let bad = |p: &Vec3| !p.is_finite() || !world_to_camera.transform_point3(*p).is_finite();
+    for obj in objects {
+        let overflow = match &obj.shape {
+            Shape::Mesh(m) => m.positions.iter().any(bad),
+            Shape::Patches(ps) => ps.iter().any(|p| p.cp.iter().any(bad)),
+        };
+        if overflow {
+            return Err(c.err(
+                o.get_ref().kind.span(),
+                "object positions overflow single precision once transformed to world or camera space",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
 /// the current transform, so the *last* entry is applied to the points first.
 fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
@@ -630,6 +675,18 @@ fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
             mm
         };
         m *= step;
+        // The composed matrix as the f32 it is applied in: finite and invertible
+        // (normals use its inverse transpose).
+        if !m.is_finite() {
+            return Err(c.err(t.span(), "transform overflows single precision"));
+        }
+        let det = m.determinant();
+        if det == 0.0 || !det.is_finite() || !m.inverse().is_finite() {
+            return Err(c.err(
+                t.span(),
+                "transform is singular in single precision (factors too small or too large)",
+            ));
+        }
     }
     Ok(m)
 }

@@ -11,7 +11,7 @@ use crate::geometry::bicubic::BezierPatch;
 
 /// Reads a teaset patch file into Bézier patches (object space).
 pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = super::input::read_text(path)?;
     parse_teaset(path, &text)
 }
 
@@ -45,7 +45,10 @@ pub(crate) fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> 
             })
     };
     let n = count(next("the patch count")?, "patch")?;
-    let mut nets = Vec::with_capacity(n);
+    // Never trust a count: reserve no more than the text can hold (a patch line has
+    // at least 31 bytes, a vertex line 6), so a 2-line file saying 16 777 215
+    // reserves nothing like 2 GB.
+    let mut nets = Vec::with_capacity(n.min(text.len() / 31 + 1));
     for _ in 0..n {
         let (line, s) = next("a patch line of 16 indices")?;
         let idx: Vec<&str> = s.split(',').map(str::trim).collect();
@@ -69,7 +72,7 @@ pub(crate) fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> 
         nets.push((line, net));
     }
     let m = count(next("the vertex count")?, "vertex")?;
-    let mut verts = Vec::with_capacity(m);
+    let mut verts = Vec::with_capacity(m.min(text.len() / 6 + 1));
     for _ in 0..m {
         let (line, s) = next("a vertex line x,y,z")?;
         let c: Vec<f32> = s

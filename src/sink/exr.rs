@@ -10,7 +10,6 @@
 //! for very wide images; ZIP (16 lines) compresses a little better.
 
 use std::collections::VecDeque;
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
@@ -23,7 +22,7 @@ use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::{f16, Compression, SmallVec, Text};
 
-use super::{ImageInfo, PartialFile, Sink};
+use super::{ImageInfo, OutputFile, PartialFile, Sink};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 
@@ -148,7 +147,7 @@ impl Rows {
 }
 
 fn write_exr(
-    file: File,
+    file: OutputFile,
     info: ImageInfo,
     half: bool,
     compression: ExrCompression,

@@ -6,13 +6,14 @@
 //! renders.
 
 pub mod exr;
+pub mod partial;
 pub mod png;
 
-use std::fs;
-use std::path::{Path, PathBuf};
+pub use partial::{install_signal_cleanup, OutputFile, PartialFile};
+
 use std::sync::Arc;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::film::Strip;
 
 /// What a sink learns before the first strip.
@@ -105,51 +106,6 @@ pub(crate) fn repeat_head(dst: &mut [u8], n: usize) {
         let m = filled.min(dst.len() - filled);
         dst.copy_within(0..m, filled);
         filled += m;
-    }
-}
-
-/// Output file discipline: everything is written to `NAME.partial` beside the final
-/// name and renamed only when complete, so a failed or interrupted render never
-/// leaves a truncated file under the output name. Dropping without [`commit`] removes
-/// the partial file.
-///
-/// [`commit`]: PartialFile::commit
-pub struct PartialFile {
-    final_path: PathBuf,
-    temp_path: PathBuf,
-    committed: bool,
-}
-
-impl PartialFile {
-    pub fn create(final_path: &Path) -> Result<(PartialFile, fs::File)> {
-        let mut name = final_path.as_os_str().to_owned();
-        name.push(".partial");
-        let temp_path = PathBuf::from(name);
-        let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
-        Ok((
-            PartialFile {
-                final_path: final_path.to_path_buf(),
-                temp_path,
-                committed: false,
-            },
-            file,
-        ))
-    }
-
-    /// Renames the finished file into place.
-    pub fn commit(mut self) -> Result<()> {
-        fs::rename(&self.temp_path, &self.final_path)
-            .map_err(|e| Error::io(&self.final_path, e))?;
-        self.committed = true;
-        Ok(())
-    }
-}
-
-impl Drop for PartialFile {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = fs::remove_file(&self.temp_path);
-        }
     }
 }
 

@@ -1,13 +1,12 @@
 //! Streaming PNG output with the `png` crate's `StreamWriter`: rows are compressed
 //! and written as strips arrive; the image is never held whole.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
 
-use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer, StripEncoder};
+use super::{ImageInfo, OutputFile, PartialFile, Sink, SrgbQuantizer, StripEncoder};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 
@@ -16,7 +15,10 @@ pub struct PngSink {
     path: PathBuf,
     bit_depth: u8,
     alpha: bool,
-    state: Option<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>,
+    state: Option<(
+        PartialFile,
+        png::StreamWriter<'static, BufWriter<OutputFile>>,
+    )>,
     row: Vec<u8>,
     quant: Arc<SrgbQuantizer>,
 }
@@ -113,6 +115,9 @@ impl Sink for PngSink {
 
     fn finish(&mut self) -> Result<()> {
         let (partial, stream) = self.state.take().expect("begin() first");
+        // `finish` writes the last chunks into the BufWriter, which then flushes
+        // as it is dropped; an error there is recorded by the OutputFile and makes
+        // the commit fail (the BufWriter itself would discard it).
         stream.finish().map_err(|e| self.err(e))?;
         partial.commit()
     }

@@ -1,0 +1,262 @@
+//! Output file discipline: a render writes `NAME.partial` beside the final name and
+//! renames it only when every byte is known to be on disk, so a failed, killed or
+//! interrupted render never leaves a file under the output name.
+//!
+//! * Every write goes through an [`OutputFile`], which records the first error it
+//!   sees — including the one a `BufWriter` hits when it flushes on drop, which it
+//!   would otherwise throw away (that lost a PNG write error: a full disk gave exit
+//!   0 and a truncated PNG). [`PartialFile::commit`] fails on a recorded error,
+//!   then syncs the file (`fsync`) and only then renames it.
+//! * Dropping a [`PartialFile`] without committing removes the partial file (an
+//!   error, a panic unwinding).
+//! * A signal that ends the process (SIGINT, SIGTERM, SIGHUP, SIGQUIT, and SIGABRT,
+//!   which an allocation failure raises) runs no destructors, so partial files are
+//!   also kept in a **registry of temporary paths** that a signal handler unlinks
+//!   before the default action ends the process ([`install_signal_cleanup`], called
+//!   by the CLI; a library never installs handlers itself). A render that wants its
+//!   partial output to survive a kill — a resumable render, which continues from
+//!   the strips already on disk — creates it with [`PartialFile::create_kept`],
+//!   which is not registered; its file is still removed on an ordinary error.
+
+use std::ffi::CString;
+use std::fs;
+use std::io::{self, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicPtr, Ordering};
+use std::sync::{Arc, Mutex};
+
+use crate::error::{Error, Result};
+
+/// The first write error an [`OutputFile`] met: (kind, message), as io::Error is
+/// not Clone.
+type FirstError = Arc<Mutex<Option<(io::ErrorKind, String)>>>;
+
+/// A partial output file and the final name it becomes.
+pub struct PartialFile {
+    final_path: PathBuf,
+    temp_path: PathBuf,
+    /// A second handle on the file, to sync it before the rename.
+    file: fs::File,
+    error: FirstError,
+    /// Its slot in the signal-cleanup registry, if registered.
+    slot: Option<usize>,
+    committed: bool,
+}
+
+/// The writing end of a [`PartialFile`]: a file that remembers its first error.
+pub struct OutputFile {
+    file: fs::File,
+    error: FirstError,
+}
+
+impl OutputFile {
+    fn note<T>(&self, r: io::Result<T>) -> io::Result<T> {
+        if let Err(e) = &r {
+            let mut first = self.error.lock().unwrap_or_else(|p| p.into_inner());
+            first.get_or_insert_with(|| (e.kind(), e.to_string()));
+        }
+        r
+    }
+}
+
+impl Write for OutputFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let r = self.file.write(buf);
+        self.note(r)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        let r = self.file.flush();
+        self.note(r)
+    }
+}
+
+impl Seek for OutputFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        let r = self.file.seek(pos);
+        self.note(r)
+    }
+}
+
+impl PartialFile {
+    /// Creates `FINAL.partial`, registered for removal on a fatal signal.
+    pub fn create(final_path: &Path) -> Result<(PartialFile, OutputFile)> {
+        let (mut p, f) = Self::create_kept(final_path)?;
+        p.slot = register(&p.temp_path);
+        Ok((p, f))
+    }
+
+    /// Creates `FINAL.partial` *without* registering it for removal on a fatal
+    /// signal: for renders that continue from a partial file after being killed.
+    /// (An error or an unwinding panic still removes it, as for [`create`].)
+    ///
+    /// [`create`]: PartialFile::create
+    pub fn create_kept(final_path: &Path) -> Result<(PartialFile, OutputFile)> {
+        let mut name = final_path.as_os_str().to_owned();
+        name.push(".partial");
+        let temp_path = PathBuf::from(name);
+        let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
+        let second = file.try_clone().map_err(|e| Error::io(&temp_path, e))?;
+        let error = FirstError::default();
+        Ok((
+            PartialFile {
+                final_path: final_path.to_path_buf(),
+                temp_path,
+                file: second,
+                error: error.clone(),
+                slot: None,
+                committed: false,
+            },
+            OutputFile { file, error },
+        ))
+    }
+
+    /// The temporary name being written.
+    pub fn temp_path(&self) -> &Path {
+        &self.temp_path
+    }
+
+    /// Checks that every write succeeded, syncs the file to disk and renames it
+    /// into place. Any failure is an I/O error naming the output path, and the
+    /// partial file is removed.
+    pub fn commit(mut self) -> Result<()> {
+        let recorded = self.error.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some((kind, msg)) = recorded {
+            return Err(Error::io(&self.final_path, io::Error::new(kind, msg)));
+        }
+        self.file
+            .sync_all()
+            .map_err(|e| Error::io(&self.final_path, e))?;
+        fs::rename(&self.temp_path, &self.final_path)
+            .map_err(|e| Error::io(&self.final_path, e))?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for PartialFile {
+    fn drop(&mut self) {
+        if let Some(slot) = self.slot.take() {
+            unregister(slot);
+        }
+        if !self.committed {
+            let _ = fs::remove_file(&self.temp_path);
+        }
+    }
+}
+
+/// Registered temporary paths, as C strings a signal handler can unlink without
+/// locking or allocating (both forbidden in a handler). Null = free slot.
+const SLOTS: usize = 64;
+static REGISTRY: [AtomicPtr<libc::c_char>; SLOTS] =
+    [const { AtomicPtr::new(std::ptr::null_mut()) }; SLOTS];
+
+fn register(path: &Path) -> Option<usize> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = CString::new(path.as_os_str().as_bytes()).ok()?.into_raw();
+    for (i, slot) in REGISTRY.iter().enumerate() {
+        if slot
+            .compare_exchange(std::ptr::null_mut(), c, Ordering::AcqRel, Ordering::Relaxed)
+            .is_ok()
+        {
+            return Some(i);
+        }
+    }
+    // Registry full (64 outputs at once): no signal cleanup for this one.
+    // SAFETY: `c` came from `into_raw` above and was not stored.
+    drop(unsafe { CString::from_raw(c) });
+    None
+}
+
+fn unregister(slot: usize) {
+    let c = REGISTRY[slot].swap(std::ptr::null_mut(), Ordering::AcqRel);
+    if !c.is_null() {
+        // SAFETY: every non-null pointer in the registry came from `into_raw`.
+        drop(unsafe { CString::from_raw(c) });
+    }
+}
+
+/// Unlinks every registered partial file. Async-signal-safe (atomic loads and
+/// `unlink(2)` only).
+pub fn remove_registered_partials() {
+    for slot in &REGISTRY {
+        let c = slot.load(Ordering::Acquire);
+        if !c.is_null() {
+            // SAFETY: a registered pointer is a valid NUL-terminated string until
+            // it is swapped out; unlink does not keep it.
+            unsafe {
+                libc::unlink(c);
+            }
+        }
+    }
+}
+
+/// Installs handlers for the signals that end a render — SIGINT, SIGTERM, SIGHUP,
+/// SIGQUIT and SIGABRT — which remove the registered partial files and then take
+/// the signal's default action (so the exit status still says which signal). Also
+/// ignores SIGXFSZ, so that exceeding a file-size limit is a write error (EFBIG)
+/// the render reports, not a silent kill. For programs (the CLI), not libraries.
+pub fn install_signal_cleanup() -> Result<()> {
+    use signal_hook::consts::signal::{SIGABRT, SIGHUP, SIGINT, SIGQUIT, SIGTERM};
+    for sig in [SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGABRT] {
+        // SAFETY: the action only does async-signal-safe things: atomic loads,
+        // unlink, and signal-hook's own default-action emulation.
+        unsafe {
+            signal_hook::low_level::register(sig, move || {
+                remove_registered_partials();
+                let _ = signal_hook::low_level::emulate_default_handler(sig);
+            })
+        }
+        .map_err(|e| Error::Render(format!("cannot install signal handlers: {e}")))?;
+    }
+    // SAFETY: setting a signal's disposition to ignore is always sound.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn registered(path: &Path) -> bool {
+        use std::os::unix::ffi::OsStrExt;
+        REGISTRY.iter().any(|slot| {
+            let c = slot.load(Ordering::Acquire);
+            // SAFETY: registered pointers are valid C strings (this test's own
+            // stay registered while it looks).
+            !c.is_null()
+                && unsafe { std::ffi::CStr::from_ptr(c) }.to_bytes() == path.as_os_str().as_bytes()
+        })
+    }
+
+    /// (The signal path itself is tested on the CLI, in tests/hardening.rs: a
+    /// unit test may not unlink the partial files of tests running beside it.)
+    #[test]
+    fn partials_are_registered_unless_kept_and_recorded_errors_fail_the_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("a.png");
+        let (p, mut f) = PartialFile::create(&out).unwrap();
+        f.write_all(b"x").unwrap();
+        assert!(registered(p.temp_path()));
+        let temp = p.temp_path().to_path_buf();
+        drop(p);
+        assert!(!registered(&temp) && !temp.exists());
+        // A kept one is not registered, and a recorded error fails the commit
+        // without a file under the final name.
+        let (p, f) = PartialFile::create_kept(&out).unwrap();
+        assert!(!registered(p.temp_path()));
+        let _ = f.note::<()>(Err(io::Error::other("disk full")));
+        let e = p.commit().unwrap_err().to_string();
+        assert!(e.contains("a.png") && e.contains("disk full"), "{e}");
+        assert!(!out.exists());
+        assert!(!dir.path().join("a.png.partial").exists());
+        // A clean one commits.
+        let (p, mut f) = PartialFile::create(&out).unwrap();
+        f.write_all(b"ok").unwrap();
+        drop(f);
+        p.commit().unwrap();
+        assert_eq!(fs::read(&out).unwrap(), b"ok");
+    }
+}
