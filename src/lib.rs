@@ -39,11 +39,13 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod camera;
+pub mod caps;
 pub mod error;
 pub mod film;
 pub mod filter;
 pub mod geometry;
 pub mod hider;
+pub mod memory;
 pub mod patchscan;
 pub mod raster;
 pub mod render;

@@ -98,9 +98,13 @@ struct RenderArgs {
     /// exact horizontal coverage of the spans on --samples sub-scanlines per row.
     #[arg(long, value_parser = ["jittered", "exact"])]
     coverage: Option<String>,
-    /// Print stage times and counts to stderr.
+    /// Print stage times and counts to stderr (with the memory estimate).
     #[arg(long)]
     stats: bool,
+    /// Refuse to render (exit 2) when the memory estimate exceeds this many bytes
+    /// (suffixes K, M, G: 512M, 2G).
+    #[arg(long, value_name = "BYTES", value_parser = scanrender::memory::parse_bytes)]
+    max_memory: Option<u64>,
     /// No progress bar.
     #[arg(short, long)]
     quiet: bool,
@@ -292,19 +296,65 @@ fn run_render(a: RenderArgs) -> Result<()> {
         bar: None,
         show,
     };
+    if let Some(limit) = a.max_memory {
+        let need = scanrender::memory::estimate(
+            &scene,
+            &opts,
+            progress.encoder().map(|e| e.bytes_per_pixel),
+        );
+        if need > limit {
+            return Err(usage(format!(
+                "the render needs an estimated {:.1} MB, more than --max-memory {:.1} MB \
+                 (fewer --threads, a smaller --strip-height, --bucket-size or --samples \
+                 need less)",
+                need as f64 / 1e6,
+                limit as f64 / 1e6
+            )));
+        }
+    }
     let mut stats = render(&scene, &opts, &mut progress)?;
     stats.t_load = load_time;
-    if stats.reyes_eye_dropped > 0 {
-        eprintln!(
-            "warning: {} primitive pieces spanning the eye plane were dropped after the eye-split limit",
-            stats.reyes_eye_dropped
-        );
-    }
+    warn_about(&stats);
     if a.stats {
         eprintln!("{stats}");
         eprintln!("  geometry bytes     {:>14}", scene.geometry_bytes());
     }
     Ok(())
+}
+
+/// One warning for each kind of input the render had to bound or clamp.
+fn warn_about(stats: &scanrender::Stats) {
+    if let Some(f) = stats.flatness_clamped {
+        eprintln!(
+            "warning: flatness {f} is below the smallest used; patches were subdivided to {} px",
+            scanrender::patchscan::MIN_FLATNESS
+        );
+    }
+    if let Some(r) = stats.shading_rate_clamped {
+        eprintln!(
+            "warning: shading rate {r} is below the smallest used; diced at {}",
+            scanrender::hider::reyes::MIN_SHADING_RATE
+        );
+    }
+    if stats.patch_capped > 0 {
+        eprintln!(
+            "warning: {} patch pieces reached a subdivision work bound and were drawn unflat",
+            stats.patch_capped
+        );
+    }
+    if stats.reyes_capped > 0 {
+        eprintln!(
+            "warning: {} Reyes pieces reached a split depth or work bound and were diced as they were",
+            stats.reyes_capped
+        );
+    }
+    if stats.reyes_eye_diced > 0 {
+        eprintln!(
+            "warning: {} pieces still spanned the eye plane at the eye-split limit; their \
+             micropolygons behind it were culled",
+            stats.reyes_eye_diced
+        );
+    }
 }
 
 /// Wraps a sink with an indicatif progress bar counting strips.

@@ -43,10 +43,18 @@ use std::collections::BinaryHeap;
 use glam::{DVec2, DVec3, Vec3};
 
 use crate::camera::Projection;
+pub use crate::caps::Caps;
 use crate::geometry::bicubic::BezierPatch;
 
 /// Deepest subdivision in each direction (pieces 2⁻²⁰ of the patch).
 pub const MAX_DEPTH: u8 = 20;
+
+/// Smallest flatness tolerance used, pixels: a smaller setting is clamped to it
+/// (and the render warns). Pieces per patch grow as 1/√tol in each direction, so
+/// `flatness = 1e-6` asked for ~700× more pieces per side than the default and
+/// exhausted memory; at 1/20 px the chords are already far below a sample spacing
+/// at any legal sample count's visible precision.
+pub const MIN_FLATNESS: f32 = 0.05;
 
 /// A bicubic Bézier patch in camera space, f64, control points `cp[4v + u]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,6 +212,9 @@ pub struct PatchStats {
     pub quads: u64,
     /// Pieces at the depth limit emitted without passing the flatness test.
     pub forced: u64,
+    /// Pieces emitted unflat because a [`Caps`] bound was reached (see
+    /// [`crate::caps`]).
+    pub capped: u64,
 }
 
 /// Heap entry: the piece with the smallest y-min first (ties by insertion order,
@@ -240,21 +251,40 @@ pub struct PatchScan<'a> {
     region: [f64; 4],
     heap: BinaryHeap<Entry>,
     seq: u64,
+    caps: Caps,
+    /// Splits made per patch id (only patches that have split).
+    splits_of: std::collections::HashMap<u32, u64>,
     pub stats: PatchStats,
 }
 
 impl<'a> PatchScan<'a> {
     /// A patch table for `patches` (camera space, with their ids) restricted to the
-    /// raster region `[x0, x1) × [y0, y1)`, flatness tolerance `tol` pixels.
+    /// raster region `[x0, x1) × [y0, y1)`, flatness tolerance `tol` pixels
+    /// (at least [`MIN_FLATNESS`]), with the work bounds of [`Caps::for_region`].
     pub fn new(proj: &'a Projection, tol: f64, region: [f64; 4]) -> Self {
         PatchScan {
             proj,
-            tol,
+            tol: tol.max(f64::from(MIN_FLATNESS)),
             region,
             heap: BinaryHeap::new(),
             seq: 0,
+            caps: Caps::for_region(region),
+            splits_of: std::collections::HashMap::new(),
             stats: PatchStats::default(),
         }
+    }
+
+    /// Replaces the work bounds (tests use small ones).
+    pub fn with_caps(mut self, caps: Caps) -> Self {
+        self.caps = caps;
+        self
+    }
+
+    /// Has a work bound been reached for splitting a piece of `patch`?
+    fn capped(&self, patch: u32) -> bool {
+        self.stats.splits >= self.caps.per_strip
+            || self.heap.len() >= self.caps.pending
+            || self.splits_of.get(&patch).copied().unwrap_or(0) >= self.caps.per_prim
     }
 
     /// Adds a patch (camera space) to the table.
@@ -280,11 +310,18 @@ impl<'a> PatchScan<'a> {
         self.heap.len()
     }
 
-    /// Projects a camera-space point to raster, if it is in front of the near plane.
+    /// Projects a camera-space point to raster, if it is at least half the near
+    /// distance in front of the eye (as in Reyes). The hiders clip at the near plane
+    /// itself; requiring projection only this far lets a piece that crosses the
+    /// near plane become projectable once it is smaller than near/2 — pieces that
+    /// still cannot be projected then span from d < near/2 to d ≥ near and so are
+    /// larger than near/2, which only a few can be. (With the near plane itself as
+    /// the limit, every piece crossing it inside the view was split to the depth
+    /// limit: tens of thousands per level for a patch passing through the eye.)
     #[inline]
     fn raster(&self, p: DVec3) -> Option<DVec2> {
         let d = -p.z;
-        if d < f64::from(self.proj.near) {
+        if d.is_nan() || d < 0.5 * f64::from(self.proj.near) {
             return None;
         }
         let (x, y) = self.proj.camera_to_raster_f64(p);
@@ -364,7 +401,12 @@ impl<'a> PatchScan<'a> {
             let (hx, hy) = self.proj.raster_homogeneous(*p);
             [hx - rx1 * d, rx0 * d - hx, hy - ry1 * d, ry0 * d - hy]
         };
-        (0..4).any(|k| c.iter().all(|p| lin(p)[k] > 0.0 && -p.z > 0.0))
+        // (Points behind the eye count too: the four half-spaces through the eye
+        // meet in the view pyramid and its mirror image, so a hull wholly outside
+        // one of them misses the visible pyramid. Requiring d > 0 kept every piece
+        // that crosses the eye plane, and a patch through the eye split without
+        // end.)
+        (0..4).any(|k| c.iter().all(|p| lin(p)[k] > 0.0))
     }
 
     /// Moves the scan line to raster `y`: processes every piece whose y-min is at or
@@ -412,6 +454,12 @@ impl<'a> PatchScan<'a> {
             self.emit(&p, out);
             return;
         }
+        if self.capped(p.patch) {
+            self.stats.capped += 1;
+            self.emit(&p, out);
+            return;
+        }
+        *self.splits_of.entry(p.patch).or_insert(0) += 1 + u64::from(split_s && split_t);
         // Edges about to be split are tested first, so that a flat one becomes a
         // chord before any vertex is put on it.
         if split_s {

@@ -127,6 +127,22 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         origin: (window.x0 as u32, window.y0 as u32),
     })?;
     let encoder = sink.encoder();
+    stats.memory_estimate =
+        crate::memory::estimate(scene, opts, encoder.as_ref().map(|e| e.bytes_per_pixel));
+    // Settings below the smallest used were clamped (patchscan, Reyes dicing).
+    if !reyes && !patches.is_empty() && scene.render.flatness < crate::patchscan::MIN_FLATNESS {
+        stats.flatness_clamped = Some(scene.render.flatness);
+    }
+    if reyes {
+        let min_rate = scene
+            .objects
+            .iter()
+            .map(|o| o.shading_rate(&scene.render))
+            .fold(f32::INFINITY, f32::min);
+        if min_rate < crate::hider::reyes::MIN_SHADING_RATE {
+            stats.shading_rate_clamped = Some(min_rate);
+        }
+    }
     let ctx = HiderContext {
         scene,
         world: &world,
@@ -344,6 +360,7 @@ impl StripJob<'_> {
         );
         stats.patch_splits += prims.patch_stats.splits;
         stats.patch_quads += prims.patch_stats.quads;
+        stats.patch_capped += prims.patch_stats.capped;
         stats.t_subdivide += tp.elapsed();
         let ctx = HiderContext {
             scene: g.scene,

@@ -20,6 +20,16 @@ pub struct Stats {
     /// strips: a patch crossing strips is subdivided in each).
     pub patch_splits: u64,
     pub patch_quads: u64,
+    /// Patch pieces emitted unflat because a work bound of [`crate::caps`] was
+    /// reached.
+    pub patch_capped: u64,
+    /// The flatness and (Reyes) shading rate asked for, when below the smallest
+    /// used and so clamped ([`crate::patchscan::MIN_FLATNESS`],
+    /// [`crate::hider::reyes::MIN_SHADING_RATE`]).
+    pub flatness_clamped: Option<f32>,
+    pub shading_rate_clamped: Option<f32>,
+    /// The memory estimate made before rendering (bytes; [`crate::memory`]).
+    pub memory_estimate: u64,
     pub strips: u64,
     pub tiles: u64,
     pub pixels: u64,
@@ -53,9 +63,13 @@ pub struct Stats {
     pub reyes_split: u64,
     /// Primitives culled against the frustum (hull outside a side, near or far plane).
     pub reyes_culled: u64,
-    /// Splits of primitives spanning the eye plane, and pieces dropped at the limit.
+    /// Splits of primitives spanning the eye plane, and pieces diced at the limit
+    /// (their micropolygons reaching behind the eye plane culled).
     pub reyes_eye_split: u64,
-    pub reyes_eye_dropped: u64,
+    pub reyes_eye_diced: u64,
+    /// Pieces diced as they were because a work bound was reached (split depth, or
+    /// the per-primitive, per-strip or pending bound of [`crate::caps`]).
+    pub reyes_capped: u64,
     /// Primitives and grids skipped in a bucket because they lay behind its z-buffer.
     pub reyes_prims_occluded: u64,
     pub reyes_grids_occluded: u64,
@@ -83,6 +97,7 @@ impl Stats {
         self.points_shaded += o.points_shaded;
         self.patch_splits += o.patch_splits;
         self.patch_quads += o.patch_quads;
+        self.patch_capped += o.patch_capped;
         self.t_subdivide += o.t_subdivide;
         self.strips += o.strips;
         self.tiles += o.tiles;
@@ -102,7 +117,8 @@ impl Stats {
         self.reyes_split += o.reyes_split;
         self.reyes_culled += o.reyes_culled;
         self.reyes_eye_split += o.reyes_eye_split;
-        self.reyes_eye_dropped += o.reyes_eye_dropped;
+        self.reyes_eye_diced += o.reyes_eye_diced;
+        self.reyes_capped += o.reyes_capped;
         self.reyes_prims_occluded += o.reyes_prims_occluded;
         self.reyes_grids_occluded += o.reyes_grids_occluded;
         self.reyes_grids += o.reyes_grids;
@@ -130,12 +146,19 @@ impl fmt::Display for Stats {
         writeln!(f, "  filter   {:10.3}", s(self.t_filter))?;
         writeln!(f, "  write    {:10.3}", s(self.t_write))?;
         writeln!(f, "  total    {:10.3} (wall)", s(self.t_total))?;
+        writeln!(
+            f,
+            "memory estimate      {:>14} bytes ({:.1} MB)",
+            self.memory_estimate,
+            self.memory_estimate as f64 / 1e6
+        )?;
         writeln!(f, "counts:")?;
         writeln!(f, "  triangles          {:>14}", self.triangles_in)?;
         writeln!(f, "  triangles culled   {:>14}", self.triangles_culled)?;
         writeln!(f, "  triangles clipped  {:>14}", self.triangles_clipped)?;
         writeln!(f, "  patch splits       {:>14}", self.patch_splits)?;
         writeln!(f, "  patch quads        {:>14}", self.patch_quads)?;
+        writeln!(f, "  patch pieces capped{:>14}", self.patch_capped)?;
         writeln!(f, "  strips             {:>14}", self.strips)?;
         writeln!(f, "  tiles              {:>14}", self.tiles)?;
         writeln!(f, "  triangle×tile      {:>14}", self.triangle_tiles)?;
@@ -181,7 +204,8 @@ impl fmt::Display for Stats {
             writeln!(f, "  prims split        {:>14}", self.reyes_split)?;
             writeln!(f, "  prims culled       {:>14}", self.reyes_culled)?;
             writeln!(f, "  eye splits         {:>14}", self.reyes_eye_split)?;
-            writeln!(f, "  eye-split dropped  {:>14}", self.reyes_eye_dropped)?;
+            writeln!(f, "  eye-limit diced    {:>14}", self.reyes_eye_diced)?;
+            writeln!(f, "  pieces capped      {:>14}", self.reyes_capped)?;
             writeln!(f, "  prims occluded     {:>14}", self.reyes_prims_occluded)?;
             writeln!(f, "  grids diced        {:>14}", self.reyes_grids)?;
             writeln!(f, "  grids occluded     {:>14}", self.reyes_grids_occluded)?;

@@ -205,7 +205,7 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
             holes, 0,
             "view {view}: {holes} pixels see background (eye {eye:?}, look {look:?})"
         );
-        assert_eq!(stats.reyes_eye_dropped, 0);
+        assert_eq!(stats.reyes_capped, 0);
     }
 }
 

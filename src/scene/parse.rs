@@ -680,8 +680,10 @@ fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
         if !m.is_finite() {
             return Err(c.err(t.span(), "transform overflows single precision"));
         }
-        let det = m.determinant();
-        if det == 0.0 || !det.is_finite() || !m.inverse().is_finite() {
+        // Inverted in f64: glam's f32 inverse overflows through the determinant
+        // for large but legal scales (1e30³), whose inverse is fine.
+        let inv = m.as_dmat4().inverse();
+        if m.as_dmat4().determinant() == 0.0 || !inv.is_finite() || !inv.as_mat4().is_finite() {
             return Err(c.err(
                 t.span(),
                 "transform is singular in single precision (factors too small or too large)",

@@ -17,13 +17,14 @@
 //! nearest-first order makes it effective.
 
 use std::cell::RefCell;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
 use super::grid::{DiceCtx, Grid, ShadeScratch};
 use super::prim::{Decision, Frustum, Prim, View};
 use super::ReyesHider;
 use super::MAX_GRID;
+use crate::caps::Caps;
 use crate::film::{Rect, SampleBuffer};
 use crate::hider::{Frame, HiderContext, StripPixels};
 use crate::stats::Stats;
@@ -103,6 +104,8 @@ struct Scratch {
     /// Raster positions of the grid being sampled.
     xs: Vec<f64>,
     ys: Vec<f64>,
+    /// Splits made in this strip per source primitive, for [`Caps::per_prim`].
+    splits_of: HashMap<u32, u64>,
 }
 
 thread_local! {
@@ -176,15 +179,17 @@ impl Layout {
 
     /// Buckets whose sample region (bucket ± margin) meets the raster bound.
     fn range(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> Option<Range> {
+        if x0.is_nan() || y0.is_nan() || x1.is_nan() || y1.is_nan() {
+            return None;
+        }
         let (r, m, b) = (self.rect, self.margin, self.size);
-        let bx0 = (x0.floor() as i64 - r.x0 - m).div_euclid(b).max(0);
-        let bx1 = (x1.floor() as i64 - r.x0 + m)
-            .div_euclid(b)
-            .min(self.nbx - 1);
-        let by0 = (y0.floor() as i64 - r.y0 - m).div_euclid(b).max(0);
-        let by1 = (y1.floor() as i64 - r.y0 + m)
-            .div_euclid(b)
-            .min(self.nby - 1);
+        // Clamped first, so a bound far off screen (a control point at 1e19) cannot
+        // overflow the integer arithmetic below.
+        let px = |v: f64| v.clamp(-1e15, 1e15).floor() as i64;
+        let bx0 = (px(x0) - r.x0 - m).div_euclid(b).max(0);
+        let bx1 = (px(x1) - r.x0 + m).div_euclid(b).min(self.nbx - 1);
+        let by0 = (px(y0) - r.y0 - m).div_euclid(b).max(0);
+        let by1 = (px(y1) - r.y0 + m).div_euclid(b).min(self.nby - 1);
         (bx0 <= bx1 && by0 <= by1).then_some(Range { bx0, bx1, by0, by1 })
     }
 
@@ -322,8 +327,12 @@ fn run(
         shade,
         xs,
         ys,
+        splits_of,
     } = sc;
     heap.clear();
+    splits_of.clear();
+    let caps = Caps::for_region(region);
+    let mut strip_splits = 0u64;
     let t0 = Instant::now();
     for p in h.prims_for(sy0, sy1) {
         if let Some((rg, z, _)) = prim_range(&p) {
@@ -360,9 +369,33 @@ fn run(
                             }
                         }
                     }
-                    match p.decide(&view, h.side(p.src), &frustum, MAX_GRID) {
+                    let side = h.side(p.src);
+                    let mut decision = p.decide(&view, side, &frustum, MAX_GRID);
+                    if let Decision::Split { .. } = decision {
+                        // Work bounded by the image (crate::caps): past a bound the
+                        // piece is diced as it is.
+                        let n = splits_of.entry(p.src).or_insert(0);
+                        if strip_splits >= caps.per_strip
+                            || *n >= caps.per_prim
+                            || heap.len() >= caps.pending
+                        {
+                            decision = p.forced(&view, side, false);
+                        } else {
+                            *n += 1;
+                            strip_splits += 1;
+                        }
+                    }
+                    if let Decision::Forced { nu, nv, eye } = decision {
+                        if eye {
+                            stats.reyes_eye_diced += 1;
+                        } else {
+                            stats.reyes_capped += 1;
+                        }
+                        decision = Decision::Dice { nu, nv };
+                    }
+                    match decision {
                         Decision::Cull => stats.reyes_culled += 1,
-                        Decision::EyeDrop => stats.reyes_eye_dropped += 1,
+                        Decision::Forced { .. } => unreachable!("made a Dice above"),
                         Decision::Split { dir, eye } => {
                             stats.reyes_split += 1;
                             stats.reyes_eye_split += u64::from(eye);

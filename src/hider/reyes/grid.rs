@@ -140,6 +140,14 @@ fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Opti
     }
 }
 
+/// Raster position of a grid vertex, if it lies in front of the eye plane
+/// ([`super::prim::eye_depth`]); always, except in grids diced at the eye-split
+/// limit.
+#[inline]
+fn raster_point(proj: &Projection, p: Vec3) -> Option<(f64, f64)> {
+    (-p.z >= super::prim::eye_depth(proj)).then(|| proj.camera_to_raster(p))
+}
+
 /// Is the micropolygon triangle `tri` of the corner positions (xs, ys) discarded by
 /// the sampler: zero or non-finite area, or back-facing on a one-sided surface?
 /// Shared by [`Grid::shade`] (which skips vertices only such triangles use) and the
@@ -264,14 +272,17 @@ impl Grid {
                 // `eval` is bitwise the position `eval_derivs` gives at shading time.
                 let pc =
                     boundary_point(&prim, i, j, nu, nv).unwrap_or_else(|| prim.patch.eval(sl, tl));
-                let (rx, ry) = cx.view.proj.camera_to_raster(pc);
-                let d = -pc.z;
                 g.p.push(pc);
+                // Vertices behind the eye plane (only in a grid forced at the
+                // eye-split limit) have no raster position and no part in the bound.
+                let Some((rx, ry)) = raster_point(cx.view.proj, pc) else {
+                    continue;
+                };
                 g.x0 = g.x0.min(rx);
                 g.x1 = g.x1.max(rx);
                 g.y0 = g.y0.min(ry);
                 g.y1 = g.y1.max(ry);
-                g.zmin = g.zmin.min(d);
+                g.zmin = g.zmin.min(-pc.z);
             }
         }
         g.prim = Some(prim);
@@ -490,7 +501,11 @@ impl Grid {
         xs.clear();
         ys.clear();
         for &p in &self.p {
-            let (x, y) = proj.camera_to_raster(p);
+            // NaN for a vertex behind the eye plane: every micropolygon triangle
+            // using it then has a non-finite area and is culled by `tri_culled`,
+            // in shading and sampling alike (RenderMan culls the micropolygons that
+            // cross the eye plane).
+            let (x, y) = raster_point(proj, p).unwrap_or((f64::NAN, f64::NAN));
             xs.push(x);
             ys.push(y);
         }

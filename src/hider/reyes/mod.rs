@@ -53,6 +53,13 @@ use crate::stats::Stats;
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
 
+/// Smallest shading rate diced at (micropolygon area, pixels): a smaller one —
+/// scene-wide or an object's — is clamped to it, and the render warns. Work grows
+/// as 1/rate (`shading_rate = 1e-6` asked for a million micropolygons a pixel);
+/// at 1/64 a micropolygon is already far smaller than a sample at 16 samples per
+/// pixel.
+pub const MIN_SHADING_RATE: f32 = 1.0 / 64.0;
+
 /// A source primitive, in camera space, with its screen bound.
 pub(crate) struct TopPrim {
     pub patch: BezierPatch,
@@ -196,12 +203,12 @@ impl ReyesHider {
     pub fn new(scene: &Scene, proj: &Projection, region: Rect) -> ReyesHider {
         let view = View {
             proj,
-            eye_d: 0.5 * proj.near,
+            eye_d: prim::eye_depth(proj),
         };
         let sides = scene
             .objects
             .iter()
-            .map(|o| f64::from(o.shading_rate(&scene.render)).sqrt())
+            .map(|o| f64::from(o.shading_rate(&scene.render).max(MIN_SHADING_RATE)).sqrt())
             .collect();
         let frustum = Frustum::new(
             proj,

@@ -47,9 +47,26 @@ use crate::geometry::bicubic::BezierPatch;
 /// Most segments a frozen edge may have (√ of the default grid size).
 pub const MAX_EDGE: u32 = 16;
 /// Splits allowed while a primitive spans the eye plane (RenderMan's eyesplits).
-pub const EYE_SPLIT_LIMIT: u32 = 16;
-/// Hard limit on split depth; guarantees termination on pathological input.
-pub const MAX_DEPTH: u32 = 48;
+/// A piece spanning the eye plane that is not yet culled lies near the eye (the
+/// frustum's half-spaces through the eye cull the rest), so only a few pieces per
+/// level keep eye-splitting and a deep limit is cheap: 32 halvings shrink a piece
+/// 2^16-fold per side, so a floor 1000 units wide passing 0.01 under the eye is
+/// split until its pieces are culled or in front of the eye plane. (At 16, pieces
+/// of such a floor reached the limit and were dropped: the floor vanished.) A
+/// piece still spanning it at the limit is diced all the same and only its
+/// micropolygons that reach behind the eye plane are culled ([`Decision::Forced`]),
+/// as RenderMan renderers do.
+pub const EYE_SPLIT_LIMIT: u32 = 32;
+/// Hard limit on split depth; guarantees termination on pathological input (a
+/// piece at the limit is diced as it is).
+pub const MAX_DEPTH: u32 = 60;
+
+/// Depth below which a point is too close to the eye plane to project (½ near);
+/// micropolygons with a vertex there are culled.
+#[inline]
+pub fn eye_depth(proj: &Projection) -> f32 {
+    0.5 * proj.near
+}
 
 /// Cubic Bézier point (Bernstein form). Exact at the ends.
 #[inline]
@@ -245,8 +262,15 @@ pub enum Dir {
 pub enum Decision {
     /// Outside the viewing volume (or the strip).
     Cull,
-    /// Still spanning the eye plane after the eye-split limit.
-    EyeDrop,
+    /// Dice without further splitting, at the frozen edges' rates (at most
+    /// [`MAX_EDGE`] a side): a piece still spanning the eye plane at the eye-split
+    /// limit (`eye`; its micropolygons reaching behind the eye plane are culled when
+    /// sampled), or one at the depth limit or a work bound of [`crate::caps`].
+    Forced {
+        nu: u32,
+        nv: u32,
+        eye: bool,
+    },
     Split {
         dir: Dir,
         eye: bool,
@@ -397,13 +421,17 @@ impl Prim {
                 rates[k] = r;
             }
         }
+        if pts[..n].iter().any(|p| !p.is_finite()) {
+            // Cannot happen with a validated scene (positions are finite in camera
+            // space); nothing sensible can be diced from it.
+            return Decision::Cull;
+        }
         let projectable = pts[..n].iter().all(|p| -p.z >= view.eye_d);
         if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
-            return Decision::EyeDrop;
+            return self.forced(view, side, true);
         }
         if self.depth >= MAX_DEPTH {
-            // Pathological (e.g. NaN control points): give up on this piece.
-            return Decision::Cull;
+            return self.forced(view, side, false);
         }
         if !projectable {
             // Eye split: halve the longer side (camera-space chords) so the piece
@@ -472,6 +500,25 @@ impl Prim {
             }
         }
         Decision::Dice { nu, nv }
+    }
+
+    /// Dices as it is: every edge not yet frozen is frozen at its rate (or
+    /// [`MAX_EDGE`] where it cannot be projected), at most [`MAX_EDGE`], and the grid
+    /// takes the edges' counts, so it is at most MAX_EDGE² micropolygons and its
+    /// boundary is the frozen edges as always.
+    pub fn forced(&mut self, view: &View, side: f64, eye: bool) -> Decision {
+        for e in &mut self.edges {
+            if !e.frozen {
+                let r = e.rate(view, side).unwrap_or(MAX_EDGE);
+                e.freeze(r.clamp(1, MAX_EDGE));
+            }
+        }
+        let c = |k: usize| self.edges[k].count();
+        Decision::Forced {
+            nu: c(0).max(c(2)).max(1),
+            nv: c(1).max(c(3)).max(1),
+            eye,
+        }
     }
 
     /// The two halves (de Casteljau at ½) with their edges: the cut edges split as in

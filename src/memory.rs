@@ -1,0 +1,106 @@
+//! A memory estimate made before rendering, from the scene and the render settings
+//! alone: what `--stats` reports and `--max-memory` compares against.
+//!
+//! It adds up what the renderer holds for the whole render and what each strip in
+//! flight holds, from the sizes of the structures involved:
+//!
+//! * the scene's geometry (already loaded), and the screen tables built from it:
+//!   the projected triangle table and its y order (triangle hiders) or the
+//!   camera-space primitive table (Reyes), and the camera-space patch table;
+//! * per strip in flight (`threads + 1` of them, see [`crate::render`]): the
+//!   strip's pixels — encoded bytes when the sink encodes, else RGBA + Z floats;
+//! * per worker: the sample buffer of one tile plus its filter margin (colour,
+//!   alpha, depth, offsets; Reyes adds a tie key per sample), and the strip's
+//!   sample row storage;
+//! * the sink's write buffer.
+//!
+//! Not included: subdivision pieces and micropolygon grids, whose number depends on
+//! the surfaces; [`crate::caps`] bounds them per strip (at most `Caps::pending`
+//! pieces, ~120 MB, in the worst case — far less in practice).
+
+use crate::render::RenderOptions;
+use crate::scene::{HiderKind, Scene, Shape};
+
+/// Bytes per sample of a tile's sample buffer: colour (12), alpha (4), depth (4),
+/// x and y offsets (8); the Reyes z-buffer adds a 16-byte tie key.
+const SAMPLE_BYTES: u64 = 28;
+const REYES_KEY_BYTES: u64 = 16;
+/// A projected triangle (`screen::ScreenTri`, 112 B) plus its y-order entry (36 B).
+const TRIANGLE_BYTES: u64 = 148;
+/// A Reyes top-level primitive (`TopPrim`: a Bézier patch and its bound, ~240 B);
+/// one per triangle (pairs forming quads share one, counted as two here).
+const REYES_PRIM_BYTES: u64 = 240;
+/// A camera-space patch-table entry (`screen::TablePatch`: 16 f64 points + bounds).
+const PATCH_BYTES: u64 = 408;
+/// The sinks' write buffers (PNG 256 KiB, EXR 1 MiB) and per-row scratch.
+const SINK_BYTES: u64 = 1 << 20;
+
+/// The estimate for rendering `scene` with `opts` into a sink that encodes
+/// `bytes_per_pixel` bytes a pixel on the workers (`None`: strips arrive as floats).
+pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usize>) -> u64 {
+    let threads = if opts.threads == 0 {
+        rayon::current_num_threads().max(1)
+    } else {
+        opts.threads
+    } as u64;
+    let (w, h) = match opts.crop {
+        Some(c) => (c.width() as u64, c.height() as u64),
+        None => (u64::from(scene.image.width), u64::from(scene.image.height)),
+    };
+    let reyes = scene.render.hider == HiderKind::Reyes;
+    let (mut triangles, mut patches) = (0u64, 0u64);
+    for o in &scene.objects {
+        match &o.shape {
+            Shape::Mesh(m) => triangles += m.indices.len() as u64,
+            Shape::Patches(p) => patches += p.len() as u64,
+        }
+    }
+    let tables = if reyes {
+        (triangles + patches) * REYES_PRIM_BYTES
+    } else {
+        triangles * TRIANGLE_BYTES + patches * PATCH_BYTES
+    };
+    let strip_h = u64::from(scene.render.strip_height.max(1)).min(h.max(1));
+    let pixel_bytes = bytes_per_pixel.map_or(20, |b| b as u64);
+    let strips = (threads + 1) * w * strip_h * pixel_bytes;
+    let margin = crate::filter::Filter::margin_for(scene.image.filter_width) as u64;
+    let spp = u64::from(scene.image.samples);
+    let tile_side = u64::from(scene.render.bucket_size) + 2 * margin;
+    let per_sample = SAMPLE_BYTES + if reyes { REYES_KEY_BYTES } else { 0 };
+    let tile = tile_side * (strip_h + 2 * margin).max(tile_side) * spp * per_sample;
+    scene.geometry_bytes() as u64 + tables + strips + threads * tile + SINK_BYTES
+}
+
+/// Parses a byte count with an optional binary suffix: `512M`, `1.5G`, `100000`.
+pub fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, mult) = match t.chars().last().map(|c| c.to_ascii_uppercase()) {
+        Some('K') => (&t[..t.len() - 1], 1u64 << 10),
+        Some('M') => (&t[..t.len() - 1], 1 << 20),
+        Some('G') => (&t[..t.len() - 1], 1 << 30),
+        Some('T') => (&t[..t.len() - 1], 1 << 40),
+        _ => (t, 1),
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a byte count such as 512M or 2G, got \"{s}\""))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("a byte count must be positive, got \"{s}\""));
+    }
+    Ok((v * mult as f64).min(u64::MAX as f64) as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_counts_parse_with_suffixes() {
+        assert_eq!(parse_bytes("100").unwrap(), 100);
+        assert_eq!(parse_bytes("2K").unwrap(), 2048);
+        assert_eq!(parse_bytes("1.5g").unwrap(), 3 << 29);
+        assert!(parse_bytes("-1M").is_err());
+        assert!(parse_bytes("lots").is_err());
+    }
+}
