@@ -53,7 +53,13 @@ impl Camera {
         let dir = self.look_at - self.eye;
         if !dir.is_finite() {
             return Err(
-                "camera eye and look_at are so far apart that their difference overflows f32"
+                "camera eye and look_at are too far apart: their difference overflows f32".into(),
+            );
+        }
+        // glam normalises through length², which overflows beyond ~1.8e19.
+        if !dir.length_squared().is_finite() {
+            return Err(
+                "camera eye and look_at are too far apart: their squared distance overflows f32"
                     .into(),
             );
         }

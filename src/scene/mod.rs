@@ -21,8 +21,8 @@ use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::shading::{Light, Material};
 
-pub use obj::load_obj;
-pub use teaset::load_teaset;
+pub use obj::{load_obj, parse_obj, ObjParts};
+pub use teaset::{load_teaset, parse_teaset};
 
 /// Largest accepted image side, in pixels (2^20).
 pub const MAX_IMAGE_SIDE: u32 = 1 << 20;

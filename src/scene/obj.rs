@@ -47,9 +47,9 @@ impl<R: BufRead> BufRead for ByteCounter<R> {
     }
 }
 
-/// The 1-based line of `path` being (or last) read after `consumed` bytes.
-fn line_after(path: &Path, consumed: usize) -> usize {
-    let Ok(text) = std::fs::read(path) else {
+/// The 1-based line of `text` being (or last) read after `consumed` bytes.
+fn line_after(text: Option<Vec<u8>>, consumed: usize) -> usize {
+    let Some(text) = text else {
         return 1;
     };
     let taken = &text[..consumed.min(text.len())];
@@ -58,13 +58,58 @@ fn line_after(path: &Path, consumed: usize) -> usize {
     newlines + usize::from(mid_line).max(usize::from(newlines == 0))
 }
 
+/// The meshes of an OBJ file, one per material used, each with its MTL material.
+pub type ObjParts = Vec<(TriangleMesh, Option<Material>)>;
+
 /// Loads an OBJ file as one triangle mesh per material used (triangulated, with a
 /// single index per vertex). Missing normals are computed (smooth, area-weighted).
-/// Materials come from the OBJ's MTL files when it has any.
-pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
+/// Materials come from the OBJ's MTL files when it has any. Only regular files are
+/// read (see [`super::input`]).
+pub fn load_obj(path: &Path) -> Result<ObjParts> {
     let (file, _) = super::input::open_regular(path)?;
+    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    read_obj(
+        path,
+        BufReader::new(file),
+        &|| std::fs::read(path).ok(),
+        &|mtl| super::mtl::load_mtl(&folder.join(mtl)),
+    )
+}
+
+/// [`load_obj`] for OBJ text in memory, reported as `path`; `mtl(name)` gives the
+/// bytes of the material library `name` (as written after `mtllib`), or `None`
+/// if there is none. For library callers with their own storage, and fuzzing.
+pub fn parse_obj(
+    path: &Path,
+    obj: &[u8],
+    mtl: &dyn Fn(&str) -> Option<Vec<u8>>,
+) -> Result<ObjParts> {
+    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    read_obj(path, obj, &|| Some(obj.to_vec()), &|name| {
+        let mtl_path = folder.join(name);
+        match mtl(name) {
+            Some(bytes) => {
+                let text = super::input::text_of(&mtl_path, bytes)?;
+                super::mtl::parse_mtl(&mtl_path, &text)
+            }
+            None => Err(Error::io(
+                &mtl_path,
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )),
+        }
+    })
+}
+
+/// The OBJ reader proper: `reader` streams the OBJ, `text` re-reads it whole for
+/// error lines (only on an error), `mtl` loads a material library by name.
+fn read_obj<R: BufRead>(
+    path: &Path,
+    reader: R,
+    text: &dyn Fn() -> Option<Vec<u8>>,
+    mtl: &dyn Fn(&str) -> Result<super::mtl::Library>,
+) -> Result<ObjParts> {
     let mut reader = ByteCounter {
-        inner: BufReader::new(file),
+        inner: reader,
         consumed: 0,
     };
     let opts = tobj::LoadOptions {
@@ -72,13 +117,11 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         single_index: true,
         ..Default::default()
     };
-    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     // tobj's loader callback can only return its own error kinds: keep ours (with
     // the MTL file's line) aside and return it once tobj is done.
     let mtl_error: RefCell<Option<Error>> = RefCell::new(None);
-    let result = tobj::load_obj_buf(&mut reader, &opts, |mtl| {
-        let mtl_path = folder.join(mtl);
-        match super::mtl::load_mtl(&mtl_path) {
+    let result = tobj::load_obj_buf(&mut reader, &opts, |name| {
+        match mtl(&name.to_string_lossy()) {
             Ok(lib) => Ok(lib),
             // A missing MTL file is not fatal (as in most OBJ readers).
             Err(Error::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
@@ -100,11 +143,19 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
                 tobj::LoadError::FaceVertexOutOfBounds
                 | tobj::LoadError::FaceTexCoordOutOfBounds
                 | tobj::LoadError::FaceNormalOutOfBounds => {
-                    find_bad_index(path).unwrap_or_else(|| line_after(path, reader.consumed))
+                    find_bad_index(text()).unwrap_or_else(|| line_after(text(), reader.consumed))
                 }
-                _ => line_after(path, reader.consumed),
+                _ => line_after(text(), reader.consumed),
             };
-            return Err(Error::input(path, line, format!("malformed OBJ: {e}")));
+            // tobj reads lines as UTF-8 and says only "read error" when one is not.
+            let utf8 = matches!(e, tobj::LoadError::ReadError)
+                && text().is_some_and(|t| std::str::from_utf8(&t).is_err());
+            let what = if utf8 {
+                "invalid UTF-8 (OBJ files must be UTF-8 or ASCII)".to_string()
+            } else {
+                e.to_string()
+            };
+            return Err(Error::input(path, line, format!("malformed OBJ: {what}")));
         }
     };
     // Materials that failed to load are not fatal (as in most OBJ readers); an MTL
@@ -173,7 +224,7 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         }
         mesh.validate().map_err(|m| {
             // tobj accepts numbers that overflow f32 ("1e39" is +inf): name the line.
-            let line = find_non_finite_vertex(path).unwrap_or(1);
+            let line = find_non_finite_vertex(text()).unwrap_or(1);
             Error::input(path, line, m)
         })?;
         let mat = key.map(|i| material_from_mtl(&mtls[i]));
@@ -204,24 +255,23 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
     }
 }
 
-/// The first `v`, `vn` or `vt` line with a number that is not finite as an f32
-/// (diagnostics only).
-fn find_non_finite_vertex(path: &Path) -> Option<usize> {
-    let text = std::fs::read(path).ok()?;
+/// The first `v` line with a number that is not finite as an f32 (diagnostics
+/// only).
+fn find_non_finite_vertex(text: Option<Vec<u8>>) -> Option<usize> {
+    let text = text?;
     let text = String::from_utf8_lossy(&text);
     text.lines()
         .position(|line| {
             let mut it = line.split_whitespace();
-            matches!(it.next(), Some("v" | "vn" | "vt"))
-                && it.any(|w| w.parse::<f32>().is_ok_and(|v| !v.is_finite()))
+            it.next() == Some("v") && it.any(|w| w.parse::<f32>().is_ok_and(|v| !v.is_finite()))
         })
         .map(|i| i + 1)
 }
 
 /// The first face line that refers to a vertex, texture coordinate or normal that
 /// does not exist (diagnostics only; tobj has done the real parsing).
-fn find_bad_index(path: &Path) -> Option<usize> {
-    let text = std::fs::read_to_string(path).ok()?;
+fn find_bad_index(text: Option<Vec<u8>>) -> Option<usize> {
+    let text = String::from_utf8_lossy(&text?).into_owned();
     let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
     for (i, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();

@@ -26,18 +26,35 @@ use crate::shading::{Interpolation, Light, LightKind, Material, Shader};
 #[derive(Clone, Copy, Debug)]
 struct Num(f64);
 
-/// Why `v` cannot be stored as a finite f32, if it cannot.
+/// Why `v` cannot be stored as a finite f32, if it cannot. The message starts with
+/// [`NUM_RANGE`]; the parser puts the key in front (`shading_rate must be ...`).
 fn f32_range_problem(v: f64) -> Option<String> {
     if !v.is_finite() {
-        Some(format!("non-finite number {v} (numbers must be finite)"))
+        Some(format!("{NUM_RANGE}, got non-finite number {v}"))
     } else if v.abs() > f64::from(f32::MAX) {
         Some(format!(
-            "number {v:e} is beyond the single-precision range (at most {:e} in magnitude)",
+            "{NUM_RANGE} in single precision (at most {:e} in magnitude), got {v:e}",
             f32::MAX
         ))
     } else {
         None
     }
+}
+
+const NUM_RANGE: &str = "must be finite";
+
+/// The bare key assigned on the line holding byte `offset` (`key = …`), if any.
+fn key_on_line(text: &str, offset: usize) -> Option<&str> {
+    let start = text[..offset.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?;
+    let key = line.split_once('=')?.0.trim();
+    let bare = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    bare.then_some(key)
 }
 
 impl<'de> Deserialize<'de> for Num {
@@ -294,12 +311,16 @@ pub(super) fn parse_scene(path: &Path, text: &str) -> Result<Scene> {
     let raw: RawScene = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
         // toml's message repeats the source excerpt; keep the first line only.
-        let msg = e
+        let mut msg = e
             .message()
             .lines()
             .next()
             .unwrap_or("invalid TOML")
             .to_string();
+        if msg.starts_with(NUM_RANGE) {
+            let key = e.span().and_then(|s| key_on_line(text, s.start));
+            msg = format!("{} {msg}", key.unwrap_or("a number"));
+        }
         Error::input(path, line, msg)
     })?;
 
@@ -459,14 +480,14 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
     };
     camera.validate().map_err(|m| {
         // Point at the key most likely at fault.
-        let span = if m.contains("near") || m.contains("far") {
+        let span = if m.contains("too far") || m.contains("must be finite") {
+            Some(r.eye.span())
+        } else if m.starts_with("near") || m.contains("far (") {
             r.near.as_ref().or(r.far.as_ref()).map(|s| s.span())
         } else if m.contains("fov") {
             r.fov_y.as_ref().map(|s| s.span())
         } else if m.contains("up") {
             r.up.as_ref().map(|s| s.span())
-        } else if m.contains("eye is too far") || m.contains("must be finite") {
-            Some(r.eye.span())
         } else {
             Some(r.look_at.span())
         };

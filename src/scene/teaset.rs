@@ -15,7 +15,8 @@ pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
     parse_teaset(path, &text)
 }
 
-pub(crate) fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
+/// Parses teaset text (`path` names it in errors).
+pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     // Non-blank lines with their 1-based line numbers.
     let mut lines = text
         .lines()

@@ -58,8 +58,9 @@ pub const MAX_EDGE: u32 = 16;
 /// as RenderMan renderers do.
 pub const EYE_SPLIT_LIMIT: u32 = 32;
 /// Hard limit on split depth; guarantees termination on pathological input (a
-/// piece at the limit is diced as it is).
-pub const MAX_DEPTH: u32 = 60;
+/// piece at the limit is diced as it is). 63 is as deep as a piece's `path`
+/// (one bit per split below a leading 1, in a u64) stays unique.
+pub const MAX_DEPTH: u32 = 63;
 
 /// Depth below which a point is too close to the eye plane to project (½ near);
 /// micropolygons with a vertex there are culled.
