@@ -34,6 +34,45 @@ material = "m"
 vertices = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]]
 S
 cp corpus/render/square.toml corpus/scene_toml/
+# Hostile scenes of the kinds tests/hardening.rs builds: a patch through the eye,
+# a control point at 1e19, a floor just under the eye, extreme values.
+cat > corpus/render/eye-on-patch.toml <<'S'
+[camera]
+eye = [0.0, 0.0, 0.16875]
+look_at = [1.0, 0.0, 0.0]
+near = 0.0001
+[[light]]
+type = "distant"
+direction = [0.0, -1.0, -1.0]
+[[object]]
+type = "bicubic"
+points = [[-1.5, -1.5, 0.0], [-0.5, -1.5, 0.0], [0.5, -1.5, 0.0], [1.5, -1.5, 0.0], [-1.5, -0.5, 0.0], [-0.5, -0.5, 0.3], [0.5, -0.5, 0.6], [1.5, -0.5, 0.0], [-1.5, 0.5, 0.0], [-0.5, 0.5, 0.6], [0.5, 0.5, 0.3], [1.5, 0.5, 0.0], [-1.5, 1.5, 0.0], [-0.5, 1.5, 0.0], [0.5, 1.5, 0.0], [1.5, 1.5, 0.0]]
+S
+sed 's/\[-0.5, -0.5, 0.3\]/[1e19, -3e18, 2e19]/; s/eye = .*/eye = [0.0, 0.0, 5.0]/; s/look_at = .*/look_at = [0.0, 0.0, 0.0]/' \
+  corpus/render/eye-on-patch.toml > corpus/render/far-control-point.toml
+cat > corpus/render/floor-under-eye.toml <<'S'
+[image]
+background = [3e38, 0.3, 0.6]
+[render]
+hider = "reyes"
+flatness = 1e-6
+shading_rate = 1e-6
+[camera]
+eye = [0.0, 0.001, 0.0]
+look_at = [0.0, 0.001, -10.0]
+near = 0.00001
+far = 10000.0
+[[light]]
+type = "point"
+position = [0.0, 1.0, 0.0]
+intensity = 3e38
+[[object]]
+type = "polygon"
+vertices = [[-500.0, 0.0, 500.0], [500.0, 0.0, 500.0], [500.0, 0.0, -500.0], [-500.0, 0.0, -500.0]]
+transform = [{ scale = [1e30, 1.0, 1e30] }]
+S
+cp corpus/render/eye-on-patch.toml corpus/render/far-control-point.toml \
+  corpus/render/floor-under-eye.toml corpus/scene_toml/
 # OBJ (+MTL after a "#MTL" line, see fuzz_targets/obj_mtl.rs).
 mk obj_mtl
 head -c 20000 "$data/bunny-lowres.obj" > corpus/obj_mtl/bunny-head.obj

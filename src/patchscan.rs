@@ -826,6 +826,79 @@ mod tests {
         p.eval(s, t)
     }
 
+    /// A patch through the eye, with small work bounds: subdivision stops at them
+    /// (counted), every bound holds, and what is emitted is still real corners.
+    #[test]
+    fn work_bounds_stop_subdivision_and_are_counted() {
+        let proj = cam(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0));
+        let mut cp = [Vec3::ZERO; 16];
+        for v in 0..4 {
+            for u in 0..4 {
+                // Through the eye, strongly curved so flatness keeps failing.
+                let (x, z) = (u as f32 - 1.5, 2.0 - 1.3 * v as f32);
+                cp[4 * v + u] = Vec3::new(x, ((u * 5 + v * 3) % 4) as f32 - 1.5, z);
+            }
+        }
+        let patch = BezierPatch { cp };
+        for caps in [
+            Caps {
+                per_prim: 50,
+                per_strip: 1 << 20,
+                pending: 1 << 20,
+            },
+            Caps {
+                per_prim: 1 << 20,
+                per_strip: 30,
+                pending: 1 << 20,
+            },
+            Caps {
+                per_prim: 1 << 20,
+                per_strip: 1 << 20,
+                pending: 8,
+            },
+        ] {
+            let mut scan = PatchScan::new(&proj, 0.05, [0.0, 0.0, 320.0, 240.0]).with_caps(caps);
+            scan.add(to_camera(&patch, &proj), 0);
+            let mut out = Vec::new();
+            scan.finish(&mut out);
+            let st = scan.stats;
+            assert!(st.capped > 0, "{caps:?}: {st:?}");
+            // One split may add up to three pieces beyond a pending bound.
+            assert!(
+                st.splits <= 2 * caps.per_prim.min(caps.per_strip) + 2,
+                "{caps:?}: {st:?}"
+            );
+            assert!(out.iter().all(|q| q.p.iter().all(|p| p.is_finite())));
+        }
+        // Without the bounds' pressure (the defaults) the same patch needs none.
+        let mut scan = PatchScan::new(&proj, 0.5, [0.0, 0.0, 320.0, 240.0]);
+        scan.add(to_camera(&patch, &proj), 0);
+        let mut out = Vec::new();
+        scan.finish(&mut out);
+        assert_eq!(scan.stats.capped, 0, "{:?}", scan.stats);
+        assert!(scan.stats.splits < 5000, "{:?}", scan.stats);
+    }
+
+    /// Side planes cull pieces that cross the eye plane too (the half-spaces
+    /// through the eye bound the view pyramid and its mirror image).
+    #[test]
+    fn pieces_across_the_eye_plane_outside_a_side_are_culled() {
+        let proj = cam(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0));
+        let mut cp = [Vec3::ZERO; 16];
+        for v in 0..4 {
+            for u in 0..4 {
+                // Far to the right, from behind the eye to in front of it.
+                cp[4 * v + u] = Vec3::new(50.0 + u as f32, v as f32, 1.0 - v as f32);
+            }
+        }
+        let mut scan = PatchScan::new(&proj, 0.5, [0.0, 0.0, 320.0, 240.0]);
+        scan.add(to_camera(&BezierPatch { cp }, &proj), 0);
+        let mut out = Vec::new();
+        scan.finish(&mut out);
+        assert!(out.is_empty());
+        assert_eq!((scan.stats.splits, scan.stats.culled), (0, 1));
+    }
+
     #[test]
     fn pieces_outside_the_region_are_culled_and_behind_the_eye_never_emitted() {
         let proj = cam(Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -1.0));

@@ -184,14 +184,19 @@ fn bicubic(scale: f64, far: Option<(usize, [f64; 3])>) -> String {
     if let Some((k, p)) = far {
         pts[k] = p;
     }
+    format!(
+        "[[object]]\ntype = \"bicubic\"\npoints = {}\n",
+        points(&pts)
+    )
+}
+
+/// A TOML array of points, in exponent notation (exact for these values).
+fn points(pts: &[[f64; 3]]) -> String {
     let list: Vec<String> = pts
         .iter()
         .map(|p| format!("[{:e}, {:e}, {:e}]", p[0], p[1], p[2]))
         .collect();
-    format!(
-        "[[object]]\ntype = \"bicubic\"\npoints = [{}]\n",
-        list.join(", ")
-    )
+    format!("[{}]", list.join(", "))
 }
 
 fn teapot_object(transform: &str) -> String {
@@ -282,13 +287,9 @@ fn patchmesh(far: usize, p: [f64; 3]) -> String {
         }
     }
     pts[far] = p;
-    let list: Vec<String> = pts
-        .iter()
-        .map(|p| format!("[{:e}, {:e}, {:e}]", p[0], p[1], p[2]))
-        .collect();
     format!(
-        "[[object]]\ntype = \"patchmesh\"\nnu = 4\nnv = 7\nbasis = \"b-spline\"\npoints = [{}]\n",
-        list.join(", ")
+        "[[object]]\ntype = \"patchmesh\"\nnu = 4\nnv = 7\nbasis = \"b-spline\"\npoints = {}\n",
+        points(&pts)
     )
 }
 

@@ -595,6 +595,50 @@ pub fn hull_bound(view: &View, pts: &[Vec3]) -> Option<Bound> {
 mod tests {
     use super::*;
 
+    /// A piece still spanning the eye plane at the eye-split limit is diced (at
+    /// most MAX_EDGE² micropolygons, every edge frozen), not dropped; one with a
+    /// non-finite point is culled.
+    #[test]
+    fn pieces_at_the_eye_split_limit_are_diced() {
+        let proj = crate::camera::Camera {
+            eye: Vec3::ZERO,
+            look_at: Vec3::new(0.0, 0.0, -1.0),
+            up: Vec3::Y,
+            fov_y: 60.0,
+            near: 0.1,
+            far: 100.0,
+        }
+        .projection(64, 48);
+        let view = View {
+            proj: &proj,
+            eye_d: eye_depth(&proj),
+        };
+        let frustum = Frustum::new(&proj, 0.0, 0.0, 64.0, 48.0);
+        // A floor just under the eye, from behind it to in front of it (camera space).
+        let mut cp = [Vec3::ZERO; 16];
+        for v in 0..4 {
+            for u in 0..4 {
+                cp[4 * v + u] = Vec3::new(u as f32 - 1.5, -0.01, 1.0 - v as f32);
+            }
+        }
+        let mut p = Prim::new(BezierPatch { cp }, 0);
+        assert!(matches!(
+            p.decide(&view, 1.0, &frustum, 256),
+            Decision::Split { eye: true, .. }
+        ));
+        p.eyesplits = EYE_SPLIT_LIMIT;
+        match p.decide(&view, 1.0, &frustum, 256) {
+            Decision::Forced { nu, nv, eye: true } => {
+                assert!((1..=MAX_EDGE).contains(&nu) && (1..=MAX_EDGE).contains(&nv));
+                assert!(p.edges.iter().all(|e| e.frozen));
+            }
+            d => panic!("{d:?}"),
+        }
+        cp[5].x = f32::NAN;
+        let mut p = Prim::new(BezierPatch { cp }, 0);
+        assert_eq!(p.decide(&view, 1.0, &frustum, 256), Decision::Cull);
+    }
+
     #[test]
     fn reversed_edges_freeze_to_the_same_vertices() {
         let cp = [
