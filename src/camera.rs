@@ -13,6 +13,13 @@ use glam::{DMat4, DVec3, Mat4, Vec3};
 /// an empty image.
 pub const MIN_FOV_Y: f32 = 1e-3;
 
+/// How far beyond the image's edges, in pixels, triangles may reach before they are
+/// clipped (a guard band). Edge functions are evaluated from a canonical vertex;
+/// a vertex 10^17 px away (a control point at 1e16) left no precision for the
+/// samples on screen and the triangle vanished. Within 2^24 px the f64 edge
+/// functions keep ~2^-26 px precision on screen.
+pub const GUARD_BAND: f64 = (1u64 << 24) as f64;
+
 /// A validated perspective camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
@@ -174,6 +181,27 @@ impl Projection {
             -(y - self.cy) / self.sy * d,
             -d,
         )
+    }
+
+    /// The guard band's four clip planes, as (a, b, c) with a·x + b·y + c·d ≥ 0
+    /// inside (camera space, d = −z): raster x and y within [`GUARD_BAND`] pixels
+    /// beyond the image's edges (valid for d > 0, i.e. after near clipping). Linear
+    /// in the point, so a clipper interpolates exactly as against the near plane.
+    pub fn guard_band_planes(&self) -> [[f64; 3]; 4] {
+        let (gx, gy) = (self.cx + GUARD_BAND, self.cy + GUARD_BAND);
+        [
+            [self.sx, 0.0, gx],
+            [-self.sx, 0.0, gx],
+            [0.0, self.sy, gy],
+            [0.0, -self.sy, gy],
+        ]
+    }
+
+    /// Is raster point `r` beyond the guard band?
+    #[inline]
+    pub fn beyond_guard_band(&self, r: (f64, f64)) -> bool {
+        !((r.0 - self.cx).abs() <= self.cx + GUARD_BAND
+            && (r.1 - self.cy).abs() <= self.cy + GUARD_BAND)
     }
 
     /// Pixels per unit of x_cam/d (the same vertically): converts a camera-space size

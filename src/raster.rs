@@ -9,6 +9,16 @@
 //! order (lexicographic by (y, x)) whatever the triangle's winding: the two triangles
 //! sharing an edge then compute the same number and differ only in its sign.
 
+/// The pixel (column or row) holding raster coordinate `v`: `floor(v)` as an
+/// integer, clamped to ±2^50 first so that arithmetic on it cannot overflow however
+/// far off screen a vertex projects (a control point at 1e22 projects beyond
+/// i64's range, and `floor(v) as i64 + m` then overflowed). NaN gives 0.
+#[inline]
+pub fn pixel_of(v: f64) -> i64 {
+    const LIM: f64 = (1u64 << 50) as f64;
+    v.clamp(-LIM, LIM).floor() as i64
+}
+
 /// One edge, canonicalised: `e(x, y) = s·((qx−px)(y−py) − (qy−py)(x−px))` is
 /// positive inside the triangle, `s = ±1`.
 #[derive(Clone, Copy, Debug)]

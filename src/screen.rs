@@ -225,13 +225,23 @@ impl PrimTable {
         if inside {
             let tri = [(v[0], bary[0]), (v[1], bary[1]), (v[2], bary[2])];
             let r = raster.unwrap_or_else(|| v.map(|p| proj.camera_to_raster_f64(p)));
-            self.push_raster(two_sided, id, &tri, r);
-            return;
+            if !r.iter().any(|&q| proj.beyond_guard_band(q)) {
+                self.push_raster(two_sided, id, &tri, r);
+                return;
+            }
         }
         self.clipped += 1;
         let mut poly: Vec<(DVec3, [f32; 3])> = (0..3).map(|i| (v[i], bary[i])).collect();
         poly = clip(&poly, |p| -p.z - near);
         poly = clip(&poly, |p| far + p.z);
+        if poly
+            .iter()
+            .any(|&(p, _)| proj.beyond_guard_band(proj.camera_to_raster_f64(p)))
+        {
+            for [a, b, c] in proj.guard_band_planes() {
+                poly = clip(&poly, |p| a * p.x + b * p.y - c * p.z);
+            }
+        }
         if poly.len() < 3 {
             self.culled += 1;
             return;

@@ -486,6 +486,28 @@ fn class4_obj_errors_at_their_own_lines() {
         let c = case(&s, &[("m.obj", obj.as_bytes())]);
         check(&c, Expect::Fails("m.obj", line, msg), &[]);
     }
+    // Indices tobj would turn into overflowing offsets (found by fuzzing).
+    for (obj, line, msg) in [
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/-3 2/1 3/1\n",
+            5,
+            "texture coordinate index -3",
+        ),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n", 4, "vertex index 0"),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\n\nf 1//1 2//-2 3//1\n",
+            6,
+            "normal index -2",
+        ),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999\n",
+            4,
+            "vertex index 99999999999999",
+        ),
+    ] {
+        let c = case(&s, &[("m.obj", obj.as_bytes())]);
+        check(&c, Expect::Fails("m.obj", line, msg), &[]);
+    }
     let latin1 = b"v 0 0 0\nv 1 0 0\nv 0 1 0\n# caf\xe9\nf 1 2 3\n";
     let c = case(&s, &[("m.obj", latin1)]);
     check(&c, Expect::Fails("m.obj", 4, "UTF-8"), &[]);
@@ -785,5 +807,89 @@ fn class8_signals_remove_the_partial_file() {
         let status = child.wait().unwrap();
         assert!(!status.success(), "signal {sig}");
         assert_eq!(files_in(c.dir.path()), ["scene.toml"], "signal {sig}");
+    }
+}
+
+// ---- The memory estimate ----------------------------------------------------------
+
+#[test]
+fn memory_estimate_is_shown_and_max_memory_refuses_a_render_over_it() {
+    let c = case(&square_scene(""), &[]);
+    let out = c.dir.path().join("o.png");
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "render",
+            c.scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        run_limited(&a, None)
+    };
+    let o = run(&["--stats"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let bytes: u64 = err
+        .lines()
+        .find(|l| l.starts_with("memory estimate"))
+        .and_then(|l| l.split_whitespace().nth(2))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no estimate in {err}"));
+    assert!(bytes > 1 << 20, "{bytes}");
+    std::fs::remove_file(&out).unwrap();
+    // Just under the estimate: refused before anything is written.
+    let o = run(&["--max-memory", &(bytes - 1).to_string()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--max-memory"), "{err}");
+    assert_eq!(files_in(c.dir.path()), ["scene.toml"]);
+    // At the estimate, and with a suffix, it renders.
+    for limit in [bytes.to_string(), "1G".to_string()] {
+        let o = run(&["--max-memory", &limit]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let o = run(&["--max-memory", "lots"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// Found by the `render` fuzz target: a vertex projecting beyond i64's range made
+/// the tile binning's integer arithmetic overflow (a panic with overflow checks, a
+/// wrapped range — the triangle silently missing — without); and past ~1e17 px
+/// the edge functions had no precision left on screen (the triangle vanished), so
+/// triangles are now clipped to a guard band. A triangle reaching 1e22 away must
+/// cover what the same triangle reaching 1e4 away covers.
+#[test]
+fn a_vertex_projecting_beyond_i64_is_still_drawn() {
+    // The fuzzer's own input (a patch mesh with a point at 1.2e22) renders.
+    let text = std::fs::read_to_string(root().join("tests/data/fuzz/render-bin-overflow.toml"));
+    let c = case(
+        &text
+            .unwrap()
+            .replace("height = 479", "height = 47")
+            .replace("width = 640", "width = 64"),
+        &[],
+    );
+    check(&c, Expect::Renders, &[]);
+    use scanrender::scene::HiderKind;
+    let tri = |far: &str| {
+        let text = format!(
+            "[image]\nwidth = 48\nheight = 32\n[camera]\n{CAM}\n[[material]]\nname = \"w\"\n\
+             shader = \"constant\"\n[[object]]\ntype = \"polygon\"\nmaterial = \"w\"\n\
+             vertices = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [{far}, {far}, 0.0]]\n"
+        );
+        scanrender::Scene::from_toml_str(Path::new("t.toml"), &text).unwrap()
+    };
+    for hider in [HiderKind::Scanline, HiderKind::Reference, HiderKind::Reyes] {
+        let (near, _) = render_with(&tri("1e4"), hider);
+        let (far, _) = render_with(&tri("1.2e22"), hider);
+        let covered = near.iter().filter(|p| p[3] > 0.5).count();
+        assert!(covered > 200, "{hider:?}: {covered}");
+        let db = psnr_srgb(&far, &near);
+        assert!(db >= 40.0, "{hider:?}: {db:.1} dB");
     }
 }

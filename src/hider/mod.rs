@@ -82,8 +82,8 @@ pub trait Hider: Sync {
         let mut bins: Vec<Vec<u32>> = vec![Vec::new(); tile_rects.len()];
         for &pi in active {
             let (x0, _, x1, _) = ctx.table.tris[pi as usize].bound();
-            let lo = (x0.floor() as i64 - m - rect.x0).max(0) / ts;
-            let hi = (x1.floor() as i64 + m - rect.x0)
+            let lo = (crate::raster::pixel_of(x0) - m - rect.x0).max(0) / ts;
+            let hi = (crate::raster::pixel_of(x1) + m - rect.x0)
                 .min(w as i64 - 1)
                 .div_euclid(ts);
             for b in lo..=hi {

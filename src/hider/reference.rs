@@ -67,10 +67,11 @@ pub fn visible_ids(
         };
         stats.triangle_tiles += 1;
         let (bx0, by0, bx1, by1) = tri.bound();
-        let x0 = (bx0.floor() as i64).max(r.x0);
-        let x1 = (bx1.floor() as i64 + 1).min(r.x1);
-        let y0 = (by0.floor() as i64).max(r.y0);
-        let y1 = (by1.floor() as i64 + 1).min(r.y1);
+        let px = crate::raster::pixel_of;
+        let x0 = px(bx0).max(r.x0);
+        let x1 = (px(bx1) + 1).min(r.x1);
+        let y0 = px(by0).max(r.y0);
+        let y1 = (px(by1) + 1).min(r.y1);
         for py in y0..y1 {
             for px in x0..x1 {
                 let base = samples.pixel_index(px, py);

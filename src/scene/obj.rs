@@ -67,6 +67,8 @@ pub type ObjParts = Vec<(TriangleMesh, Option<Material>)>;
 /// read (see [`super::input`]).
 pub fn load_obj(path: &Path) -> Result<ObjParts> {
     let (file, _) = super::input::open_regular(path)?;
+    check_indices(path, BufReader::new(file))?;
+    let (file, _) = super::input::open_regular(path)?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     read_obj(
         path,
@@ -84,6 +86,7 @@ pub fn parse_obj(
     obj: &[u8],
     mtl: &dyn Fn(&str) -> Option<Vec<u8>>,
 ) -> Result<ObjParts> {
+    check_indices(path, obj)?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
     read_obj(path, obj, &|| Some(obj.to_vec()), &|name| {
         let mtl_path = folder.join(name);
@@ -98,6 +101,66 @@ pub fn parse_obj(
             )),
         }
     })
+}
+
+/// Largest face index accepted (in magnitude): far beyond any real mesh, and small
+/// enough that tobj's index arithmetic (`3·i + 2`) cannot overflow.
+const MAX_INDEX: i64 = 1 << 40;
+
+/// A pass over the OBJ before tobj reads it, rejecting at its line every face or
+/// line index that tobj would turn into an overflowing offset: 0, a relative
+/// (negative) index reaching before the first element defined so far, or one
+/// beyond [`MAX_INDEX`]. (tobj resolves `-k` as `count − k` cast to usize, which
+/// wraps to ~2^64 and overflowed its `3·i + 2` bounds check — a panic found by
+/// fuzzing.) Streams the text, so it costs a read and no memory.
+fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<()> {
+    let (mut counts, mut line, mut n) = ([0i64; 3], Vec::new(), 0usize);
+    loop {
+        line.clear();
+        if r.read_until(b'\n', &mut line)
+            .map_err(|e| Error::io(path, e))?
+            == 0
+        {
+            return Ok(());
+        }
+        n += 1;
+        let l = line.trim_ascii_start();
+        let kind = match l {
+            [b'v', b' ' | b'\t', ..] => Some(0),
+            [b'v', b't', b' ' | b'\t', ..] => Some(1),
+            [b'v', b'n', b' ' | b'\t', ..] => Some(2),
+            _ => None,
+        };
+        if let Some(k) = kind {
+            counts[k] += 1;
+            continue;
+        }
+        if !matches!(l, [b'f' | b'l', b' ' | b'\t', ..]) {
+            continue;
+        }
+        for corner in l[2..].split(|b| b.is_ascii_whitespace()) {
+            for (k, part) in corner.split(|&b| b == b'/').enumerate().take(3) {
+                let Some(idx) = std::str::from_utf8(part)
+                    .ok()
+                    .and_then(|p| p.parse::<i64>().ok())
+                else {
+                    continue; // empty (v//vn) or malformed: tobj reports those
+                };
+                let bad = idx == 0 || idx.abs() > MAX_INDEX || (idx < 0 && -idx > counts[k]);
+                if bad {
+                    let what = ["vertex", "texture coordinate", "normal"][k];
+                    return Err(Error::input(
+                        path,
+                        n,
+                        format!(
+                            "malformed OBJ: {what} index {idx} refers to none of the {} defined before it",
+                            counts[k]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
 }
 
 /// The OBJ reader proper: `reader` streams the OBJ, `text` re-reads it whole for
@@ -301,4 +364,21 @@ fn find_bad_index(text: Option<Vec<u8>>) -> Option<usize> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `obj_mtl` fuzz target's first crash (tobj overflowing on a relative
+    /// index before the first texture coordinate): an error at its line now.
+    #[test]
+    fn relative_indices_before_the_first_element_are_errors() {
+        let obj = include_bytes!("../../tests/data/fuzz/obj_mtl-relative-index-overflow.obj");
+        let e = parse_obj(Path::new("f.obj"), obj, &|_| None).unwrap_err();
+        assert!(matches!(e, Error::Input { .. }), "{e}");
+        let ok = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf -3/-1 -2/1 -1/1\n";
+        let parts = parse_obj(Path::new("f.obj"), ok, &|_| None).unwrap();
+        assert_eq!(parts[0].0.indices.len(), 1);
+    }
 }

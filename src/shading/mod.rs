@@ -140,7 +140,8 @@ pub fn shade(ctx: &ShadingContext, material: &Material, batch: &ShadeBatch, out:
         Shader::Checker => {
             let f = material.checker_scale;
             for (o, uv) in out.iter_mut().zip(&batch.uv) {
-                let k = (uv.x * f).floor() as i64 + (uv.y * f).floor() as i64;
+                // Wrapping: only the parity matters, and huge (u, v) saturate.
+                let k = ((uv.x * f).floor() as i64).wrapping_add((uv.y * f).floor() as i64);
                 *o = if k & 1 == 0 {
                     material.color
                 } else {

@@ -183,9 +183,9 @@ impl Layout {
             return None;
         }
         let (r, m, b) = (self.rect, self.margin, self.size);
-        // Clamped first, so a bound far off screen (a control point at 1e19) cannot
+        // Clamped, so a bound far off screen (a control point at 1e19) cannot
         // overflow the integer arithmetic below.
-        let px = |v: f64| v.clamp(-1e15, 1e15).floor() as i64;
+        let px = crate::raster::pixel_of;
         let bx0 = (px(x0) - r.x0 - m).div_euclid(b).max(0);
         let bx1 = (px(x1) - r.x0 + m).div_euclid(b).min(self.nbx - 1);
         let by0 = (px(y0) - r.y0 - m).div_euclid(b).max(0);
