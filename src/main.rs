@@ -342,6 +342,12 @@ fn warn_about(stats: &scanrender::Stats) {
             stats.patch_capped
         );
     }
+    if stats.patch_dropped > 0 {
+        eprintln!(
+            "warning: {} more such pieces were too large to draw within the work bound and were left out",
+            stats.patch_dropped
+        );
+    }
     if stats.reyes_capped > 0 {
         eprintln!(
             "warning: {} Reyes pieces reached a split depth or work bound and were diced as they were",

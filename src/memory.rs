@@ -12,7 +12,15 @@
 //! * per worker: the sample buffer of one tile plus its filter margin (colour,
 //!   alpha, depth, offsets; Reyes adds a tie key per sample), and the strip's
 //!   sample row storage;
-//! * the sink's write buffer.
+//! * the sink's write buffer, and for a sink taking float strips (EXR) the two
+//!   further strips its writer holds while it compresses;
+//! * the process itself (code, tables, thread stacks, allocator): ~10 MB measured
+//!   for a 16×16 render.
+//!
+//! Measured against peak RSS (docs/benchmarks.md, "Memory estimate") it is within
+//! −20 % … +70 % of it: what it leaves out is mostly transient (the OBJ reader's own
+//! copy of a mesh while loading, allocator slack), what it over-counts is sample
+//! storage a small scene never touches (buffers are reset lazily).
 //!
 //! Not included: subdivision pieces and micropolygon grids, whose number depends on
 //! the surfaces; [`crate::caps`] bounds them per strip (at most `Caps::pending`
@@ -34,6 +42,8 @@ const REYES_PRIM_BYTES: u64 = 240;
 const PATCH_BYTES: u64 = 408;
 /// The sinks' write buffers (PNG 256 KiB, EXR 1 MiB) and per-row scratch.
 const SINK_BYTES: u64 = 1 << 20;
+/// The process before any scene: code, sRGB tables, thread stacks, allocator.
+const BASE_BYTES: u64 = 10 << 20;
 
 /// The estimate for rendering `scene` with `opts` into a sink that encodes
 /// `bytes_per_pixel` bytes a pixel on the workers (`None`: strips arrive as floats).
@@ -62,13 +72,15 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
     };
     let strip_h = u64::from(scene.render.strip_height.max(1)).min(h.max(1));
     let pixel_bytes = bytes_per_pixel.map_or(20, |b| b as u64);
-    let strips = (threads + 1) * w * strip_h * pixel_bytes;
+    // A float sink (EXR) also holds the strips its writer is compressing.
+    let in_flight = threads + 1 + if bytes_per_pixel.is_none() { 2 } else { 0 };
+    let strips = in_flight * w * strip_h * pixel_bytes;
     let margin = crate::filter::Filter::margin_for(scene.image.filter_width) as u64;
     let spp = u64::from(scene.image.samples);
     let tile_side = u64::from(scene.render.bucket_size) + 2 * margin;
     let per_sample = SAMPLE_BYTES + if reyes { REYES_KEY_BYTES } else { 0 };
     let tile = tile_side * (strip_h + 2 * margin).max(tile_side) * spp * per_sample;
-    scene.geometry_bytes() as u64 + tables + strips + threads * tile + SINK_BYTES
+    BASE_BYTES + scene.geometry_bytes() as u64 + tables + strips + threads * tile + SINK_BYTES
 }
 
 /// Parses a byte count with an optional binary suffix: `512M`, `1.5G`, `100000`.

@@ -215,6 +215,9 @@ pub struct PatchStats {
     /// Pieces emitted unflat because a [`Caps`] bound was reached (see
     /// [`crate::caps`]).
     pub capped: u64,
+    /// Unflat pieces (forced or capped) left out once [`Caps::forced_area`] was
+    /// spent.
+    pub dropped: u64,
 }
 
 /// Heap entry: the piece with the smallest y-min first (ties by insertion order,
@@ -252,6 +255,8 @@ pub struct PatchScan<'a> {
     heap: BinaryHeap<Entry>,
     seq: u64,
     caps: Caps,
+    /// Raster area charged by unflat pieces so far (see [`Caps::forced_area`]).
+    unflat_area: f64,
     /// Splits made per patch id (only patches that have split).
     splits_of: std::collections::HashMap<u32, u64>,
     pub stats: PatchStats,
@@ -269,6 +274,7 @@ impl<'a> PatchScan<'a> {
             heap: BinaryHeap::new(),
             seq: 0,
             caps: Caps::for_region(region),
+            unflat_area: 0.0,
             splits_of: std::collections::HashMap::new(),
             stats: PatchStats::default(),
         }
@@ -451,12 +457,12 @@ impl<'a> PatchScan<'a> {
         if !split_s && !split_t {
             // At the depth limit in the failing direction(s): draw it as it is.
             self.stats.forced += 1;
-            self.emit(&p, out);
+            self.emit_unflat(&p, out);
             return;
         }
         if self.capped(p.patch) {
             self.stats.capped += 1;
-            self.emit(&p, out);
+            self.emit_unflat(&p, out);
             return;
         }
         *self.splits_of.entry(p.patch).or_insert(0) += 1 + u64::from(split_s && split_t);
@@ -520,6 +526,37 @@ impl<'a> PatchScan<'a> {
             };
             p.chord[e] = Some(Chord { a, b, pa, pb });
         }
+    }
+
+    /// Emits a piece that is not flat, within [`Caps::forced_area`]: its raster
+    /// bound's area within the region (all of the region when a corner cannot be
+    /// projected) is charged, and once the budget is spent such pieces are left
+    /// out (counted in [`PatchStats::dropped`]).
+    fn emit_unflat(&mut self, p: &Piece, out: &mut Vec<Quad>) {
+        let [rx0, ry0, rx1, ry1] = self.region;
+        let region_area = (rx1 - rx0) * (ry1 - ry0);
+        let area = match p
+            .corner
+            .iter()
+            .map(|&c| self.raster(c))
+            .collect::<Option<Vec<_>>>()
+        {
+            Some(r) => {
+                let (mut x0, mut y0, mut x1, mut y1) = (rx1, ry1, rx0, ry0);
+                for q in &r {
+                    (x0, y0, x1, y1) = (x0.min(q.x), y0.min(q.y), x1.max(q.x), y1.max(q.y));
+                }
+                ((x1.min(rx1) - x0.max(rx0)).max(0.0) + 1.0)
+                    * ((y1.min(ry1) - y0.max(ry0)).max(0.0) + 1.0)
+            }
+            None => region_area,
+        };
+        if self.unflat_area + area > self.caps.forced_area {
+            self.stats.dropped += 1;
+            return;
+        }
+        self.unflat_area += area;
+        self.emit(p, out);
     }
 
     fn emit(&mut self, p: &Piece, out: &mut Vec<Quad>) {
@@ -845,16 +882,25 @@ mod tests {
                 per_prim: 50,
                 per_strip: 1 << 20,
                 pending: 1 << 20,
+                forced_area: 1e12,
             },
             Caps {
                 per_prim: 1 << 20,
                 per_strip: 30,
                 pending: 1 << 20,
+                forced_area: 1e12,
             },
             Caps {
                 per_prim: 1 << 20,
                 per_strip: 1 << 20,
                 pending: 8,
+                forced_area: 1e12,
+            },
+            Caps {
+                per_prim: 50,
+                per_strip: 1 << 20,
+                pending: 1 << 20,
+                forced_area: 100.0,
             },
         ] {
             let mut scan = PatchScan::new(&proj, 0.05, [0.0, 0.0, 320.0, 240.0]).with_caps(caps);
@@ -863,6 +909,8 @@ mod tests {
             scan.finish(&mut out);
             let st = scan.stats;
             assert!(st.capped > 0, "{caps:?}: {st:?}");
+            // Unflat pieces beyond the area budget are left out.
+            assert_eq!(st.dropped > 0, caps.forced_area < 1e6, "{caps:?}: {st:?}");
             // One split may add up to three pieces beyond a pending bound.
             assert!(
                 st.splits <= 2 * caps.per_prim.min(caps.per_strip) + 2,

@@ -361,6 +361,7 @@ impl StripJob<'_> {
         stats.patch_splits += prims.patch_stats.splits;
         stats.patch_quads += prims.patch_stats.quads;
         stats.patch_capped += prims.patch_stats.capped;
+        stats.patch_dropped += prims.patch_stats.dropped;
         stats.t_subdivide += tp.elapsed();
         let ctx = HiderContext {
             scene: g.scene,

@@ -23,6 +23,8 @@ pub struct Stats {
     /// Patch pieces emitted unflat because a work bound of [`crate::caps`] was
     /// reached.
     pub patch_capped: u64,
+    /// Unflat patch pieces left out once their area budget was spent.
+    pub patch_dropped: u64,
     /// The flatness and (Reyes) shading rate asked for, when below the smallest
     /// used and so clamped ([`crate::patchscan::MIN_FLATNESS`],
     /// [`crate::hider::reyes::MIN_SHADING_RATE`]).
@@ -98,6 +100,7 @@ impl Stats {
         self.patch_splits += o.patch_splits;
         self.patch_quads += o.patch_quads;
         self.patch_capped += o.patch_capped;
+        self.patch_dropped += o.patch_dropped;
         self.t_subdivide += o.t_subdivide;
         self.strips += o.strips;
         self.tiles += o.tiles;
@@ -159,6 +162,7 @@ impl fmt::Display for Stats {
         writeln!(f, "  patch splits       {:>14}", self.patch_splits)?;
         writeln!(f, "  patch quads        {:>14}", self.patch_quads)?;
         writeln!(f, "  patch pieces capped{:>14}", self.patch_capped)?;
+        writeln!(f, "  patch pieces left out{:>12}", self.patch_dropped)?;
         writeln!(f, "  strips             {:>14}", self.strips)?;
         writeln!(f, "  tiles              {:>14}", self.tiles)?;
         writeln!(f, "  triangle×tile      {:>14}", self.triangle_tiles)?;

@@ -247,6 +247,16 @@ fn class1_far_control_points_and_huge_scales() {
             &[],
         );
     }
+    // Found by fuzzing: a patch-mesh control point at 3e38, whose unflat pieces
+    // each covered the screen (minutes in the triangle hiders at this size).
+    let text =
+        std::fs::read_to_string(root().join("tests/data/fuzz/render-huge-unflat-pieces.toml"));
+    let text = text.unwrap().replace("samples = 16", "samples = 4");
+    check(
+        &case(&text, &[]),
+        Expect::Renders,
+        &["--width", "320", "--height", "240"],
+    );
     let teapot = teapot_file();
     for xf in [
         "{ scale = [1e30, 1e30, 1e30] }",

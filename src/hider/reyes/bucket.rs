@@ -385,17 +385,15 @@ fn run(
                             strip_splits += 1;
                         }
                     }
-                    if let Decision::Forced { nu, nv, eye } = decision {
+                    if let Decision::Forced { eye, .. } = decision {
                         if eye {
                             stats.reyes_eye_diced += 1;
                         } else {
                             stats.reyes_capped += 1;
                         }
-                        decision = Decision::Dice { nu, nv };
                     }
                     match decision {
                         Decision::Cull => stats.reyes_culled += 1,
-                        Decision::Forced { .. } => unreachable!("made a Dice above"),
                         Decision::Split { dir, eye } => {
                             stats.reyes_split += 1;
                             stats.reyes_eye_split += u64::from(eye);
@@ -411,7 +409,7 @@ fn run(
                                 }
                             }
                         }
-                        Decision::Dice { nu, nv } => {
+                        Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
                             let td = Instant::now();
                             let g = Box::new(Grid::dice(p, nu, nv, &dcx));
                             stats.reyes_grids += 1;
