@@ -15,10 +15,15 @@ fuzz_target!(|data: &[u8]| {
     }
     let nu = 1 + usize::from(data[0] % 16);
     let nv = 1 + usize::from(data[1] % 16);
-    let (ub, vb) = (BASES[usize::from(data[2] & 3)], BASES[usize::from(data[2] >> 2 & 3)]);
+    let (ub, vb) = (
+        BASES[usize::from(data[2] & 3)],
+        BASES[usize::from(data[2] >> 2 & 3)],
+    );
     let (uwrap, vwrap) = (data[2] & 16 != 0, data[2] & 32 != 0);
     // A point count off by a little now and then, to reach the count errors.
-    let n = (nu * nv).saturating_add(usize::from(data[2] >> 6)).saturating_sub(1);
+    let n = (nu * nv)
+        .saturating_add(usize::from(data[2] >> 6))
+        .saturating_sub(1);
     let pts: Vec<glam::Vec3> = data[3..]
         .chunks_exact(12)
         .take(n)

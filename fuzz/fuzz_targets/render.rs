@@ -24,8 +24,8 @@ fuzz_target!(|data: &[u8]| {
     scene.image.samples = scene.image.samples.min(4);
     // The hider follows from the input's length, so the corpus covers all three
     // while each run costs one render.
-    scene.render.hider = [HiderKind::Scanline, HiderKind::Reference, HiderKind::Reyes]
-        [data.len() % 3];
+    scene.render.hider =
+        [HiderKind::Scanline, HiderKind::Reference, HiderKind::Reyes][data.len() % 3];
     if scene.render.hider != HiderKind::Scanline {
         scene.render.exact_coverage = false;
     }

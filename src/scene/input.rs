@@ -9,10 +9,10 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Largest input file read whole (scene, teaset and MTL files): far beyond any real
+/// Largest input file read whole (scene, teaset and MTL files; 256 MiB): far beyond any real
 /// one, and small enough that reading it cannot exhaust memory by itself. OBJ files
 /// are streamed and have no such limit.
-pub const MAX_TEXT_BYTES: u64 = 1 << 30;
+pub const MAX_TEXT_BYTES: u64 = 1 << 28;
 
 /// Opens `path` for reading if it is a regular file (following symbolic links).
 /// The check comes first, so a FIFO is never opened (that would block).
