@@ -379,7 +379,16 @@ fn run(
                             || *n >= caps.per_prim
                             || heap.len() >= caps.pending
                         {
-                            decision = p.forced(&view, side, false);
+                            decision = if bound.is_some() {
+                                p.forced(&view, side, false)
+                            } else {
+                                // Still spanning the eye plane: dicing it would
+                                // make a grid of mostly culled micropolygons (an
+                                // object scaled by 1e30 around the eye made 800 000
+                                // of them); past a bound it is left out.
+                                Decision::Cull
+                            };
+                            stats.reyes_capped += u64::from(bound.is_none());
                         } else {
                             *n += 1;
                             strip_splits += 1;
