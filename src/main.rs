@@ -314,6 +314,9 @@ fn run_render(a: RenderArgs) -> Result<()> {
     }
     let mut stats = render(&scene, &opts, &mut progress)?;
     stats.t_load = load_time;
+    for w in &stats.warnings {
+        eprintln!("warning: {w}");
+    }
     warn_about(&stats);
     if a.stats {
         eprintln!("{stats}");

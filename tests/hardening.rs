@@ -336,7 +336,8 @@ fn class3_numbers_beyond_f32_are_errors_at_their_line() {
         (
             "type = \"distant\"",
             "type = \"distant\"\nintensity = 1e39",
-            "single precision",
+            // A shade-tree parameter since the shading rewrite, checked there.
+            "finite",
         ),
         (
             "eye = [0.0, 0.0, 5.0]",
