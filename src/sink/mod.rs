@@ -5,11 +5,13 @@
 //! them over a network). [`MemorySink`] collects a whole image, for tests and small
 //! renders.
 
+pub mod buffers;
 pub mod exr;
 pub mod partial;
 pub mod png;
+pub mod resume;
 
-pub use partial::{install_signal_cleanup, OutputFile, PartialFile};
+pub use partial::{install_signal_cleanup, partial_path, OutputFile, PartialFile};
 
 use std::sync::Arc;
 
@@ -45,15 +47,34 @@ pub struct StripEncoder {
     pub uses_depth: bool,
     #[allow(clippy::type_complexity)]
     pub encode: Arc<dyn Fn(&[[f32; 4]], &[f32], &mut [u8]) + Send + Sync>,
+    /// Work on the whole strip once all its pixels are encoded, also on the worker
+    /// (the EXR sink compresses its blocks here).
+    pub finish: Option<StripFinisher>,
+    /// Where the strips' `encoded` buffers come from, when the sink recycles them.
+    pub buffers: Option<Arc<buffers::BufferPool>>,
 }
+
+/// Work a sink wants done on each encoded strip on the worker thread that rendered
+/// it, before the strip is handed to [`Sink::write_strip`] (the EXR sink compresses
+/// its blocks here, so that compression scales with the render instead of running
+/// on the one thread that writes). It may replace [`Strip::encoded`] with bytes of
+/// the sink's own; the sink that made it knows what it did.
+pub type StripFinisher = Arc<dyn Fn(&mut Strip) -> Result<()> + Send + Sync>;
 
 /// A consumer of finished strips.
 pub trait Sink {
     /// An encoder to run on the worker threads (called once, after `begin`). When
-    /// given, every strip arrives with [`Strip::encoded`] filled in and its pixels
-    /// dropped.
+    /// given, every strip arrives with [`Strip::encoded`] filled in (and passed
+    /// through the encoder's `finish`) and its pixels dropped.
     fn encoder(&self) -> Option<StripEncoder> {
         None
+    }
+
+    /// Rows at the top of the output that the sink holds already, from an
+    /// interrupted render it resumes (asked once, after `begin`): the renderer
+    /// starts below them. Always a whole number of strips from the top.
+    fn resume_rows(&self) -> u32 {
+        0
     }
 
     /// Called once before any strip.

@@ -15,8 +15,8 @@
 //!   before the default action ends the process ([`install_signal_cleanup`], called
 //!   by the CLI; a library never installs handlers itself). A render that wants its
 //!   partial output to survive a kill — a resumable render, which continues from
-//!   the strips already on disk — creates it with [`PartialFile::create_kept`],
-//!   which is not registered; its file is still removed on an ordinary error.
+//!   the strips already on disk — opens it with [`PartialFile::open_resumable`],
+//!   which is not registered and not removed on drop.
 
 use std::ffi::CString;
 use std::fs;
@@ -41,6 +41,9 @@ pub struct PartialFile {
     /// Its slot in the signal-cleanup registry, if registered.
     slot: Option<usize>,
     committed: bool,
+    /// A resumable render's partial file outlives a failure: it is the state the
+    /// next `--resume` run continues from.
+    keep: bool,
 }
 
 /// The writing end of a [`PartialFile`]: a file that remembers its first error.
@@ -78,37 +81,68 @@ impl Seek for OutputFile {
     }
 }
 
+/// `NAME.partial` for `NAME`: where a render writes before the rename.
+pub fn partial_path(final_path: &Path) -> PathBuf {
+    let mut name = final_path.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
+}
+
 impl PartialFile {
-    /// Creates `FINAL.partial`, registered for removal on a fatal signal.
-    pub fn create(final_path: &Path) -> Result<(PartialFile, OutputFile)> {
-        let (mut p, f) = Self::create_kept(final_path)?;
-        p.slot = register(&p.temp_path);
-        Ok((p, f))
+    fn new(final_path: &Path, temp_path: PathBuf, file: &fs::File, keep: bool) -> Result<Self> {
+        let second = file.try_clone().map_err(|e| Error::io(&temp_path, e))?;
+        let mut p = PartialFile {
+            final_path: final_path.to_path_buf(),
+            slot: None,
+            temp_path,
+            file: second,
+            error: FirstError::default(),
+            committed: false,
+            keep,
+        };
+        if !keep {
+            p.slot = register(&p.temp_path);
+        }
+        Ok(p)
     }
 
-    /// Creates `FINAL.partial` *without* registering it for removal on a fatal
-    /// signal: for renders that continue from a partial file after being killed.
-    /// (An error or an unwinding panic still removes it, as for [`create`].)
+    /// Creates `FINAL.partial`, registered for removal on a fatal signal. Write
+    /// through a `BufWriter` only if its final flush is checked (`into_inner`);
+    /// otherwise use [`create_checked`], whose file keeps the error for the commit.
+    ///
+    /// [`create_checked`]: PartialFile::create_checked
+    pub fn create(final_path: &Path) -> Result<(PartialFile, fs::File)> {
+        let temp_path = partial_path(final_path);
+        let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
+        Ok((Self::new(final_path, temp_path, &file, false)?, file))
+    }
+
+    /// [`create`], writing through an [`OutputFile`] that records its first error
+    /// (also one met by a `BufWriter` flushing as it drops), so that
+    /// [`commit`] fails on it.
     ///
     /// [`create`]: PartialFile::create
-    pub fn create_kept(final_path: &Path) -> Result<(PartialFile, OutputFile)> {
-        let mut name = final_path.as_os_str().to_owned();
-        name.push(".partial");
-        let temp_path = PathBuf::from(name);
-        let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
-        let second = file.try_clone().map_err(|e| Error::io(&temp_path, e))?;
-        let error = FirstError::default();
-        Ok((
-            PartialFile {
-                final_path: final_path.to_path_buf(),
-                temp_path,
-                file: second,
-                error: error.clone(),
-                slot: None,
-                committed: false,
-            },
-            OutputFile { file, error },
-        ))
+    /// [`commit`]: PartialFile::commit
+    pub fn create_checked(final_path: &Path) -> Result<(PartialFile, OutputFile)> {
+        let (p, file) = Self::create(final_path)?;
+        let error = p.error.clone();
+        Ok((p, OutputFile { file, error }))
+    }
+
+    /// Opens the partial file of a resumable render for reading and writing,
+    /// creating it if missing but keeping what it holds. It is *not* registered for
+    /// removal on a fatal signal, nor removed on drop: a killed render continues
+    /// from it (`--resume`).
+    pub fn open_resumable(final_path: &Path) -> Result<(PartialFile, fs::File)> {
+        let temp_path = partial_path(final_path);
+        let file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&temp_path)
+            .map_err(|e| Error::io(&temp_path, e))?;
+        Ok((Self::new(final_path, temp_path, &file, true)?, file))
     }
 
     /// The temporary name being written.
@@ -139,7 +173,7 @@ impl Drop for PartialFile {
         if let Some(slot) = self.slot.take() {
             unregister(slot);
         }
-        if !self.committed {
+        if !self.committed && !self.keep {
             let _ = fs::remove_file(&self.temp_path);
         }
     }
@@ -237,23 +271,28 @@ mod tests {
     fn partials_are_registered_unless_kept_and_recorded_errors_fail_the_commit() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("a.png");
-        let (p, mut f) = PartialFile::create(&out).unwrap();
+        let (p, mut f) = PartialFile::create_checked(&out).unwrap();
         f.write_all(b"x").unwrap();
         assert!(registered(p.temp_path()));
         let temp = p.temp_path().to_path_buf();
         drop(p);
         assert!(!registered(&temp) && !temp.exists());
-        // A kept one is not registered, and a recorded error fails the commit
-        // without a file under the final name.
-        let (p, f) = PartialFile::create_kept(&out).unwrap();
-        assert!(!registered(p.temp_path()));
+        // A resumable one is not registered and survives its drop.
+        let (p, _f) = PartialFile::open_resumable(&out).unwrap();
+        let temp = p.temp_path().to_path_buf();
+        assert!(!registered(&temp));
+        drop(p);
+        assert!(temp.exists());
+        fs::remove_file(&temp).unwrap();
+        // A recorded error fails the commit without a file under the final name.
+        let (p, f) = PartialFile::create_checked(&out).unwrap();
         let _ = f.note::<()>(Err(io::Error::other("disk full")));
         let e = p.commit().unwrap_err().to_string();
         assert!(e.contains("a.png") && e.contains("disk full"), "{e}");
         assert!(!out.exists());
         assert!(!dir.path().join("a.png.partial").exists());
         // A clean one commits.
-        let (p, mut f) = PartialFile::create(&out).unwrap();
+        let (p, mut f) = PartialFile::create_checked(&out).unwrap();
         f.write_all(b"ok").unwrap();
         drop(f);
         p.commit().unwrap();
