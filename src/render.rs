@@ -242,7 +242,19 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
                 // RSS grew by ≈ 1.3 MB over a 2000-row crop.
                 let out = StripPixels::new(rect, job.encoder.cloned());
                 scope.spawn(move |_| {
-                    let (strip, st) = job.run(out, &active, &active_patches);
+                    // A panicking strip must fail the render, not hang it: the
+                    // calling thread holds a sender of its own, so it would wait for
+                    // this strip forever.
+                    let run =
+                        std::panic::AssertUnwindSafe(|| job.run(out, &active, &active_patches));
+                    let (strip, st) = std::panic::catch_unwind(run).unwrap_or_else(|_| {
+                        (
+                            Err(Error::Render(format!(
+                                "strip {k} failed (a worker panicked)"
+                            ))),
+                            Stats::default(),
+                        )
+                    });
                     // The receiver only goes away on an error; nothing to do then.
                     let _ = tx.send((k, strip, st));
                 });

@@ -1448,7 +1448,7 @@ pub fn compile_file(
     overrides: &[Override],
     registry: &NodeRegistry,
 ) -> Result<Program, Error> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::scene::input::read_text(path)
         .map_err(|e| Error::Usage(format!("cannot read shader {}: {e}", path.display())))?;
     let g = super::graph::parse_graph_file(path, &text)?;
     compile(&g, overrides, registry)

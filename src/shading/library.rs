@@ -63,8 +63,12 @@ pub fn names() -> Vec<&'static str> {
 /// (relative to `dir`).
 pub fn load(name: &str, dir: &Path) -> Result<Graph> {
     if let Some(path) = super::graph::shader_path(dir, name) {
-        let text = std::fs::read_to_string(&path).map_err(|e| {
-            Error::Usage(format!("cannot read shader file {}: {e}", path.display()))
+        let text = crate::scene::input::read_text(&path).map_err(|e| match e {
+            Error::Input { .. } => e,
+            other => Error::Usage(format!(
+                "cannot read shader file {}: {other}",
+                path.display()
+            )),
         })?;
         return parse_graph_file(&path, &text);
     }
