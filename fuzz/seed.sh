@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")"
 data=../scenes/data
 mk() { mkdir -p "corpus/$1"; }
+# Shade trees: every shader of the shipped library.
+mk shade_tree
+cp ../shaders/*.toml corpus/shade_tree/
 # Scenes: every bundled scene, with the 100k-triangle bunny swapped for the
 # low-resolution one (a render target run must stay fast), plus the test scenes
 # of tests/ written out by hand here.
