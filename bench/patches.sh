@@ -8,6 +8,8 @@
 # Needs /usr/bin/time, python3, povray (for pov) and a release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Peer scripts live beside the checkout (../shared/peers), never at a machine path.
+PEERS=${PEERS:-$(cd .. && pwd)/shared/peers}
 what=${1:-all}
 rounds=${2:-5}
 cargo build --release -q
@@ -50,7 +52,7 @@ if [ "$what" = pov ] || [ "$what" = all ]; then
   ours=() pov=()
   for i in $(seq "$rounds"); do
     o=$(wall "$bin" render scenes/teapot-pov.toml --quiet -o "$out/ours.png")
-    p=$(python3 /work/shared/peers/pov_teapot.py scenes/data/teapot 2048 1536 3 "$out/pov.png" | awk '{print $2}')
+    p=$(python3 "$PEERS"/pov_teapot.py scenes/data/teapot 2048 1536 3 "$out/pov.png" | awk '{print $2}')
     echo "round $i: scanrender $o s, povray $p s"
     ours+=("$o") pov+=("$p")
   done

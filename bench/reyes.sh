@@ -3,6 +3,9 @@
 # Usage: bench/reyes.sh [RUNS]   (default 5; release build; run from the repo root)
 # Whole-process wall times, medians of RUNS back-to-back rounds; prints markdown.
 set -euo pipefail
+cd "$(dirname "$0")/.."
+# Peer scripts live beside the checkout (../shared/peers), never at a machine path.
+PEERS=${PEERS:-$(cd .. && pwd)/shared/peers}
 RUNS=${1:-5}
 cargo build --release -q
 BIN=target/release/scanrender
@@ -18,7 +21,7 @@ for i in $(seq "$RUNS"); do
   t $BIN $TP --hider reyes --threads 2 -o "$OUT/r2.png" >>"$OUT/r2"
   t $BIN $TP --hider reyes --threads 1 -o "$OUT/r1.png" >>"$OUT/r1"
   t $BIN $TP --hider scanline --threads 2 -o "$OUT/s2.png" >>"$OUT/s2"
-  t python3 /work/shared/peers/pov_teapot.py scenes/data/teapot 2048 1536 3 "$OUT/pov.png" >>"$OUT/pov"
+  t python3 "$PEERS"/pov_teapot.py scenes/data/teapot 2048 1536 3 "$OUT/pov.png" >>"$OUT/pov"
 done
 R2=$(median <"$OUT/r2"); R1=$(median <"$OUT/r1"); S2=$(median <"$OUT/s2"); P=$(median <"$OUT/pov")
 echo "### Speed: teapot 2048×1536, shading rate 1, 16 samples, whole process, medians of $RUNS rounds"
@@ -52,7 +55,7 @@ echo "|---|---|---|---|---|"
 for sr in 4 1 0.25; do
   for n in 4 16 64; do
     tt=$(t $BIN $Q --samples $n --shading-rate $sr -o "$OUT/e.png")
-    c=$(python3 /work/shared/peers/compare.py "$OUT/gt.png" "$OUT/e.png")
+    c=$(python3 "$PEERS"/compare.py "$OUT/gt.png" "$OUT/e.png")
     e=$(echo "$c" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
     p=$(echo "$c" | sed 's/.*psnr_db \([0-9.inf-]*\).*/\1/')
     printf '| %s | %s | %.2f | %s | %s |\n' "$sr" "$n" "$tt" "$e" "$p"

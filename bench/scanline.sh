@@ -5,12 +5,15 @@
 # Prints markdown tables: speed vs Mesa llvmpipe and the reference hider (medians of
 # RUNS back-to-back rounds, whole process), thread scaling, RMSE vs samples, peak RSS.
 set -euo pipefail
+cd "$(dirname "$0")/.."
+# Peer scripts live beside the checkout (../shared/peers), never at a machine path.
+PEERS=${PEERS:-$(cd .. && pwd)/shared/peers}
 RUNS=${1:-5}
 cargo build --release -q
 BIN=target/release/scanrender
 OUT=$(mktemp -d)
 MESH=scenes/data/stanford-bunny.obj
-PEER=/work/shared/peers/gl_render.py
+PEER=$PEERS/gl_render.py
 now() { date +%s.%N; }
 t() { local a b; a=$(now); "$@" >/dev/null 2>&1; b=$(now); echo "$b - $a" | bc -l; }
 median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
@@ -56,7 +59,7 @@ echo "| samples | RMSE | time (s) |"
 echo "|---|---|---|"
 for n in 1 4 16 64; do
   tt=$(t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --hider scanline --bit-depth 16 -q -o "$OUT/n$n.png")
-  e=$(python3 /work/shared/peers/compare.py "$OUT/gt.png" "$OUT/n$n.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
+  e=$(python3 "$PEERS"/compare.py "$OUT/gt.png" "$OUT/n$n.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
   echo "| $n | $e | $tt |"
 done
 echo
@@ -73,7 +76,7 @@ for mode in jittered exact; do
     for _ in 1 2 3; do
       t $BIN render scenes/bunny.toml --width 512 --height 512 --samples $n --coverage $mode --bit-depth 16 -q -o "$OUT/aa.png" >>"$OUT/aa"
     done
-    e=$(python3 /work/shared/peers/compare.py "$OUT/gt.png" "$OUT/aa.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
+    e=$(python3 "$PEERS"/compare.py "$OUT/gt.png" "$OUT/aa.png" | sed 's/.*rmse \([0-9.e-]*\).*/\1/')
     echo "| $mode | $n | $e | $(median <"$OUT/aa") |"
   done
 done
