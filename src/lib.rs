@@ -41,12 +41,14 @@
 pub mod band;
 pub mod bench;
 pub mod camera;
+pub mod caps;
 pub mod error;
 pub mod film;
 pub mod filter;
 pub mod fingerprint;
 pub mod geometry;
 pub mod hider;
+pub mod memory;
 pub mod merge;
 pub mod overrides;
 pub mod patchscan;

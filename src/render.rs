@@ -129,6 +129,22 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         origin: (window.x0 as u32, window.y0 as u32),
     })?;
     let encoder = sink.encoder();
+    stats.memory_estimate =
+        crate::memory::estimate(scene, opts, encoder.as_ref().map(|e| e.bytes_per_pixel));
+    // Settings below the smallest used were clamped (patchscan, Reyes dicing).
+    if !reyes && !patches.is_empty() && scene.render.flatness < crate::patchscan::MIN_FLATNESS {
+        stats.flatness_clamped = Some(scene.render.flatness);
+    }
+    if reyes {
+        let min_rate = scene
+            .objects
+            .iter()
+            .map(|o| o.shading_rate(&scene.render))
+            .fold(f32::INFINITY, f32::min);
+        if min_rate < crate::hider::reyes::MIN_SHADING_RATE {
+            stats.shading_rate_clamped = Some(min_rate);
+        }
+    }
     // Rows a resumed sink holds already: whole strips from the top of the window.
     let done = i64::from(sink.resume_rows());
     let ctx = HiderContext {
@@ -222,7 +238,19 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
                 // RSS grew by ≈ 1.3 MB over a 2000-row crop.
                 let out = StripPixels::new(rect, job.encoder.cloned());
                 scope.spawn(move |_| {
-                    let (strip, st) = job.run(out, &active, &active_patches);
+                    // A panicking strip must fail the render, not hang it: the
+                    // calling thread holds a sender of its own, so it would wait for
+                    // this strip forever.
+                    let run =
+                        std::panic::AssertUnwindSafe(|| job.run(out, &active, &active_patches));
+                    let (strip, st) = std::panic::catch_unwind(run).unwrap_or_else(|_| {
+                        (
+                            Err(Error::Render(format!(
+                                "strip {k} failed (a worker panicked)"
+                            ))),
+                            Stats::default(),
+                        )
+                    });
                     // The receiver only goes away on an error; nothing to do then.
                     let _ = tx.send((k, strip, st));
                 });
@@ -362,6 +390,8 @@ impl StripJob<'_> {
         );
         stats.patch_splits += prims.patch_stats.splits;
         stats.patch_quads += prims.patch_stats.quads;
+        stats.patch_capped += prims.patch_stats.capped;
+        stats.patch_dropped += prims.patch_stats.dropped;
         stats.t_subdivide += tp.elapsed();
         let ctx = HiderContext {
             scene: g.scene,

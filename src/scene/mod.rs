@@ -4,7 +4,9 @@
 //! `docs/scene-format.md`) or in code by a library caller. Geometry is stored in
 //! world space; the camera decides how it reaches the screen (see [`crate::camera`]).
 
+pub mod input;
 mod materials;
+mod mtl;
 mod obj;
 mod parse;
 mod teaset;
@@ -22,8 +24,8 @@ use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::shading::{Light, Material, NodeRegistry, Program};
 
-pub use obj::load_obj;
-pub use teaset::load_teaset;
+pub use obj::{load_obj, parse_obj, ObjParts};
+pub use teaset::{load_teaset, parse_teaset};
 
 /// Largest accepted image side, in pixels (2^20).
 pub const MAX_IMAGE_SIDE: u32 = 1 << 20;
@@ -230,8 +232,13 @@ impl Scene {
     pub fn load_with(path: &Path, registry: &NodeRegistry) -> Result<Scene> {
         // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
         // failure of the renderer.
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            crate::Error::Usage(format!("cannot read scene file {}: {e}", path.display()))
+        // Only a regular file is read, and non-UTF-8 text is reported at its line.
+        let text = input::read_text(path).map_err(|e| match e {
+            crate::Error::Io { source, .. } => crate::Error::Usage(format!(
+                "cannot read scene file {}: {source}",
+                path.display()
+            )),
+            other => other,
         })?;
         parse::parse_scene(path, &text, registry)
     }
