@@ -49,6 +49,7 @@ pub mod hider;
 pub mod merge;
 pub mod patchscan;
 pub mod raster;
+pub mod ray;
 pub mod render;
 pub mod sampler;
 pub mod scene;
