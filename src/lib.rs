@@ -55,6 +55,7 @@ pub mod sampler;
 pub mod scene;
 pub mod screen;
 pub mod shading;
+pub mod shadows;
 pub mod sink;
 pub mod stats;
 

@@ -30,6 +30,8 @@ use crate::hider::{
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
 use crate::screen::{PatchTable, PrimTable, StripPrims, WorldTriangles};
+use crate::shading::shadow::ShadowSource;
+use crate::shadows::RenderShadows;
 use crate::sink::{ImageInfo, Sink, StripEncoder};
 use crate::stats::Stats;
 
@@ -135,6 +137,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let encoder = sink.encoder();
     // Rows a resumed sink holds already: whole strips from the top of the window.
     let done = i64::from(sink.resume_rows());
+    // Shadow maps and the BVH, built when a lookup first needs them.
+    let shadows = RenderShadows::new(scene, opts.threads);
     let ctx = HiderContext {
         scene,
         world: &world,
@@ -142,6 +146,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         projection: &projection,
         // Strips a sink receives as floats may be read for z; encoded ones say.
         needs_depth: encoder.as_ref().map_or(true, |e| e.uses_depth),
+        shadows: shadows.as_ref().map(|s| s as &dyn ShadowSource),
     };
     let job = StripJob {
         ctx: &ctx,
@@ -260,6 +265,9 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let tw = Instant::now();
     sink.finish()?;
     stats.t_write += tw.elapsed();
+    if let Some(s) = &shadows {
+        stats.shadows = s.stats();
+    }
     stats.t_total = t_start.elapsed();
     Ok(stats)
 }
@@ -370,6 +378,7 @@ impl StripJob<'_> {
             table: &prims.table,
             projection: g.projection,
             needs_depth: g.needs_depth,
+            shadows: g.shadows,
         };
         let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());

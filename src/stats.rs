@@ -77,6 +77,8 @@ pub struct Stats {
     pub t_reyes_dice: Duration,
     /// Shade-tree programs run and lights evaluated or skipped (src/shading).
     pub shading: ShadingStats,
+    /// Shadow maps and the ray-casting BVH built for the render (src/shadows.rs).
+    pub shadows: crate::shadows::ShadowStats,
     /// Messages to show once (deduplicated).
     pub warnings: Vec<String>,
 }
@@ -211,6 +213,19 @@ impl fmt::Display for Stats {
             writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
             write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
         }
+        let sd = &self.shadows;
+        write!(
+            f,
+            "\nshadows:\n  shadow maps        {:>14}  ({} faces, {} bytes, {:.3} s)\n  bvh triangles      {:>14}  ({} bytes, {:.3} s)\n  shadow rays        {:>14}",
+            sd.maps,
+            sd.faces,
+            sd.map_bytes,
+            s(sd.t_maps),
+            sd.bvh_triangles,
+            sd.bvh_bytes,
+            s(sd.t_bvh),
+            sd.rays
+        )?;
         let sh = &self.shading;
         if !sh.shaders.is_empty() || !sh.lights.is_empty() {
             writeln!(f)?;

@@ -46,6 +46,7 @@ fn shade_with(
         // RenderMan camera space: looking down +z from the eye.
         world_to_camera: Mat4::look_at_lh(eye, eye + Vec3::Z, Vec3::Y),
         bump_displacement: true,
+        shadows: None,
     };
     let mut b = ShadingBatch::default();
     b.begin(ctx.needs(mat), pts.len());

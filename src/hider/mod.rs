@@ -38,6 +38,8 @@ pub struct HiderContext<'a> {
     /// `SampleBuffer::depth` for samples whose visibility it settles otherwise
     /// (the pixels' `z` is then unspecified).
     pub needs_depth: bool,
+    /// What the lights' shadow lookups read (the render's shadow maps and BVH).
+    pub shadows: Option<&'a dyn crate::shading::shadow::ShadowSource>,
 }
 
 /// A visible-surface algorithm.
@@ -255,6 +257,7 @@ pub fn shading_context<'a>(ctx: &HiderContext<'a>) -> ShadingContext<'a> {
         world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0))
             * ctx.projection.world_to_camera,
         bump_displacement: s.render.hider != crate::scene::HiderKind::Reyes || !reyes::DISPLACES,
+        shadows: ctx.shadows,
     }
 }
 

@@ -212,9 +212,31 @@ fn check_param(name: &str, v: &Input) -> std::result::Result<(), String> {
             ">= 0",
         ),
         (
-            &["roughness", "ior", "checker_scale", "distance", "size"],
+            &[
+                "roughness",
+                "ior",
+                "checker_scale",
+                "distance",
+                "size",
+                "shadow_width",
+            ],
             |x| x > 0.0,
             "> 0",
+        ),
+        (
+            &["shadow_bias", "shadow_slopebias", "shadow_blur"],
+            |x| x >= 0.0,
+            ">= 0",
+        ),
+        (
+            &["shadow_resolution"],
+            |x| x >= 1.0 && x <= 16384.0 && x.fract() == 0.0,
+            "a whole number of texels in 1..=16384",
+        ),
+        (
+            &["shadow_samples"],
+            |x| (1.0..=1024.0).contains(&x) && x.fract() == 0.0,
+            "a whole number in 1..=1024",
         ),
         (
             &["cone_deg"],
@@ -544,6 +566,7 @@ pub(super) fn parse_lights(env: &Env, raw: &mut [Spanned<ShaderTable>]) -> Resul
             .find(|(k, _)| k == "shader")
             .and_then(|(_, v)| v.get_ref().as_str().map(str::to_string))
             .unwrap_or_else(|| "inline".into());
+        shadow_keys(env, table, &shader)?;
         let p = program(
             env,
             table,
@@ -560,6 +583,76 @@ pub(super) fn parse_lights(env: &Env, raw: &mut [Spanned<ShaderTable>]) -> Resul
         });
     }
     Ok(out)
+}
+
+/// The keys of a light's shadows (`shadows`, `shadow_resolution`, `shadow_bias`,
+/// `shadow_samples`, `shadow_blur`, `shadow_width`) onto the parameters of a light
+/// shader with a shadow lookup (`shadowname`, …: the library's distant, point and
+/// spot lights): `shadows = true | "auto"` is a depth map, `"raytraced"` a ray,
+/// `false` none; `shadow_bias = [constant, slope]` sets both biases.
+fn shadow_keys(env: &Env, table: &mut ShaderTable, shader: &str) -> Result<()> {
+    const KEYS: &[&str] = &[
+        "shadows",
+        "shadow_resolution",
+        "shadow_bias",
+        "shadow_samples",
+        "shadow_blur",
+        "shadow_width",
+    ];
+    let Some((key, at)) = table
+        .entries
+        .iter()
+        .find(|(k, _)| KEYS.contains(&k.as_str()))
+        .map(|(k, v)| (k.clone(), v.span()))
+    else {
+        return Ok(());
+    };
+    let casts = !table.inline()
+        && library::load(shader, &env.dir()).is_ok_and(|g| has_param(&g, "shadowname"));
+    if !casts {
+        return Err(env.err(
+            at,
+            format!(
+                "{key}: a light of shader \"{shader}\" cannot cast shadows (shadow keys need a light shader with a `shadowname` parameter: the library's distant, point, spot, distantlight, pointlight and spotlight)"
+            ),
+        ));
+    }
+    if let Some(v) = table.take("shadows") {
+        let name = match v.get_ref() {
+            toml::Value::Boolean(true) => "auto",
+            toml::Value::Boolean(false) => "",
+            toml::Value::String(s) if s == "auto" => "auto",
+            toml::Value::String(s) if s == "raytraced" || s == "raytrace" => "raytrace",
+            _ => {
+                return Err(env.err(
+                    v.span(),
+                    "shadows must be true (a shadow map), false, \"auto\" or \"raytraced\"",
+                ))
+            }
+        };
+        table.entries.push((
+            "shadowname".into(),
+            Spanned::new(v.span(), toml::Value::String(name.into())),
+        ));
+    }
+    let bias = table.entries.iter().position(|(k, _)| k == "shadow_bias");
+    if let Some(i) = bias {
+        let v = table.entries[i].1.clone();
+        if let toml::Value::Array(a) = v.get_ref() {
+            if a.len() != 2 {
+                return Err(env.err(
+                    v.span(),
+                    "shadow_bias must be a number (constant) or [constant, slope]",
+                ));
+            }
+            table.entries[i].1 = Spanned::new(v.span(), a[0].clone());
+            table.entries.push((
+                "shadow_slopebias".into(),
+                Spanned::new(v.span(), a[1].clone()),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The `[atmosphere]` table.

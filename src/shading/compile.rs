@@ -95,7 +95,7 @@ fn commutative(op: &Op) -> bool {
 /// kernel).
 fn foldable(op: &Op) -> bool {
     match op {
-        Op::Transform { .. } | Op::Texture(_) | Op::Environment(_) => false,
+        Op::Transform { .. } | Op::Texture(_) | Op::Environment(_) | Op::Shadow(_) => false,
         Op::Custom(k) => k.pure(),
         o => !o.reads_lights(),
     }
@@ -179,7 +179,13 @@ impl Builder {
     fn out_lanes(&self, op: &Op, args: &[Operand]) -> u8 {
         let max = |a: &[Operand]| a.iter().map(|&o| self.lanes(o)).max().unwrap_or(1);
         match op {
-            Op::Dot | Op::Length | Op::Comp(_) | Op::Noise(1) | Op::Turbulence(_) | Op::Less => 1,
+            Op::Dot
+            | Op::Length
+            | Op::Comp(_)
+            | Op::Noise(1)
+            | Op::Turbulence(_)
+            | Op::Less
+            | Op::Shadow(_) => 1,
             Op::Cross
             | Op::Normalize
             | Op::Make3
@@ -620,6 +626,12 @@ impl Builder {
             });
             reg_lanes.push(bi.lanes);
         }
+        // A light's shadow lookups cast towards where the light is.
+        for i in &instrs {
+            if let Op::Shadow(s) = &i.op {
+                let _ = s.emission.set(emission);
+            }
+        }
         let outputs: Vec<Operand> = outputs
             .into_iter()
             .map(|o| map(o, &remap, &mut needs))
@@ -953,6 +965,12 @@ impl<'g> Compiler<'g> {
                 Scope::Lit if !matches!(self.kind(), ShaderKind::Surface | ShaderKind::Atmosphere) => {
                     return Err(node.loc.err(format!(
                         "node type \"{}\" reads the lights: only surface and atmosphere shaders can use it",
+                        b.name
+                    )))
+                }
+                Scope::Light if self.kind() != ShaderKind::Light => {
+                    return Err(node.loc.err(format!(
+                        "node type \"{}\" belongs in light shaders (it looks towards the light)",
                         b.name
                     )))
                 }

@@ -19,6 +19,7 @@ use glam::{Mat3, Vec3};
 use super::brdf;
 use super::noise;
 use super::program::{Global, Op, Operand, Program, Space, XformKind};
+use super::shadow::ShadowSource;
 use super::types::Value;
 
 /// Most points evaluated at once.
@@ -315,12 +316,14 @@ pub fn output<'a>(
 
 /// Runs every instruction of `prog` over the chunk of `n` points (n ≤ [`CHUNK`]).
 /// `lights` are the scene's lights as they reach this chunk (read by the
-/// illumination operations only).
+/// illumination operations only); `shadows` what shadow lookups read (light
+/// shaders; none: nothing is in shadow).
 pub fn run(
     prog: &Program,
     inputs: &Inputs,
     spaces: &Spaces,
     lights: &[LitLight],
+    shadows: Option<&dyn ShadowSource>,
     n: usize,
     frame: &mut Frame,
 ) {
@@ -376,7 +379,12 @@ pub fn run(
                 let s = std::mem::take(dl);
                 *dl = &mut s[..n];
             }
-            exec(&ins.op, &args[..ops.len()], &mut d[..w], spaces, lights, n);
+            let ext = Ext {
+                spaces,
+                lights,
+                shadows,
+            };
+            exec(&ins.op, &args[..ops.len()], &mut d[..w], &ext, n);
         }
         for k in 0..w {
             regs[base + k] = std::mem::take(&mut dst[k]);
@@ -534,8 +542,16 @@ pub(crate) fn catmull_rom(t: f32, k: &[f32]) -> f32 {
         + (u3 - u2) * p3)
 }
 
+/// What operations read besides their arguments.
+struct Ext<'a> {
+    spaces: &'a Spaces,
+    lights: &'a [LitLight],
+    shadows: Option<&'a dyn ShadowSource>,
+}
+
 /// Executes one operation: `d` are the destination lanes (chunk length each).
-fn exec(op: &Op, a: &[Arg], d: &mut [&mut [f32]], spaces: &Spaces, lights: &[LitLight], n: usize) {
+fn exec(op: &Op, a: &[Arg], d: &mut [&mut [f32]], ext: &Ext, n: usize) {
+    let (spaces, lights) = (ext.spaces, ext.lights);
     match op {
         Op::Neg => map1(d, &a[0], |x| -x),
         Op::Abs => map1(d, &a[0], f32::abs),
@@ -728,6 +744,7 @@ fn exec(op: &Op, a: &[Arg], d: &mut [&mut [f32]], spaces: &Spaces, lights: &[Lit
         }
         Op::Texture(t) => t.eval(a, d, n),
         Op::Environment(e) => e.eval(a, d, n),
+        Op::Shadow(s) => super::shadow::eval(s, a, d, n, ext.shadows),
         Op::Custom(k) => k.eval(a, d),
     }
 }
@@ -801,7 +818,12 @@ pub(crate) fn fold(op: &Op, args: &[Value], lanes: usize) -> Vec<f32> {
     {
         let [o0, o1, o2] = &mut out;
         let mut d: [&mut [f32]; 3] = [o0, o1, o2];
-        exec(op, &args1, &mut d[..lanes], &Spaces::default(), &[], 1);
+        let ext = Ext {
+            spaces: &Spaces::default(),
+            lights: &[],
+            shadows: None,
+        };
+        exec(op, &args1, &mut d[..lanes], &ext, 1);
     }
     out[..lanes].iter().map(|o| o[0]).collect()
 }

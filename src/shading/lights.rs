@@ -19,6 +19,7 @@ use glam::Vec3;
 
 use super::eval::{self, Arg, Frame, Inputs, Lane, LitLight, Spaces, CHUNK};
 use super::program::{Emission, Global, Program};
+use super::shadow::ShadowSource;
 use super::ShadingStats;
 
 /// A light source.
@@ -78,17 +79,20 @@ pub(crate) struct LightScratch {
     raw: [Vec<f32>; 3],
 }
 
-/// Evaluates every light for the chunk of `n` points at positions `p`, into
-/// `sc.lit` (one entry per light, in scene order).
+/// Evaluates every light for the chunk of `n` points whose surface inputs are
+/// `chunk` (P, E and, for shadow lookups, P's screen derivatives), into `sc.lit`
+/// (one entry per light, in scene order).
 pub(crate) fn evaluate(
     lights: &[Light],
-    p: Arg,
+    chunk: &Inputs,
     n: usize,
-    eye: Vec3,
     spaces: &Spaces,
+    shadows: Option<&dyn ShadowSource>,
     sc: &mut LightScratch,
     stats: &mut ShadingStats,
 ) {
+    let p = chunk.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
+    let eye = chunk.get(Global::E).map_or(Vec3::ZERO, |e| e.vec3(0));
     if sc.lit.len() < lights.len() {
         sc.lit.resize_with(lights.len(), LitLight::default);
         sc.frames.resize_with(lights.len(), Frame::default);
@@ -125,6 +129,11 @@ pub(crate) fn evaluate(
         let mut inputs = Inputs::default();
         inputs.set(Global::Ps, p);
         inputs.set(Global::E, Arg::uniform3(eye));
+        for g in [Global::DxP, Global::DyP] {
+            if let Some(a) = chunk.get(g) {
+                inputs.set(g, a);
+            }
+        }
         match prog.emission {
             Emission::Illuminate { from, .. } => {
                 for i in 0..n {
@@ -138,7 +147,7 @@ pub(crate) fn evaluate(
             Emission::Ambient => {}
         }
         let frame = &mut sc.frames[k];
-        eval::run(prog, &inputs, spaces, &[], n, frame);
+        eval::run(prog, &inputs, spaces, &[], shadows, n, frame);
         let cl = eval::output(prog, 0, &inputs, frame, n);
         // The direction towards the light.
         match prog.emission {

@@ -36,6 +36,7 @@ pub mod nodes;
 pub mod noise;
 pub mod program;
 pub mod registry;
+pub mod shadow;
 pub mod texture;
 pub mod types;
 
@@ -278,6 +279,9 @@ pub struct ShadingContext<'a> {
     /// Apply displacement shaders as bump mapping only (hiders that cannot move
     /// the surface): the displaced normal replaces N, P stays.
     pub bump_displacement: bool,
+    /// The shadow maps and ray casting that lights' shadow lookups read (none:
+    /// nothing is in shadow).
+    pub shadows: Option<&'a dyn shadow::ShadowSource>,
 }
 
 impl<'a> ShadingContext<'a> {
@@ -292,8 +296,19 @@ impl<'a> ShadingContext<'a> {
         }
         // I is derived from P, the lights are evaluated at P; a degenerate normal
         // falls back to the geometric one.
-        if n.has(Global::I) || mat.surface.uses_lights {
+        let lit = mat.surface.uses_lights || self.atmosphere.is_some_and(|a| a.uses_lights);
+        if n.has(Global::I) || lit {
             n = n.with(Global::P);
+        }
+        // Shadow-map lookups filter over P's footprint.
+        if lit {
+            for l in self.lights {
+                for g in [Global::DxP, Global::DyP] {
+                    if l.program.needs.has(g) {
+                        n = n.with(g);
+                    }
+                }
+            }
         }
         if n.has(Global::N) {
             n = n.with(Global::Ng);
@@ -524,7 +539,7 @@ pub fn shade(
         let m = end - start;
         let mut inputs = chunk_inputs(ctx, mat, batch, start..end, i, needs_i);
         if let Some(d) = bump {
-            eval::run(d, &inputs, &sp, &[], m, displacement);
+            eval::run(d, &inputs, &sp, &[], None, m, displacement);
             stats.shader(d, m);
             let nn = eval::output(d, 1, &inputs, displacement, m);
             for lane in bump_n.iter_mut() {
@@ -541,13 +556,12 @@ pub fn shade(
             );
         }
         let lit: &[eval::LitLight] = if surf.uses_lights {
-            let p = inputs.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
-            lights::evaluate(ctx.lights, p, m, ctx.eye, &sp, lights, stats);
+            lights::evaluate(ctx.lights, &inputs, m, &sp, ctx.shadows, lights, stats);
             &lights.lit[..ctx.lights.len()]
         } else {
             &[]
         };
-        eval::run(surf, &inputs, &sp, lit, m, surface);
+        eval::run(surf, &inputs, &sp, lit, None, m, surface);
         stats.shader(surf, m);
         let (c, o) = (
             eval::output(surf, 0, &inputs, surface, m),
@@ -575,13 +589,12 @@ pub fn shade(
                 Arg::varying3(std::array::from_fn(|k| &oi[k][..m])),
             );
             let lit: &[eval::LitLight] = if atm.uses_lights {
-                let p = inputs.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
-                lights::evaluate(ctx.lights, p, m, ctx.eye, &sp, lights, stats);
+                lights::evaluate(ctx.lights, &inputs, m, &sp, ctx.shadows, lights, stats);
                 &lights.lit[..ctx.lights.len()]
             } else {
                 &[]
             };
-            eval::run(atm, &inputs, &sp, lit, m, atmosphere);
+            eval::run(atm, &inputs, &sp, lit, None, m, atmosphere);
             stats.shader(atm, m);
             let (c, o) = (
                 eval::output(atm, 0, &inputs, atmosphere, m),
@@ -623,7 +636,7 @@ pub fn displace(
         let end = (start + CHUNK).min(n);
         let m = end - start;
         let inputs = chunk_inputs(ctx, mat, batch, start..end, &mut sc.i, needs_i);
-        eval::run(d, &inputs, &sp, &[], m, &mut sc.displacement);
+        eval::run(d, &inputs, &sp, &[], None, m, &mut sc.displacement);
         stats.shader(d, m);
         let (po, no) = (
             eval::output(d, 0, &inputs, &sc.displacement, m),

@@ -10,6 +10,7 @@ use glam::Vec3;
 
 use super::compile::{Axis, Bound, Builder};
 use super::program::{Op, Operand, Space, XformKind};
+use super::shadow::{ShadowKind, ShadowOp, ShadowSpec, MAX_RESOLUTION};
 use super::texture::{ColorSpace, EnvOp, Filter, TexOp, Wrap, DEFAULT_FILTER};
 use super::types::{ShaderKind, ShaderType, Value};
 
@@ -70,6 +71,8 @@ pub enum Scope {
     Lit,
     /// The output node of this kind of shader.
     Output(ShaderKind),
+    /// Light shaders only (reads where the light is: `shadow`).
+    Light,
 }
 
 pub type Lower = fn(&mut Builder, &[Bound], ShaderType) -> Result<Option<Operand>, String>;
@@ -288,8 +291,89 @@ const TEXTURE_PORTS: [Port; 10] = [
     p("channel", Is(Float), F(0.0)),
 ];
 
+/// `shadow`: RenderMan's `shadow(name, P)` in a light shader.
+fn lower_shadow(b: &mut Builder, a: &[Bound]) -> Result<Option<Operand>, String> {
+    let kind = match string(&a[0], "map")? {
+        // No shadow: nothing occludes (the light's Cl·(1 − 0) then folds away).
+        "" => return Ok(Some(b.f(0.0))),
+        "auto" => ShadowKind::Map,
+        "raytrace" | "raytraced" => ShadowKind::Raytrace,
+        other => {
+            return Err(format!(
+                "unknown shadow map \"{other}\" (expected \"\" for none, \"auto\" for the map the renderer makes, or \"raytrace\")"
+            ))
+        }
+    };
+    let num = |b: &Builder, k: usize, what: &str| -> Result<f32, String> {
+        constant(b, &a[k], what)?
+            .as_float()
+            .ok_or_else(|| format!("input \"{what}\" must be a number"))
+    };
+    let resolution = num(b, 3, "resolution")?;
+    if !(resolution >= 1.0 && resolution <= MAX_RESOLUTION as f32) || resolution.fract() != 0.0 {
+        return Err(format!(
+            "shadow resolution must be a whole number of texels in 1..={MAX_RESOLUTION}, got {resolution}"
+        ));
+    }
+    let samples = num(b, 2, "samples")?;
+    if !(1.0..=1024.0).contains(&samples) || samples.fract() != 0.0 {
+        return Err(format!(
+            "shadow samples must be a whole number in 1..=1024, got {samples}"
+        ));
+    }
+    let (bias, slope_bias) = (num(b, 4, "bias")?, num(b, 5, "slopebias")?);
+    let (blur, width) = (num(b, 6, "blur")?, num(b, 7, "width")?);
+    for (v, what) in [(bias, "bias"), (slope_bias, "slopebias"), (blur, "blur")] {
+        if !(v >= 0.0) {
+            return Err(format!("shadow {what} must be >= 0, got {v}"));
+        }
+    }
+    if !(width > 0.0) {
+        return Err(format!("shadow width must be > 0, got {width}"));
+    }
+    let p = one(&a[1]);
+    let (dx, dy) = if kind == ShadowKind::Map {
+        (b.deriv(p, Axis::X), b.deriv(p, Axis::Y))
+    } else {
+        let z = b.konst(Value::Triple(Vector, Vec3::ZERO));
+        (z, z)
+    };
+    let op = ShadowOp {
+        spec: ShadowSpec {
+            kind,
+            resolution: resolution as u32,
+            samples: samples as u32,
+            bias,
+            slope_bias,
+            blur,
+            width,
+        },
+        emission: std::sync::OnceLock::new(),
+    };
+    Ok(Some(
+        b.op(Op::Shadow(std::sync::Arc::new(op)), &[p, dx, dy]),
+    ))
+}
+
 /// The built-in node types.
 pub static BUILTINS: &[Builtin] = &[
+    // --- shadows (Williams 1978, Reeves et al. 1987; RenderMan shadow())
+    Builtin {
+        name: "shadow",
+        ports: &[
+            p("map", Is(Str), Required),
+            p("P", Is(Point), G("Ps")),
+            p("samples", Is(Float), F(16.0)),
+            p("resolution", Is(Float), F(1024.0)),
+            p("bias", Is(Float), F(0.01)),
+            p("slopebias", Is(Float), F(1.5)),
+            p("blur", Is(Float), F(0.0)),
+            p("width", Is(Float), F(1.0)),
+        ],
+        out: OutTy::Is(Float),
+        scope: Scope::Light,
+        lower: |b, a, _| lower_shadow(b, a),
+    },
     // --- textures (Foley §16.3.2, §17.4; RenderMan texture(), environment())
     Builtin {
         name: "texture",

@@ -279,6 +279,9 @@ pub enum Op {
     Texture(Arc<super::texture::TexOp>),
     /// An environment lookup (args: R, ∂R/∂x, ∂R/∂y, blur, width).
     Environment(Arc<super::texture::EnvOp>),
+    /// A shadow lookup in a light shader (args: P, ∂P/∂x, ∂P/∂y): the fraction of
+    /// the point's footprint the light does not reach.
+    Shadow(Arc<super::shadow::ShadowOp>),
     /// A node type registered from Rust ([`super::registry`]).
     Custom(Arc<dyn NodeKernel>),
 }
@@ -303,6 +306,7 @@ impl Op {
             Op::Environment(e) => {
                 format!("environment({}, {:?})", e.texture.path.display(), e.filter)
             }
+            Op::Shadow(s) => format!("shadow({:?})", s.spec),
             Op::Custom(k) => k.name().to_string(),
             other => format!("{other:?}").to_lowercase(),
         }
@@ -329,6 +333,7 @@ impl Op {
             Op::Custom(k) => Some(format!("custom:{}:{:p}", k.name(), Arc::as_ptr(k))),
             Op::Texture(t) => Some(format!("{}:{:p}", self.name(), Arc::as_ptr(&t.texture))),
             Op::Environment(e) => Some(format!("{}:{:p}", self.name(), Arc::as_ptr(&e.texture))),
+            Op::Shadow(s) => Some(format!("shadow:{:p}", Arc::as_ptr(s))),
             other => Some(other.name()),
         }
     }
