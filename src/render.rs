@@ -139,6 +139,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let done = i64::from(sink.resume_rows());
     // Shadow maps and the BVH, built when a lookup first needs them.
     let shadows = RenderShadows::new(scene, opts.threads);
+    let transparent = crate::hider::transparent_objects(scene);
     let ctx = HiderContext {
         scene,
         world: &world,
@@ -147,6 +148,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         // Strips a sink receives as floats may be read for z; encoded ones say.
         needs_depth: encoder.as_ref().map_or(true, |e| e.uses_depth),
         shadows: shadows.as_ref().map(|s| s as &dyn ShadowSource),
+        transparent: &transparent,
     };
     let job = StripJob {
         ctx: &ctx,
@@ -379,6 +381,7 @@ impl StripJob<'_> {
             projection: g.projection,
             needs_depth: g.needs_depth,
             shadows: g.shadows,
+            transparent: g.transparent,
         };
         let all: Vec<u32> = (0..prims.table.tris.len() as u32).collect();
         let (w, rows) = (rect.width(), rect.height());

@@ -9,6 +9,7 @@ pub mod reference;
 pub mod reyes;
 pub mod scanline;
 pub(crate) mod surface;
+pub(crate) mod transparency;
 
 use glam::{Mat4, Vec2, Vec3};
 
@@ -40,6 +41,24 @@ pub struct HiderContext<'a> {
     pub needs_depth: bool,
     /// What the lights' shadow lookups read (the render's shadow maps and BVH).
     pub shadows: Option<&'a dyn crate::shading::shadow::ShadowSource>,
+    /// Per object, whether its material may be semi-transparent (Oi < 1); empty
+    /// when every material is opaque (the hiders then do nothing more than before).
+    pub transparent: &'a [bool],
+}
+
+/// Per object of `scene`, whether its material may be semi-transparent; empty
+/// when none is.
+pub fn transparent_objects(scene: &Scene) -> Vec<bool> {
+    let t: Vec<bool> = scene
+        .objects
+        .iter()
+        .map(|o| !scene.materials[o.material].opaque())
+        .collect();
+    if t.iter().any(|&x| x) {
+        t
+    } else {
+        Vec::new()
+    }
 }
 
 /// A visible-surface algorithm.
@@ -313,16 +332,36 @@ thread_local! {
 /// Shades visible samples: evaluates the source triangle's attributes
 /// perspective-correctly at each sample ([`surface::SurfacePlanes`]), groups the
 /// points by material and shades each group as one batch. Writes colour and alpha
-/// into `samples`.
-///
-/// Materials with [`Interpolation::Gouraud`] are lit at the three vertices of each
-/// visible triangle (one batch per material) and the colours interpolated
-/// perspective-correctly at the samples (Foley §16.2.4).
+/// into `samples` (the surfaces taken as opaque).
 pub fn shade_hits(
     ctx: &HiderContext,
     hits: &mut [Hit],
     samples: &mut SampleBuffer,
     stats: &mut Stats,
+) {
+    let mut out = Vec::new();
+    shade_points(ctx, hits, samples, stats, |h, ci, oi| {
+        out.push((h.sample, opaque_color(ci, oi)));
+    });
+    for (k, c) in out {
+        samples.color[k as usize] = c;
+        samples.alpha[k as usize] = 1.0;
+    }
+}
+
+/// Shades the points `hits` (at their samples' positions in `samples`), handing
+/// each one's premultiplied colour and opacity to `write`. Hits are grouped by
+/// material (reordering `hits`) and each group shaded as one batch.
+///
+/// Materials with [`Interpolation::Gouraud`] are lit at the three vertices of each
+/// visible triangle (one batch per material) and the colours interpolated
+/// perspective-correctly at the samples (Foley §16.2.4).
+pub(crate) fn shade_points(
+    ctx: &HiderContext,
+    hits: &mut [Hit],
+    samples: &SampleBuffer,
+    stats: &mut Stats,
+    mut write: impl FnMut(&Hit, Vec3, Vec3),
 ) {
     if hits.is_empty() {
         return;
@@ -367,6 +406,7 @@ pub fn shade_hits(
                     &mut stats.shading,
                 );
                 stats.points_shaded += w.batch.len() as u64;
+                let opaque = material.opaque();
                 let mut cached: Option<(u32, TriSetup, usize)> = None;
                 for h in group {
                     let (setup, slot) = match cached {
@@ -382,11 +422,15 @@ pub fn shade_hits(
                     };
                     let (x, y) = samples.position(h.sample as usize);
                     let b = setup.perspective_bary(x, y);
-                    let c: [Vec3; 3] = std::array::from_fn(|k| {
-                        opaque_color(w.out.ci[3 * slot + k], w.out.oi[3 * slot + k])
-                    });
-                    samples.color[h.sample as usize] = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
-                    samples.alpha[h.sample as usize] = 1.0;
+                    let (ci, oi) = (&w.out.ci[3 * slot..], &w.out.oi[3 * slot..]);
+                    let v = |a: [Vec3; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+                    if opaque {
+                        // The colour itself interpolated (Oi is 1 at every vertex).
+                        let c = std::array::from_fn(|k| opaque_color(ci[k], oi[k]));
+                        write(h, v(c), Vec3::ONE);
+                    } else {
+                        write(h, v([ci[0], ci[1], ci[2]]), v([oi[0], oi[1], oi[2]]));
+                    }
                 }
                 continue;
             }
@@ -416,8 +460,7 @@ pub fn shade_hits(
                 &mut stats.shading,
             );
             for (k, h) in group.iter().enumerate() {
-                samples.color[h.sample as usize] = opaque_color(w.out.ci[k], w.out.oi[k]);
-                samples.alpha[h.sample as usize] = 1.0;
+                write(h, w.out.ci[k], w.out.oi[k]);
             }
             stats.points_shaded += group.len() as u64;
         }

@@ -111,6 +111,9 @@ pub struct RenderSettings {
     /// `samples` jittered sub-scanlines per pixel row, instead of jittered point
     /// samples (`coverage = "exact"`).
     pub exact_coverage: bool,
+    /// Compositing semi-transparent surfaces stops once the accumulated opacity of
+    /// every channel reaches this (RenderMan `othreshold`; in (0, 1]).
+    pub othreshold: f32,
 }
 
 impl Default for RenderSettings {
@@ -127,6 +130,7 @@ impl Default for RenderSettings {
             depth_coherence: true,
             invisibility_coherence: true,
             exact_coverage: false,
+            othreshold: crate::hider::transparency::DEFAULT_OTHRESHOLD,
         }
     }
 }

@@ -97,6 +97,7 @@ struct RawRender {
     depth_coherence: Option<bool>,
     invisibility_coherence: Option<bool>,
     coverage: Option<Spanned<String>>,
+    othreshold: Option<Spanned<Num>>,
 }
 
 #[derive(Deserialize)]
@@ -352,7 +353,16 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
         None => d.hider,
         Some(s) => super::parse_hider(s.get_ref()).map_err(|m| c.err(s.span(), m))?,
     };
+    let othreshold = positive(c, &r.othreshold, "othreshold", d.othreshold, false)?;
+    if othreshold > 1.0 {
+        let s = r.othreshold.as_ref().expect("given when above the default");
+        return Err(c.err(
+            s.span(),
+            format!("othreshold must be in (0, 1], got {othreshold}"),
+        ));
+    }
     Ok(RenderSettings {
+        othreshold,
         hider,
         shading_rate: parse_shading_rate(c, &r.shading_rate)?.unwrap_or(d.shading_rate),
         flatness: positive(c, &r.flatness, "flatness", d.flatness, false)?,

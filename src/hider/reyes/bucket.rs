@@ -445,7 +445,7 @@ fn run(
                 }
             }
         }
-        zb.resolve(stats);
+        zb.resolve(stats, ctx.scene.render.othreshold);
         finish(tile, zb, stats);
     }
     // Every item is filed in a bucket of the strip, so the queue is empty here.

@@ -20,6 +20,7 @@ use glam::Vec3;
 
 use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
+use crate::hider::transparency::{composite, Layer};
 use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
 use crate::stats::Stats;
@@ -272,45 +273,28 @@ impl ZBuffer {
     }
 
     /// Composites the transparent fragments (front to back, in front of the opaque
-    /// surface) and counts the samples.
-    pub fn resolve(&mut self, stats: &mut Stats) {
+    /// surface, until `othreshold`: [`crate::hider::transparency`]) and counts the
+    /// samples.
+    pub fn resolve(&mut self, stats: &mut Stats, othreshold: f32) {
         stats.samples += self.s.len() as u64;
         stats.samples_covered += self.s.alpha.iter().filter(|&&a| a > 0.0).count() as u64;
         if self.frags.is_empty() {
             return;
         }
-        self.frags.sort_by(|a, b| {
-            a.sample
-                .cmp(&b.sample)
-                .then(a.z.total_cmp(&b.z))
-                .then(a.key.cmp(&b.key))
-        });
-        let mut i = 0;
-        while i < self.frags.len() {
-            let k = self.frags[i].sample as usize;
-            let opaque_z = self.s.depth[k];
-            let mut acc = Vec3::ZERO;
-            // Transmittance so far, per channel (Foley Eq. 16.25–16.26 front to
-            // back, with premultiplied colours).
-            let mut t = Vec3::ONE;
-            let mut zmin = opaque_z;
-            while i < self.frags.len() && self.frags[i].sample as usize == k {
-                let f = self.frags[i];
-                if f.z < opaque_z {
-                    acc += f.c * t;
-                    t *= Vec3::ONE - f.o;
-                    zmin = zmin.min(f.z);
-                }
-                i += 1;
-            }
-            // Behind the fragments: the opaque surface, or nothing (colour 0, alpha
-            // 0: premultiplied; the filter composites the background in). Coverage
-            // is scalar: the mean transmittance of the three channels.
-            self.s.color[k] = acc + self.s.color[k] * t;
-            let tm = (t.x + t.y + t.z) / 3.0;
-            self.s.alpha[k] = 1.0 - tm * (1.0 - self.s.alpha[k]);
-            self.s.depth[k] = zmin;
-        }
+        let mut layers: Vec<Layer> = self
+            .frags
+            .iter()
+            .map(|f| Layer {
+                sample: f.sample,
+                z: f.z,
+                key: (u128::from(f.key.0) << 96)
+                    | (u128::from(f.key.1) << 32)
+                    | u128::from(f.key.2),
+                c: f.c,
+                o: f.o,
+            })
+            .collect();
+        composite(&mut self.s, &mut layers, othreshold);
         self.frags.clear();
     }
 }
@@ -454,7 +438,7 @@ mod tests {
         // Order must not matter.
         zb.sample_grid(&front, &x, &y, true, &mut st);
         zb.sample_grid(&back, &x, &y, true, &mut st);
-        zb.resolve(&mut st);
+        zb.resolve(&mut st, 1.0);
         let c = zb.s.color[0];
         assert!(
             (c.x - 0.25).abs() < 1e-6 && (c.z - 0.75).abs() < 1e-6,

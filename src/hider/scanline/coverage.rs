@@ -26,7 +26,7 @@ use super::shade::{shade_visible, PolyHit};
 use super::span::{SpanWalk, EXACT, NONE};
 use super::Scratch;
 use crate::film::{Rect, SampleBuffer};
-use crate::hider::HiderContext;
+use crate::hider::{opaque_color, HiderContext};
 use crate::stats::Stats;
 
 /// A visible interval's share of one pixel's cell on one sub-scanline.
@@ -160,9 +160,10 @@ pub(crate) fn composite(
         &mut sc.runs.hits,
         &mut sc.shade,
         stats,
-        |h, c| colour[h.sample as usize] = c,
+        |h, ci, oi| colour[h.sample as usize] = opaque_color(ci, oi),
     );
-    let depth = ctx.needs_depth;
+    // Semi-transparent layers are composited in front of the cells' depth.
+    let depth = ctx.needs_depth || !ctx.transparent.is_empty();
     let mut covered = 0u64;
     let mut i = 0;
     while i < frags.len() {

@@ -32,11 +32,12 @@ mod runs;
 mod shade;
 mod span;
 mod tables;
+mod transparent;
 
 use std::cell::RefCell;
 use std::time::Instant;
 
-use super::{Hider, HiderContext};
+use super::{opaque_color, Hider, HiderContext};
 use crate::film::SampleBuffer;
 use crate::filter::Filter;
 use crate::scene::Scene;
@@ -106,15 +107,17 @@ impl Hider for ScanlineHider {
             let exact = ctx.scene.render.exact_coverage;
             let mode = Mode {
                 coherence: coh,
-                depth: ctx.needs_depth,
+                // Semi-transparent layers are composited in front of the opaque depth.
+                depth: ctx.needs_depth || !ctx.transparent.is_empty(),
                 exact,
                 // MSAA-style: the pixel's first sample on a polygon is shaded, the
                 // others take its colour.
                 per_pixel: ctx.scene.render.shading_rate >= 1.0,
             };
-            resolve(ctx.table, prims, samples, mode, stats, sc);
+            resolve(ctx.table, prims, ctx.transparent, samples, mode, stats, sc);
             if exact {
                 coverage::composite(ctx, samples, sc, t0, stats);
+                see_through(ctx, samples, mode, sc, stats);
                 return;
             }
             // Only covered samples are visited: background ones already hold the
@@ -149,9 +152,9 @@ impl Hider for ScanlineHider {
                 &mut runs.hits,
                 &mut sc.shade,
                 stats,
-                |h, c| {
+                |h, ci, oi| {
                     let run = h.sample as usize..(h.sample + h.n) as usize;
-                    samples.color[run.clone()].fill(c);
+                    samples.color[run.clone()].fill(opaque_color(ci, oi));
                     samples.alpha[run].fill(1.0);
                 },
             );
@@ -161,6 +164,7 @@ impl Hider for ScanlineHider {
                 samples.color[d.clone()].fill(c);
                 samples.alpha[d].fill(1.0);
             }
+            see_through(ctx, samples, mode, sc, stats);
             // Leave `ids` all NONE for the next tile. Only the columns the fill
             // visited (the buffer's written ranges) can hold an id.
             let (w, spp) = (samples.rect.width(), samples.spp);
@@ -171,6 +175,32 @@ impl Hider for ScanlineHider {
             stats.t_shade += t1.elapsed();
         });
     }
+}
+
+/// The semi-transparent primitives the resolve set aside, composited over the
+/// tile's samples.
+fn see_through(
+    ctx: &HiderContext,
+    samples: &mut SampleBuffer,
+    mode: Mode,
+    sc: &mut Scratch,
+    stats: &mut Stats,
+) {
+    if sc.clear.is_empty() {
+        return;
+    }
+    let t = Instant::now();
+    transparent::composite_layers(
+        ctx,
+        &sc.clear,
+        samples,
+        &sc.lines,
+        mode.per_pixel || mode.exact,
+        &mut sc.transparent,
+        &mut sc.shade,
+        stats,
+    );
+    stats.t_shade += t.elapsed();
 }
 
 /// Test hook: the visible primitive of every sample of `samples` (`u32::MAX` for
@@ -196,7 +226,7 @@ pub fn visible_ids(
         // The default fill, whose redone lines also take back hits and copies.
         per_pixel: true,
     };
-    resolve(table, prims, samples, mode, stats, &mut sc);
+    resolve(table, prims, &[], samples, mode, stats, &mut sc);
     let (mut ids, pt) = (sc.ids, sc.pt);
     for id in &mut ids {
         if *id != NONE {
@@ -226,14 +256,21 @@ struct Scratch {
     active: Vec<u32>,
     prev: Vec<f32>,
     cur: Vec<f32>,
+    /// Semi-transparent primitives of the tile (left out of the walk), and the
+    /// storage of compositing them.
+    clear: Vec<u32>,
+    transparent: transparent::Scratch,
 }
 
 /// Visibility for one tile, into `sc`: per sample the polygon index (into `sc.pt`)
 /// or NONE, and the covered samples; depths go to `samples.depth` (with
-/// `need_depth` false, only those the exact windows computed anyway).
+/// `need_depth` false, only those the exact windows computed anyway). Primitives
+/// of the objects `see_through` marks (per object; empty: none) are left out and
+/// listed in `sc.clear`.
 fn resolve(
     table: &PrimTable,
     prims: &[u32],
+    see_through: &[bool],
     samples: &mut SampleBuffer,
     mode: Mode,
     stats: &mut Stats,
@@ -261,6 +298,7 @@ fn resolve(
         active,
         prev,
         cur,
+        clear,
         ..
     } = sc;
     lines.clear();
@@ -272,8 +310,13 @@ fn resolve(
     let lines = &*lines;
     pt.clear();
     et.clear();
+    clear.clear();
     for &pi in prims {
         let tri = &table.tris[pi as usize];
+        if !see_through.is_empty() && see_through[tri.object as usize] {
+            clear.push(pi);
+            continue;
+        }
         if let Some(p) = pt.push(pi, tri) {
             et.push_polygon(p, &tri.x, &tri.y, lines);
         }

@@ -44,7 +44,7 @@ pub(crate) struct ShadeScratch {
 
 /// Shades the visible samples `hits` of one tile: groups them by material, gives
 /// each polygon its planes on first use and shades each material's points as one
-/// batch. Hands each hit's colour to `write`.
+/// batch. Hands each hit's premultiplied colour and opacity to `write`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn shade_visible(
     ctx: &HiderContext,
@@ -53,7 +53,7 @@ pub(crate) fn shade_visible(
     hits: &mut [PolyHit],
     sc: &mut ShadeScratch,
     stats: &mut Stats,
-    mut write: impl FnMut(&PolyHit, Vec3),
+    mut write: impl FnMut(&PolyHit, Vec3, Vec3),
 ) {
     if hits.is_empty() {
         return;
@@ -128,7 +128,7 @@ pub(crate) fn shade_visible(
             &mut stats.shading,
         );
         for (k, h) in hits.iter().enumerate() {
-            write(h, opaque_color(work.out.ci[k], work.out.oi[k]));
+            write(h, work.out.ci[k], work.out.oi[k]);
         }
         stats.points_shaded += hits.len() as u64;
     }
@@ -147,7 +147,7 @@ fn gouraud(
     group: &[PolyHit],
     work: &mut ShadeWork,
     stats: &mut Stats,
-    write: &mut impl FnMut(&PolyHit, Vec3),
+    write: &mut impl FnMut(&PolyHit, Vec3, Vec3),
 ) {
     let mut polys: Vec<u32> = group.iter().map(|h| h.poly).collect();
     polys.sort_unstable();
@@ -175,32 +175,42 @@ fn gouraud(
     );
     stats.points_shaded += work.batch.len() as u64;
     let out = &work.out;
-    let colour: Vec<(f64, f64, Planes<1>, Planes<3>)> = polys
+    // Opaque materials interpolate the colour itself (Oi is 1 at every vertex);
+    // others the premultiplied colour and the opacity, each perspective-correctly.
+    let opaque = material.opaque();
+    type Interp = (f64, f64, Planes<1>, Planes<3>, Option<Planes<3>>);
+    let colour: Vec<Interp> = polys
         .iter()
         .enumerate()
         .map(|(i, &p)| {
             let tri = &ctx.table.tris[pt.prim[p as usize] as usize];
             let q = tri.z.map(|z| 1.0 / f64::from(z));
-            let c = std::array::from_fn(|k| {
-                opaque_color(out.ci[3 * i + k], out.oi[3 * i + k])
-                    .to_array()
-                    .map(|v| f64::from(v) * q[k])
-            });
+            let plane = |f: &dyn Fn(usize) -> Vec3| {
+                let c = std::array::from_fn(|k| f(k).to_array().map(|v| f64::from(v) * q[k]));
+                Planes::new(&tri.x, &tri.y, &c)
+            };
+            let c = if opaque {
+                plane(&|k| opaque_color(out.ci[3 * i + k], out.oi[3 * i + k]))
+            } else {
+                plane(&|k| out.ci[3 * i + k])
+            };
+            let o = (!opaque).then(|| plane(&|k| out.oi[3 * i + k]));
             (
                 tri.x[0],
                 tri.y[0],
                 Planes::new(&tri.x, &tri.y, &q.map(|q| [q])),
-                Planes::new(&tri.x, &tri.y, &c),
+                c,
+                o,
             )
         })
         .collect();
     for h in group {
         let i = polys.binary_search(&h.poly).expect("collected above");
-        let (x0, y0, q, c) = &colour[i];
+        let (x0, y0, q, c, o) = &colour[i];
         let (x, y) = (h.x, lines[h.line as usize]);
         let (ex, ey) = (x - x0, y - y0);
         let z = 1.0 / q.eval(ex, ey)[0];
-        let c = c.eval(ex, ey).map(|v| (v * z) as f32);
-        write(h, Vec3::from_array(c));
+        let at = |p: &Planes<3>| Vec3::from_array(p.eval(ex, ey).map(|v| (v * z) as f32));
+        write(h, at(c), o.as_ref().map_or(Vec3::ONE, at));
     }
 }
