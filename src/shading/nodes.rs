@@ -834,6 +834,34 @@ pub static BUILTINS: &[Builtin] = &[
             Ok(Some(b.op(Op::FaceForward, &[unit, neg, unit])))
         },
     },
+    Builtin {
+        // Kay & Greenberg's normal-dependent transparency (Foley Eq. 16.27): a
+        // surface seen edge-on transmits less,
+        //   kt = kt_min + (kt_max − kt_min)·(1 − (1 − |N̂·Î|)^m).
+        name: "kaygreenberg",
+        ports: &[
+            p("N", Is(Normal), G("N")),
+            p("I", Is(Vector), G("I")),
+            p("tmin", Is(Float), F(0.0)),
+            p("tmax", Is(Float), F(1.0)),
+            p("m", Is(Float), F(1.0)),
+        ],
+        out: OutTy::Is(Float),
+        scope: Scope::Any,
+        lower: |b, a, _| {
+            let nn = b.op(Op::Normalize, &[one(&a[0])]);
+            let ii = b.op(Op::Normalize, &[one(&a[1])]);
+            let d = b.op(Op::Dot, &[nn, ii]);
+            let c = b.op(Op::Abs, &[d]);
+            let unit = b.f(1.0);
+            let grazing = b.op(Op::Sub, &[unit, c]);
+            let p = b.op(Op::Pow, &[grazing, one(&a[4])]);
+            let q = b.op(Op::Sub, &[unit, p]);
+            let range = b.op(Op::Sub, &[one(&a[3]), one(&a[2])]);
+            let t = b.op(Op::Mul, &[range, q]);
+            Ok(Some(b.op(Op::Add, &[one(&a[2]), t])))
+        },
+    },
     // --- lights
     Builtin {
         // Foley Eq. 16.8: min(1 / (c1 + c2·d + c3·d²), 1).

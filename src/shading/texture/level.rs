@@ -173,6 +173,21 @@ impl Level {
         Level { w, h, ch, data }
     }
 
+    /// Rows `y0 .. y0 + rows` as a level of their own (a cube map's face).
+    pub fn rows(&self, y0: usize, rows: usize) -> Level {
+        let (a, b) = (y0 * self.w * self.ch, (y0 + rows) * self.w * self.ch);
+        let data = match &self.data {
+            Texels::U8(v) => Texels::U8(v[a..b].to_vec()),
+            Texels::F32(v) => Texels::F32(v[a..b].to_vec()),
+        };
+        Level {
+            w: self.w,
+            h: rows,
+            ch: self.ch,
+            data,
+        }
+    }
+
     /// The stored channels of texel (x, y), linear (not expanded to RGBA).
     pub fn raw(&self, x: usize, y: usize, cs: ColorSpace) -> [f32; 4] {
         let k = (y * self.w + x) * self.ch;

@@ -22,6 +22,7 @@
 //! the node's line); the MIP pyramid and the summed-area table are built on their
 //! first use. 8-bit images stay 8-bit at every level.
 
+pub mod cube;
 mod ewa;
 mod level;
 mod load;
@@ -100,99 +101,43 @@ pub enum ColorSpace {
     Linear,
 }
 
-struct Loaded {
+/// One image with the filtering structures built from it on first use.
+struct Image {
     base: Level,
-    /// Whether the file was 8-bit (then the colour space applies).
     pyramid: OnceLock<Vec<Level>>,
     sat: OnceLock<Sat>,
 }
 
-/// One texture file as a colour space reads it.
-pub struct Texture {
-    pub path: PathBuf,
-    pub colorspace: ColorSpace,
-    loaded: OnceLock<Result<Loaded, String>>,
-    lookups: AtomicU64,
-}
-
-impl std::fmt::Debug for Texture {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Texture({}, {:?})", self.path.display(), self.colorspace)
-    }
-}
-
-impl Texture {
-    fn new(path: PathBuf, colorspace: ColorSpace) -> Texture {
-        Texture {
-            path,
-            colorspace,
-            loaded: OnceLock::new(),
-            lookups: AtomicU64::new(0),
+impl Image {
+    fn new(base: Level) -> Image {
+        Image {
+            base,
+            pyramid: OnceLock::new(),
+            sat: OnceLock::new(),
         }
     }
 
-    /// Reads the file (once; later calls return the first result).
-    pub fn open(&self) -> Result<(), String> {
-        let r = self.loaded.get_or_init(|| {
-            let (base, eight) = load::read(&self.path)?;
-            let _ = eight;
-            Ok(Loaded {
-                base,
-                pyramid: OnceLock::new(),
-                sat: OnceLock::new(),
-            })
-        });
-        r.as_ref().map(|_| ()).map_err(Clone::clone)
+    fn bytes(&self) -> usize {
+        let pyr: usize = self
+            .pyramid
+            .get()
+            .map_or(0, |p| p.iter().skip(1).map(Level::bytes).sum());
+        self.base.bytes() + pyr + self.sat.get().map_or(0, Sat::bytes)
     }
 
-    pub fn is_open(&self) -> bool {
-        matches!(self.loaded.get(), Some(Ok(_)))
-    }
-
-    /// Lookups made so far.
-    pub fn lookups(&self) -> u64 {
-        self.lookups.load(Ordering::Relaxed)
-    }
-
-    /// Bytes held: the image, and the pyramid and table if built.
-    pub fn bytes(&self) -> usize {
-        match self.loaded.get() {
-            Some(Ok(l)) => {
-                let pyr: usize = l
-                    .pyramid
-                    .get()
-                    .map_or(0, |p| p.iter().skip(1).map(Level::bytes).sum());
-                l.base.bytes() + pyr + l.sat.get().map_or(0, Sat::bytes)
-            }
-            _ => 0,
-        }
-    }
-
-    /// (width, height) of the image, if open.
-    pub fn size(&self) -> Option<(usize, usize)> {
-        match self.loaded.get() {
-            Some(Ok(l)) => Some((l.base.w, l.base.h)),
-            _ => None,
-        }
-    }
-
-    fn levels<'a>(&self, l: &'a Loaded) -> &'a [Level] {
-        l.pyramid
-            .get_or_init(|| level::pyramid(&l.base, self.colorspace))
+    fn levels(&self, cs: ColorSpace) -> &[Level] {
+        self.pyramid.get_or_init(|| level::pyramid(&self.base, cs))
     }
 
     /// RGBA at (s, t) filtered over the footprint axes d0, d1 (texture space).
-    pub fn lookup(&self, q: &Query) -> [f32; 4] {
-        let Some(Ok(l)) = self.loaded.get() else {
-            return [0.0; 4];
-        };
-        let cs = self.colorspace;
+    fn lookup(&self, q: &Query, cs: ColorSpace) -> [f32; 4] {
+        let l = self;
         let (s, t) = (q.s, q.t);
         match q.filter {
             Filter::Point => l.base.point(s, t, q.swrap, q.twrap, cs),
             Filter::Bilinear => l.base.bilinear(s, t, q.swrap, q.twrap, cs),
             Filter::Trilinear => {
-                let levels = self.levels(l);
+                let levels = self.levels(cs);
                 let (w, h) = (l.base.w as f32, l.base.h as f32);
                 let len = |d: [f32; 2]| ((d[0] * w).powi(2) + (d[1] * h).powi(2)).sqrt();
                 // The longer axis, so that no frequency above the level's aliases.
@@ -228,8 +173,111 @@ impl Texture {
                 let m = sat.box_mean(cx - hs, cy - ht, cx + hs, cy + ht, q.swrap, q.twrap);
                 expand(m, l.base.ch)
             }
-            Filter::Ewa => ewa::lookup(self.levels(l), s, t, q.d0, q.d1, q.swrap, q.twrap, cs),
+            Filter::Ewa => ewa::lookup(self.levels(cs), s, t, q.d0, q.d1, q.swrap, q.twrap, cs),
         }
+    }
+}
+
+struct Loaded {
+    image: Image,
+    /// A cube map's six faces (an image six times as tall as wide), cut out on
+    /// first use.
+    faces: OnceLock<Vec<Image>>,
+}
+
+/// One texture file as a colour space reads it.
+pub struct Texture {
+    pub path: PathBuf,
+    pub colorspace: ColorSpace,
+    loaded: OnceLock<Result<Loaded, String>>,
+    lookups: AtomicU64,
+}
+
+impl std::fmt::Debug for Texture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Texture({}, {:?})", self.path.display(), self.colorspace)
+    }
+}
+
+impl Texture {
+    fn new(path: PathBuf, colorspace: ColorSpace) -> Texture {
+        Texture {
+            path,
+            colorspace,
+            loaded: OnceLock::new(),
+            lookups: AtomicU64::new(0),
+        }
+    }
+
+    /// Reads the file (once; later calls return the first result).
+    pub fn open(&self) -> Result<(), String> {
+        let r = self.loaded.get_or_init(|| {
+            let (base, eight) = load::read(&self.path)?;
+            let _ = eight;
+            Ok(Loaded {
+                image: Image::new(base),
+                faces: OnceLock::new(),
+            })
+        });
+        r.as_ref().map(|_| ()).map_err(Clone::clone)
+    }
+
+    pub fn is_open(&self) -> bool {
+        matches!(self.loaded.get(), Some(Ok(_)))
+    }
+
+    /// Lookups made so far.
+    pub fn lookups(&self) -> u64 {
+        self.lookups.load(Ordering::Relaxed)
+    }
+
+    /// Bytes held: the image, and the pyramid and table if built.
+    pub fn bytes(&self) -> usize {
+        match self.loaded.get() {
+            Some(Ok(l)) => {
+                l.image.bytes()
+                    + l.faces
+                        .get()
+                        .map_or(0, |f| f.iter().map(Image::bytes).sum())
+            }
+            _ => 0,
+        }
+    }
+
+    /// (width, height) of the image, if open.
+    pub fn size(&self) -> Option<(usize, usize)> {
+        match self.loaded.get() {
+            Some(Ok(l)) => Some((l.image.base.w, l.image.base.h)),
+            _ => None,
+        }
+    }
+
+    /// RGBA at (s, t) filtered over the footprint axes d0, d1 (texture space).
+    pub fn lookup(&self, q: &Query) -> [f32; 4] {
+        let Some(Ok(l)) = self.loaded.get() else {
+            return [0.0; 4];
+        };
+        l.image.lookup(q, self.colorspace)
+    }
+
+    /// Whether the image is a cube map: six square faces stacked, six times as
+    /// tall as wide.
+    pub fn is_cube(&self) -> bool {
+        matches!(self.size(), Some((w, h)) if h == 6 * w)
+    }
+
+    /// [`Texture::lookup`] in face `f` of a cube map (see [`cube`]).
+    pub fn lookup_face(&self, f: usize, q: &Query) -> [f32; 4] {
+        let Some(Ok(l)) = self.loaded.get() else {
+            return [0.0; 4];
+        };
+        let faces = l.faces.get_or_init(|| {
+            let n = l.image.base.w;
+            (0..6)
+                .map(|k| Image::new(l.image.base.rows(k * n, n)))
+                .collect()
+        });
+        faces[f].lookup(q, self.colorspace)
     }
 }
 
@@ -322,7 +370,8 @@ impl TexOp {
 }
 
 /// An environment lookup (Blinn & Newell 1976; Foley §16.6): a latitude–longitude
-/// map read by direction.
+/// map, or a cube map ([`cube`]: an image six times as tall as wide), read by
+/// direction.
 #[derive(Debug)]
 pub struct EnvOp {
     pub texture: Arc<Texture>,
@@ -341,6 +390,32 @@ impl EnvOp {
             ds -= ds.round();
             [ds, b.1 - a.1]
         };
+        if self.texture.is_cube() {
+            for i in 0..n {
+                let r = a[0].vec3(i);
+                let f = cube::face_of(r);
+                let c0 = cube::face_st(f, r);
+                let at = |dr: Vec3| {
+                    let c = cube::face_st(f, r + dr);
+                    [c.0 - c0.0, c.1 - c0.1]
+                };
+                let q = Query {
+                    s: c0.0,
+                    t: c0.1,
+                    d0: at(a[1].vec3(i)),
+                    d1: at(a[2].vec3(i)),
+                    filter: self.filter,
+                    swrap: Wrap::Clamp,
+                    twrap: Wrap::Clamp,
+                }
+                .widen(a[3].at(0, i), a[4].at(0, i));
+                let c = self.texture.lookup_face(f, &q);
+                for k in 0..3 {
+                    d[k][i] = c[k];
+                }
+            }
+            return;
+        }
         for i in 0..n {
             let r = a[0].vec3(i);
             let c0 = latlong(r);
