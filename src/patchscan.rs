@@ -43,10 +43,18 @@ use std::collections::BinaryHeap;
 use glam::{DVec2, DVec3, Vec3};
 
 use crate::camera::Projection;
+pub use crate::caps::Caps;
 use crate::geometry::bicubic::BezierPatch;
 
 /// Deepest subdivision in each direction (pieces 2⁻²⁰ of the patch).
 pub const MAX_DEPTH: u8 = 20;
+
+/// Smallest flatness tolerance used, pixels: a smaller setting is clamped to it
+/// (and the render warns). Pieces per patch grow as 1/√tol in each direction, so
+/// `flatness = 1e-6` asked for ~700× more pieces per side than the default and
+/// exhausted memory; at 1/20 px the chords are already far below a sample spacing
+/// at any legal sample count's visible precision.
+pub const MIN_FLATNESS: f32 = 0.05;
 
 /// A bicubic Bézier patch in camera space, f64, control points `cp[4v + u]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,6 +212,12 @@ pub struct PatchStats {
     pub quads: u64,
     /// Pieces at the depth limit emitted without passing the flatness test.
     pub forced: u64,
+    /// Pieces emitted unflat because a [`Caps`] bound was reached (see
+    /// [`crate::caps`]).
+    pub capped: u64,
+    /// Unflat pieces (forced or capped) left out once [`Caps::forced_area`] was
+    /// spent.
+    pub dropped: u64,
 }
 
 /// Heap entry: the piece with the smallest y-min first (ties by insertion order,
@@ -240,21 +254,43 @@ pub struct PatchScan<'a> {
     region: [f64; 4],
     heap: BinaryHeap<Entry>,
     seq: u64,
+    caps: Caps,
+    /// Raster area charged by unflat pieces so far (see [`Caps::forced_area`]).
+    unflat_area: f64,
+    /// Splits made per patch id (only patches that have split).
+    splits_of: std::collections::HashMap<u32, u64>,
     pub stats: PatchStats,
 }
 
 impl<'a> PatchScan<'a> {
     /// A patch table for `patches` (camera space, with their ids) restricted to the
-    /// raster region `[x0, x1) × [y0, y1)`, flatness tolerance `tol` pixels.
+    /// raster region `[x0, x1) × [y0, y1)`, flatness tolerance `tol` pixels
+    /// (at least [`MIN_FLATNESS`]), with the work bounds of [`Caps::for_region`].
     pub fn new(proj: &'a Projection, tol: f64, region: [f64; 4]) -> Self {
         PatchScan {
             proj,
-            tol,
+            tol: tol.max(f64::from(MIN_FLATNESS)),
             region,
             heap: BinaryHeap::new(),
             seq: 0,
+            caps: Caps::for_region(region),
+            unflat_area: 0.0,
+            splits_of: std::collections::HashMap::new(),
             stats: PatchStats::default(),
         }
+    }
+
+    /// Replaces the work bounds (tests use small ones).
+    pub fn with_caps(mut self, caps: Caps) -> Self {
+        self.caps = caps;
+        self
+    }
+
+    /// Has a work bound been reached for splitting a piece of `patch`?
+    fn capped(&self, patch: u32) -> bool {
+        self.stats.splits >= self.caps.per_strip
+            || self.heap.len() >= self.caps.pending
+            || self.splits_of.get(&patch).copied().unwrap_or(0) >= self.caps.per_prim
     }
 
     /// Adds a patch (camera space) to the table.
@@ -280,11 +316,18 @@ impl<'a> PatchScan<'a> {
         self.heap.len()
     }
 
-    /// Projects a camera-space point to raster, if it is in front of the near plane.
+    /// Projects a camera-space point to raster, if it is at least half the near
+    /// distance in front of the eye (as in Reyes). The hiders clip at the near plane
+    /// itself; requiring projection only this far lets a piece that crosses the
+    /// near plane become projectable once it is smaller than near/2 — pieces that
+    /// still cannot be projected then span from d < near/2 to d ≥ near and so are
+    /// larger than near/2, which only a few can be. (With the near plane itself as
+    /// the limit, every piece crossing it inside the view was split to the depth
+    /// limit: tens of thousands per level for a patch passing through the eye.)
     #[inline]
     fn raster(&self, p: DVec3) -> Option<DVec2> {
         let d = -p.z;
-        if d < f64::from(self.proj.near) {
+        if d.is_nan() || d < 0.5 * f64::from(self.proj.near) {
             return None;
         }
         let (x, y) = self.proj.camera_to_raster_f64(p);
@@ -364,7 +407,12 @@ impl<'a> PatchScan<'a> {
             let (hx, hy) = self.proj.raster_homogeneous(*p);
             [hx - rx1 * d, rx0 * d - hx, hy - ry1 * d, ry0 * d - hy]
         };
-        (0..4).any(|k| c.iter().all(|p| lin(p)[k] > 0.0 && -p.z > 0.0))
+        // (Points behind the eye count too: the four half-spaces through the eye
+        // meet in the view pyramid and its mirror image, so a hull wholly outside
+        // one of them misses the visible pyramid. Requiring d > 0 kept every piece
+        // that crosses the eye plane, and a patch through the eye split without
+        // end.)
+        (0..4).any(|k| c.iter().all(|p| lin(p)[k] > 0.0))
     }
 
     /// Moves the scan line to raster `y`: processes every piece whose y-min is at or
@@ -409,9 +457,15 @@ impl<'a> PatchScan<'a> {
         if !split_s && !split_t {
             // At the depth limit in the failing direction(s): draw it as it is.
             self.stats.forced += 1;
-            self.emit(&p, out);
+            self.emit_unflat(&p, out);
             return;
         }
+        if self.capped(p.patch) {
+            self.stats.capped += 1;
+            self.emit_unflat(&p, out);
+            return;
+        }
+        *self.splits_of.entry(p.patch).or_insert(0) += 1 + u64::from(split_s && split_t);
         // Edges about to be split are tested first, so that a flat one becomes a
         // chord before any vertex is put on it.
         if split_s {
@@ -472,6 +526,37 @@ impl<'a> PatchScan<'a> {
             };
             p.chord[e] = Some(Chord { a, b, pa, pb });
         }
+    }
+
+    /// Emits a piece that is not flat, within [`Caps::forced_area`]: its raster
+    /// bound's area within the region (all of the region when a corner cannot be
+    /// projected) is charged, and once the budget is spent such pieces are left
+    /// out (counted in [`PatchStats::dropped`]).
+    fn emit_unflat(&mut self, p: &Piece, out: &mut Vec<Quad>) {
+        let [rx0, ry0, rx1, ry1] = self.region;
+        let region_area = (rx1 - rx0) * (ry1 - ry0);
+        let area = match p
+            .corner
+            .iter()
+            .map(|&c| self.raster(c))
+            .collect::<Option<Vec<_>>>()
+        {
+            Some(r) => {
+                let (mut x0, mut y0, mut x1, mut y1) = (rx1, ry1, rx0, ry0);
+                for q in &r {
+                    (x0, y0, x1, y1) = (x0.min(q.x), y0.min(q.y), x1.max(q.x), y1.max(q.y));
+                }
+                ((x1.min(rx1) - x0.max(rx0)).max(0.0) + 1.0)
+                    * ((y1.min(ry1) - y0.max(ry0)).max(0.0) + 1.0)
+            }
+            None => region_area,
+        };
+        if self.unflat_area + area > self.caps.forced_area {
+            self.stats.dropped += 1;
+            return;
+        }
+        self.unflat_area += area;
+        self.emit(p, out);
     }
 
     fn emit(&mut self, p: &Piece, out: &mut Vec<Quad>) {
@@ -776,6 +861,90 @@ mod tests {
 
     fn eval_d(p: &DPatch, s: f64, t: f64) -> DVec3 {
         p.eval(s, t)
+    }
+
+    /// A patch through the eye, with small work bounds: subdivision stops at them
+    /// (counted), every bound holds, and what is emitted is still real corners.
+    #[test]
+    fn work_bounds_stop_subdivision_and_are_counted() {
+        let proj = cam(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0));
+        let mut cp = [Vec3::ZERO; 16];
+        for v in 0..4 {
+            for u in 0..4 {
+                // Through the eye, strongly curved so flatness keeps failing.
+                let (x, z) = (u as f32 - 1.5, 2.0 - 1.3 * v as f32);
+                cp[4 * v + u] = Vec3::new(x, ((u * 5 + v * 3) % 4) as f32 - 1.5, z);
+            }
+        }
+        let patch = BezierPatch { cp };
+        for caps in [
+            Caps {
+                per_prim: 50,
+                per_strip: 1 << 20,
+                pending: 1 << 20,
+                forced_area: 1e12,
+            },
+            Caps {
+                per_prim: 1 << 20,
+                per_strip: 30,
+                pending: 1 << 20,
+                forced_area: 1e12,
+            },
+            Caps {
+                per_prim: 1 << 20,
+                per_strip: 1 << 20,
+                pending: 8,
+                forced_area: 1e12,
+            },
+            Caps {
+                per_prim: 50,
+                per_strip: 1 << 20,
+                pending: 1 << 20,
+                forced_area: 100.0,
+            },
+        ] {
+            let mut scan = PatchScan::new(&proj, 0.05, [0.0, 0.0, 320.0, 240.0]).with_caps(caps);
+            scan.add(to_camera(&patch, &proj), 0);
+            let mut out = Vec::new();
+            scan.finish(&mut out);
+            let st = scan.stats;
+            assert!(st.capped > 0, "{caps:?}: {st:?}");
+            // Unflat pieces beyond the area budget are left out.
+            assert_eq!(st.dropped > 0, caps.forced_area < 1e6, "{caps:?}: {st:?}");
+            // One split may add up to three pieces beyond a pending bound.
+            assert!(
+                st.splits <= 2 * caps.per_prim.min(caps.per_strip) + 2,
+                "{caps:?}: {st:?}"
+            );
+            assert!(out.iter().all(|q| q.p.iter().all(|p| p.is_finite())));
+        }
+        // Without the bounds' pressure (the defaults) the same patch needs none.
+        let mut scan = PatchScan::new(&proj, 0.5, [0.0, 0.0, 320.0, 240.0]);
+        scan.add(to_camera(&patch, &proj), 0);
+        let mut out = Vec::new();
+        scan.finish(&mut out);
+        assert_eq!(scan.stats.capped, 0, "{:?}", scan.stats);
+        assert!(scan.stats.splits < 5000, "{:?}", scan.stats);
+    }
+
+    /// Side planes cull pieces that cross the eye plane too (the half-spaces
+    /// through the eye bound the view pyramid and its mirror image).
+    #[test]
+    fn pieces_across_the_eye_plane_outside_a_side_are_culled() {
+        let proj = cam(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0));
+        let mut cp = [Vec3::ZERO; 16];
+        for v in 0..4 {
+            for u in 0..4 {
+                // Far to the right, from behind the eye to in front of it.
+                cp[4 * v + u] = Vec3::new(50.0 + u as f32, v as f32, 1.0 - v as f32);
+            }
+        }
+        let mut scan = PatchScan::new(&proj, 0.5, [0.0, 0.0, 320.0, 240.0]);
+        scan.add(to_camera(&BezierPatch { cp }, &proj), 0);
+        let mut out = Vec::new();
+        scan.finish(&mut out);
+        assert!(out.is_empty());
+        assert_eq!((scan.stats.splits, scan.stats.culled), (0, 1));
     }
 
     #[test]

@@ -20,9 +20,43 @@ use crate::geometry::bicubic::{Basis, BezierPatch};
 use crate::geometry::mesh::TriangleMesh;
 use crate::shading::{Material, NodeRegistry};
 
-/// A finite number (integer or float in the file).
+/// A number of the file (integer or float), finite *as the f32 it is stored in*:
+/// every numeric key of every table goes through here, so a value such as `1e39`
+/// (finite in the file's f64, +inf as an f32) is refused at its own line, for the
+/// keys there are and the ones still to come.
 #[derive(Clone, Copy, Debug)]
 struct Num(f64);
+
+/// Why `v` cannot be stored as a finite f32, if it cannot. The message starts with
+/// [`NUM_RANGE`]; the parser puts the key in front (`shading_rate must be ...`).
+fn f32_range_problem(v: f64) -> Option<String> {
+    if !v.is_finite() {
+        Some(format!("{NUM_RANGE}, got non-finite number {v}"))
+    } else if v.abs() > f64::from(f32::MAX) {
+        Some(format!(
+            "{NUM_RANGE} in single precision (at most {:e} in magnitude), got {v:e}",
+            f32::MAX
+        ))
+    } else {
+        None
+    }
+}
+
+const NUM_RANGE: &str = "must be finite";
+
+/// The bare key assigned on the line holding byte `offset` (`key = …`), if any.
+fn key_on_line(text: &str, offset: usize) -> Option<&str> {
+    let start = text[..offset.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let line = text[start..].lines().next()?;
+    let key = line.split_once('=')?.0.trim();
+    let bare = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    bare.then_some(key)
+}
 
 impl<'de> Deserialize<'de> for Num {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
@@ -39,12 +73,9 @@ impl<'de> Deserialize<'de> for Num {
                 Ok(Num(v as f64))
             }
             fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Num, E> {
-                if v.is_finite() {
-                    Ok(Num(v))
-                } else {
-                    Err(E::custom(format!(
-                        "non-finite number {v} (numbers must be finite)"
-                    )))
+                match f32_range_problem(v) {
+                    None => Ok(Num(v)),
+                    Some(msg) => Err(E::custom(msg)),
                 }
             }
         }
@@ -251,12 +282,16 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
     let mut raw: RawScene = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
         // toml's message repeats the source excerpt; keep the first line only.
-        let msg = e
+        let mut msg = e
             .message()
             .lines()
             .next()
             .unwrap_or("invalid TOML")
             .to_string();
+        if msg.starts_with(NUM_RANGE) {
+            let key = e.span().and_then(|s| key_on_line(text, s.start));
+            msg = format!("{} {msg}", key.unwrap_or("a number"));
+        }
         Error::input(path, line, msg)
     })?;
 
@@ -278,8 +313,11 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
         materials::parse_materials(&env, &mut raw.material, &displacements)?;
     let atmosphere = materials::parse_atmosphere(&env, raw.atmosphere.as_mut())?;
     let mut objects = Vec::new();
+    let world_to_camera = glam::Mat4::look_at_rh(camera.eye, camera.look_at, camera.up);
     for (i, o) in raw.object.iter().enumerate() {
+        let first = objects.len();
         parse_object(&c, o, i, &mut materials, &mut objects)?;
+        check_positions(&c, o, &objects[first..], &world_to_camera)?;
     }
     // Textures are opened only for the materials an object uses (an unused
     // textured material needs no file), after everything is compiled.
@@ -436,7 +474,9 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
     };
     camera.validate().map_err(|m| {
         // Point at the key most likely at fault.
-        let span = if m.contains("near") || m.contains("far") {
+        let span = if m.contains("too far") || m.contains("must be finite") {
+            Some(r.eye.span())
+        } else if m.starts_with("near") || m.contains("far (") {
             r.near.as_ref().or(r.far.as_ref()).map(|s| s.span())
         } else if m.contains("fov") {
             r.fov_y.as_ref().map(|s| s.span())
@@ -448,6 +488,32 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
         c.err(span.unwrap_or(cam.span()), m)
     })?;
     Ok(camera)
+}
+
+/// Every position of an object must stay finite as an f32 through its transform
+/// (world space) and the camera's (camera space, where the hiders work): a point
+/// at 3e38 scaled by 2, or a world point far beyond an eye far from the origin,
+/// overflows there and would reach the hiders as inf/NaN.
+fn check_positions(
+    c: &Ctx,
+    o: &Spanned<RawObject>,
+    objects: &[Object],
+    world_to_camera: &Mat4,
+) -> Result<()> {
+    let bad = |p: &Vec3| !p.is_finite() || !world_to_camera.transform_point3(*p).is_finite();
+    for obj in objects {
+        let overflow = match &obj.shape {
+            Shape::Mesh(m) => m.positions.iter().any(bad),
+            Shape::Patches(ps) => ps.iter().any(|p| p.cp.iter().any(bad)),
+        };
+        if overflow {
+            return Err(c.err(
+                o.get_ref().kind.span(),
+                "object positions overflow single precision once transformed to world or camera space",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
@@ -498,6 +564,20 @@ fn parse_transform(c: &Ctx, list: &[Spanned<RawTransform>]) -> Result<Mat4> {
             mm
         };
         m *= step;
+        // The composed matrix as the f32 it is applied in: finite and invertible
+        // (normals use its inverse transpose).
+        if !m.is_finite() {
+            return Err(c.err(t.span(), "transform overflows single precision"));
+        }
+        // Inverted in f64: glam's f32 inverse overflows through the determinant
+        // for large but legal scales (1e30³), whose inverse is fine.
+        let inv = m.as_dmat4().inverse();
+        if m.as_dmat4().determinant() == 0.0 || !inv.is_finite() || !inv.as_mat4().is_finite() {
+            return Err(c.err(
+                t.span(),
+                "transform is singular in single precision (factors too small or too large)",
+            ));
+        }
     }
     Ok(m)
 }

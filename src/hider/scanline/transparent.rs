@@ -98,8 +98,8 @@ pub(crate) fn composite_layers(
             let Some((lo, hi)) = span(&tri.x, &tri.y, y) else {
                 continue;
             };
-            let c0 = ((lo - SLACK).floor() as i64 - r.x0).max(0);
-            let c1 = ((hi + SLACK).floor() as i64 - r.x0).min(w as i64 - 1);
+            let c0 = (crate::raster::pixel_of(lo - SLACK) - r.x0).max(0);
+            let c1 = (crate::raster::pixel_of(hi + SLACK) - r.x0).min(w as i64 - 1);
             let (row, iy) = (l / sy, l % sy);
             let py = r.y0 + row as i64;
             for col in c0..=c1 {
