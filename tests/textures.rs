@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::f32::consts::PI;
 use std::path::Path;
 
 use common::*;
@@ -112,35 +111,6 @@ fn fig_17_12_filters_against_a_dense_reference() {
     for r in table {
         println!("{r}");
     }
-}
-
-/// A UV sphere of radius 1 at the origin: (s, t) = (φ / 2π, θ / π), θ from +y, φ
-/// about +y from −z towards +x — the latitude–longitude parametrisation.
-fn sphere_obj(nu: usize, nv: usize) -> String {
-    let mut s = String::new();
-    for j in 0..=nv {
-        let th = PI * j as f32 / nv as f32;
-        for i in 0..=nu {
-            let ph = 2.0 * PI * i as f32 / nu as f32;
-            s += &format!(
-                "v {} {} {}\nvt {} {}\n",
-                th.sin() * ph.sin(),
-                th.cos(),
-                -th.sin() * ph.cos(),
-                i as f32 / nu as f32,
-                // OBJ's v runs up: (s, t) = (u, 1 − v).
-                1.0 - j as f32 / nv as f32
-            );
-        }
-    }
-    let id = |i: usize, j: usize| j * (nu + 1) + i + 1;
-    for j in 0..nv {
-        for i in 0..nu {
-            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-            s += &format!("f {a}/{a} {b}/{b} {c}/{c}\nf {a}/{a} {c}/{c} {d}/{d}\n");
-        }
-    }
-    s
 }
 
 #[test]

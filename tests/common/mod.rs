@@ -153,3 +153,33 @@ pub fn assert_refused(dir: &Path, out: &Path, o: &Output, says: &str) {
         "{partial} was left"
     );
 }
+
+/// A UV sphere of radius 1 at the origin: (s, t) = (φ / 2π, θ / π), θ from +y, φ
+/// about +y from −z towards +x — the latitude–longitude parametrisation — with the
+/// exact normals at its vertices.
+pub fn sphere_obj(nu: usize, nv: usize) -> String {
+    let mut s = String::new();
+    for j in 0..=nv {
+        let th = std::f32::consts::PI * j as f32 / nv as f32;
+        for i in 0..=nu {
+            let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
+            let (x, y, z) = (th.sin() * ph.sin(), th.cos(), -th.sin() * ph.cos());
+            s += &format!(
+                "v {x} {y} {z}\nvn {x} {y} {z}\nvt {} {}\n",
+                i as f32 / nu as f32,
+                // OBJ's v runs up: (s, t) = (u, 1 − v).
+                1.0 - j as f32 / nv as f32
+            );
+        }
+    }
+    let id = |i: usize, j: usize| j * (nu + 1) + i + 1;
+    for j in 0..nv {
+        for i in 0..nu {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            s += &format!(
+                "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\nf {a}/{a}/{a} {c}/{c}/{c} {d}/{d}/{d}\n"
+            );
+        }
+    }
+    s
+}
