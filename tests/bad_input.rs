@@ -119,12 +119,12 @@ fn unknown_enum_values() {
         line_of(&s, "exact"),
         "needs hider = \"scanline\"",
     );
-    let s = square_scene("").replace("shader = \"constant\"", "shader = \"glass\"");
+    let s = square_scene("").replace("shader = \"constant\"", "shader = \"velvet\"");
     fails(
         &s,
         &[],
         "scene.toml",
-        line_of(&s, "glass"),
+        line_of(&s, "velvet"),
         "unknown shader",
     );
     let s = square_scene("[[light]]\ntype = \"area\"\n");
@@ -617,4 +617,94 @@ fn texture_unknown_filter_wrap_and_colorspace() {
         line_of(&s, "name = \"white\"") - 1,
         "unknown filter \"gauss\"",
     );
+}
+
+// --- issue 14: shadows, transparency, environment maps
+
+#[test]
+fn shadow_keys_on_a_light_that_cannot_cast_shadows() {
+    for light in [
+        "type = \"ambient\"\nshadows = true",
+        "shader = \"ambientlight\"\nshadow_resolution = 512",
+    ] {
+        let s = square_scene(&format!("[[light]]\n{light}\n"));
+        let key = light.lines().nth(1).unwrap();
+        fails(
+            &s,
+            &[],
+            "scene.toml",
+            line_of(&s, key),
+            "cannot cast shadows",
+        );
+    }
+    let s = square_scene("[[light]]\ntype = \"spot\"\nshadows = \"yes\"\n");
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "\"yes\""),
+        "shadows must be true",
+    );
+}
+
+#[test]
+fn non_positive_or_fractional_shadow_settings() {
+    for (key, msg) in [
+        ("shadow_resolution = 0", "shadow_resolution"),
+        ("shadow_resolution = -256", "shadow_resolution"),
+        ("shadow_resolution = 100.5", "shadow_resolution"),
+        ("shadow_samples = 0", "shadow_samples"),
+        ("shadow_width = 0.0", "shadow_width"),
+        ("shadow_bias = -0.1", "shadow_bias"),
+        ("shadow_bias = [0.01]", "shadow_bias"),
+    ] {
+        let s = square_scene(&format!(
+            "[[light]]\ntype = \"spot\"\nshadows = true\n{key}\n"
+        ));
+        fails(&s, &[], "scene.toml", line_of(&s, key), msg);
+    }
+}
+
+#[test]
+fn missing_environment_map() {
+    let s = with_material(
+        "[[material]]\nname = \"white\"\nshader = \"shinymetal\"\ntexturename = \"gone.exr\"",
+        "",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "name = \"white\"") - 1,
+        "gone.exr",
+    );
+}
+
+#[test]
+fn opacity_outside_zero_one() {
+    for (o, msg) in [
+        ("1.5", "opacity must be in [0, 1]"),
+        ("-0.2", "opacity components must be >= 0"),
+        ("[0.5, 1.2, 0.5]", "opacity must be in [0, 1]"),
+    ] {
+        let s = with_material(
+            &format!("[[material]]\nname = \"white\"\nshader = \"constant\"\nopacity = {o}"),
+            "",
+        );
+        fails(&s, &[], "scene.toml", line_of(&s, "opacity ="), msg);
+    }
+}
+
+#[test]
+fn othreshold_outside_zero_one() {
+    for v in ["0.0", "1.5"] {
+        let s = square_scene(&format!("[render]\nothreshold = {v}\n"));
+        fails(
+            &s,
+            &[],
+            "scene.toml",
+            line_of(&s, "othreshold"),
+            "othreshold",
+        );
+    }
 }
