@@ -41,6 +41,7 @@
 pub mod band;
 pub mod camera;
 pub mod caps;
+pub mod envmap;
 pub mod error;
 pub mod film;
 pub mod filter;

@@ -34,6 +34,33 @@ enum Command {
     /// Join band parts (from `render --band K/N`) into one PNG or OpenEXR file,
     /// identical to rendering it in one process.
     Merge(MergeArgs),
+    /// Render a cube environment map of the scene seen from a point (six 90° views
+    /// through the same pipeline, stacked +x, −x, +y, −y, +z, −z into one image six
+    /// times as tall as wide), for `environment` lookups by a reflecting object.
+    Envmap(EnvmapArgs),
+}
+
+#[derive(Parser)]
+struct EnvmapArgs {
+    /// Scene file (TOML; see docs/scene-format.md).
+    scene: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
+    /// The point the map is seen from (the reflecting object's centre).
+    #[arg(long, value_name = "X,Y,Z")]
+    from: String,
+    /// Texels along each face's side.
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Leave out the object of this name (the reflecting object itself); repeatable.
+    #[arg(long, value_name = "NAME")]
+    hide: Vec<String>,
+    /// Override [image] samples (per pixel).
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Threads (0 = one per core; 1 = everything on one thread, no pool).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// The output file and its encoding (shared by render and merge).
@@ -182,6 +209,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => run_render(args),
         Command::Merge(args) => run_merge(args),
+        Command::Envmap(args) => run_envmap(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -274,6 +302,59 @@ fn make_sink(
 fn run_merge(a: MergeArgs) -> Result<()> {
     let mut sink = make_sink(&a.out, None, None)?;
     scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
+}
+
+fn run_envmap(a: EnvmapArgs) -> Result<()> {
+    let bad = || {
+        usage(format!(
+            "--from wants three numbers X,Y,Z, got \"{}\"",
+            a.from
+        ))
+    };
+    let v: Vec<f32> = a
+        .from
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| bad())?;
+    let [x, y, z] = v[..] else {
+        return Err(bad());
+    };
+    if a.size == 0 || a.size > MAX_IMAGE_SIDE / 6 {
+        return Err(usage(format!(
+            "--size must be between 1 and {}, got {}",
+            MAX_IMAGE_SIDE / 6,
+            a.size
+        )));
+    }
+    let mut scene = Scene::load(&a.scene)?;
+    if let Some(s) = a.samples {
+        if s == 0 || s > 4096 {
+            return Err(usage(format!(
+                "--samples must be between 1 and 4096, got {s}"
+            )));
+        }
+        scene.image.samples = s;
+    }
+    let mut sink = make_sink(&a.out, None, None)?;
+    let opts = RenderOptions {
+        threads: a.threads,
+        crop: None,
+    };
+    let stats = scanrender::envmap::render_cube(
+        &scene,
+        glam::Vec3::new(x, y, z),
+        a.size,
+        &a.hide,
+        &opts,
+        sink.as_mut(),
+    )?;
+    for s in &stats {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(())
 }
 
 fn run_render(a: RenderArgs) -> Result<()> {
