@@ -2,15 +2,18 @@
 # Shadow maps: time vs error (docs/shadows.md, "Time vs error"; issue 14 acceptance 2).
 # scenes/shadow-sphere.toml (320×240, 16 samples) with the spot light's depth map at
 # 256…4096 texels a side × 1…64 percentage-closer samples, against the ray-traced
-# render (`shadows = "raytraced"`): PSNR over the image (16-bit PNG, sRGB) and over the
+# render (`shadows = "raytraced"`): PSNR over the image (8-bit sRGB PNG) and over the
 # ray-traced shadow and its 2-pixel edge band (where the two differ at all), whole-process
 # time (median of RUNS), the map's build time from --stats; then the ray-traced and
-# unshadowed times. HIDER picks the hider (default scanline).
+# unshadowed times. HIDER picks the hider (default scanline); RATE=0.25 shades every
+# sample (the scan-line hider shades once per pixel and triangle at the default rate 1,
+# so a ray-traced shadow edge is then as aliased as a point-sampled map's).
 # Usage: bench/shadows.sh [RUNS]   (default 3; run from the repo root)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-3}
 HIDER=${HIDER:-scanline}
+RATE=${RATE:-1}
 cargo build --release -q
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
@@ -37,7 +40,7 @@ PY
 run() { # toml png -> appends the median time to stdout
   : >"$OUT/times"
   for i in $(seq "$RUNS"); do
-    t "$BIN" render "$1" --hider "$HIDER" --bit-depth 16 -q -o "$2" >>"$OUT/times"
+    t "$BIN" render "$1" --hider "$HIDER" --shading-rate "$RATE" -q -o "$2" >>"$OUT/times"
   done
   median <"$OUT/times"
 }
@@ -50,7 +53,7 @@ psnr() { # a.png b.png -> "whole shadow"
 import sys
 import numpy as np
 from PIL import Image
-ld = lambda p: np.asarray(Image.open(p)).astype(np.float64)[:, :, :3] / 65535.0
+ld = lambda p: np.asarray(Image.open(p).convert("RGB")).astype(np.float64) / 255.0
 ray, img, none = (ld(p) for p in sys.argv[1:4])
 # The ray-traced shadow (darker than unshadowed by more than 2/255), grown by 2 pixels.
 sh = (none - ray).max(axis=2) > 2 / 255
@@ -64,7 +67,7 @@ def p(mask):
 print(p(np.ones(sh.shape, bool)), p(grown))
 PY
 }
-echo "### Shadow maps vs ray-traced: scenes/shadow-sphere.toml, 320×240, 16 spp, $HIDER hider, medians of $RUNS runs"
+echo "### Shadow maps vs ray-traced: scenes/shadow-sphere.toml, 320×240, 16 spp, $HIDER hider, shading rate $RATE, medians of $RUNS runs"
 echo
 echo "| resolution | PCF samples | PSNR image (dB) | PSNR shadow + 2 px (dB) | time (s) | map build (s) |"
 echo "|---:|---:|---:|---:|---:|---:|"
@@ -73,7 +76,7 @@ for res in 256 512 1024 2048 4096; do
     variant "$OUT/m.toml" true "$res" "$n"
     tm=$(run "$OUT/m.toml" "$OUT/m.png")
     read -r all shadow < <(psnr "$OUT/m.png")
-    tb=$("$BIN" render "$OUT/m.toml" --hider "$HIDER" -q --stats -o "$OUT/s.png" 2>&1 \
+    tb=$("$BIN" render "$OUT/m.toml" --hider "$HIDER" --shading-rate "$RATE" -q --stats -o "$OUT/s.png" 2>&1 \
       | awk '/shadow maps/ {print $(NF-1)}')
     printf '| %s | %s | %s | %s | %.3f | %s |\n' "$res" "$n" "$all" "$shadow" "$tm" "$tb"
   done

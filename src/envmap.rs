@@ -19,9 +19,9 @@ use crate::sink::{ImageInfo, Sink};
 use crate::stats::Stats;
 
 /// The scene copy that renders face `f` of a cube map of `size`² texels a face,
-/// seen from `from`, without the objects named in `hide` (the reflecting object
-/// itself, typically).
-pub fn face_scene(scene: &Scene, from: Vec3, size: u32, f: usize, hide: &[String]) -> Scene {
+/// seen from `from`. (The reflecting object itself is left out when the scene is
+/// loaded: [`Scene::load_hiding`], so that its material's map need not exist yet.)
+pub fn face_scene(scene: &Scene, from: Vec3, size: u32, f: usize) -> Scene {
     let (axis, up) = face_axes(f);
     let mut s = scene.clone();
     s.image.width = size;
@@ -34,31 +34,21 @@ pub fn face_scene(scene: &Scene, from: Vec3, size: u32, f: usize, hide: &[String
         near: scene.camera.near,
         far: scene.camera.far,
     };
-    s.objects.retain(|o| !hide.contains(&o.name));
     s
 }
 
 /// Renders the cube map of `scene` seen from `from` into `sink` (an image `size`
 /// wide and `6·size` tall, faces +x, −x, +y, −y, +z, −z from the top), and returns
-/// the six renders' statistics summed. Every name in `hide` must name an object.
+/// the six renders' statistics.
 pub fn render_cube(
     scene: &Scene,
     from: Vec3,
     size: u32,
-    hide: &[String],
     opts: &RenderOptions,
     sink: &mut dyn Sink,
 ) -> Result<Vec<Stats>> {
-    if let Some(h) = hide
-        .iter()
-        .find(|h| !scene.objects.iter().any(|o| &o.name == *h))
-    {
-        return Err(Error::Usage(format!(
-            "--hide: the scene has no object named \"{h}\""
-        )));
-    }
     if !from.is_finite() {
-        return Err(Error::Usage("--from must be three finite numbers".into()));
+        return Err(Error::Usage("the cube map's centre must be finite".into()));
     }
     let mut faces = Faces {
         inner: sink,
@@ -69,11 +59,7 @@ pub fn render_cube(
     let mut stats = Vec::with_capacity(6);
     for f in 0..6 {
         faces.face = f as u32;
-        stats.push(render(
-            &face_scene(scene, from, size, f, hide),
-            opts,
-            &mut faces,
-        )?);
+        stats.push(render(&face_scene(scene, from, size, f), opts, &mut faces)?);
     }
     sink.finish()?;
     Ok(stats)

@@ -52,7 +52,8 @@ struct EnvmapArgs {
     /// Texels along each face's side.
     #[arg(long, default_value_t = 256)]
     size: u32,
-    /// Leave out the object of this name (the reflecting object itself); repeatable.
+    /// Leave out the object of this name (the reflecting object itself, whose map
+    /// need not exist yet); repeatable.
     #[arg(long, value_name = "NAME")]
     hide: Vec<String>,
     /// Override [image] samples (per pixel).
@@ -327,7 +328,8 @@ fn run_envmap(a: EnvmapArgs) -> Result<()> {
             a.size
         )));
     }
-    let mut scene = Scene::load(&a.scene)?;
+    let registry = scanrender::shading::registry::NodeRegistry::default();
+    let mut scene = Scene::load_hiding(&a.scene, &registry, &a.hide)?;
     if let Some(s) = a.samples {
         if s == 0 || s > 4096 {
             return Err(usage(format!(
@@ -345,7 +347,6 @@ fn run_envmap(a: EnvmapArgs) -> Result<()> {
         &scene,
         glam::Vec3::new(x, y, z),
         a.size,
-        &a.hide,
         &opts,
         sink.as_mut(),
     )?;

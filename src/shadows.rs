@@ -34,9 +34,10 @@ use crate::render::{render, RenderOptions};
 use crate::scene::{Scene, Shape};
 use crate::shading::program::{Emission, Op};
 use crate::shading::shadow::{
-    cube_axes, DepthFace, MapView, Parallel, ShadowKind, ShadowMap, ShadowOp, ShadowSource,
-    CUBE_MARGIN, MAX_SPOT_HALF_ANGLE,
+    DepthFace, MapView, Parallel, ShadowKind, ShadowMap, ShadowOp, ShadowSource, CUBE_MARGIN,
+    MAX_SPOT_HALF_ANGLE,
 };
+use crate::shading::texture::cube::face_axes;
 use crate::shading::Material;
 use crate::sink::{ImageInfo, Sink};
 
@@ -304,7 +305,7 @@ fn build_map(scene: &Scene, em: Emission, res: u32, threads: usize) -> Result<Op
                     let fov = (2.0 * widen.atan()).to_degrees() as f32;
                     let mut faces = Vec::with_capacity(6);
                     for f in 0..6 {
-                        let (dir, up) = cube_axes(f);
+                        let (dir, up) = face_axes(f);
                         let cam = Camera {
                             eye: from,
                             look_at: from + dir,

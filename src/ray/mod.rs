@@ -8,8 +8,9 @@
 //!
 //! The hierarchy is the `obvhs` crate's compressed wide BVH (CWBVH: eight-way
 //! nodes of 80 bytes, Ylitie et al. 2017, built from a PLOC binary BVH, Meister &
-//! Bittner 2018) with its SIMD traversal (four child boxes at a time); its BVH2 and
-//! the `bvh` crate were measured against it (docs/benchmarks.md, "Ray casting").
+//! Bittner 2018) with its SIMD traversal (four child boxes at a time): a well-kept
+//! crate with a fast builder and traversal, rather than a hierarchy of our own
+//! (docs/shadows.md, "Ray casting", gives its build and query numbers).
 //! Triangles are intersected with Möller & Trumbore's test.
 //!
 //! A query's answer is a property of the triangles alone — a segment is occluded iff

@@ -195,6 +195,14 @@ impl Scene {
 
     /// [`Scene::load`] with shade-tree node types registered from Rust.
     pub fn load_with(path: &Path, registry: &NodeRegistry) -> Result<Scene> {
+        Scene::load_hiding(path, registry, &[])
+    }
+
+    /// [`Scene::load_with`] leaving out the objects named in `hide` as if they
+    /// were not in the file (so their materials need no texture files: the
+    /// environment map a reflecting object will read is rendered without it,
+    /// `scanrender envmap --hide`). Every name must be an object's.
+    pub fn load_hiding(path: &Path, registry: &NodeRegistry, hide: &[String]) -> Result<Scene> {
         // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
         // failure of the renderer.
         // Only a regular file is read, and non-UTF-8 text is reported at its line.
@@ -205,13 +213,13 @@ impl Scene {
             )),
             other => other,
         })?;
-        parse::parse_scene(path, &text, registry)
+        parse::parse_scene(path, &text, registry, hide)
     }
 
     /// Parses scene text as if it were read from `path` (used for error messages
     /// and to resolve relative file names).
     pub fn from_toml_str(path: &Path, text: &str) -> Result<Scene> {
-        parse::parse_scene(path, text, &NodeRegistry::default())
+        parse::parse_scene(path, text, &NodeRegistry::default(), &[])
     }
 
     /// The opened textures of the scene's shaders (each once).

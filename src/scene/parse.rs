@@ -277,7 +277,12 @@ fn color(c: &Ctx, v: &Option<Spanned<V3>>, key: &str, default: Vec3) -> Result<V
     }
 }
 
-pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> Result<Scene> {
+pub(super) fn parse_scene(
+    path: &Path,
+    text: &str,
+    registry: &NodeRegistry,
+    hide: &[String],
+) -> Result<Scene> {
     let c = Ctx { path, text };
     let mut raw: RawScene = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
@@ -314,7 +319,20 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
     let atmosphere = materials::parse_atmosphere(&env, raw.atmosphere.as_mut())?;
     let mut objects = Vec::new();
     let world_to_camera = glam::Mat4::look_at_rh(camera.eye, camera.look_at, camera.up);
+    if let Some(h) = hide.iter().find(|h| {
+        !raw.object
+            .iter()
+            .any(|o| o.get_ref().name.as_ref() == Some(*h))
+    }) {
+        return Err(Error::Usage(format!(
+            "{}: no object is named \"{h}\"",
+            path.display()
+        )));
+    }
     for (i, o) in raw.object.iter().enumerate() {
+        if o.get_ref().name.as_ref().is_some_and(|n| hide.contains(n)) {
+            continue;
+        }
         let first = objects.len();
         parse_object(&c, o, i, &mut materials, &mut objects)?;
         check_positions(&c, o, &objects[first..], &world_to_camera)?;

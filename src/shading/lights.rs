@@ -80,19 +80,19 @@ pub(crate) struct LightScratch {
 }
 
 /// Evaluates every light for the chunk of `n` points whose surface inputs are
-/// `chunk` (P, E and, for shadow lookups, P's screen derivatives), into `sc.lit`
+/// `chunk` (P and, for shadow lookups, P's screen derivatives), seen from `eye`, into `sc.lit`
 /// (one entry per light, in scene order).
 pub(crate) fn evaluate(
     lights: &[Light],
     chunk: &Inputs,
     n: usize,
+    eye: Vec3,
     spaces: &Spaces,
     shadows: Option<&dyn ShadowSource>,
     sc: &mut LightScratch,
     stats: &mut ShadingStats,
 ) {
     let p = chunk.get(Global::P).unwrap_or(Arg::uniform3(Vec3::ZERO));
-    let eye = chunk.get(Global::E).map_or(Vec3::ZERO, |e| e.vec3(0));
     if sc.lit.len() < lights.len() {
         sc.lit.resize_with(lights.len(), LitLight::default);
         sc.frames.resize_with(lights.len(), Frame::default);

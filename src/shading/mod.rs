@@ -556,7 +556,16 @@ pub fn shade(
             );
         }
         let lit: &[eval::LitLight] = if surf.uses_lights {
-            lights::evaluate(ctx.lights, &inputs, m, &sp, ctx.shadows, lights, stats);
+            lights::evaluate(
+                ctx.lights,
+                &inputs,
+                m,
+                ctx.eye,
+                &sp,
+                ctx.shadows,
+                lights,
+                stats,
+            );
             &lights.lit[..ctx.lights.len()]
         } else {
             &[]
@@ -589,7 +598,16 @@ pub fn shade(
                 Arg::varying3(std::array::from_fn(|k| &oi[k][..m])),
             );
             let lit: &[eval::LitLight] = if atm.uses_lights {
-                lights::evaluate(ctx.lights, &inputs, m, &sp, ctx.shadows, lights, stats);
+                lights::evaluate(
+                    ctx.lights,
+                    &inputs,
+                    m,
+                    ctx.eye,
+                    &sp,
+                    ctx.shadows,
+                    lights,
+                    stats,
+                );
                 &lights.lit[..ctx.lights.len()]
             } else {
                 &[]

@@ -33,6 +33,7 @@ use glam::{Mat4, Vec3};
 
 use super::eval::Arg;
 use super::program::Emission;
+use super::texture::cube::face_of;
 use crate::camera::Projection;
 
 /// Spot lights with a cone half-angle above this get six cube faces instead of one
@@ -158,40 +159,6 @@ pub struct ShadowMap {
     pub view: MapView,
 }
 
-/// Which cube face sees direction `v`: +x, −x, +y, −y, +z, −z.
-pub fn cube_face(v: Vec3) -> usize {
-    let a = v.abs();
-    if a.x >= a.y && a.x >= a.z {
-        if v.x >= 0.0 {
-            0
-        } else {
-            1
-        }
-    } else if a.y >= a.z {
-        if v.y >= 0.0 {
-            2
-        } else {
-            3
-        }
-    } else if v.z >= 0.0 {
-        4
-    } else {
-        5
-    }
-}
-
-/// The view direction and up vector of cube face `f`.
-pub fn cube_axes(f: usize) -> (Vec3, Vec3) {
-    match f {
-        0 => (Vec3::X, Vec3::Y),
-        1 => (Vec3::NEG_X, Vec3::Y),
-        2 => (Vec3::Y, Vec3::Z),
-        3 => (Vec3::NEG_Y, Vec3::Z),
-        4 => (Vec3::Z, Vec3::Y),
-        _ => (Vec3::NEG_Z, Vec3::Y),
-    }
-}
-
 #[inline]
 fn mix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -251,7 +218,7 @@ impl ShadowMap {
 
     fn face_of(&self, p: Vec3) -> usize {
         match &self.view {
-            MapView::Point { from, faces } if faces.len() == 6 => cube_face(p - *from),
+            MapView::Point { from, faces } if faces.len() == 6 => face_of(p - *from),
             _ => 0,
         }
     }
