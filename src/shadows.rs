@@ -352,7 +352,10 @@ fn build_map(scene: &Scene, em: Emission, res: u32, threads: usize) -> Result<Op
             for z in &mut face.depth {
                 *z = warp.unwarp_depth(*z);
             }
-            MapView::Parallel { warp, face }
+            MapView::Parallel {
+                warp,
+                face: Box::new(face),
+            }
         }
     };
     Ok(Some(ShadowMap { res, view }))

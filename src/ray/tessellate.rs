@@ -58,7 +58,7 @@ pub fn patch_dice(p: &BezierPatch, tol: f32) -> usize {
             d2 = d2.max((a - 2.0 * b + c).length());
         }
     }
-    if !(tol > 0.0) || !d2.is_finite() {
+    if tol.is_nan() || tol <= 0.0 || !d2.is_finite() {
         return MAX_DICE;
     }
     let n = (6.0 * d2 / (8.0 * tol)).sqrt().ceil();

@@ -230,7 +230,7 @@ fn check_param(name: &str, v: &Input) -> std::result::Result<(), String> {
         ),
         (
             &["shadow_resolution"],
-            |x| x >= 1.0 && x <= 16384.0 && x.fract() == 0.0,
+            |x| (1.0..=16384.0).contains(&x) && x.fract() == 0.0,
             "a whole number of texels in 1..=16384",
         ),
         (

@@ -82,6 +82,7 @@ pub(crate) struct LightScratch {
 /// Evaluates every light for the chunk of `n` points whose surface inputs are
 /// `chunk` (P and, for shadow lookups, P's screen derivatives), seen from `eye`, into `sc.lit`
 /// (one entry per light, in scene order).
+#[allow(clippy::too_many_arguments)] // the chunk, its lights and their scratch
 pub(crate) fn evaluate(
     lights: &[Light],
     chunk: &Inputs,

@@ -324,11 +324,11 @@ fn lower_shadow(b: &mut Builder, a: &[Bound]) -> Result<Option<Operand>, String>
     let (bias, slope_bias) = (num(b, 4, "bias")?, num(b, 5, "slopebias")?);
     let (blur, width) = (num(b, 6, "blur")?, num(b, 7, "width")?);
     for (v, what) in [(bias, "bias"), (slope_bias, "slopebias"), (blur, "blur")] {
-        if !(v >= 0.0) {
+        if v.is_nan() || v < 0.0 {
             return Err(format!("shadow {what} must be >= 0, got {v}"));
         }
     }
-    if !(width > 0.0) {
+    if width.is_nan() || width <= 0.0 {
         return Err(format!("shadow width must be > 0, got {width}"));
     }
     let p = one(&a[1]);

@@ -110,7 +110,10 @@ pub enum MapView {
     Point { from: Vec3, faces: Vec<DepthFace> },
     /// Parallel rays (a distant light), rendered as the perspective view of the
     /// scene warped by [`Parallel::warp`].
-    Parallel { warp: Parallel, face: DepthFace },
+    Parallel {
+        warp: Parallel,
+        face: Box<DepthFace>,
+    },
 }
 
 /// A parallel projection as a perspective one: the eye at infinity (Foley §6.5.4's
@@ -199,7 +202,7 @@ impl ShadowMap {
                 let face = &faces[f];
                 let q = face.proj.to_camera(p);
                 let d = -q.z;
-                if !(d > 0.0) {
+                if d.is_nan() || d <= 0.0 {
                     return None;
                 }
                 let (u, v) = face.proj.camera_to_raster(q);
@@ -207,7 +210,7 @@ impl ShadowMap {
             }
             MapView::Parallel { warp, face } => {
                 let q = warp.warp(p);
-                if !(q.z < 0.0) {
+                if q.z.is_nan() || q.z >= 0.0 {
                     return None;
                 }
                 let (u, v) = face.proj.camera_to_raster(q);

@@ -41,7 +41,7 @@ pub fn face_st(f: usize, r: Vec3) -> (f32, f32) {
     let (axis, up) = face_axes(f);
     let right = axis.cross(up);
     let d = r.dot(axis);
-    if !(d > 0.0) {
+    if d.is_nan() || d <= 0.0 {
         return (f32::MAX, f32::MAX);
     }
     (0.5 * (1.0 + r.dot(right) / d), 0.5 * (1.0 - r.dot(up) / d))
