@@ -35,6 +35,7 @@ use super::eval::Arg;
 use super::program::Emission;
 use super::texture::cube::face_of;
 use crate::camera::Projection;
+use crate::sampler::mix;
 
 /// Spot lights with a cone half-angle above this get six cube faces instead of one
 /// perspective map (a single map's texels grow as 1/cos² towards its edge).
@@ -162,24 +163,17 @@ pub struct ShadowMap {
     pub view: MapView,
 }
 
-#[inline]
-fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// Two uniform numbers in [0, 1) from the point's bits and the sample index.
 #[inline]
 fn jitter(p: Vec3, k: u32) -> (f32, f32) {
     let b = |x: f32| u64::from(x.to_bits());
-    let h = mix64(
+    let h = mix(
         b(p.x).wrapping_mul(0x9e37_79b9_7f4a_7c15)
             ^ b(p.y).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
             ^ b(p.z).wrapping_mul(0x1656_67b1_9e37_79f9)
             ^ u64::from(k).wrapping_mul(0x27d4_eb2f_1656_67c5),
     );
-    let h = mix64(h);
+    let h = mix(h);
     let u = |x: u64| (x >> 40) as f32 * (1.0 / 16_777_216.0);
     (u(h), u(h << 24))
 }
