@@ -167,12 +167,10 @@ pub struct ShadowMap {
 #[inline]
 fn jitter(p: Vec3, k: u32) -> (f32, f32) {
     let b = |x: f32| u64::from(x.to_bits());
-    let h = mix(
-        b(p.x).wrapping_mul(0x9e37_79b9_7f4a_7c15)
-            ^ b(p.y).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
-            ^ b(p.z).wrapping_mul(0x1656_67b1_9e37_79f9)
-            ^ u64::from(k).wrapping_mul(0x27d4_eb2f_1656_67c5),
-    );
+    let h = mix(b(p.x).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ b(p.y).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+        ^ b(p.z).wrapping_mul(0x1656_67b1_9e37_79f9)
+        ^ u64::from(k).wrapping_mul(0x27d4_eb2f_1656_67c5));
     let h = mix(h);
     let u = |x: u64| (x >> 40) as f32 * (1.0 / 16_777_216.0);
     (u(h), u(h << 24))
