@@ -12,7 +12,7 @@ use scanrender::film::{Rect, Strip};
 use scanrender::filter::FilterKind;
 use scanrender::fingerprint::Fingerprint;
 use scanrender::overrides::Overrides;
-use scanrender::scene::HiderKind;
+use scanrender::scene::{HiderKind, MAX_IMAGE_SIDE};
 use scanrender::sink::{exr::ExrCompression, exr::ExrSink, png::PngSink, ImageInfo, Sink};
 use scanrender::{render, Error, RenderOptions, Result, Scene};
 
@@ -39,6 +39,10 @@ enum Command {
     /// Measure run time against error (Pareto fronts) and scaling, and write CSV,
     /// Markdown tables and plots (run from the repository root; docs/benchmarks.md).
     Bench(BenchArgs),
+    /// Render a cube environment map of the scene seen from a point (six 90° views
+    /// through the same pipeline, stacked +x, −x, +y, −y, +z, −z into one image six
+    /// times as tall as wide), for `environment` lookups by a reflecting object.
+    Envmap(EnvmapArgs),
 }
 
 #[derive(Parser)]
@@ -65,6 +69,30 @@ struct BenchArgs {
     /// The repository root, where scenes/ is (default: the current folder).
     #[arg(long, default_value = ".")]
     root: PathBuf,
+}
+
+#[derive(Parser)]
+struct EnvmapArgs {
+    /// Scene file (TOML; see docs/scene-format.md).
+    scene: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
+    /// The point the map is seen from (the reflecting object's centre).
+    #[arg(long, value_name = "X,Y,Z")]
+    from: String,
+    /// Texels along each face's side.
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Leave out the object of this name (the reflecting object itself, whose map
+    /// need not exist yet); repeatable.
+    #[arg(long, value_name = "NAME")]
+    hide: Vec<String>,
+    /// Override [image] samples (per pixel).
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Threads (0 = one per core; 1 = everything on one thread, no pool).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// The output file and its encoding (shared by render and merge).
@@ -217,6 +245,7 @@ fn main() -> ExitCode {
         Command::Render(args) => run_render(args),
         Command::Merge(args) => run_merge(args),
         Command::Bench(args) => run_bench(args),
+        Command::Envmap(args) => run_envmap(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -376,6 +405,59 @@ fn run_bench(a: BenchArgs) -> Result<()> {
 fn run_merge(a: MergeArgs) -> Result<()> {
     let mut sink = make_sink(&a.out, None, None)?;
     scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
+}
+
+fn run_envmap(a: EnvmapArgs) -> Result<()> {
+    let bad = || {
+        usage(format!(
+            "--from wants three numbers X,Y,Z, got \"{}\"",
+            a.from
+        ))
+    };
+    let v: Vec<f32> = a
+        .from
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| bad())?;
+    let [x, y, z] = v[..] else {
+        return Err(bad());
+    };
+    if a.size == 0 || a.size > MAX_IMAGE_SIDE / 6 {
+        return Err(usage(format!(
+            "--size must be between 1 and {}, got {}",
+            MAX_IMAGE_SIDE / 6,
+            a.size
+        )));
+    }
+    let registry = scanrender::shading::registry::NodeRegistry::default();
+    let mut scene = Scene::load_hiding(&a.scene, &registry, &a.hide)?;
+    if let Some(s) = a.samples {
+        if s == 0 || s > 4096 {
+            return Err(usage(format!(
+                "--samples must be between 1 and 4096, got {s}"
+            )));
+        }
+        scene.image.samples = s;
+    }
+    let mut sink = make_sink(&a.out, None, None)?;
+    let opts = RenderOptions {
+        threads: a.threads,
+        crop: None,
+    };
+    let stats = scanrender::envmap::render_cube(
+        &scene,
+        glam::Vec3::new(x, y, z),
+        a.size,
+        &opts,
+        sink.as_mut(),
+    )?;
+    for s in &stats {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(())
 }
 
 fn run_render(a: RenderArgs) -> Result<()> {

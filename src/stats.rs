@@ -108,6 +108,8 @@ pub struct Stats {
     /// disk): only look-ups by shaded points open a texture.
     pub textures_referenced: u64,
     pub textures_opened: u64,
+    /// Shadow maps and the ray-casting BVH built for the render (src/shadows.rs).
+    pub shadows: crate::shadows::ShadowStats,
     /// Messages to show once (deduplicated).
     pub warnings: Vec<String>,
 }
@@ -197,6 +199,10 @@ impl Stats {
             format!(
                 "  transparent frags  {:>14}  (fragments composited front to back)",
                 self.transparent_fragments
+            ),
+            format!(
+                "  shadow maps        {:>14}  (built only for lights that cast shadows; {} BVH triangles, for ray-traced shadows only)",
+                self.shadows.maps, self.shadows.bvh_triangles
             ),
         ]
         .join("\n")
@@ -295,6 +301,19 @@ impl fmt::Display for Stats {
             writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
             write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
         }
+        let sd = &self.shadows;
+        write!(
+            f,
+            "\nshadows:\n  shadow maps        {:>14}  ({} faces, {} bytes, {:.3} s)\n  bvh triangles      {:>14}  ({} bytes, {:.3} s)\n  shadow rays        {:>14}",
+            sd.maps,
+            sd.faces,
+            sd.map_bytes,
+            s(sd.t_maps),
+            sd.bvh_triangles,
+            sd.bvh_bytes,
+            s(sd.t_bvh),
+            sd.rays
+        )?;
         writeln!(f)?;
         write!(f, "{}", self.skipped())?;
         let sh = &self.shading;

@@ -157,6 +157,22 @@ fn opaque_scenes_skip_the_transparency_machinery() {
 }
 
 #[test]
+fn shadow_maps_are_built_only_for_lights_that_cast_shadows() {
+    for hider in [HiderKind::Scanline, HiderKind::Reyes] {
+        let st = run(&lit(""), hider);
+        assert_eq!(st.shadows.maps, 0, "{hider:?}");
+        assert_eq!(st.shadows.bvh_triangles, 0, "{hider:?}");
+        let shadowed = lit("shadows = true\nshadow_resolution = 64\n");
+        let st = run(&shadowed, hider);
+        assert!(st.shadows.maps > 0, "{hider:?}");
+        eprintln!(
+            "{hider:?}: shadow maps 0 without, {} with a shadowing light",
+            st.shadows.maps
+        );
+    }
+}
+
+#[test]
 fn stats_print_the_skipped_section() {
     let dir = tempfile::tempdir().unwrap();
     let path = write(dir.path(), "s.toml", &lit(""));
@@ -170,6 +186,7 @@ fn stats_print_the_skipped_section() {
         "  textures opened                 0",
         "  transparent grids               0",
         "  transparent frags               0",
+        "  shadow maps                     0",
     ] {
         assert!(err.contains(line), "no \"{line}\" in:\n{err}");
     }

@@ -128,6 +128,7 @@ struct RawRender {
     depth_coherence: Option<bool>,
     invisibility_coherence: Option<bool>,
     coverage: Option<Spanned<String>>,
+    othreshold: Option<Spanned<Num>>,
 }
 
 #[derive(Deserialize)]
@@ -276,7 +277,12 @@ fn color(c: &Ctx, v: &Option<Spanned<V3>>, key: &str, default: Vec3) -> Result<V
     }
 }
 
-pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> Result<Scene> {
+pub(super) fn parse_scene(
+    path: &Path,
+    text: &str,
+    registry: &NodeRegistry,
+    hide: &[String],
+) -> Result<Scene> {
     let c = Ctx { path, text };
     let mut raw: RawScene = toml::from_str(text).map_err(|e| {
         let line = e.span().map_or(1, |s| crate::error::line_of(text, s.start));
@@ -314,7 +320,20 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
     let origin = Scene::origin_for(&camera);
     let mut objects = Vec::new();
     let stored_to_camera = camera.projection_about(origin, 1, 1).stored_to_camera;
+    if let Some(h) = hide.iter().find(|h| {
+        !raw.object
+            .iter()
+            .any(|o| o.get_ref().name.as_ref() == Some(*h))
+    }) {
+        return Err(Error::Usage(format!(
+            "{}: no object is named \"{h}\"",
+            path.display()
+        )));
+    }
     for (i, o) in raw.object.iter().enumerate() {
+        if o.get_ref().name.as_ref().is_some_and(|n| hide.contains(n)) {
+            continue;
+        }
         let first = objects.len();
         parse_object(&c, o, i, origin, &mut materials, &mut objects)?;
         check_positions(&c, o, &objects[first..], origin, &stored_to_camera)?;
@@ -392,7 +411,16 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
         None => d.hider,
         Some(s) => super::parse_hider(s.get_ref()).map_err(|m| c.err(s.span(), m))?,
     };
+    let othreshold = positive(c, &r.othreshold, "othreshold", d.othreshold, false)?;
+    if othreshold > 1.0 {
+        let s = r.othreshold.as_ref().expect("given when above the default");
+        return Err(c.err(
+            s.span(),
+            format!("othreshold must be in (0, 1], got {othreshold}"),
+        ));
+    }
     Ok(RenderSettings {
+        othreshold,
         hider,
         shading_rate: parse_shading_rate(c, &r.shading_rate)?.unwrap_or(d.shading_rate),
         flatness: positive(c, &r.flatness, "flatness", d.flatness, false)?,
