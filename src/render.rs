@@ -70,11 +70,11 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     if scene.materials.iter().any(|m| m.displacement.is_some()) {
         // Only micropolygons can move: the triangle hiders bend the normal instead.
         let hider = match scene.render.hider {
-            HiderKind::Reference => "reference",
-            HiderKind::Scanline => "scanline",
-            HiderKind::Reyes => "reyes",
+            HiderKind::Reference => Some("reference"),
+            HiderKind::Scanline => Some("scanline"),
+            HiderKind::Reyes => None,
         };
-        if scene.render.hider != HiderKind::Reyes || !crate::hider::reyes::DISPLACES {
+        if let Some(hider) = hider {
             stats.warn(&format!(
                 "the {hider} hider applies displacement shaders as bump mapping only (the reyes hider moves the surface)"
             ));

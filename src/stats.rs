@@ -73,6 +73,11 @@ pub struct Stats {
     pub reyes_upolys_shaded: u64,
     /// Micropolygon × bucket pairs sampled.
     pub reyes_upolys_sampled: u64,
+    /// Grid vertices moved by displacement shaders, and those of them moved further
+    /// than their material's `displacement_bound` (a grid across strips is
+    /// displaced in each).
+    pub reyes_displaced: u64,
+    pub reyes_displace_exceeded: u64,
     pub t_reyes_split: Duration,
     pub t_reyes_dice: Duration,
     /// Shade-tree programs run and lights evaluated or skipped (src/shading).
@@ -119,6 +124,8 @@ impl Stats {
         self.reyes_upolys_culled += o.reyes_upolys_culled;
         self.reyes_upolys_shaded += o.reyes_upolys_shaded;
         self.reyes_upolys_sampled += o.reyes_upolys_sampled;
+        self.reyes_displaced += o.reyes_displaced;
+        self.reyes_displace_exceeded += o.reyes_displace_exceeded;
         self.t_reyes_split += o.t_reyes_split;
         self.t_reyes_dice += o.t_reyes_dice;
         self.shading.merge(&o.shading);
@@ -209,6 +216,14 @@ impl fmt::Display for Stats {
             writeln!(f, "  upolys created     {:>14}", self.reyes_upolys)?;
             writeln!(f, "  upolys shaded      {:>14}", self.reyes_upolys_shaded)?;
             writeln!(f, "  upolys culled      {:>14}", self.reyes_upolys_culled)?;
+            if self.reyes_displaced > 0 {
+                writeln!(f, "  points displaced   {:>14}", self.reyes_displaced)?;
+                writeln!(
+                    f,
+                    "  beyond their bound {:>14}",
+                    self.reyes_displace_exceeded
+                )?;
+            }
             write!(f, "  upoly×bucket       {:>14}", self.reyes_upolys_sampled)?;
         }
         let sh = &self.shading;

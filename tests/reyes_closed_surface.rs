@@ -2,56 +2,20 @@
 //! background anywhere (no cracks between patches diced at different rates, nothing
 //! lost at the eye plane), over many random views at 16 samples per pixel. The same
 //! for a closed triangle mesh whose quads are partly diced as bilinear patches
-//! (paired triangles) next to lone triangles.
+//! (paired triangles) next to lone triangles — and (surface detail, acceptance 4)
+//! for both displaced by noise along their normals: displaced vertices shared by
+//! grids diced at different rates must still coincide bit for bit.
 
 mod common;
 
 use glam::Vec3;
 use scanrender::camera::Camera;
-use scanrender::geometry::bicubic::BezierPatch;
 use scanrender::geometry::mesh::TriangleMesh;
+use scanrender::geometry::sphere::cube_sphere;
 use scanrender::scene::{HiderKind, ImageSettings, Object, RenderSettings, Shape};
 use scanrender::shading::Material;
 use scanrender::sink::MemorySink;
 use scanrender::{render, RenderOptions, Scene};
-
-/// A "cube sphere": each cube face is k×k bicubic patches whose control points are
-/// integer cube-lattice points pushed onto the unit sphere. Neighbouring patches
-/// (also across cube edges) compute shared control points from the same integer
-/// triple, so they share them bit for bit and the surface is closed.
-fn cube_sphere(k: i64) -> Vec<BezierPatch> {
-    let n = 3 * k;
-    let c = |u: i64| 2 * u - n;
-    let face = |f: usize, u: i64, v: i64| -> [i64; 3] {
-        match f {
-            0 => [n, c(u), c(v)],
-            1 => [-n, c(v), c(u)],
-            2 => [c(v), n, c(u)],
-            3 => [c(u), -n, c(v)],
-            4 => [c(u), c(v), n],
-            _ => [c(v), c(u), -n],
-        }
-    };
-    let point = |q: [i64; 3]| {
-        let v = glam::DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64);
-        v.normalize().as_vec3()
-    };
-    let mut out = Vec::new();
-    for f in 0..6 {
-        for b in 0..k {
-            for a in 0..k {
-                let mut cp = [Vec3::ZERO; 16];
-                for j in 0..4 {
-                    for i in 0..4 {
-                        cp[4 * j as usize + i as usize] = point(face(f, 3 * a + i, 3 * b + j));
-                    }
-                }
-                out.push(BezierPatch { cp });
-            }
-        }
-    }
-    out
-}
 
 struct Rng(u64);
 impl Rng {
@@ -144,15 +108,29 @@ fn quad_box(k: i64, rng: &mut Rng) -> TriangleMesh {
     }
 }
 
-/// Renders `views` random views from inside the unit ball (near a wall, looking
-/// anywhere) of the closed surface `shape(view, rng)` and asserts that no pixel sees
-/// the background.
-fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape) {
+/// What the views saw, summed.
+#[derive(Default)]
+struct Seen {
+    displaced: u64,
+    beyond_bound: u64,
+}
+
+/// Renders `views` random views from inside the unit ball (at `eye` = (r0, r1) of
+/// the way to the wall, looking anywhere) of the closed surface `shape(view, rng)` in
+/// `material` and asserts that no pixel sees the background.
+fn no_background_from_inside(
+    views: u64,
+    (r0, r1): (f32, f32),
+    material: &Material,
+    shape: impl Fn(u64, &mut Rng) -> Shape,
+) -> Seen {
     let magenta = Vec3::new(1.0, 0.0, 1.0);
     let mut rng = Rng(12345);
+    let mut seen = Seen::default();
     for view in 0..views {
-        // Near a wall: 0.45–0.7 of the way to the control points (the k = 1 surface is at ≥ 0.8), looking anywhere (often at the wall).
-        let eye = rng.dir() * (0.45 + 0.25 * rng.next());
+        // Near a wall (the k = 1 surface is at ≥ 0.8 of the way to the control
+        // points), looking anywhere (often at the wall).
+        let eye = rng.dir() * (r0 + (r1 - r0) * rng.next());
         let look = if view % 2 == 0 {
             eye * 2.0
         } else {
@@ -186,9 +164,7 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
             },
             lights: vec![],
             atmosphere: None,
-            materials: vec![Material::from_library("white", "constant", &[])
-                .unwrap()
-                .with_color(Vec3::new(0.5, 0.5, 0.5))],
+            materials: vec![material.clone()],
             objects: vec![Object {
                 name: "closed".into(),
                 shape: shape(view, &mut rng),
@@ -206,21 +182,103 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
             "view {view}: {holes} pixels see background (eye {eye:?}, look {look:?})"
         );
         assert_eq!(stats.reyes_eye_dropped, 0);
+        seen.displaced += stats.reyes_displaced;
+        seen.beyond_bound += stats.reyes_displace_exceeded;
     }
+    seen
+}
+
+fn grey() -> Material {
+    Material::from_library("white", "constant", &[])
+        .unwrap()
+        .with_color(Vec3::new(0.5, 0.5, 0.5))
+}
+
+/// Amplitude of the noise displacement (of the unit radius).
+const AMPLITUDE: f32 = 0.08;
+/// Frequency of the noise (per unit of P).
+const FREQUENCY: f32 = 3.0;
+
+/// A grey material displaced by AMPLITUDE · (2·noise(FREQUENCY·P) − 1) along the
+/// unit normal, bounded by AMPLITUDE.
+fn noisy() -> Material {
+    let text = format!(
+        r#"[camera]
+eye = [0, 0, 5]
+look_at = [0, 0, 0]
+[[displacement]]
+name = "noisy"
+output = "out"
+[displacement.nodes]
+q   = {{ type = "mul", a = "P", b = {FREQUENCY} }}
+nz  = {{ type = "noise", P = "q" }}
+h2  = {{ type = "mul", a = "nz", b = {} }}
+h   = {{ type = "sub", a = "h2", b = {AMPLITUDE} }}
+nn  = {{ type = "normalize", v = "N" }}
+d   = {{ type = "mul", a = "nn", b = "h" }}
+np  = {{ type = "add", a = "P", b = "d" }}
+out = {{ type = "displacement", P = "np" }}
+[[material]]
+name = "grey"
+shader = "constant"
+color = [0.5, 0.5, 0.5]
+displacement = "noisy"
+displacement_bound = {AMPLITUDE}
+"#,
+        2.0 * AMPLITUDE
+    );
+    let s = Scene::from_toml_str(std::path::Path::new("noisy.toml"), &text).unwrap();
+    s.materials[0].clone()
 }
 
 #[test]
 #[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
 fn camera_inside_closed_patch_surface_sees_no_background() {
-    no_background_from_inside(40, |view, _| {
-        Shape::Patches(cube_sphere(1 + view as i64 % 4))
+    no_background_from_inside(40, (0.45, 0.7), &grey(), |view, _| {
+        Shape::Patches(cube_sphere(1 + view as u32 % 4))
     });
 }
 
 #[test]
 #[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
 fn camera_inside_closed_mesh_of_quads_and_triangles_sees_no_background() {
-    no_background_from_inside(30, |view, rng| {
+    no_background_from_inside(30, (0.45, 0.7), &grey(), |view, rng| {
         Shape::Mesh(quad_box(1 + view as i64 % 5, rng))
     });
+}
+
+/// The noise really moves the surface by ≥ 5 % of the radius: its extremes over
+/// the sphere, as the shader computes them.
+#[test]
+fn the_noise_displacement_is_at_least_five_percent_of_the_radius() {
+    let mut rng = Rng(7);
+    let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+    for _ in 0..20_000 {
+        let p = rng.dir() * FREQUENCY;
+        let h = 2.0 * AMPLITUDE * scanrender::shading::noise::noise1(p) - AMPLITUDE;
+        (lo, hi) = (lo.min(h), hi.max(h));
+    }
+    assert!(hi - lo >= 0.1 && lo <= -0.05 && hi >= 0.05, "{lo} … {hi}");
+}
+
+// The eye stays further from the surface than the displacement bound: closer, no
+// piece near the eye can be proved in front of the eye plane or outside the view
+// (RenderMan's eye-splitting problem), and pieces would be dropped at the limit.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn camera_inside_a_displaced_closed_patch_surface_sees_no_background() {
+    let seen = no_background_from_inside(24, (0.35, 0.55), &noisy(), |view, _| {
+        Shape::Patches(cube_sphere(1 + view as u32 % 4))
+    });
+    assert!(seen.displaced > 0);
+    assert_eq!(seen.beyond_bound, 0);
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn camera_inside_a_displaced_closed_mesh_sees_no_background() {
+    let seen = no_background_from_inside(20, (0.35, 0.55), &noisy(), |view, rng| {
+        Shape::Mesh(quad_box(1 + view as i64 % 5, rng))
+    });
+    assert!(seen.displaced > 0);
 }

@@ -5,3 +5,4 @@
 pub mod bicubic;
 pub mod mesh;
 pub mod patchmesh;
+pub mod sphere;

@@ -254,7 +254,7 @@ pub fn shading_context<'a>(ctx: &HiderContext<'a>) -> ShadingContext<'a> {
         eye: ctx.projection.eye,
         world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0))
             * ctx.projection.world_to_camera,
-        bump_displacement: s.render.hider != crate::scene::HiderKind::Reyes || !reyes::DISPLACES,
+        bump_displacement: s.render.hider != crate::scene::HiderKind::Reyes,
     }
 }
 

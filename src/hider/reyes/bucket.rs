@@ -290,6 +290,7 @@ fn run(
         sources: &h.sources,
         cam_to_world: h.cam_to_world,
         shading: crate::hider::shading_context(ctx),
+        adjacency: &h.adjacency,
     };
     let culling = scene.render.occlusion_culling;
     let smooth = scene.render.reyes_smooth;
@@ -310,7 +311,7 @@ fn run(
     let nb = (layout.nbx * layout.nby) as u32;
     let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
     let prim_range = |p: &Prim| -> Option<(Range, f32, Option<super::prim::Bound>)> {
-        match p.bound(&view) {
+        match p.bound(&view, h.grow(p.src)) {
             Some(b) => layout
                 .range(b.x0, b.y0, b.x1, b.y1)
                 .map(|rg| (rg, b.zmin, Some(b))),
@@ -361,7 +362,7 @@ fn run(
                             }
                         }
                     }
-                    match p.decide(&view, h.side(p.src), &frustum, MAX_GRID) {
+                    match p.decide(&view, h.side(p.src), h.grow(p.src), &frustum, MAX_GRID) {
                         Decision::Cull => stats.reyes_culled += 1,
                         Decision::EyeDrop => stats.reyes_eye_dropped += 1,
                         Decision::Split { dir, eye } => {
@@ -381,7 +382,7 @@ fn run(
                         }
                         Decision::Dice { nu, nv } => {
                             let td = Instant::now();
-                            let g = Box::new(Grid::dice(p, nu, nv, &dcx));
+                            let g = Box::new(Grid::dice(p, nu, nv, &dcx, shade, stats));
                             stats.reyes_grids += 1;
                             stats.reyes_upolys += g.micropolygons();
                             if let Some(n) = layout

@@ -25,8 +25,10 @@
 
 use glam::{Mat4, Vec2, Vec3};
 
-use super::prim::{Edge, Prim, View};
+use super::displace::Adjacency;
+use super::prim::{Prim, View};
 use crate::camera::Projection;
+use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
 use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, ShadingStats};
@@ -35,7 +37,7 @@ use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, Shad
 #[derive(Clone, Copy, Debug)]
 pub enum Source {
     /// Patch `patch` of object `object` (camera-space copy in the prim table).
-    Patch { object: u32 },
+    Patch { object: u32, patch: u32 },
     /// Triangle `tri` of a mesh object, as the degenerate bilinear patch (a, b, c, c).
     Tri { object: u32, tri: u32 },
     /// Mesh triangles `tri` and `tri + 1`, which share an edge and together form a
@@ -47,9 +49,18 @@ pub enum Source {
 impl Source {
     pub fn object(&self) -> u32 {
         match *self {
-            Source::Patch { object } | Source::Tri { object, .. } | Source::Quad { object, .. } => {
-                object
-            }
+            Source::Patch { object, .. }
+            | Source::Tri { object, .. }
+            | Source::Quad { object, .. } => object,
+        }
+    }
+
+    /// (object, patch or first triangle): unique per source primitive, and the
+    /// order in which sources sharing a point are combined ([`super::displace`]).
+    pub fn key(&self) -> (u32, u32) {
+        match *self {
+            Source::Patch { object, patch } => (object, patch),
+            Source::Tri { object, tri } | Source::Quad { object, tri } => (object, tri),
         }
     }
 }
@@ -74,6 +85,11 @@ pub struct Grid {
     /// The primitive this grid was diced from, kept until the grid is shaded.
     pub prim: Option<Box<Prim>>,
     pub shaded: bool,
+    /// Whether `p` holds displaced positions ([`super::displace`]).
+    pub displaced: bool,
+    /// The displacement shader's normal per vertex (world space), kept until the
+    /// grid is shaded when the shader sets N; empty otherwise.
+    pub n: Vec<Vec3>,
     pub src: u32,
     pub path: u64,
     pub object: u32,
@@ -93,9 +109,11 @@ pub struct DiceCtx<'a> {
     pub sources: &'a [Source],
     pub cam_to_world: Mat4,
     pub shading: ShadingContext<'a>,
+    /// The source primitives sharing points of displaced objects.
+    pub adjacency: &'a Adjacency,
 }
 
-/// Reusable storage for [`Grid::shade`].
+/// Reusable storage for [`Grid::shade`] and [`Grid::dice`].
 #[derive(Default)]
 pub struct ShadeScratch {
     pub batch: ShadingBatch,
@@ -104,22 +122,223 @@ pub struct ShadeScratch {
     need: Vec<bool>,
     idx: Vec<u32>,
     out: ShadeOut,
-    shading: crate::shading::ShadeScratch,
+    pub(super) shading: crate::shading::ShadeScratch,
+    /// Displacement results (world positions and normals).
+    pub(super) moved: Vec<Vec3>,
+    pub(super) normals: Vec<Vec3>,
 }
 
 /// The shading inputs of one grid vertex.
-#[derive(Clone, Copy, Debug)]
-struct Attrs {
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Attrs {
     /// World-space position, normal (unit, as the surface is oriented) and
     /// geometric normal.
-    p: Vec3,
-    n: Vec3,
-    ng: Vec3,
+    pub p: Vec3,
+    pub n: Vec3,
+    pub ng: Vec3,
     /// Texture coordinates and surface parameters.
+    pub st: Vec2,
+    pub uv: Vec2,
+    pub dpdu: Vec3,
+    pub dpdv: Vec3,
+}
+
+/// Screen derivatives (per raster pixel in x, y) of a vertex's P, N, (s, t) and
+/// (u, v).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Derivs {
+    pub p: [Vec3; 2],
+    pub n: [Vec3; 2],
+    pub st: [Vec2; 2],
+    pub uv: [Vec2; 2],
+}
+
+impl Derivs {
+    /// The derivatives at `a` from the differences to two neighbours, `ai` a step
+    /// along the first parameter and `aj` along the second, whose raster offsets
+    /// from `a` are `ri` and `rj`; `si`, `sj` (±1) turn a backward step forward.
+    /// Through the inverse Jacobian of the raster positions (Cook et al. 1987:
+    /// shading on grids). `None` where the raster Jacobian is singular.
+    pub fn from_differences(
+        a: &Attrs,
+        (ai, ri, si): (&Attrs, (f64, f64), f32),
+        (aj, rj, sj): (&Attrs, (f64, f64), f32),
+    ) -> Option<Derivs> {
+        let (xi, yi) = (ri.0 * f64::from(si), ri.1 * f64::from(si));
+        let (xj, yj) = (rj.0 * f64::from(sj), rj.1 * f64::from(sj));
+        let det = xi * yj - xj * yi;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        // (∂i/∂x, ∂j/∂x) and (∂i/∂y, ∂j/∂y).
+        let (idx, jdx) = ((yj / det) as f32, (-yi / det) as f32);
+        let (idy, jdy) = ((-xj / det) as f32, (xi / det) as f32);
+        let d3 = |fi: Vec3, fj: Vec3| {
+            let (fi, fj) = (fi * si, fj * sj);
+            [fi * idx + fj * jdx, fi * idy + fj * jdy]
+        };
+        let d2 = |fi: Vec2, fj: Vec2| {
+            let (fi, fj) = (fi * si, fj * sj);
+            [fi * idx + fj * jdx, fi * idy + fj * jdy]
+        };
+        Some(Derivs {
+            p: d3(ai.p - a.p, aj.p - a.p),
+            n: d3(ai.n - a.n, aj.n - a.n),
+            st: d2(ai.st - a.st, aj.st - a.st),
+            uv: d2(ai.uv - a.uv, aj.uv - a.uv),
+        })
+    }
+
+    /// Writes the derivatives of point `b` into the batch (those it provides).
+    pub fn put(&self, batch: &mut ShadingBatch, b: usize) {
+        let put = |batch: &mut ShadingBatch, g: Global, v: Vec3| {
+            if batch.has(g) {
+                batch.set(g, b, v);
+            }
+        };
+        put(batch, Global::DxP, self.p[0]);
+        put(batch, Global::DyP, self.p[1]);
+        put(batch, Global::DxN, self.n[0]);
+        put(batch, Global::DyN, self.n[1]);
+        if batch.has(Global::DxS) {
+            for (g, v) in [
+                (Global::DxS, self.st[0].x),
+                (Global::DyS, self.st[1].x),
+                (Global::DxT, self.st[0].y),
+                (Global::DyT, self.st[1].y),
+                (Global::DxU, self.uv[0].x),
+                (Global::DyU, self.uv[1].x),
+                (Global::DxV, self.uv[0].y),
+                (Global::DyV, self.uv[1].y),
+            ] {
+                batch.set1(g, b, v);
+            }
+        }
+    }
+}
+
+/// The screen-derivative globals (the hider computes them only if a program reads
+/// one).
+pub(super) const DERIV_GLOBALS: &[Global] = &[
+    Global::DxP,
+    Global::DyP,
+    Global::DxN,
+    Global::DyN,
+    Global::DxS,
+    Global::DyS,
+    Global::DxT,
+    Global::DyT,
+    Global::DxU,
+    Global::DyU,
+    Global::DxV,
+    Global::DyV,
+];
+
+/// Writes the non-derivative shading inputs `a` of point `b` into the batch (those
+/// it provides).
+pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
+    for (g, v) in [
+        (Global::P, a.p),
+        (Global::N, a.n),
+        (Global::Ng, a.ng),
+        (Global::DPdu, a.dpdu),
+        (Global::DPdv, a.dpdv),
+    ] {
+        if batch.has(g) {
+            batch.set(g, b, v);
+        }
+    }
+    if batch.has(Global::S) {
+        batch.set1(Global::S, b, a.st.x);
+        batch.set1(Global::T, b, a.st.y);
+        batch.set1(Global::U, b, a.uv.x);
+        batch.set1(Global::V, b, a.uv.y);
+    }
+}
+
+/// Position, unit normal and derivatives of a patch at (s, t): N = ∂P/∂s × ∂P/∂t,
+/// or the limit normal where a row collapses (teapot lid, triangle apex).
+pub(super) fn patch_frame(patch: &BezierPatch, s: f32, t: f32) -> (Vec3, Vec3, Vec3, Vec3) {
+    let (p, ps, pt) = patch.eval_derivs(s, t);
+    let nc = ps.cross(pt);
+    let l = nc.length();
+    let n = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
+        nc / l
+    } else {
+        patch.normal(s, t)
+    };
+    (p, n, ps, pt)
+}
+
+/// The corners (a, b, c, d) of the quad that mesh triangles `t1` = (a, b, c) and
+/// `t2` = (a, c, d) form (in some rotation of each), if they share the edge a–c
+/// held in the same orientation.
+pub(super) fn quad_corners(t1: [u32; 3], t2: [u32; 3]) -> Option<[u32; 4]> {
+    let mut found = None;
+    for r in 0..3 {
+        let (a, b, c) = (t1[r], t1[(r + 1) % 3], t1[(r + 2) % 3]);
+        for q in 0..3 {
+            if t2[q] == a && t2[(q + 1) % 3] == c {
+                found = Some([a, b, c, t2[(q + 2) % 3]]);
+            }
+        }
+    }
+    found
+}
+
+/// A quad source's first triangle: the index of its corner off the shared
+/// diagonal, whose barycentric is ≥ 0 exactly on that triangle's side of it.
+pub(super) fn quad_opposite(mesh: &TriangleMesh, tri: u32) -> usize {
+    let (t1, t2) = (mesh.indices[tri as usize], mesh.indices[tri as usize + 1]);
+    (0..3).find(|&k| !t2.contains(&t1[k])).unwrap_or(1)
+}
+
+/// The shading inputs of mesh source `src` (a triangle or a quad of two) at its
+/// parameters `st` (sg, tg) and world point `pw` (a quad picks its triangle and
+/// barycentrics by the point, which lies in its plane; `quad_opp` is
+/// [`quad_opposite`]). Attributes are interpolated in the triangle as the triangle
+/// hiders do; dP/du and dP/dv are the triangle's.
+pub(super) fn mesh_surface(
+    mesh: &TriangleMesh,
+    src: Source,
     st: Vec2,
-    uv: Vec2,
-    dpdu: Vec3,
-    dpdv: Vec3,
+    pw: Vec3,
+    quad_opp: usize,
+) -> Attrs {
+    let (tri, quad) = match src {
+        Source::Tri { tri, .. } => (tri, false),
+        Source::Quad { tri, .. } => (tri, true),
+        Source::Patch { .. } => (0, false),
+    };
+    let at = |tri: u32, w: [f32; 3]| {
+        let (n, uv, ng) = mesh_point(mesh, tri, w);
+        let (dpdu, dpdv) = tri_dpduv(mesh, tri);
+        Attrs {
+            p: pw,
+            n,
+            ng: ng.normalize_or_zero(),
+            st: uv,
+            uv,
+            dpdu,
+            dpdv,
+        }
+    };
+    if quad {
+        // The point lies in the quad's plane: find its triangle (the side of the
+        // diagonal a–c) and interpolate there.
+        let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
+        let w = bary(a, b, c, pw);
+        if w[quad_opp] >= 0.0 {
+            at(tri, w)
+        } else {
+            let [a, c, d] = mesh.indices[tri as usize + 1].map(|i| mesh.positions[i as usize]);
+            at(tri + 1, bary(a, c, d, pw))
+        }
+    } else {
+        // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
+        let (sg, tg) = (st.x, st.y);
+        at(tri, [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg])
+    }
 }
 
 /// dP/du and dP/dv of mesh triangle `tri` in its (u, v) (texture coordinates, or
@@ -153,29 +372,47 @@ pub struct Shaded {
 /// Grid vertex `i` of `n` on a frozen edge with `k ≤ n` segments → edge vertex
 /// `round(i·k/n)`: monotone and onto, so the grid's boundary is the edge's polyline.
 #[inline]
-fn snap(i: usize, n: usize, k: u32) -> u32 {
+pub(super) fn snap(i: usize, n: usize, k: u32) -> u32 {
     ((2 * i * k as usize + n) / (2 * n)) as u32
 }
 
+/// The frozen edge a boundary vertex (i, j) of an nu × nv grid comes from, and its
+/// vertex index there (rows first, so corners come from edges 0 and 2).
 #[inline]
-fn edge_point(e: &Edge, i: usize, n: usize) -> Vec3 {
-    e.vertex(snap(i, n, e.count()))
+pub(super) fn boundary_edge(
+    prim: &Prim,
+    i: usize,
+    j: usize,
+    nu: usize,
+    nv: usize,
+) -> Option<(usize, u32)> {
+    let on = |k: usize, x: usize, n: usize| Some((k, snap(x, n, prim.edges[k].count())));
+    if j == 0 {
+        on(0, i, nu)
+    } else if j == nv {
+        on(2, i, nu)
+    } else if i == 0 {
+        on(3, j, nv)
+    } else if i == nu {
+        on(1, j, nv)
+    } else {
+        None
+    }
 }
 
 /// Boundary vertices come from the frozen edges (crack-free, see [`super::prim`]).
 #[inline]
 fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Option<Vec3> {
-    if j == 0 {
-        Some(edge_point(&prim.edges[0], i, nu))
-    } else if j == nv {
-        Some(edge_point(&prim.edges[2], i, nu))
-    } else if i == 0 {
-        Some(edge_point(&prim.edges[3], j, nv))
-    } else if i == nu {
-        Some(edge_point(&prim.edges[1], j, nv))
-    } else {
-        None
-    }
+    boundary_edge(prim, i, j, nu, nv).map(|(k, q)| prim.edges[k].vertex(q))
+}
+
+/// The undisplaced camera-space position of vertex (i, j) of an nu × nv grid of
+/// `prim`: on its frozen edges, else the patch point.
+#[inline]
+pub(super) fn grid_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Vec3 {
+    // `eval` is bitwise the position `eval_derivs` gives at shading time.
+    boundary_point(prim, i, j, nu, nv)
+        .unwrap_or_else(|| prim.patch.eval(i as f32 / nu as f32, j as f32 / nv as f32))
 }
 
 /// Is the micropolygon triangle `tri` of the corner positions (xs, ys) discarded by
@@ -233,7 +470,7 @@ impl Upoly {
 }
 
 /// Barycentrics of `p` in the triangle (a, b, c) (any point of its plane).
-fn bary(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
+pub(super) fn bary(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
     let n = (b - a).cross(c - a);
     let nn = n.dot(n);
     if nn <= 0.0 || !nn.is_finite() {
@@ -267,9 +504,17 @@ fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3]) -> (Vec3, Vec2, Vec3) 
 }
 
 impl Grid {
-    /// Dices `prim` into nu × nv micropolygons (positions only). The grid keeps
-    /// `prim` for shading.
-    pub fn dice(prim: Box<Prim>, nu: u32, nv: u32, cx: &DiceCtx) -> Grid {
+    /// Dices `prim` into nu × nv micropolygons (positions only), displaced by its
+    /// material's displacement shader if it has one ([`super::displace`]). The grid
+    /// keeps `prim` for shading.
+    pub fn dice(
+        prim: Box<Prim>,
+        nu: u32,
+        nv: u32,
+        cx: &DiceCtx,
+        sc: &mut ShadeScratch,
+        stats: &mut crate::stats::Stats,
+    ) -> Grid {
         let (nu, nv) = (nu as usize, nv as usize);
         let nvert = (nu + 1) * (nv + 1);
         let object = cx.sources[prim.src as usize].object();
@@ -285,6 +530,8 @@ impl Grid {
             o: Vec::new(),
             prim: None,
             shaded: false,
+            displaced: false,
+            n: Vec::new(),
             src: prim.src,
             path: prim.path,
             object,
@@ -296,21 +543,20 @@ impl Grid {
             zmin: f32::INFINITY,
         };
         for j in 0..=nv {
-            let tl = j as f32 / nv as f32;
             for i in 0..=nu {
-                let sl = i as f32 / nu as f32;
-                // `eval` is bitwise the position `eval_derivs` gives at shading time.
-                let pc =
-                    boundary_point(&prim, i, j, nu, nv).unwrap_or_else(|| prim.patch.eval(sl, tl));
-                let (rx, ry) = cx.view.proj.camera_to_raster(pc);
-                let d = -pc.z;
-                g.p.push(pc);
-                g.x0 = g.x0.min(rx);
-                g.x1 = g.x1.max(rx);
-                g.y0 = g.y0.min(ry);
-                g.y1 = g.y1.max(ry);
-                g.zmin = g.zmin.min(d);
+                g.p.push(grid_point(&prim, i, j, nu, nv));
             }
+        }
+        if cx.scene.materials[obj.material].displacement.is_some() {
+            super::displace::displace_grid(&mut g, &prim, cx, sc, stats);
+        }
+        for &pc in &g.p {
+            let (rx, ry) = cx.view.proj.camera_to_raster(pc);
+            g.x0 = g.x0.min(rx);
+            g.x1 = g.x1.max(rx);
+            g.y0 = g.y0.min(ry);
+            g.y1 = g.y1.max(ry);
+            g.zmin = g.zmin.min(-pc.z);
         }
         g.prim = Some(prim);
         g
@@ -336,48 +582,10 @@ impl Grid {
         let m = cx.cam_to_world;
         let pw = m.transform_point3(pc);
         let src = cx.sources[prim.src as usize];
-        let mesh_attrs = |tri: u32, w: [f32; 3], mesh: &TriangleMesh| {
-            let (n, uv, ng) = mesh_point(mesh, tri, w);
-            let (dpdu, dpdv) = tri_dpduv(mesh, tri);
-            Attrs {
-                p: pw,
-                n,
-                ng: ng.normalize_or_zero(),
-                st: uv,
-                uv,
-                dpdu,
-                dpdv,
-            }
-        };
-        match (src, mesh) {
-            (Source::Tri { tri, .. }, Some(mesh)) => {
-                // (a, b, c, c): barycentrics ((1−t)(1−s), (1−t)s, t).
-                let w = [(1.0 - tg) * (1.0 - sg), (1.0 - tg) * sg, tg];
-                mesh_attrs(tri, w, mesh)
-            }
-            (Source::Quad { tri, .. }, Some(mesh)) => {
-                // The point lies in the quad's plane: find its triangle (the side of
-                // the diagonal a–c) and interpolate there.
-                let [a, b, c] = mesh.indices[tri as usize].map(|i| mesh.positions[i as usize]);
-                let w = bary(a, b, c, pw);
-                if w[quad_opp] >= 0.0 {
-                    mesh_attrs(tri, w, mesh)
-                } else {
-                    let [a, c, d] =
-                        mesh.indices[tri as usize + 1].map(|i| mesh.positions[i as usize]);
-                    mesh_attrs(tri + 1, bary(a, c, d, pw), mesh)
-                }
-            }
-            _ => {
-                let (_, ps, pt) = prim.patch.eval_derivs(sl, tl);
-                let nc = ps.cross(pt);
-                let l = nc.length();
-                let nc = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
-                    nc / l
-                } else {
-                    // Collapsed row (teapot lid, triangle apex): limit normal.
-                    prim.patch.normal(sl, tl)
-                };
+        match mesh {
+            Some(mesh) => mesh_surface(mesh, src, Vec2::new(sg, tg), pw, quad_opp),
+            None => {
+                let (_, nc, ps, pt) = patch_frame(&prim.patch, sl, tl);
                 let nw = m.transform_vector3(nc).normalize_or_zero();
                 let (ds, dt) = (
                     (s1 - s0).max(f32::MIN_POSITIVE),
@@ -464,107 +672,55 @@ impl Grid {
             }
             Source::Patch { .. } => None,
         };
-        // A quad's first triangle: the corner off the shared diagonal, whose
-        // barycentric is ≥ 0 exactly on that triangle's side of the diagonal.
         let quad_opp = match (src, mesh) {
-            (Source::Quad { tri, .. }, Some(mesh)) => {
-                let (t1, t2) = (mesh.indices[tri as usize], mesh.indices[tri as usize + 1]);
-                (0..3).find(|&k| !t2.contains(&t1[k])).unwrap_or(1)
-            }
+            (Source::Quad { tri, .. }, Some(mesh)) => quad_opposite(mesh, tri),
             _ => 1,
         };
         let obj = &cx.scene.objects[self.object as usize];
         let mat = &cx.scene.materials[obj.material];
         let needs = cx.shading.needs(mat);
-        let derivs = needs.any(&[
-            Global::DxP,
-            Global::DyP,
-            Global::DxN,
-            Global::DyN,
-            Global::DxS,
-            Global::DyS,
-            Global::DxT,
-            Global::DyT,
-            Global::DxU,
-            Global::DyU,
-            Global::DxV,
-            Global::DyV,
-        ]);
+        let derivs = needs.any(DERIV_GLOBALS);
         let [s0, s1, t0, t1] = prim.dom;
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
         batch.object_to_world = obj.transform;
         batch.set_uniform(Global::Du, Vec3::splat((s1 - s0) / nu as f32));
         batch.set_uniform(Global::Dv, Vec3::splat((t1 - t0) / nv as f32));
+        // The shading inputs of vertex (i, j): of the surface at the undisplaced
+        // point, then, on a displaced grid, its displaced position and the normal of
+        // the displaced grid (super::displace).
+        let this = &*self;
+        let at = |i: usize, j: usize| -> Attrs {
+            let k = j * row + i;
+            if !this.displaced {
+                return this.attrs(&prim, cx, mesh, quad_opp, i, j, this.p[k]);
+            }
+            let pc = grid_point(&prim, i, j, nu, nv);
+            let mut a = this.attrs(&prim, cx, mesh, quad_opp, i, j, pc);
+            super::displace::moved_frame(&mut a, this, (i, j), cx.cam_to_world);
+            a
+        };
         for (b, &k) in sc.idx.iter().enumerate() {
             let (i, j) = (k as usize % row, k as usize / row);
-            let a = self.attrs(&prim, cx, mesh, quad_opp, i, j, self.p[k as usize]);
-            let put = |batch: &mut ShadingBatch, g: Global, v: Vec3| {
-                if batch.has(g) {
-                    batch.set(g, b, v);
-                }
-            };
-            let put1 = |batch: &mut ShadingBatch, g: Global, v: f32| {
-                if batch.has(g) {
-                    batch.set1(g, b, v);
-                }
-            };
-            put(batch, Global::P, a.p);
-            put(batch, Global::N, a.n);
-            put(batch, Global::Ng, a.ng);
-            put(batch, Global::DPdu, a.dpdu);
-            put(batch, Global::DPdv, a.dpdv);
-            put1(batch, Global::S, a.st.x);
-            put1(batch, Global::T, a.st.y);
-            put1(batch, Global::U, a.uv.x);
-            put1(batch, Global::V, a.uv.y);
+            let a = at(i, j);
+            put_attrs(batch, b, &a);
             if !derivs {
                 continue;
             }
             // Screen derivatives from differences to the grid neighbours (forward,
-            // backward on the last row or column) through the inverse Jacobian of
-            // the raster positions (Cook et al. 1987: shading on grids).
+            // backward on the last row or column).
             let (ia, si) = if i < nu { (i + 1, 1.0) } else { (i - 1, -1.0) };
             let (ja, sj) = if j < nv { (j + 1, 1.0) } else { (j - 1, -1.0) };
-            let (ki, kj) = (j * row + ia, ja * row + i);
-            let k = k as usize;
-            let (xi, yi) = ((sc.xs[ki] - sc.xs[k]) * si, (sc.ys[ki] - sc.ys[k]) * si);
-            let (xj, yj) = ((sc.xs[kj] - sc.xs[k]) * sj, (sc.ys[kj] - sc.ys[k]) * sj);
-            let det = xi * yj - xj * yi;
-            if det == 0.0 || !det.is_finite() {
-                continue;
-            }
-            // (∂i/∂x, ∂j/∂x) and (∂i/∂y, ∂j/∂y).
-            let (idx_, jdx) = ((yj / det) as f32, (-yi / det) as f32);
-            let (idy, jdy) = ((-xj / det) as f32, (xi / det) as f32);
-            let ai = self.attrs(&prim, cx, mesh, quad_opp, ia, j, self.p[ki]);
-            let aj = self.attrs(&prim, cx, mesh, quad_opp, i, ja, self.p[kj]);
-            let (si, sj) = (si as f32, sj as f32);
-            let dd = |fi: Vec3, fj: Vec3| (fi * idx_ + fj * jdx, fi * idy + fj * jdy);
-            let (px, py) = dd((ai.p - a.p) * si, (aj.p - a.p) * sj);
-            let (nx, ny) = dd((ai.n - a.n) * si, (aj.n - a.n) * sj);
-            let (tx, ty) = dd(
-                (ai.st - a.st).extend(0.0) * si,
-                (aj.st - a.st).extend(0.0) * sj,
-            );
-            let (ux, uy) = dd(
-                (ai.uv - a.uv).extend(0.0) * si,
-                (aj.uv - a.uv).extend(0.0) * sj,
-            );
-            put(batch, Global::DxP, px);
-            put(batch, Global::DyP, py);
-            put(batch, Global::DxN, nx);
-            put(batch, Global::DyN, ny);
-            put1(batch, Global::DxS, tx.x);
-            put1(batch, Global::DyS, ty.x);
-            put1(batch, Global::DxT, tx.y);
-            put1(batch, Global::DyT, ty.y);
-            put1(batch, Global::DxU, ux.x);
-            put1(batch, Global::DyU, uy.x);
-            put1(batch, Global::DxV, ux.y);
-            put1(batch, Global::DyV, uy.y);
+            let (ki, kj, k) = (j * row + ia, ja * row + i, k as usize);
+            let ri = (sc.xs[ki] - sc.xs[k], sc.ys[ki] - sc.ys[k]);
+            let rj = (sc.xs[kj] - sc.xs[k], sc.ys[kj] - sc.ys[k]);
+            // Zero where the raster Jacobian is singular (a collapsed row).
+            let d = Derivs::from_differences(&a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
+                .unwrap_or_default();
+            d.put(batch, b);
         }
         shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
+        self.n = Vec::new();
         self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
         let crow = ci1 - ci0 + 1;
         self.c.clear();

@@ -32,6 +32,7 @@
 //! ([`crate::scene::Object::shading_rate`], inheriting `[render] shading_rate`).
 
 pub mod bucket;
+pub mod displace;
 pub mod grid;
 pub mod prim;
 pub mod zbuffer;
@@ -40,7 +41,8 @@ use std::collections::HashMap;
 
 use glam::{Mat4, Vec3};
 
-use self::grid::Source;
+use self::displace::Adjacency;
+use self::grid::{quad_corners, Source};
 use self::prim::{hull_bound, Bound, Frustum, Prim, View};
 use super::{Frame, Hider, HiderContext, StripPixels};
 use crate::camera::Projection;
@@ -49,10 +51,6 @@ use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
-
-/// Whether the hider moves micropolygons by displacement shaders (until then it,
-/// too, applies them as bump mapping).
-pub const DISPLACES: bool = false;
 
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
@@ -70,6 +68,11 @@ pub struct ReyesHider {
     pub(crate) sources: Vec<Source>,
     /// Per object: √shading_rate, the micropolygon side in pixels.
     pub(crate) sides: Vec<f64>,
+    /// Per object: how far its displacement may move its surface (world units, the
+    /// same in camera space): grows every bound and culling test of its primitives.
+    pub(crate) grows: Vec<f32>,
+    /// The source primitives of displaced objects that share points.
+    pub(crate) adjacency: Adjacency,
     pub(crate) cam_to_world: Mat4,
     /// Source primitives culled against the render region at construction.
     pub culled: u64,
@@ -161,16 +164,7 @@ fn quad_of(
     t2: [u32; 3],
     uses: &HashMap<(u32, u32), u32>,
 ) -> Option<[u32; 4]> {
-    let mut found = None;
-    for r in 0..3 {
-        let (a, b, c) = (t1[r], t1[(r + 1) % 3], t1[(r + 2) % 3]);
-        for q in 0..3 {
-            if t2[q] == a && t2[(q + 1) % 3] == c {
-                found = Some([a, b, c, t2[(q + 2) % 3]]);
-            }
-        }
-    }
-    let [a, b, c, d] = found?;
+    let [a, b, c, d] = quad_corners(t1, t2)?;
     if b == d || b == a || b == c || d == a || d == c || a == c {
         return None;
     }
@@ -207,6 +201,18 @@ impl ReyesHider {
             .iter()
             .map(|o| f64::from(o.shading_rate(&scene.render)).sqrt())
             .collect();
+        let grows: Vec<f32> = scene
+            .objects
+            .iter()
+            .map(|o| {
+                let m = &scene.materials[o.material];
+                if m.displacement.is_some() {
+                    m.displacement_bound
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let frustum = Frustum::new(
             proj,
             region.x0 as f64,
@@ -218,12 +224,23 @@ impl ReyesHider {
         let mut prims = Vec::new();
         let mut sources = Vec::new();
         let mut culled = 0;
+        let mut adjacency = Adjacency::default();
         let mut add = |patch: BezierPatch, src: Source| {
-            if frustum.outside(&patch.cp) {
+            let object = src.object() as usize;
+            if scene.materials[scene.objects[object].material]
+                .displacement
+                .is_some()
+            {
+                // Every source of a displaced object, culled or not: a neighbour's
+                // normal along a shared side counts (super::displace).
+                adjacency.add(&patch, src);
+            }
+            let grow = grows[object];
+            if frustum.outside(&patch.cp, grow) {
                 culled += 1;
                 return;
             }
-            let bound = hull_bound(&view, &patch.cp);
+            let bound = hull_bound(&view, &patch.cp, grow);
             prims.push(TopPrim {
                 patch,
                 src: sources.len() as u32,
@@ -235,8 +252,9 @@ impl ReyesHider {
             let object = oi as u32;
             match &obj.shape {
                 Shape::Patches(ps) => {
-                    for p in ps {
-                        add(p.transform(&m), Source::Patch { object });
+                    for (patch, p) in ps.iter().enumerate() {
+                        let patch = patch as u32;
+                        add(p.transform(&m), Source::Patch { object, patch });
                     }
                 }
                 Shape::Mesh(mesh) => {
@@ -263,15 +281,24 @@ impl ReyesHider {
                 }
             }
         }
+        adjacency.finish(scene);
         let key = |p: &TopPrim| p.bound.map_or(f64::NEG_INFINITY, |b| b.y0);
         prims.sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.src.cmp(&b.src)));
         ReyesHider {
             prims,
             sources,
             sides,
+            grows,
+            adjacency,
             cam_to_world: m.inverse(),
             culled,
         }
+    }
+
+    /// How far displacement may move primitives of source `src`.
+    #[inline]
+    pub(crate) fn grow(&self, src: u32) -> f32 {
+        self.grows[self.sources[src as usize].object() as usize]
     }
 
     /// Micropolygon side in pixels (√shading_rate of its object) for primitives of

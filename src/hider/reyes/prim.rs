@@ -34,12 +34,25 @@
 //!
 //! The positions along an edge never depend on the interior of either primitive, so
 //! the guarantee survives displacement as long as displacement of an edge vertex is
-//! computed from that vertex's edge data (position and a canonical edge normal), not
-//! from the primitive it happens to be diced with.
+//! computed from that vertex's edge data, not from the primitive it happens to be
+//! diced with. For that every edge also carries the *source parameters* of its
+//! points ([`Line`]): a frozen edge's vertex `c` has the parameter
+//! `fla + (flb − fla)·c/e` of its canonical endpoints' parameters, so the pieces that
+//! share it agree on it bit for bit; along a side of the source primitive the
+//! parameter is the position on that side in its canonical direction, so two source
+//! primitives sharing the side agree too ([`super::displace`]).
+//!
+//! ## Displacement bounds
+//!
+//! A displaced surface lies within its material's `displacement_bound` of the
+//! undisplaced one. The bound, culling and eye-plane tests of a primitive then use
+//! its hull grown by that distance (a ball around each hull point): the frustum and
+//! eye-plane tests exactly (half-spaces moved out by the distance), the raster bound
+//! through the corners of the hull's bounding box grown by it.
 
 use std::cmp::Ordering;
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::camera::Projection;
 use crate::geometry::bicubic::BezierPatch;
@@ -105,6 +118,62 @@ impl View<'_> {
     }
 }
 
+/// Which line of the source primitive's (s, t) domain an edge lies on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Line {
+    /// Side `k` of the source primitive (0: t = 0, 1: s = 1, 2: t = 1, 3: s = 0).
+    /// The edge's parameter is the position along the side in the side's canonical
+    /// direction (from the endpoint [`cmp_pt`] orders first), so every source
+    /// primitive holding the side numbers its points alike; `rev`: that direction
+    /// runs against this source's increasing s (sides 0, 2) or t (sides 1, 3).
+    Side { k: u8, rev: bool },
+    /// The line s = c inside the source (the parameter is t).
+    S(f32),
+    /// The line t = c inside the source (the parameter is s).
+    T(f32),
+}
+
+/// Where a point of an edge lies on its source primitive: its parameters (s, t)
+/// and, for a point on a side of the source, that side and its canonical parameter
+/// there (which every source primitive holding the side agrees on).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Param {
+    pub st: Vec2,
+    pub side: Option<(u8, f32)>,
+}
+
+impl Line {
+    /// The point with parameter `x` on the line.
+    #[inline]
+    pub fn param(self, x: f32) -> Param {
+        Param {
+            st: self.st(x),
+            side: match self {
+                Line::Side { k, .. } => Some((k, x)),
+                _ => None,
+            },
+        }
+    }
+
+    /// Source parameters (s, t) of the point with parameter `x` on the line.
+    #[inline]
+    pub fn st(self, x: f32) -> Vec2 {
+        match self {
+            Line::Side { k, rev } => {
+                let l = if rev { 1.0 - x } else { x };
+                match k {
+                    0 => Vec2::new(l, 0.0),
+                    1 => Vec2::new(1.0, l),
+                    2 => Vec2::new(l, 1.0),
+                    _ => Vec2::new(0.0, l),
+                }
+            }
+            Line::S(c) => Vec2::new(c, x),
+            Line::T(c) => Vec2::new(x, c),
+        }
+    }
+}
+
 /// One side of a primitive, oriented along the primitive's increasing parameter.
 #[derive(Clone, Copy, Debug)]
 pub struct Edge {
@@ -114,10 +183,23 @@ pub struct Edge {
     pub a: Vec3,
     pub b: Vec3,
     pub frozen: bool,
-    /// Frozen: canonical endpoints, segment count, this piece's canonical vertex
-    /// range [j0, j1] and whether the primitive runs against the canonical direction.
+    /// The source line it lies on, and its parameter there at a and b (exact
+    /// dyadic numbers: sides and midpoint splits of [0, 1]).
+    pub line: Line,
+    la: f32,
+    lb: f32,
+    /// The source parameters of a and b where they are not the line's: an inner
+    /// edge ends at the points where its split cut the neighbouring edges, which
+    /// are frozen vertices of theirs when those were frozen (not the line's ends).
+    ends: [Option<Param>; 2],
+    /// Frozen: canonical endpoints, their parameters, segment count, this piece's
+    /// canonical vertex range [j0, j1] and whether the primitive runs against the
+    /// canonical direction.
     fa: Vec3,
     fb: Vec3,
+    fla: f32,
+    flb: f32,
+    fends: [Option<Param>; 2],
     e: u32,
     j0: u32,
     j1: u32,
@@ -125,14 +207,23 @@ pub struct Edge {
 }
 
 impl Edge {
-    pub fn new(cp: [Vec3; 4]) -> Edge {
+    /// The curve `cp` on `line`, with the line's parameter `la` at its start and `lb`
+    /// at its end.
+    pub fn new(cp: [Vec3; 4], line: Line, la: f32, lb: f32) -> Edge {
         Edge {
             cp,
             a: cp[0],
             b: cp[3],
             frozen: false,
+            line,
+            la,
+            lb,
+            ends: [None; 2],
             fa: cp[0],
             fb: cp[3],
+            fla: la,
+            flb: lb,
+            fends: [None; 2],
             e: 0,
             j0: 0,
             j1: 0,
@@ -140,8 +231,25 @@ impl Edge {
         }
     }
 
+    /// Side `k` of a source primitive, the curve `cp` in the primitive's direction.
+    pub fn side(cp: [Vec3; 4], k: u8) -> Edge {
+        let mut e = Edge::new(cp, Line::Side { k, rev: false }, 0.0, 1.0);
+        let rev = e.reversed();
+        e.line = Line::Side { k, rev };
+        if rev {
+            (e.la, e.lb) = (1.0, 0.0);
+        }
+        e
+    }
+
+    /// Whether every point of the curve is one point (a collapsed side: a triangle's
+    /// apex, the teapot lid's centre).
+    pub fn collapsed(&self) -> bool {
+        self.cp.iter().all(|&p| p == self.cp[0])
+    }
+
     /// Would the canonical direction run from `b` to `a`?
-    fn reversed(&self) -> bool {
+    pub fn reversed(&self) -> bool {
         match cmp_pt(self.b, self.a) {
             Ordering::Less => true,
             Ordering::Greater => false,
@@ -150,7 +258,7 @@ impl Edge {
     }
 
     /// The edge's polygon (a, cp1, cp2, b) in canonical order.
-    fn canonical(&self) -> ([Vec3; 4], bool) {
+    pub fn canonical(&self) -> ([Vec3; 4], bool) {
         let rev = self.reversed();
         if rev {
             ([self.b, self.cp[2], self.cp[1], self.a], true)
@@ -174,6 +282,11 @@ impl Edge {
         self.cp = [poly[0], poly[1], poly[2], poly[3]];
         self.fa = poly[0];
         self.fb = poly[3];
+        (self.fla, self.flb, self.fends) = if rev {
+            (self.lb, self.la, [self.ends[1], self.ends[0]])
+        } else {
+            (self.la, self.lb, self.ends)
+        };
         self.e = e;
         self.j0 = 0;
         self.j1 = e;
@@ -200,14 +313,32 @@ impl Edge {
         }
     }
 
+    /// Where vertex `q` of a frozen edge lies on the source: computed from the
+    /// canonical endpoints as [`Edge::vertex`] is, so every piece and every
+    /// primitive holding the edge gets the same bits.
+    #[inline]
+    pub fn param(&self, q: u32) -> Param {
+        let c = if self.rev { self.j1 - q } else { self.j0 + q };
+        if c == 0 {
+            self.fends[0].unwrap_or_else(|| self.line.param(self.fla))
+        } else if c == self.e {
+            self.fends[1].unwrap_or_else(|| self.line.param(self.flb))
+        } else {
+            let x = self.fla + (self.flb - self.fla) * (c as f32 / self.e as f32);
+            self.line.param(x)
+        }
+    }
+
     /// Cuts the edge in two (in the primitive's direction) and returns the cut
-    /// point: at the parametric midpoint while unfrozen, at the middle vertex once
-    /// frozen (a one-segment piece gives a zero-length first half).
-    pub fn split(&self) -> (Edge, Edge, Vec3) {
+    /// point and where it lies on the source: at the parametric midpoint while
+    /// unfrozen, at the middle vertex once frozen (a one-segment piece gives a
+    /// zero-length first half).
+    pub fn split(&self) -> (Edge, Edge, Vec3, Param) {
         if self.frozen {
             let k = self.count();
             let q = k / 2;
             let m = self.vertex(q);
+            let pm = self.param(q);
             let (mut first, mut second) = (*self, *self);
             if self.rev {
                 first.j0 = self.j1 - q;
@@ -218,17 +349,21 @@ impl Edge {
             }
             first.b = m;
             second.a = m;
-            (first, second, m)
+            (first, second, m, pm)
         } else {
             let (l, r) = split_curve(self.cp);
             let m = l[3];
-            let mut first = Edge::new(l);
+            // Exact: the ends are dyadic.
+            let lm = 0.5 * (self.la + self.lb);
+            let mut first = Edge::new(l, self.line, self.la, lm);
             first.a = self.a;
             first.b = m;
-            let mut second = Edge::new(r);
+            first.ends[0] = self.ends[0];
+            let mut second = Edge::new(r, self.line, lm, self.lb);
             second.a = m;
             second.b = self.b;
-            (first, second, m)
+            second.ends[1] = self.ends[1];
+            (first, second, m, self.line.param(lm))
         }
     }
 }
@@ -312,14 +447,19 @@ impl Frustum {
         }
     }
 
-    /// Is the convex hull of `cp` wholly outside?
-    pub fn outside(&self, cp: &[Vec3]) -> bool {
-        if cp.iter().all(|p| -p.z < self.near) || cp.iter().all(|p| -p.z > self.far) {
+    /// Is the convex hull of `cp`, grown by `grow` (every point within that
+    /// distance of it), wholly outside?
+    pub fn outside(&self, cp: &[Vec3], grow: f32) -> bool {
+        if cp.iter().all(|p| -p.z + grow < self.near) || cp.iter().all(|p| -p.z - grow > self.far) {
             return true;
         }
+        let g = f64::from(grow);
         self.planes.iter().any(|pl| {
+            // Outside a half-space moved out by `grow` (its normal's length scales
+            // the plane function).
+            let margin = -g * (pl[0] * pl[0] + pl[1] * pl[1] + pl[2] * pl[2]).sqrt();
             cp.iter().all(|p| {
-                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) < 0.0
+                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) < margin
             })
         })
     }
@@ -329,10 +469,10 @@ impl Prim {
     /// A whole source primitive.
     pub fn new(patch: BezierPatch, src: u32) -> Prim {
         let edges = [
-            Edge::new(patch.row(0)),
-            Edge::new(patch.col(3)),
-            Edge::new(patch.row(3)),
-            Edge::new(patch.col(0)),
+            Edge::side(patch.row(0), 0),
+            Edge::side(patch.col(3), 1),
+            Edge::side(patch.row(3), 2),
+            Edge::side(patch.col(0), 3),
         ];
         Prim {
             patch,
@@ -367,20 +507,29 @@ impl Prim {
         (pts, n)
     }
 
-    /// Raster bound of [`Prim::hull`]; `None` if it reaches the eye plane.
-    pub fn bound(&self, view: &View) -> Option<Bound> {
+    /// Raster bound of [`Prim::hull`] grown by `grow` (the displacement bound);
+    /// `None` if it reaches the eye plane.
+    pub fn bound(&self, view: &View, grow: f32) -> Option<Bound> {
         let (pts, n) = self.hull();
-        hull_bound(view, &pts[..n])
+        hull_bound(view, &pts[..n], grow)
     }
 
     /// The split/dice decision for micropolygons of `side` pixels (√ of the
-    /// primitive's object's shading rate). A pure function of the primitive and its
-    /// object (so every strip that meets it decides alike); freezes the edges that
-    /// are fine as a side effect.
-    pub fn decide(&mut self, view: &View, side: f64, frustum: &Frustum, max_grid: u32) -> Decision {
+    /// primitive's object's shading rate), for a surface that displacement may move
+    /// by up to `grow`. A pure function of the primitive and its object (so every
+    /// strip that meets it decides alike); freezes the edges that are fine as a
+    /// side effect. Rates are those of the undisplaced surface (as in RenderMan).
+    pub fn decide(
+        &mut self,
+        view: &View,
+        side: f64,
+        grow: f32,
+        frustum: &Frustum,
+        max_grid: u32,
+    ) -> Decision {
         // (Freezing below only adds points already in this set.)
         let (pts, n) = self.hull();
-        if frustum.outside(&pts[..n]) {
+        if frustum.outside(&pts[..n], grow) {
             return Decision::Cull;
         }
         // Freeze fine edges first, so that a fine edge is never cut at a midpoint.
@@ -397,7 +546,7 @@ impl Prim {
                 rates[k] = r;
             }
         }
-        let projectable = pts[..n].iter().all(|p| -p.z >= view.eye_d);
+        let projectable = pts[..n].iter().all(|p| -p.z - grow >= view.eye_d);
         if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
             return Decision::EyeDrop;
         }
@@ -491,12 +640,13 @@ impl Prim {
         match dir {
             Dir::S => {
                 let (l, r) = self.patch.split_s();
-                let (b1, b2, mb) = e0.split();
-                let (u1, u2, mt) = e2.split();
-                let mut inner = Edge::new(l.col(3));
+                let (b1, b2, mb, pb) = e0.split();
+                let (u1, u2, mt, pt) = e2.split();
+                let sm = 0.5 * (s0 + s1);
+                let mut inner = Edge::new(l.col(3), Line::S(sm), t0, t1);
                 inner.a = mb;
                 inner.b = mt;
-                let sm = 0.5 * (s0 + s1);
+                inner.ends = [Some(pb), Some(pt)];
                 (
                     mk(l, [b1, inner, u1, e3], [s0, sm, t0, t1], 0),
                     mk(r, [b2, e1, u2, inner], [sm, s1, t0, t1], 1),
@@ -504,12 +654,13 @@ impl Prim {
             }
             Dir::T => {
                 let (b, t) = self.patch.split_t();
-                let (l1, l2, ml) = e3.split();
-                let (r1, r2, mr) = e1.split();
-                let mut inner = Edge::new(b.row(3));
+                let (l1, l2, ml, pl) = e3.split();
+                let (r1, r2, mr, pr) = e1.split();
+                let tm = 0.5 * (t0 + t1);
+                let mut inner = Edge::new(b.row(3), Line::T(tm), s0, s1);
                 inner.a = ml;
                 inner.b = mr;
-                let tm = 0.5 * (t0 + t1);
+                inner.ends = [Some(pl), Some(pr)];
                 (
                     mk(b, [e0, r1, inner, l1], [s0, s1, t0, tm], 0),
                     mk(t, [inner, r2, e2, l2], [s0, s1, tm, t1], 1),
@@ -519,8 +670,26 @@ impl Prim {
     }
 }
 
-/// Raster bound of points that all lie in front of the eye plane.
-pub fn hull_bound(view: &View, pts: &[Vec3]) -> Option<Bound> {
+/// Raster bound of the points grown by `grow` (everything within that distance of
+/// their convex hull), if all of it lies in front of the eye plane. Grown, the bound
+/// is that of the corners of the points' bounding box grown by `grow`.
+pub fn hull_bound(view: &View, pts: &[Vec3], grow: f32) -> Option<Bound> {
+    if grow > 0.0 {
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for &p in pts {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        let (lo, hi) = (lo - Vec3::splat(grow), hi + Vec3::splat(grow));
+        let corners: [Vec3; 8] = std::array::from_fn(|k| {
+            Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            )
+        });
+        return hull_bound(view, &corners, 0.0);
+    }
     let mut b = Bound {
         x0: f64::INFINITY,
         y0: f64::INFINITY,
@@ -555,16 +724,19 @@ mod tests {
             Vec3::new(0.7, -0.2, -2.9),
             Vec3::new(1.0, 0.05, -3.0),
         ];
-        let mut a = Edge::new(cp);
-        let mut b = Edge::new([cp[3], cp[2], cp[1], cp[0]]);
+        let mut a = Edge::side(cp, 0);
+        let mut b = Edge::side([cp[3], cp[2], cp[1], cp[0]], 2);
         a.freeze(7);
         b.freeze(7);
         for q in 0..=7 {
             assert_eq!(a.vertex(q), b.vertex(7 - q));
+            // The side parameter (canonical direction) agrees too.
+            let x = |e: &Edge, q: u32| e.param(q).side.map(|(_, x)| x.to_bits());
+            assert_eq!(x(&a, q), x(&b, 7 - q));
         }
         // Cutting both at their middle vertex yields pieces with matching vertices.
-        let (a1, a2, ma) = a.split();
-        let (b1, b2, mb) = b.split();
+        let (a1, a2, ma, _) = a.split();
+        let (b1, b2, mb, _) = b.split();
         assert_eq!(a.vertex(a1.count()), ma);
         let all_a: Vec<Vec3> = (0..=a1.count())
             .map(|q| a1.vertex(q))
@@ -576,10 +748,20 @@ mod tests {
             .collect();
         all_b.reverse();
         assert_eq!(all_a, all_b);
+        let params = |e1: &Edge, e2: &Edge| -> Vec<u32> {
+            (0..=e1.count())
+                .map(|q| e1.param(q).side.unwrap().1.to_bits())
+                .chain((1..=e2.count()).map(|q| e2.param(q).side.unwrap().1.to_bits()))
+                .collect()
+        };
+        let mut pb = params(&b1, &b2);
+        pb.reverse();
+        assert_eq!(params(&a1, &a2), pb);
         let _ = mb;
         // Unfrozen edges cut at bitwise-identical midpoints.
-        let (_, _, m1) = Edge::new(cp).split();
-        let (_, _, m2) = Edge::new([cp[3], cp[2], cp[1], cp[0]]).split();
+        let (_, _, m1, p1) = Edge::side(cp, 0).split();
+        let (_, _, m2, p2) = Edge::side([cp[3], cp[2], cp[1], cp[0]], 2).split();
+        assert_eq!(p1.side.map(|s| s.1), p2.side.map(|s| s.1));
         assert_eq!(m1, m2);
     }
 }

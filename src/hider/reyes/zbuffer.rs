@@ -334,6 +334,8 @@ mod tests {
             j0: 0,
             full_nu: n,
             shaded: true,
+            displaced: false,
+            n: Vec::new(),
             src: 0,
             path: 1,
             object: 0,
