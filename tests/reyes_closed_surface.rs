@@ -181,7 +181,7 @@ fn no_background_from_inside(
             holes, 0,
             "view {view}: {holes} pixels see background (eye {eye:?}, look {look:?})"
         );
-        assert_eq!(stats.reyes_eye_dropped, 0);
+        assert_eq!(stats.reyes_capped, 0);
         seen.displaced += stats.reyes_displaced;
         seen.beyond_bound += stats.reyes_displace_exceeded;
     }

@@ -36,8 +36,7 @@
 //!
 //! A displaced point further from where it started than the material's
 //! `displacement_bound` (which grew every bound used for culling and bucketing) may
-//! have been missed by a bucket: it is counted in `--stats` and warned once. One
-//! behind the eye plane keeps its undisplaced position.
+//! have been missed by a bucket: it is counted in `--stats` and warned once.
 
 use std::collections::HashMap;
 
@@ -453,7 +452,7 @@ pub fn displace_grid(
         &mut stats.shading,
     );
     let bound = mat.displacement_bound;
-    let (w2c, eye_d) = (cx.view.proj.world_to_camera, cx.view.eye_d);
+    let w2c = cx.view.proj.world_to_camera;
     let mut beyond = 0u64;
     for (k, pc) in g.p.iter_mut().enumerate() {
         let (from, to) = (batch.get(Global::P, k), sc.moved[k]);
@@ -463,7 +462,9 @@ pub fn displace_grid(
             beyond += 1;
         }
         let q = w2c.transform_point3(to);
-        if q.is_finite() && -q.z >= eye_d {
+        // (A point moved behind the eye plane is kept: the micropolygons using it
+        // are culled, as in a grid forced at the eye-split limit.)
+        if q.is_finite() {
             *pc = q;
         }
     }
@@ -571,7 +572,7 @@ mod tests {
                     let (a, b) = p.split(dir, eye);
                     stack.extend([a, b]);
                 }
-                Decision::Dice { nu, nv } => {
+                Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
                     let (n, m) = (nu as usize, nv as usize);
                     let before: Vec<Vec3> = (0..=m)
                         .flat_map(|j| (0..=n).map(move |i| (i, j)))
@@ -580,7 +581,7 @@ mod tests {
                     let g = Grid::dice(Box::new(p), nu, nv, &cx, &mut sc, &mut stats);
                     out.push((g, before));
                 }
-                Decision::Cull | Decision::EyeDrop => {}
+                Decision::Cull => {}
             }
         }
         assert_eq!(stats.reyes_displace_exceeded, 0);
