@@ -294,7 +294,7 @@ fn read_obj<R: BufRead>(
             let line = find_non_finite_vertex(text()).unwrap_or(1);
             Error::input(path, line, m)
         })?;
-        let mat = key.map(|i| material_from_mtl(&mtls[i]));
+        let mat = key.map(|i| material_from_mtl(&mtls[i])).transpose()?;
         out.push((mesh, mat));
     }
     Ok(out)
@@ -302,12 +302,23 @@ fn read_obj<R: BufRead>(
 
 /// An MTL material as the library's plastic (matte when it has no specular colour):
 /// Kd → Cs, Ks → specularcolor, Ns → the Blinn exponent (roughness = scale / Ns).
-fn material_from_mtl(m: &tobj::Material) -> Material {
+/// One with texture maps is the library's `mtl` shader (shaders/mtl.toml): map_Kd
+/// multiplies the colour, map_bump / bump is a bump height (× `-bm`), map_d
+/// multiplies the opacity. Its images are opened here — the object takes the
+/// material, so they are read in any case — and one that cannot be read is an error
+/// at its MTL line.
+fn material_from_mtl(m: &tobj::Material) -> Result<Material> {
     let kd = m.diffuse.unwrap_or([0.8; 3]);
     let ks = m.specular.unwrap_or([0.0; 3]);
     let has_spec = ks.iter().any(|&v| v > 0.0);
     let exponent = m.shininess.filter(|&n| n > 0.0).unwrap_or(10.0);
     let sanitize = |c: [f32; 3]| Vec3::from(c).max(Vec3::ZERO).min(Vec3::splat(f32::MAX));
+    let roughness = crate::shading::SPECULAR_SCALE / exponent.min(1e6);
+    let maps = super::mtl::maps(m);
+    if maps != super::mtl::Maps::default() {
+        return textured_material(m, &maps, has_spec, sanitize(ks), roughness)
+            .map(|x| x.with_color(sanitize(kd)));
+    }
     let mat = if has_spec {
         Material::from_library(
             &m.name,
@@ -316,17 +327,87 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
                 param("Kd", 1.0),
                 param("Ks", 1.0),
                 param("specularcolor", sanitize(ks)),
-                param(
-                    "roughness",
-                    crate::shading::SPECULAR_SCALE / exponent.min(1e6),
-                ),
+                param("roughness", roughness),
             ],
         )
     } else {
         Material::from_library(&m.name, "matte", &[])
     };
-    mat.map(|x| x.with_color(sanitize(kd)))
-        .unwrap_or_else(|_| Material::default_named(&m.name))
+    Ok(mat
+        .map(|x| x.with_color(sanitize(kd)))
+        .unwrap_or_else(|_| Material::default_named(&m.name)))
+}
+
+/// [`material_from_mtl`] for a material with texture maps.
+fn textured_material(
+    m: &tobj::Material,
+    maps: &super::mtl::Maps,
+    has_spec: bool,
+    ks: Vec3,
+    roughness: f32,
+) -> Result<Material> {
+    let file = |map: &Option<super::mtl::Map>| {
+        map.as_ref()
+            .map_or(String::new(), |m| m.file.to_string_lossy().into_owned())
+    };
+    let wrap = |map: &Option<super::mtl::Map>| {
+        if map.as_ref().is_some_and(|m| m.clamp) {
+            "clamp"
+        } else {
+            "periodic"
+        }
+    };
+    let channel = |map: &Option<super::mtl::Map>, alpha_default: bool| {
+        map.as_ref().map_or(0.0, |m| {
+            let c = m.channel.unwrap_or(if alpha_default && has_alpha(&m.file) {
+                3
+            } else {
+                0
+            });
+            f32::from(c)
+        })
+    };
+    let mut params = vec![
+        param("Ks", if has_spec { 1.0 } else { 0.0 }),
+        param("specularcolor", ks),
+        param("roughness", roughness),
+        param("texturename", file(&maps.kd).as_str()),
+        param("texture_wrap", wrap(&maps.kd)),
+        param("bumpname", file(&maps.bump).as_str()),
+        param("bump_wrap", wrap(&maps.bump)),
+        param("bump_channel", channel(&maps.bump, false)),
+        param("use_bump", if maps.bump.is_some() { 1.0 } else { 0.0 }),
+        param("opacityname", file(&maps.d).as_str()),
+        param("opacity_wrap", wrap(&maps.d)),
+        // A map_d image with an alpha channel is read for its alpha (the common
+        // RGBA download), a grey one for its grey.
+        param("opacity_channel", channel(&maps.d, true)),
+    ];
+    if let Some(b) = &maps.bump {
+        params.push(param("bumpscale", b.bm));
+    }
+    let mat = Material::from_library(&m.name, "mtl", &params)?;
+    for map in [&maps.kd, &maps.bump, &maps.d].into_iter().flatten() {
+        // The compiler names its textures as it resolved them (from ".").
+        let path = Path::new(".").join(&map.file);
+        for (t, _) in mat.surface.textures() {
+            if t.path == path {
+                t.open().map_err(|e| Error::input(&map.mtl, map.line, e))?;
+            }
+        }
+    }
+    Ok(mat)
+}
+
+/// Whether the image at `path` has an alpha channel (from its header; false if it
+/// cannot be read, which opening it reports).
+fn has_alpha(path: &Path) -> bool {
+    use image::ImageDecoder;
+    image::ImageReader::open(path)
+        .ok()
+        .and_then(|r| r.with_guessed_format().ok())
+        .and_then(|r| r.into_decoder().ok())
+        .is_some_and(|d| d.color_type().has_alpha())
 }
 
 /// The first `v` line with a number that is not finite as an f32 (diagnostics

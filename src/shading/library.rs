@@ -26,6 +26,7 @@ pub static LIBRARY: &[(&str, &str)] = shaders![
     "copper",
     "paintedplastic",
     "shinymetal",
+    "mtl",
     "ambient",
     "distant",
     "point",
