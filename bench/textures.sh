@@ -35,7 +35,7 @@ open(out, "w").write(s)
 EOF
 }
 variant point "$OUT/ref.toml"
-"$BIN" render "$OUT/ref.toml" --samples 1024 --shading-rate 0.25 --bit-depth 16 -q -o "$OUT/ref.png"
+"$BIN" render "$OUT/ref.toml" --samples 1024 --shading-rate 0.25 -q -o "$OUT/ref.png"
 echo "### Texture filters: scenes/textured-plane.toml (512×256), against 1024 point samples per pixel"
 echo
 echo "| samples | filter | PSNR plane (dB) | far half | near half | time (s) |"
@@ -45,15 +45,17 @@ for spp in 1 4; do
     variant "$f" "$OUT/$f.toml"
     : >"$OUT/times"
     for i in $(seq "$RUNS"); do
-      t "$BIN" render "$OUT/$f.toml" --samples "$spp" --bit-depth 16 -q -o "$OUT/$f-$spp.png" >>"$OUT/times"
+      t "$BIN" render "$OUT/$f.toml" --samples "$spp" -q -o "$OUT/$f-$spp.png" >>"$OUT/times"
     done
     tm=$(median <"$OUT/times")
     read -r all far near < <(python3 - "$OUT/ref.png" "$OUT/$f-$spp.png" <<'EOF'
 import sys
 import numpy as np
 from PIL import Image
-a = np.asarray(Image.open(sys.argv[1])).astype(np.float64) / 65535.0
-b = np.asarray(Image.open(sys.argv[2])).astype(np.float64) / 65535.0
+# 8-bit PNGs (PIL reads 16-bit RGB PNGs as 8-bit): quantisation adds noise at
+# about -59 dB, far below the filters' errors.
+a = np.asarray(Image.open(sys.argv[1])).astype(np.float64) / 255.0
+b = np.asarray(Image.open(sys.argv[2])).astype(np.float64) / 255.0
 sky = np.array([0.3, 0.4, 0.6]) ** (1 / 2.2)
 # Rows of the plane: from the first row that is not all sky (the horizon) down.
 rows = [y for y in range(a.shape[0]) if np.abs(a[y, :, :3] - a[0, 0, :3]).max() > 0.02]

@@ -618,3 +618,53 @@ fn texture_unknown_filter_wrap_and_colorspace() {
         "unknown filter \"gauss\"",
     );
 }
+
+#[test]
+fn texture_channel_out_of_range() {
+    let s = graph(
+        "c = { type = \"ftexture\", file = \"t.png\", channel = 5 }\nout = { type = \"surface\", Ci = \"c\" }",
+        "out",
+    );
+    fails(
+        &s,
+        &[],
+        "scene.toml",
+        line_of(&s, "channel = 5"),
+        "texture channel must be 0, 1, 2 or 3",
+    );
+}
+
+/// MTL texture maps: an unreadable or corrupt image, an unknown option and a map
+/// without a file are errors at the MTL file's line.
+#[test]
+fn mtl_maps_missing_corrupt_or_malformed() {
+    let obj = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n";
+    let scene = square_scene("[[object]]\ntype = \"mesh\"\nfile = \"q.obj\"\n");
+    for (mtl, line, says) in [
+        ("newmtl a\nmap_Kd gone.png\n", 2, "cannot read texture"),
+        (
+            "newmtl a\nKd 1 1 1\nmap_d bad.png\n",
+            3,
+            "cannot decode texture",
+        ),
+        ("newmtl a\nbump -bm\n", 2, "-bm needs a finite number"),
+        (
+            "newmtl a\nmap_Kd -warp on t.png\n",
+            2,
+            "unknown option \"-warp\"",
+        ),
+        (
+            "newmtl a\nmap_Kd -clamp on\n",
+            2,
+            "map_Kd needs a file name",
+        ),
+    ] {
+        fails(
+            &scene,
+            &[("q.obj", obj), ("m.mtl", mtl), ("bad.png", "not a png")],
+            "m.mtl",
+            line,
+            says,
+        );
+    }
+}

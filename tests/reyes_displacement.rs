@@ -23,7 +23,7 @@ const D: f32 = 10.0;
 const FOV_Y: f32 = 14.6;
 
 /// The material: constant grey, displaced by `d` along the unit normal.
-fn material(d: f32) -> scanrender::shading::Material {
+fn material(d: f32, bound: f32) -> scanrender::shading::Material {
     let text = format!(
         r#"[camera]
 eye = [0, 0, 5]
@@ -41,9 +41,8 @@ name = "grey"
 shader = "constant"
 color = [0.5, 0.5, 0.5]
 displacement = "push"
-displacement_bound = {}
-"#,
-        d.abs()
+displacement_bound = {bound}
+"#
     );
     let s = Scene::from_toml_str(std::path::Path::new("push.toml"), &text).unwrap();
     s.materials[0].clone()
@@ -52,6 +51,28 @@ displacement_bound = {}
 /// Silhouette radii (pixels) along +x, −x, +y, −y: half-chords of the centre rows
 /// and columns, split at the centre.
 fn silhouette_radii(d: f32, shading_rate: f32) -> ([f64; 4], u64) {
+    let (px, stats) = render_sphere(d, d.abs(), shading_rate);
+    let n = SIZE as usize;
+    let a = |x: usize, y: usize| f64::from(px[y * n + x][3]);
+    let h = n / 2;
+    // Rows h−1 and h straddle the centre line; average their half-chords.
+    let mut r = [0.0; 4];
+    for k in [h - 1, h] {
+        r[0] += (h..n).map(|x| a(x, k)).sum::<f64>() / 2.0;
+        r[1] += (0..h).map(|x| a(x, k)).sum::<f64>() / 2.0;
+        r[2] += (0..h).map(|y| a(k, y)).sum::<f64>() / 2.0;
+        r[3] += (h..n).map(|y| a(k, y)).sum::<f64>() / 2.0;
+    }
+    assert_eq!(stats.reyes_displace_exceeded, 0);
+    (r, stats.reyes_displaced)
+}
+
+/// The cube sphere displaced by `d` (bound `bound`) at `shading_rate`.
+fn render_sphere(
+    d: f32,
+    bound: f32,
+    shading_rate: f32,
+) -> (Vec<[f32; 4]>, scanrender::stats::Stats) {
     let scene = Scene {
         image: ImageSettings {
             width: SIZE,
@@ -77,7 +98,7 @@ fn silhouette_radii(d: f32, shading_rate: f32) -> ([f64; 4], u64) {
         },
         lights: vec![],
         atmosphere: None,
-        materials: vec![material(d)],
+        materials: vec![material(d, bound)],
         objects: vec![Object {
             name: "sphere".into(),
             shape: Shape::Patches(cube_sphere(4)),
@@ -89,18 +110,7 @@ fn silhouette_radii(d: f32, shading_rate: f32) -> ([f64; 4], u64) {
     };
     let mut sink = MemorySink::default();
     let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();
-    let n = SIZE as usize;
-    let a = |x: usize, y: usize| f64::from(sink.rgba[y * n + x][3]);
-    let h = n / 2;
-    // Rows h−1 and h straddle the centre line; average their half-chords.
-    let mut r = [0.0; 4];
-    for k in [h - 1, h] {
-        r[0] += (h..n).map(|x| a(x, k)).sum::<f64>() / 2.0;
-        r[1] += (0..h).map(|x| a(x, k)).sum::<f64>() / 2.0;
-        r[2] += (0..h).map(|y| a(k, y)).sum::<f64>() / 2.0;
-        r[3] += (h..n).map(|y| a(k, y)).sum::<f64>() / 2.0;
-    }
-    (r, stats.reyes_displaced)
+    (sink.rgba, stats)
 }
 
 /// Focal length in pixels.
@@ -145,4 +155,26 @@ fn constant_displacement_moves_the_silhouette_to_r_plus_d() {
         // The displacement is visible: several pixels at this scale.
         assert!((rd[0] - r0[0]).abs() > 4.0);
     }
+}
+
+/// A displacement further than its declared bound is counted and warned once.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
+fn a_point_beyond_its_displacement_bound_is_counted_and_warned_once() {
+    let (_, stats) = render_sphere(0.1, 0.02, 1.0);
+    assert!(stats.reyes_displace_exceeded > 0);
+    assert_eq!(stats.reyes_displace_exceeded, stats.reyes_displaced);
+    let w: Vec<_> = stats
+        .warnings
+        .iter()
+        .filter(|w| w.contains("displacement_bound"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", stats.warnings);
+    // Within it: none.
+    let (_, stats) = render_sphere(0.1, 0.1, 1.0);
+    assert_eq!(stats.reyes_displace_exceeded, 0);
+    assert!(stats
+        .warnings
+        .iter()
+        .all(|w| !w.contains("displacement_bound")));
 }

@@ -50,10 +50,22 @@ pub(crate) fn srgb_lut() -> &'static [f32; 256] {
     LUT.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
 }
 
+/// ⌊x⌋ as an integer (saturating; NaN → 0, as `f64::floor` then `as` give): inline
+/// arithmetic where `f64::floor` is a libm call on baseline x86-64.
+#[inline(always)]
+fn floor(x: f64) -> i64 {
+    let i = x as i64;
+    i - i64::from((i as f64) > x)
+}
+
 /// A texel coordinate under a wrap mode, or `None` (black outside).
 #[inline]
 pub(crate) fn wrap(i: i64, n: usize, mode: Wrap) -> Option<usize> {
     let n = n as i64;
+    if (0..n).contains(&i) {
+        // Inside, every mode agrees (and the division of `rem_euclid` is skipped).
+        return Some(i as usize);
+    }
     match mode {
         Wrap::Periodic => Some(i.rem_euclid(n) as usize),
         Wrap::Clamp => Some(i.clamp(0, n - 1) as usize),
@@ -72,25 +84,48 @@ impl Level {
     /// Linear RGBA of texel (x, y) (in range).
     #[inline]
     pub fn texel(&self, x: usize, y: usize, cs: ColorSpace) -> [f32; 4] {
-        let k = (y * self.w + x) * self.ch;
-        let mut c = [0f32; 4];
+        self.decode(
+            (y * self.w + x) * self.ch,
+            srgb_lut(),
+            cs == ColorSpace::Srgb,
+        )
+    }
+
+    /// Linear RGBA of the texel whose first channel is at `k`: 8-bit channels through
+    /// the sRGB table `lut` when `srgb` (alpha, the last of 2 or 4 channels, is always
+    /// linear), expanded to RGBA (grey replicated; alpha 1 when absent).
+    #[inline(always)]
+    fn decode(&self, k: usize, lut: &[f32; 256], srgb: bool) -> [f32; 4] {
         match &self.data {
             Texels::U8(v) => {
-                let lut = srgb_lut();
-                for i in 0..self.ch {
+                let f = |i: usize, alpha: bool| {
                     let b = v[k + i];
-                    // Alpha (the last channel of 2 and 4) is always linear.
-                    let alpha = self.ch % 2 == 0 && i == self.ch - 1;
-                    c[i] = if cs == ColorSpace::Srgb && !alpha {
+                    if srgb && !alpha {
                         lut[b as usize]
                     } else {
                         f32::from(b) * (1.0 / 255.0)
-                    };
+                    }
+                };
+                match self.ch {
+                    1 => {
+                        let g = f(0, false);
+                        [g, g, g, 1.0]
+                    }
+                    2 => {
+                        let g = f(0, false);
+                        [g, g, g, f(1, true)]
+                    }
+                    3 => [f(0, false), f(1, false), f(2, false), 1.0],
+                    _ => [f(0, false), f(1, false), f(2, false), f(3, true)],
                 }
             }
-            Texels::F32(v) => c[..self.ch].copy_from_slice(&v[k..k + self.ch]),
+            Texels::F32(v) => match self.ch {
+                1 => [v[k], v[k], v[k], 1.0],
+                2 => [v[k], v[k], v[k], v[k + 1]],
+                3 => [v[k], v[k + 1], v[k + 2], 1.0],
+                _ => [v[k], v[k + 1], v[k + 2], v[k + 3]],
+            },
         }
-        expand(c, self.ch)
     }
 
     /// Texel (x, y) under the wrap modes: black (0, with alpha 0) outside for
@@ -114,13 +149,21 @@ impl Level {
     pub fn bilinear(&self, s: f32, t: f32, sw: Wrap, tw: Wrap, cs: ColorSpace) -> [f32; 4] {
         let x = f64::from(s) * self.w as f64 - 0.5;
         let y = f64::from(t) * self.h as f64 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let a = self.fetch(x0, y0, sw, tw, cs);
-        let b = self.fetch(x0 + 1, y0, sw, tw, cs);
-        let c = self.fetch(x0, y0 + 1, sw, tw, cs);
-        let d = self.fetch(x0 + 1, y0 + 1, sw, tw, cs);
+        let (x0, y0) = (floor(x), floor(y));
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        // Each coordinate wrapped once, the table fetched once (this is the inner
+        // loop of trilinear and EWA).
+        let (lut, srgb) = (srgb_lut(), cs == ColorSpace::Srgb);
+        let xs = [wrap(x0, self.w, sw), wrap(x0 + 1, self.w, sw)];
+        let ys = [wrap(y0, self.h, tw), wrap(y0 + 1, self.h, tw)];
+        let at = |x: Option<usize>, y: Option<usize>| match (x, y) {
+            (Some(x), Some(y)) => self.decode((y * self.w + x) * self.ch, lut, srgb),
+            _ => [0.0; 4],
+        };
+        let a = at(xs[0], ys[0]);
+        let b = at(xs[1], ys[0]);
+        let c = at(xs[0], ys[1]);
+        let d = at(xs[1], ys[1]);
         std::array::from_fn(|i| {
             let top = a[i] + (b[i] - a[i]) * fx;
             let bot = c[i] + (d[i] - c[i]) * fx;
@@ -192,17 +235,6 @@ impl Level {
             Texels::F32(v) => c[..self.ch].copy_from_slice(&v[k..k + self.ch]),
         }
         c
-    }
-}
-
-/// Stored channels → RGBA (grey replicated; alpha 1 when absent).
-#[inline]
-fn expand(c: [f32; 4], ch: usize) -> [f32; 4] {
-    match ch {
-        1 => [c[0], c[0], c[0], 1.0],
-        2 => [c[0], c[0], c[0], c[1]],
-        3 => [c[0], c[1], c[2], 1.0],
-        _ => c,
     }
 }
 
