@@ -36,7 +36,7 @@ EOF
 }
 variant point "$OUT/ref.toml"
 "$BIN" render "$OUT/ref.toml" --samples 1024 --shading-rate 0.25 -q -o "$OUT/ref.png"
-echo "### Texture filters: scenes/textured-plane.toml (512×256), against 1024 point samples per pixel"
+echo "### Texture filters: scenes/textured-plane.toml (512×256), every sample shaded, against 1024 point samples per pixel"
 echo
 echo "| samples | filter | PSNR plane (dB) | far half | near half | time (s) |"
 echo "|---:|---|---:|---:|---:|---:|"
@@ -45,7 +45,9 @@ for spp in 1 4; do
     variant "$f" "$OUT/$f.toml"
     : >"$OUT/times"
     for i in $(seq "$RUNS"); do
-      t "$BIN" render "$OUT/$f.toml" --samples "$spp" -q -o "$OUT/$f-$spp.png" >>"$OUT/times"
+      # --shading-rate 0.5: every sample shaded (the scan-line hider shades once per
+      # pixel at rates >= 1), so "4 samples" are 4 lookups per pixel.
+      t "$BIN" render "$OUT/$f.toml" --samples "$spp" --shading-rate 0.5 -q -o "$OUT/$f-$spp.png" >>"$OUT/times"
     done
     tm=$(median <"$OUT/times")
     read -r all far near < <(python3 - "$OUT/ref.png" "$OUT/$f-$spp.png" <<'EOF'
