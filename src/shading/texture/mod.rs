@@ -394,3 +394,57 @@ impl TextureCache {
             .clone()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 64² checkerboard of 8-texel squares, linear, opened.
+    fn checker(dir: &Path) -> Arc<Texture> {
+        let p = dir.join("c.png");
+        image::GrayImage::from_fn(64, 64, |x, y| {
+            image::Luma([if (x / 8 + y / 8) % 2 == 0 { 0 } else { 255 }])
+        })
+        .save(&p)
+        .unwrap();
+        let t = TextureCache::default().get(dir, "c.png", ColorSpace::Linear);
+        t.open().unwrap();
+        t
+    }
+
+    fn query(filter: Filter, d: f32) -> Query {
+        Query {
+            // Inside a white square (texel (12, 4)), away from its edges.
+            s: 12.5 / 64.0,
+            t: 4.5 / 64.0,
+            d0: [d, 0.0],
+            d1: [0.0, d],
+            filter,
+            swrap: Wrap::Periodic,
+            twrap: Wrap::Periodic,
+        }
+    }
+
+    /// `width` scales the footprint and `blur` widens it (RenderMan's texture
+    /// options): a one-texel footprint sees the white square; scaled by 32, or grown
+    /// by a blur of half the texture, it covers many squares and sees their mean, ½.
+    #[test]
+    fn blur_and_width_widen_the_footprint() {
+        let dir = tempfile::tempdir().unwrap();
+        let t = checker(dir.path());
+        for f in [Filter::Trilinear, Filter::Sat, Filter::Ewa] {
+            let q = query(f, 1.0 / 64.0);
+            assert!((t.lookup(&q)[0] - 1.0).abs() < 0.05, "{f:?} sharp");
+            let wide = t.lookup(&q.widen(0.0, 32.0))[0];
+            assert!((wide - 0.5).abs() < 0.1, "{f:?} width 32: {wide}");
+            let blurred = t.lookup(&q.widen(0.5, 1.0))[0];
+            assert!((blurred - 0.5).abs() < 0.1, "{f:?} blur 0.5: {blurred}");
+        }
+        // The footprint itself: width scales each axis, blur adds to its length.
+        let q = query(Filter::Trilinear, 0.01).widen(0.02, 2.0);
+        assert!((q.d0[0] - 0.04).abs() < 1e-6 && q.d0[1] == 0.0);
+        // A zero footprint blurred becomes the blur along s and t.
+        let q = query(Filter::Trilinear, 0.0).widen(0.1, 1.0);
+        assert_eq!((q.d0, q.d1), ([0.1, 0.0], [0.0, 0.1]));
+    }
+}
