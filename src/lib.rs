@@ -41,6 +41,7 @@
 pub mod band;
 pub mod camera;
 pub mod caps;
+pub mod envmap;
 pub mod error;
 pub mod film;
 pub mod filter;
@@ -51,11 +52,13 @@ pub mod memory;
 pub mod merge;
 pub mod patchscan;
 pub mod raster;
+pub mod ray;
 pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod screen;
 pub mod shading;
+pub mod shadows;
 pub mod sink;
 pub mod stats;
 

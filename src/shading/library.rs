@@ -27,6 +27,7 @@ pub static LIBRARY: &[(&str, &str)] = shaders![
     "paintedplastic",
     "shinymetal",
     "mtl",
+    "glass",
     "ambient",
     "distant",
     "point",

@@ -559,6 +559,7 @@ mod tests {
                 eye: proj.eye,
                 world_to_camera: proj.world_to_camera,
                 bump_displacement: false,
+                shadows: None,
             },
             adjacency: &hider.adjacency,
         };

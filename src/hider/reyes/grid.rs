@@ -200,17 +200,17 @@ impl Derivs {
         put(batch, Global::DyP, self.p[1]);
         put(batch, Global::DxN, self.n[0]);
         put(batch, Global::DyN, self.n[1]);
-        if batch.has(Global::DxS) {
-            for (g, v) in [
-                (Global::DxS, self.st[0].x),
-                (Global::DyS, self.st[1].x),
-                (Global::DxT, self.st[0].y),
-                (Global::DyT, self.st[1].y),
-                (Global::DxU, self.uv[0].x),
-                (Global::DyU, self.uv[1].x),
-                (Global::DxV, self.uv[0].y),
-                (Global::DyV, self.uv[1].y),
-            ] {
+        for (g, v) in [
+            (Global::DxS, self.st[0].x),
+            (Global::DyS, self.st[1].x),
+            (Global::DxT, self.st[0].y),
+            (Global::DyT, self.st[1].y),
+            (Global::DxU, self.uv[0].x),
+            (Global::DyU, self.uv[1].x),
+            (Global::DxV, self.uv[0].y),
+            (Global::DyV, self.uv[1].y),
+        ] {
+            if batch.has(g) {
                 batch.set1(g, b, v);
             }
         }
@@ -248,11 +248,15 @@ pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
             batch.set(g, b, v);
         }
     }
-    if batch.has(Global::S) {
-        batch.set1(Global::S, b, a.st.x);
-        batch.set1(Global::T, b, a.st.y);
-        batch.set1(Global::U, b, a.uv.x);
-        batch.set1(Global::V, b, a.uv.y);
+    for (g, v) in [
+        (Global::S, a.st.x),
+        (Global::T, a.st.y),
+        (Global::U, a.uv.x),
+        (Global::V, a.uv.y),
+    ] {
+        if batch.has(g) {
+            batch.set1(g, b, v);
+        }
     }
 }
 
@@ -712,6 +716,18 @@ impl Grid {
             super::displace::moved_frame(&mut a, this, (i, j), cx.cam_to_world);
             a
         };
+        // Screen derivatives at (i, j) from differences to the grid neighbours
+        // (forward, backward on the last row or column); `None` where the raster
+        // Jacobian is singular (a collapsed row: a pole, a triangle's apex).
+        let (xs, ys) = (&sc.xs, &sc.ys);
+        let derivs_at = |i: usize, j: usize, a: &Attrs| -> Option<Derivs> {
+            let (ia, si) = if i < nu { (i + 1, 1.0) } else { (i - 1, -1.0) };
+            let (ja, sj) = if j < nv { (j + 1, 1.0) } else { (j - 1, -1.0) };
+            let (k, ki, kj) = (j * row + i, j * row + ia, ja * row + i);
+            let ri = (xs[ki] - xs[k], ys[ki] - ys[k]);
+            let rj = (xs[kj] - xs[k], ys[kj] - ys[k]);
+            Derivs::from_differences(a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
+        };
         for (b, &k) in sc.idx.iter().enumerate() {
             let (i, j) = (k as usize % row, k as usize / row);
             let a = at(i, j);
@@ -719,15 +735,21 @@ impl Grid {
             if !derivs {
                 continue;
             }
-            // Screen derivatives from differences to the grid neighbours (forward,
-            // backward on the last row or column).
-            let (ia, si) = if i < nu { (i + 1, 1.0) } else { (i - 1, -1.0) };
-            let (ja, sj) = if j < nv { (j + 1, 1.0) } else { (j - 1, -1.0) };
-            let (ki, kj, k) = (j * row + ia, ja * row + i, k as usize);
-            let ri = (sc.xs[ki] - sc.xs[k], sc.ys[ki] - sc.ys[k]);
-            let rj = (sc.xs[kj] - sc.xs[k], sc.ys[kj] - sc.ys[k]);
-            // Zero where the raster Jacobian is singular (a collapsed row).
-            let d = Derivs::from_differences(&a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
+            // Singular: those of the nearest regular neighbour in the next or
+            // previous row or column (a pole's footprint is its ring's), else zero.
+            let d = derivs_at(i, j, &a)
+                .or_else(|| {
+                    [(0, 1), (0, -1), (1, 0), (-1, 0)]
+                        .iter()
+                        .find_map(|&(di, dj)| {
+                            let (i2, j2) = (i as isize + di, j as isize + dj);
+                            if i2 < 0 || j2 < 0 || i2 as usize > nu || j2 as usize > nv {
+                                return None;
+                            }
+                            let (i2, j2) = (i2 as usize, j2 as usize);
+                            derivs_at(i2, j2, &at(i2, j2))
+                        })
+                })
                 .unwrap_or_default();
             d.put(batch, b);
         }
