@@ -117,3 +117,16 @@ fn one_sided_surfaces_skip_back_faces_without_changing_a_bit() {
     }
     assert!(shaded(&base) < shaded(&two));
 }
+
+/// True displacement (surface detail): scenes/displaced-teapot.toml (noise along N)
+/// is bit-identical for any bucket size, strip height and thread count (grids that
+/// cross strips are diced and displaced in each).
+#[test]
+fn displaced_surfaces_do_not_change_a_bit() {
+    let mut base = Scene::load(&common::root().join("scenes/displaced-teapot.toml")).unwrap();
+    base.image.width = 83;
+    base.image.height = 61;
+    base.image.samples = 4;
+    assert!(base.materials[0].displacement.is_some());
+    same_bits_for(&base, &[(2, 16, 16), (1, 5, 3), (2, 64, 8)]);
+}
