@@ -53,6 +53,23 @@ const fn slots() -> ([u16; Global::ALL.len()], usize) {
 
 const SLOTS: ([u16; Global::ALL.len()], usize) = slots();
 
+/// The screen derivatives a hider provides (of P, N, then s, t, u, v): computed
+/// only if a program reads one.
+pub const SCREEN_DERIVATIVES: &[Global] = &[
+    Global::DxP,
+    Global::DyP,
+    Global::DxN,
+    Global::DyN,
+    Global::DxS,
+    Global::DyS,
+    Global::DxT,
+    Global::DyT,
+    Global::DxU,
+    Global::DyU,
+    Global::DxV,
+    Global::DyV,
+];
+
 /// Globals a hider provides (the rest the shading runtime derives: I from P and
 /// the eye, E, Cs and Os from the material, the light and atmosphere inputs).
 pub const HIDER_GLOBALS: &[Global] = &[
@@ -116,16 +133,7 @@ impl ShadingBatch {
             &[Global::DPdu, Global::DPdv],
             &[Global::DxP, Global::DyP],
             &[Global::DxN, Global::DyN],
-            &[
-                Global::DxS,
-                Global::DyS,
-                Global::DxT,
-                Global::DyT,
-                Global::DxU,
-                Global::DyU,
-                Global::DxV,
-                Global::DyV,
-            ],
+            SCREEN_DERIVATIVES.split_at(4).1,
         ];
         let mut needs = needs;
         for g in GROUPS {

@@ -219,20 +219,7 @@ impl Derivs {
 
 /// The screen-derivative globals (the hider computes them only if a program reads
 /// one).
-pub(super) const DERIV_GLOBALS: &[Global] = &[
-    Global::DxP,
-    Global::DyP,
-    Global::DxN,
-    Global::DyN,
-    Global::DxS,
-    Global::DyS,
-    Global::DxT,
-    Global::DyT,
-    Global::DxU,
-    Global::DyU,
-    Global::DxV,
-    Global::DyV,
-];
+pub(super) use crate::shading::batch::SCREEN_DERIVATIVES as DERIV_GLOBALS;
 
 /// Writes the non-derivative shading inputs `a` of point `b` into the batch (those
 /// it provides).
