@@ -71,8 +71,12 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let mut stats = Stats::default();
     if scene.materials.iter().any(|m| m.displacement.is_some()) {
         // Only micropolygons can move: the triangle hiders bend the normal instead.
-        let hider = scene.render.hider.name();
-        if scene.render.hider != HiderKind::Reyes || !crate::hider::reyes::DISPLACES {
+        let hider = match scene.render.hider {
+            HiderKind::Reference => Some("reference"),
+            HiderKind::Scanline => Some("scanline"),
+            HiderKind::Reyes => None,
+        };
+        if let Some(hider) = hider {
             stats.warn(&format!(
                 "the {hider} hider applies displacement shaders as bump mapping only (the reyes hider moves the surface)"
             ));
