@@ -5,7 +5,7 @@
 # plastic and Cook–Torrance in points per second per core (--stats: points shaded over
 # the shading stage's thread time, one thread).
 #
-# Usage: bench/shading.sh [RUNS] [BASE_REV]   (defaults 7 and f155b26; run from the repo root)
+# Usage: [BASE_BIN=old-binary] bench/shading.sh [RUNS] [BASE_REV]   (defaults 7 and f155b26; run from the repo root)
 # The base revision is checked out in a temporary worktree and built beside this one.
 set -euo pipefail
 RUNS=${1:-7}
@@ -17,9 +17,14 @@ trap 'git worktree remove --force "$BASE_DIR" >/dev/null 2>&1 || true; rm -rf "$
 # A copy, so that a rebuild during the run cannot change the binary under test.
 cp target/release/scanrender "$OUT/new"
 NEW="$OUT/new"
-git worktree add --detach -f "$BASE_DIR" "$BASE_REV" >/dev/null 2>&1
-(cd "$BASE_DIR" && cargo build --release -q --target-dir "$PWD/target")
-cp "$BASE_DIR/target/release/scanrender" "$OUT/old"
+# BASE_BIN=path skips the base build (a binary built from BASE_REV beforehand).
+if [ -n "${BASE_BIN:-}" ]; then
+  cp "$BASE_BIN" "$OUT/old"
+else
+  git worktree add --detach -f "$BASE_DIR" "$BASE_REV" >/dev/null 2>&1
+  (cd "$BASE_DIR" && cargo build --release -q --target-dir "$PWD/target")
+  cp "$BASE_DIR/target/release/scanrender" "$OUT/old"
+fi
 OLD="$OUT/old"
 now() { date +%s.%N; }
 t() { local a b; a=$(now); "$@" >/dev/null 2>&1; b=$(now); echo "$b - $a" | bc -l; }
