@@ -73,6 +73,160 @@ pub(crate) fn wrap(i: i64, n: usize, mode: Wrap) -> Option<usize> {
     }
 }
 
+/// One texel format's channel reads: `get(k, alpha)` is stored channel `k`, linear.
+pub(crate) trait Store: Copy {
+    fn get(self, k: usize, alpha: bool) -> f32;
+}
+
+/// A [`Store`] that reads another level in its format.
+pub(crate) trait StoreOf<'a>: Store {
+    /// The same format's reads of level `l` (`None` if `l` is stored otherwise;
+    /// the levels of one pyramid share their base's format).
+    fn of(self, l: &'a Level) -> Option<Self>;
+}
+
+/// 8-bit sRGB-encoded colour through the decoding table (alpha linear).
+#[derive(Clone, Copy)]
+pub(crate) struct Srgb8<'a>(pub &'a [u8], pub &'a [f32; 256]);
+
+impl Store for Srgb8<'_> {
+    #[inline(always)]
+    fn get(self, k: usize, alpha: bool) -> f32 {
+        let b = self.0[k];
+        if alpha {
+            f32::from(b) * (1.0 / 255.0)
+        } else {
+            self.1[b as usize]
+        }
+    }
+}
+
+impl<'a> StoreOf<'a> for Srgb8<'a> {
+    #[inline]
+    fn of(self, l: &'a Level) -> Option<Self> {
+        match &l.data {
+            Texels::U8(d) => Some(Srgb8(d, self.1)),
+            Texels::F32(_) => None,
+        }
+    }
+}
+
+/// 8-bit linear data.
+#[derive(Clone, Copy)]
+pub(crate) struct Lin8<'a>(pub &'a [u8]);
+
+impl Store for Lin8<'_> {
+    #[inline(always)]
+    fn get(self, k: usize, _alpha: bool) -> f32 {
+        f32::from(self.0[k]) * (1.0 / 255.0)
+    }
+}
+
+impl<'a> StoreOf<'a> for Lin8<'a> {
+    #[inline]
+    fn of(self, l: &'a Level) -> Option<Self> {
+        match &l.data {
+            Texels::U8(d) => Some(Lin8(d)),
+            Texels::F32(_) => None,
+        }
+    }
+}
+
+/// Linear floats.
+#[derive(Clone, Copy)]
+pub(crate) struct Float<'a>(pub &'a [f32]);
+
+impl Store for Float<'_> {
+    #[inline(always)]
+    fn get(self, k: usize, _alpha: bool) -> f32 {
+        self.0[k]
+    }
+}
+
+impl<'a> StoreOf<'a> for Float<'a> {
+    #[inline]
+    fn of(self, l: &'a Level) -> Option<Self> {
+        match &l.data {
+            Texels::F32(d) => Some(Float(d)),
+            Texels::U8(_) => None,
+        }
+    }
+}
+
+/// Linear RGBA of the texel whose first of `CH` channels is at `k`, expanded as
+/// [`Level::texel`] does (grey replicated; alpha 1 when absent).
+#[inline(always)]
+pub(crate) fn decode<S: Store, const CH: usize>(v: S, k: usize) -> [f32; 4] {
+    match CH {
+        1 => {
+            let g = v.get(k, false);
+            [g, g, g, 1.0]
+        }
+        2 => {
+            let g = v.get(k, false);
+            [g, g, g, v.get(k + 1, true)]
+        }
+        3 => [
+            v.get(k, false),
+            v.get(k + 1, false),
+            v.get(k + 2, false),
+            1.0,
+        ],
+        _ => [
+            v.get(k, false),
+            v.get(k + 1, false),
+            v.get(k + 2, false),
+            v.get(k + 3, true),
+        ],
+    }
+}
+
+/// Runs `$e` with `$v` the level's texels as their [`Store`] and `$ch` the stored
+/// channel count as a constant: one match per call, so the expression is compiled
+/// per format.
+macro_rules! by_format {
+    ($l:expr, $cs:expr, |$v:ident, $ch:ident| $e:expr) => {{
+        let srgb = $cs == ColorSpace::Srgb;
+        match (&$l.data, $l.ch, srgb) {
+            (Texels::U8(d), 1, true) => { const $ch: usize = 1; let $v = Srgb8(d, srgb_lut()); $e }
+            (Texels::U8(d), 2, true) => { const $ch: usize = 2; let $v = Srgb8(d, srgb_lut()); $e }
+            (Texels::U8(d), 3, true) => { const $ch: usize = 3; let $v = Srgb8(d, srgb_lut()); $e }
+            (Texels::U8(d), _, true) => { const $ch: usize = 4; let $v = Srgb8(d, srgb_lut()); $e }
+            (Texels::U8(d), 1, false) => { const $ch: usize = 1; let $v = Lin8(d); $e }
+            (Texels::U8(d), 2, false) => { const $ch: usize = 2; let $v = Lin8(d); $e }
+            (Texels::U8(d), 3, false) => { const $ch: usize = 3; let $v = Lin8(d); $e }
+            (Texels::U8(d), _, false) => { const $ch: usize = 4; let $v = Lin8(d); $e }
+            (Texels::F32(d), 1, _) => { const $ch: usize = 1; let $v = Float(d); $e }
+            (Texels::F32(d), 2, _) => { const $ch: usize = 2; let $v = Float(d); $e }
+            (Texels::F32(d), 3, _) => { const $ch: usize = 3; let $v = Float(d); $e }
+            (Texels::F32(d), _, _) => { const $ch: usize = 4; let $v = Float(d); $e }
+        }
+    }};
+}
+pub(crate) use by_format;
+
+/// The texel coordinates `i` and `i + 1` under a wrap mode ([`wrap`] of each), with
+/// at most one reduction: periodic coordinates (a tiled texture: most lookups of a
+/// repeating pattern fall outside the first tile) reduce `i` alone, by a mask when
+/// `n` is a power of two, and step to the next texel modulo `n`.
+#[inline(always)]
+fn wrap2(i: i64, n: usize, mode: Wrap) -> [Option<usize>; 2] {
+    let m = n as i64;
+    if i >= 0 && i + 1 < m {
+        return [Some(i as usize), Some(i as usize + 1)];
+    }
+    if mode == Wrap::Periodic {
+        let a = if n.is_power_of_two() {
+            (i & (m - 1)) as usize
+        } else {
+            i.rem_euclid(m) as usize
+        };
+        let b = if a + 1 == n { 0 } else { a + 1 };
+        return [Some(a), Some(b)];
+    }
+    [wrap(i, n, mode), wrap(i + 1, n, mode)]
+}
+
 impl Level {
     pub fn bytes(&self) -> usize {
         match &self.data {
@@ -84,48 +238,8 @@ impl Level {
     /// Linear RGBA of texel (x, y) (in range).
     #[inline]
     pub fn texel(&self, x: usize, y: usize, cs: ColorSpace) -> [f32; 4] {
-        self.decode(
-            (y * self.w + x) * self.ch,
-            srgb_lut(),
-            cs == ColorSpace::Srgb,
-        )
-    }
-
-    /// Linear RGBA of the texel whose first channel is at `k`: 8-bit channels through
-    /// the sRGB table `lut` when `srgb` (alpha, the last of 2 or 4 channels, is always
-    /// linear), expanded to RGBA (grey replicated; alpha 1 when absent).
-    #[inline(always)]
-    fn decode(&self, k: usize, lut: &[f32; 256], srgb: bool) -> [f32; 4] {
-        match &self.data {
-            Texels::U8(v) => {
-                let f = |i: usize, alpha: bool| {
-                    let b = v[k + i];
-                    if srgb && !alpha {
-                        lut[b as usize]
-                    } else {
-                        f32::from(b) * (1.0 / 255.0)
-                    }
-                };
-                match self.ch {
-                    1 => {
-                        let g = f(0, false);
-                        [g, g, g, 1.0]
-                    }
-                    2 => {
-                        let g = f(0, false);
-                        [g, g, g, f(1, true)]
-                    }
-                    3 => [f(0, false), f(1, false), f(2, false), 1.0],
-                    _ => [f(0, false), f(1, false), f(2, false), f(3, true)],
-                }
-            }
-            Texels::F32(v) => match self.ch {
-                1 => [v[k], v[k], v[k], 1.0],
-                2 => [v[k], v[k], v[k], v[k + 1]],
-                3 => [v[k], v[k + 1], v[k + 2], 1.0],
-                _ => [v[k], v[k + 1], v[k + 2], v[k + 3]],
-            },
-        }
+        let k = (y * self.w + x) * self.ch;
+        by_format!(self, cs, |v, CH| decode::<_, CH>(v, k))
     }
 
     /// Texel (x, y) under the wrap modes: black (0, with alpha 0) outside for
@@ -146,24 +260,37 @@ impl Level {
     }
 
     /// Bilinear interpolation between the four texels around (s, t).
+    ///
+    /// The texel format is dispatched once here and the read below is compiled per
+    /// format ([`Store`] × channel count), so each texel is one load (and one table
+    /// load for sRGB) without per-texel matches; this is the inner loop of trilinear
+    /// and EWA.
+    #[inline]
     pub fn bilinear(&self, s: f32, t: f32, sw: Wrap, tw: Wrap, cs: ColorSpace) -> [f32; 4] {
+        by_format!(self, cs, |v, CH| self.bilinear_in::<_, CH>(v, s, t, sw, tw))
+    }
+
+    /// [`Level::bilinear`] for one texel format: `CH` stored channels read through `v`.
+    #[inline(always)]
+    pub(crate) fn bilinear_in<S: Store, const CH: usize>(
+        &self,
+        v: S,
+        s: f32,
+        t: f32,
+        sw: Wrap,
+        tw: Wrap,
+    ) -> [f32; 4] {
         let x = f64::from(s) * self.w as f64 - 0.5;
         let y = f64::from(t) * self.h as f64 - 0.5;
         let (x0, y0) = (floor(x), floor(y));
         let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-        // Each coordinate wrapped once, the table fetched once (this is the inner
-        // loop of trilinear and EWA).
-        let (lut, srgb) = (srgb_lut(), cs == ColorSpace::Srgb);
-        let xs = [wrap(x0, self.w, sw), wrap(x0 + 1, self.w, sw)];
-        let ys = [wrap(y0, self.h, tw), wrap(y0 + 1, self.h, tw)];
+        let (xs, ys) = (wrap2(x0, self.w, sw), wrap2(y0, self.h, tw));
         let at = |x: Option<usize>, y: Option<usize>| match (x, y) {
-            (Some(x), Some(y)) => self.decode((y * self.w + x) * self.ch, lut, srgb),
+            (Some(x), Some(y)) => decode::<S, CH>(v, (y * self.w + x) * CH),
             _ => [0.0; 4],
         };
-        let a = at(xs[0], ys[0]);
-        let b = at(xs[1], ys[0]);
-        let c = at(xs[0], ys[1]);
-        let d = at(xs[1], ys[1]);
+        let (a, b) = (at(xs[0], ys[0]), at(xs[1], ys[0]));
+        let (c, d) = (at(xs[0], ys[1]), at(xs[1], ys[1]));
         std::array::from_fn(|i| {
             let top = a[i] + (b[i] - a[i]) * fx;
             let bot = c[i] + (d[i] - c[i]) * fx;
@@ -287,6 +414,21 @@ mod tests {
         for b in 0..=255u8 {
             let l = srgb_lut()[b as usize];
             assert_eq!((linear_to_srgb(l) * 255.0).round() as u8, b);
+        }
+    }
+
+    #[test]
+    fn wrap2_is_wrap_of_each() {
+        for n in [1, 3, 4, 5, 8] {
+            for mode in [Wrap::Periodic, Wrap::Clamp, Wrap::Black] {
+                for i in -20..20 {
+                    assert_eq!(
+                        wrap2(i, n, mode),
+                        [wrap(i, n, mode), wrap(i + 1, n, mode)],
+                        "{i} {n} {mode:?}"
+                    );
+                }
+            }
         }
     }
 

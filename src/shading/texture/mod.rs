@@ -27,6 +27,7 @@ mod ewa;
 mod level;
 mod load;
 mod sat;
+mod trilinear;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -137,30 +138,9 @@ impl Image {
             Filter::Point => l.base.point(s, t, q.swrap, q.twrap, cs),
             Filter::Bilinear => l.base.bilinear(s, t, q.swrap, q.twrap, cs),
             Filter::Trilinear => {
-                let levels = self.levels(cs);
-                let (w, h) = (l.base.w as f32, l.base.h as f32);
-                let len = |d: [f32; 2]| ((d[0] * w).powi(2) + (d[1] * h).powi(2)).sqrt();
-                // The longer axis, so that no frequency above the level's aliases.
-                let width = len(q.d0).max(len(q.d1));
-                let lod = if width.is_finite() && width > 1.0 {
-                    width.log2()
-                } else if width.is_finite() {
-                    0.0
-                } else {
-                    f32::MAX
-                };
-                let top = (levels.len() - 1) as f32;
-                if lod >= top {
-                    return levels[levels.len() - 1].texel(0, 0, cs);
-                }
-                let il = lod.floor() as usize;
-                let f = lod - il as f32;
-                let a = levels[il].bilinear(s, t, q.swrap, q.twrap, cs);
-                if f == 0.0 {
-                    return a;
-                }
-                let b = levels[il + 1].bilinear(s, t, q.swrap, q.twrap, cs);
-                std::array::from_fn(|i| a[i] + (b[i] - a[i]) * f)
+                let mut c = [[0.0; 4]];
+                trilinear::lookup(self.levels(cs), std::slice::from_ref(q), cs, &mut c);
+                c[0]
             }
             Filter::Sat => {
                 let sat = l.sat.get_or_init(|| Sat::build(&l.base, cs));
@@ -174,6 +154,19 @@ impl Image {
                 expand(m, l.base.ch)
             }
             Filter::Ewa => ewa::lookup(self.levels(cs), s, t, q.d0, q.d1, q.swrap, q.twrap, cs),
+        }
+    }
+
+    /// [`Image::lookup`] of each query (all of one filter), into `out`: trilinear
+    /// lookups run as a batch ([`trilinear`]).
+    fn lookup_batch(&self, qs: &[Query], cs: ColorSpace, out: &mut [[f32; 4]]) {
+        match qs.first().map(|q| q.filter) {
+            Some(Filter::Trilinear) => trilinear::lookup(self.levels(cs), qs, cs, out),
+            _ => {
+                for (q, o) in qs.iter().zip(out) {
+                    *o = self.lookup(q, cs);
+                }
+            }
         }
     }
 }
@@ -258,6 +251,14 @@ impl Texture {
             return [0.0; 4];
         };
         l.image.lookup(q, self.colorspace)
+    }
+
+    /// [`Texture::lookup`] of each query (all of one filter), into `out`.
+    pub fn lookup_batch(&self, qs: &[Query], out: &mut [[f32; 4]]) {
+        match self.loaded.get() {
+            Some(Ok(l)) => l.image.lookup_batch(qs, self.colorspace, out),
+            _ => out.fill([0.0; 4]),
+        }
     }
 
     /// Whether the image is a cube map: six square faces stacked, six times as
@@ -345,25 +346,40 @@ impl TexOp {
     /// blur, width.
     pub(crate) fn eval(&self, a: &[super::eval::Arg], d: &mut [&mut [f32]], n: usize) {
         self.texture.lookups.fetch_add(n as u64, Ordering::Relaxed);
-        for i in 0..n {
-            let q = Query {
-                s: a[0].at(0, i),
-                t: a[1].at(0, i),
-                d0: [a[2].at(0, i), a[3].at(0, i)],
-                d1: [a[4].at(0, i), a[5].at(0, i)],
-                filter: self.filter,
-                swrap: self.swrap,
-                twrap: self.twrap,
-            }
-            .widen(a[6].at(0, i), a[7].at(0, i));
-            let c = self.texture.lookup(&q);
-            match self.channel {
-                None => {
-                    for k in 0..d.len() {
-                        d[k][i] = c[k];
-                    }
+        let mut qs = [Query {
+            s: 0.0,
+            t: 0.0,
+            d0: [0.0; 2],
+            d1: [0.0; 2],
+            filter: self.filter,
+            swrap: self.swrap,
+            twrap: self.twrap,
+        }; super::eval::CHUNK];
+        let mut cs = [[0f32; 4]; super::eval::CHUNK];
+        // The evaluator's chunks are at most CHUNK points; longer runs go in pieces.
+        for i0 in (0..n).step_by(super::eval::CHUNK) {
+            let m = (n - i0).min(super::eval::CHUNK);
+            for (j, q) in qs[..m].iter_mut().enumerate() {
+                let i = i0 + j;
+                *q = Query {
+                    s: a[0].at(0, i),
+                    t: a[1].at(0, i),
+                    d0: [a[2].at(0, i), a[3].at(0, i)],
+                    d1: [a[4].at(0, i), a[5].at(0, i)],
+                    ..*q
                 }
-                Some(ch) => d[0][i] = c[ch as usize],
+                .widen(a[6].at(0, i), a[7].at(0, i));
+            }
+            self.texture.lookup_batch(&qs[..m], &mut cs[..m]);
+            for (j, c) in cs[..m].iter().enumerate() {
+                match self.channel {
+                    None => {
+                        for k in 0..d.len() {
+                            d[k][i0 + j] = c[k];
+                        }
+                    }
+                    Some(ch) => d[0][i0 + j] = c[ch as usize],
+                }
             }
         }
     }
