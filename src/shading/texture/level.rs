@@ -303,26 +303,7 @@ impl Level {
     pub fn downsample(&self, cs: ColorSpace) -> Level {
         let (w, h) = (self.w.div_ceil(2).max(1), self.h.div_ceil(2).max(1));
         let ch = self.ch;
-        let mut lin = vec![0f32; w * h * ch];
-        for y in 0..h {
-            for x in 0..w {
-                let mut sum = [0f32; 4];
-                let mut n = 0.0;
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let (sx, sy) = (2 * x + dx, 2 * y + dy);
-                    if sx < self.w && sy < self.h {
-                        let c = self.raw(sx, sy, cs);
-                        for i in 0..ch {
-                            sum[i] += c[i];
-                        }
-                        n += 1.0;
-                    }
-                }
-                for i in 0..ch {
-                    lin[(y * w + x) * ch + i] = sum[i] / n;
-                }
-            }
-        }
+        let lin = by_format!(self, cs, |v, CH| self.box_2x2::<_, CH>(v, w, h));
         let data = match self.data {
             Texels::F32(_) => Texels::F32(lin),
             Texels::U8(_) => Texels::U8(
@@ -341,6 +322,33 @@ impl Level {
             ),
         };
         Level { w, h, ch, data }
+    }
+
+    /// The linear 2 × 2 box means of [`Level::downsample`] for one texel format
+    /// (`CH` stored channels read through `v`), `w` × `h` of them.
+    fn box_2x2<S: Store, const CH: usize>(&self, v: S, w: usize, h: usize) -> Vec<f32> {
+        let mut lin = vec![0f32; w * h * CH];
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = [0f32; CH];
+                let mut n = 0.0;
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (sx, sy) = (2 * x + dx, 2 * y + dy);
+                    if sx < self.w && sy < self.h {
+                        let k = (sy * self.w + sx) * CH;
+                        for (i, s) in sum.iter_mut().enumerate() {
+                            // Alpha: the last of 2 or 4 channels.
+                            *s += v.get(k + i, CH % 2 == 0 && i == CH - 1);
+                        }
+                        n += 1.0;
+                    }
+                }
+                for (l, s) in lin[(y * w + x) * CH..][..CH].iter_mut().zip(sum) {
+                    *l = s / n;
+                }
+            }
+        }
+        lin
     }
 
     /// Rows `y0 .. y0 + rows` as a level of their own (a cube map's face).

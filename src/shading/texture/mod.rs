@@ -29,6 +29,7 @@ mod load;
 mod sat;
 mod trilinear;
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -36,6 +37,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use glam::Vec3;
 
+use super::eval::Lane;
 use level::Level;
 use sat::Sat;
 
@@ -346,39 +348,52 @@ impl TexOp {
     /// blur, width.
     pub(crate) fn eval(&self, a: &[super::eval::Arg], d: &mut [&mut [f32]], n: usize) {
         self.texture.lookups.fetch_add(n as u64, Ordering::Relaxed);
-        let mut qs = [Query {
-            s: 0.0,
-            t: 0.0,
-            d0: [0.0; 2],
-            d1: [0.0; 2],
-            filter: self.filter,
-            swrap: self.swrap,
-            twrap: self.twrap,
-        }; super::eval::CHUNK];
-        let mut cs = [[0f32; 4]; super::eval::CHUNK];
+        // RenderMan's defaults (blur 0, width 1) leave the footprint as it is.
+        let plain = matches!(a[6].lane(0), Lane::U(b) if b <= 0.0)
+            && matches!(a[7].lane(0), Lane::U(w) if w == 1.0);
         // The evaluator's chunks are at most CHUNK points; longer runs go in pieces.
+        // Buffers are sized per piece, not zeroed at the largest size: this runs once
+        // per chunk of every textured material.
         for i0 in (0..n).step_by(super::eval::CHUNK) {
             let m = (n - i0).min(super::eval::CHUNK);
-            for (j, q) in qs[..m].iter_mut().enumerate() {
-                let i = i0 + j;
-                *q = Query {
-                    s: a[0].at(0, i),
-                    t: a[1].at(0, i),
-                    d0: [a[2].at(0, i), a[3].at(0, i)],
-                    d1: [a[4].at(0, i), a[5].at(0, i)],
-                    ..*q
+            // Argument k as a slice of the piece (a uniform one splatted).
+            let col = |k: usize| match a[k].lane(0) {
+                Lane::V(v) => Cow::Borrowed(&v[i0..i0 + m]),
+                Lane::U(x) => Cow::Owned(vec![x; m]),
+            };
+            let (s, t) = (col(0), col(1));
+            let (dsx, dtx, dsy, dty) = (col(2), col(3), col(4), col(5));
+            let mut qs: Vec<Query> = (0..m)
+                .map(|j| Query {
+                    s: s[j],
+                    t: t[j],
+                    d0: [dsx[j], dtx[j]],
+                    d1: [dsy[j], dty[j]],
+                    filter: self.filter,
+                    swrap: self.swrap,
+                    twrap: self.twrap,
+                })
+                .collect();
+            if !plain {
+                let (blur, width) = (col(6), col(7));
+                for (j, q) in qs.iter_mut().enumerate() {
+                    *q = q.widen(blur[j], width[j]);
                 }
-                .widen(a[6].at(0, i), a[7].at(0, i));
             }
-            self.texture.lookup_batch(&qs[..m], &mut cs[..m]);
-            for (j, c) in cs[..m].iter().enumerate() {
-                match self.channel {
-                    None => {
-                        for k in 0..d.len() {
-                            d[k][i0 + j] = c[k];
+            let mut cs = vec![[0f32; 4]; m];
+            self.texture.lookup_batch(&qs, &mut cs);
+            match self.channel {
+                None => {
+                    for (k, d) in d.iter_mut().enumerate() {
+                        for (o, c) in d[i0..i0 + m].iter_mut().zip(&cs) {
+                            *o = c[k];
                         }
                     }
-                    Some(ch) => d[0][i0 + j] = c[ch as usize],
+                }
+                Some(ch) => {
+                    for (o, c) in d[0][i0..i0 + m].iter_mut().zip(&cs) {
+                        *o = c[ch as usize];
+                    }
                 }
             }
         }

@@ -37,13 +37,9 @@ fn lod(q: &Query, w: f32, h: f32) -> f32 {
 pub(crate) fn lookup(levels: &[Level], qs: &[Query], cs: ColorSpace, out: &mut [[f32; 4]]) {
     for (qs, out) in qs.chunks(BATCH).zip(out.chunks_mut(BATCH)) {
         let (w, h) = (levels[0].w as f32, levels[0].h as f32);
-        let mut lods = [0f32; BATCH];
-        for (l, q) in lods.iter_mut().zip(qs) {
-            *l = lod(q, w, h);
-        }
-        let lods = &lods[..qs.len()];
+        let lods: Vec<f32> = qs.iter().map(|q| lod(q, w, h)).collect();
         by_format!(levels[0], cs, |v, CH| chunk::<_, CH>(
-            v, levels, qs, lods, cs, out
+            v, levels, qs, &lods, cs, out
         ))
     }
 }
