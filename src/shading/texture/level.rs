@@ -291,11 +291,19 @@ impl Level {
         };
         let (a, b) = (at(xs[0], ys[0]), at(xs[1], ys[0]));
         let (c, d) = (at(xs[0], ys[1]), at(xs[1], ys[1]));
-        std::array::from_fn(|i| {
+        let lerp = |i: usize| {
             let top = a[i] + (b[i] - a[i]) * fx;
             let bot = c[i] + (d[i] - c[i]) * fx;
             top + (bot - top) * fy
-        })
+        };
+        if CH <= 2 {
+            // Grey: the colour channels are one value (the same arithmetic on the
+            // same inputs), so one is computed.
+            let g = lerp(0);
+            [g, g, g, lerp(3)]
+        } else {
+            std::array::from_fn(lerp)
+        }
     }
 
     /// The next coarser level: each texel the mean of (up to) 2 × 2 texels, averaged

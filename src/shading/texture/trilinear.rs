@@ -59,10 +59,6 @@ fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
         *st = v.of(l);
     }
     let top = levels.len() - 1;
-    let read = |il: usize, q: &Query| match stores.get(il).copied().flatten() {
-        Some(st) => levels[il].bilinear_in::<S, CH>(st, q.s, q.t, q.swrap, q.twrap),
-        None => levels[il].bilinear(q.s, q.t, q.swrap, q.twrap, cs),
-    };
     for ((q, &lod), o) in qs.iter().zip(lods).zip(out.iter_mut()) {
         if lod >= top as f32 {
             *o = match stores.get(top).copied().flatten() {
@@ -74,12 +70,27 @@ fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
         // 0 ≤ lod < top here, so the conversion is the floor.
         let il = lod as usize;
         let f = lod - il as f32;
-        let a = read(il, q);
+        let a = read::<S, CH>(levels, &stores, il, q, cs);
         if f == 0.0 {
             *o = a;
             continue;
         }
-        let b = read(il + 1, q);
+        let b = read::<S, CH>(levels, &stores, il + 1, q, cs);
         *o = std::array::from_fn(|i| a[i] + (b[i] - a[i]) * f);
+    }
+}
+
+/// The bilinear read of `q` in level `il`, specialised when its format is known.
+#[inline(always)]
+fn read<'a, S: StoreOf<'a>, const CH: usize>(
+    levels: &'a [Level],
+    stores: &[Option<S>; MAX_LEVELS],
+    il: usize,
+    q: &Query,
+    cs: ColorSpace,
+) -> [f32; 4] {
+    match stores.get(il).copied().flatten() {
+        Some(st) => levels[il].bilinear_in::<S, CH>(st, q.s, q.t, q.swrap, q.twrap),
+        None => levels[il].bilinear(q.s, q.t, q.swrap, q.twrap, cs),
     }
 }
