@@ -1,13 +1,25 @@
-//! The pinhole camera: world space → camera space → raster space.
+//! The camera: world space → camera space → raster space.
 //!
 //! Camera space is right-handed with the eye at the origin looking down −z and y up
 //! (as in OpenGL and Foley et al. §6.5). We carry *depth* `d = −z_cam > 0` instead of
 //! z so that nearer means smaller. Raster space has x to the right and y **down**, in
 //! pixels, with pixel (i, j) covering [i, i+1)×[j, j+1).
+//!
+//! Two projections (Foley et al. §6.1): perspective, where raster x is affine in
+//! x/d, and orthographic (parallel), where it is affine in x. Either way a point's
+//! raster position is `(cx·w + sx·x, cy·w − sy·y) / w` with the homogeneous
+//! `w = d` (perspective) or `w = 1` (orthographic), so every hider that tests planes
+//! in homogeneous raster coordinates, or interpolates attributes with 1/w
+//! (perspective-correct; plain screen-linear when w = 1), handles both.
+//!
+//! A scene gives the camera either by eye, look-at point and vertical field of view
+//! (the TOML format), or by an explicit world → camera transform and screen window
+//! ([`CameraView`]: RenderMan's camera transformation, `ScreenWindow` and
+//! `Projection`, mapped from its left-handed camera space, +z forward, by negating z).
 
 use glam::{DMat4, DVec3, Mat4, Vec3};
 
-/// A validated perspective camera.
+/// A validated camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
     pub eye: Vec3,
@@ -17,6 +29,38 @@ pub struct Camera {
     pub fov_y: f32,
     pub near: f32,
     pub far: f32,
+    /// When given, the camera is this transform and screen window instead of eye,
+    /// look-at, up and field of view.
+    pub view: Option<CameraView>,
+}
+
+impl Default for Camera {
+    /// At (0, 0, 5) looking at the origin, 45° vertically.
+    fn default() -> Self {
+        Camera {
+            eye: Vec3::new(0.0, 0.0, 5.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y: 45.0,
+            near: 0.1,
+            far: 1.0e4,
+            view: None,
+        }
+    }
+}
+
+/// An explicit camera (RenderMan's): where it is, and which part of its screen plane
+/// the image shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraView {
+    /// World → camera space (ours: right-handed, looking down −z). Any invertible
+    /// affine transform; a mirroring one (RenderMan's left-handed world) is allowed.
+    pub world_to_camera: Mat4,
+    /// The image's extent on the screen plane, [left, right, bottom, top]: in units
+    /// of x/d and y/d for a perspective camera (the tangents of the half-angles),
+    /// of camera-space x and y for an orthographic one.
+    pub window: [f64; 4],
+    pub perspective: bool,
 }
 
 /// The camera bound to an image size: everything needed to project points.
@@ -26,19 +70,33 @@ pub struct Projection {
     pub world_to_camera: Mat4,
     pub near: f32,
     pub far: f32,
-    /// Raster x = cx + sx · x_cam / d, raster y = cy − sy · y_cam / d.
+    /// Raster x = cx + sx · x_cam / w, raster y = cy − sy · y_cam / w, with w = d
+    /// (perspective) or 1 (orthographic).
     sx: f64,
     sy: f64,
     cx: f64,
     cy: f64,
     /// Camera → world, f64, inverted once here rather than per point.
     camera_to_world: DMat4,
+    /// The eye (perspective), or the camera's origin (orthographic).
     pub eye: Vec3,
+    /// False for an orthographic camera.
+    pub perspective: bool,
+    /// Whether world → camera reverses orientation: then a surface whose world-space
+    /// winding is counter-clockwise seen from its front appears clockwise on the
+    /// screen, and back-face culling tests the other sign.
+    pub mirrored: bool,
+    /// World-space viewing direction (unit): an orthographic camera's incident
+    /// direction I is this times the depth (RenderMan's parallel rays).
+    pub forward: Vec3,
 }
 
 impl Camera {
     /// Checks the geometric validity of the camera; returns a message naming the problem.
     pub fn validate(&self) -> Result<(), String> {
+        if let Some(v) = &self.view {
+            return self.validate_view(v);
+        }
         let dir = self.look_at - self.eye;
         if dir.length_squared() <= 0.0 {
             return Err("camera eye and look_at coincide".into());
@@ -69,13 +127,66 @@ impl Camera {
         Ok(())
     }
 
-    /// Binds the camera to a `width`×`height` raster. The pixel aspect is square, the
-    /// vertical extent is `fov_y` and the horizontal one follows from the aspect ratio.
+    fn validate_view(&self, v: &CameraView) -> Result<(), String> {
+        let m = v.world_to_camera;
+        let det = m.determinant();
+        if !m.is_finite() || !det.is_finite() || det == 0.0 {
+            return Err("the camera transform is singular or not finite".into());
+        }
+        if m.row(3) != glam::Vec4::W {
+            return Err("the camera transform must be affine (no perspective row)".into());
+        }
+        let [l, r, b, t] = v.window;
+        if !(l.is_finite() && r.is_finite() && b.is_finite() && t.is_finite() && l < r && b < t) {
+            return Err(format!(
+                "the screen window must have left < right and bottom < top, got {l} {r} {b} {t}"
+            ));
+        }
+        if self.near.is_nan() || self.near <= 0.0 {
+            return Err(format!("near must be > 0, got {}", self.near));
+        }
+        if self.near.is_nan() || self.far.is_nan() || self.near >= self.far {
+            return Err(format!(
+                "near ({}) must be less than far ({})",
+                self.near, self.far
+            ));
+        }
+        Ok(())
+    }
+
+    /// Binds the camera to a `width`×`height` raster. Without a [`CameraView`] the
+    /// pixel aspect is square, the vertical extent is `fov_y` and the horizontal one
+    /// follows from the aspect ratio; with one, the screen window spans the raster.
     pub fn projection(&self, width: u32, height: u32) -> Projection {
+        let (h, w) = (f64::from(height), f64::from(width));
+        if let Some(v) = &self.view {
+            let m = v.world_to_camera;
+            let [l, r, b, t] = v.window;
+            let camera_to_world = m.as_dmat4().inverse();
+            let eye = camera_to_world.transform_point3(DVec3::ZERO).as_vec3();
+            let forward = camera_to_world
+                .transform_vector3(DVec3::NEG_Z)
+                .normalize_or_zero()
+                .as_vec3();
+            // raster x = (x/w − l)/(r − l)·W, raster y = (t − y/w)/(t − b)·H.
+            let (sx, sy) = (w / (r - l), h / (t - b));
+            return Projection {
+                world_to_camera: m,
+                near: self.near,
+                far: self.far,
+                sx,
+                sy,
+                cx: -l * sx,
+                cy: t * sy,
+                camera_to_world,
+                eye,
+                perspective: v.perspective,
+                mirrored: m.determinant() < 0.0,
+                forward,
+            };
+        }
         let world_to_camera = Mat4::look_at_rh(self.eye, self.look_at, self.up);
         let t = (f64::from(self.fov_y).to_radians() * 0.5).tan();
-        let h = f64::from(height);
-        let w = f64::from(width);
         // y_cam/d = ±t maps to the top/bottom image edge; x uses the same scale.
         let s = h * 0.5 / t;
         Projection {
@@ -88,6 +199,9 @@ impl Camera {
             cy: h * 0.5,
             camera_to_world: world_to_camera.as_dmat4().inverse(),
             eye: self.eye,
+            perspective: true,
+            mirrored: false,
+            forward: (self.look_at - self.eye).normalize_or_zero(),
         }
     }
 }
@@ -103,25 +217,67 @@ impl Projection {
     /// hiders' exact edge tests see the same numbers.
     #[inline]
     pub fn camera_to_raster(&self, p: Vec3) -> (f64, f64) {
-        let q = DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
-        let d = -q.z;
-        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        self.camera_to_raster_f64(DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)))
     }
 
     /// The same mapping for an f64 camera-space point (patch subdivision works in
     /// f64 so that chord-snapped vertices stay exactly consistent).
     #[inline]
     pub fn camera_to_raster_f64(&self, q: DVec3) -> (f64, f64) {
-        let d = -q.z;
-        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        if self.perspective {
+            let d = -q.z;
+            (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        } else {
+            (self.cx + self.sx * q.x, self.cy - self.sy * q.y)
+        }
     }
 
-    /// Homogeneous raster coordinates `(x·d, y·d)` of a camera-space point: linear in
+    /// The homogeneous coordinate w of a camera-space point: its depth `d = −z`
+    /// (perspective) or 1 (orthographic).
+    #[inline]
+    pub fn w(&self, q: DVec3) -> f64 {
+        if self.perspective {
+            -q.z
+        } else {
+            1.0
+        }
+    }
+
+    /// The homogeneous coordinate of a point at depth `d` (see [`Projection::w`]).
+    #[inline]
+    pub fn w_of_depth(&self, d: f64) -> f64 {
+        if self.perspective {
+            d
+        } else {
+            1.0
+        }
+    }
+
+    /// Homogeneous raster coordinates `(x·w, y·w)` of a camera-space point: linear in
     /// the point, valid (as a plane test) even where d ≤ 0.
     #[inline]
     pub fn raster_homogeneous(&self, q: DVec3) -> (f64, f64) {
-        let d = -q.z;
-        (self.cx * d + self.sx * q.x, self.cy * d - self.sy * q.y)
+        let w = self.w(q);
+        (self.cx * w + self.sx * q.x, self.cy * w - self.sy * q.y)
+    }
+
+    /// The raster region [x0, x1] × [y0, y1] as four camera-space half-spaces
+    /// `a·x + b·y + c·d + e ≥ 0` (d = −z), valid for points on either side of the eye
+    /// plane: rows (a, b, c, e).
+    pub fn region_planes(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> [[f64; 4]; 4] {
+        // raster x = cx + sx·x/w ≥ x0  ⇔  sx·x + (cx − x0)·w ≥ 0 (w > 0), etc.
+        let (c, e) = if self.perspective {
+            (1.0, 0.0)
+        } else {
+            (0.0, 1.0)
+        };
+        let (sx, sy, cx, cy) = (self.sx, self.sy, self.cx, self.cy);
+        [
+            [sx, 0.0, (cx - x0) * c, (cx - x0) * e],
+            [-sx, 0.0, (x1 - cx) * c, (x1 - cx) * e],
+            [0.0, -sy, (cy - y0) * c, (cy - y0) * e],
+            [0.0, sy, (y1 - cy) * c, (y1 - cy) * e],
+        ]
     }
 
     /// Camera space → world space.
@@ -131,17 +287,18 @@ impl Projection {
 
     /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.
     pub fn raster_to_camera(&self, x: f64, y: f64, d: f64) -> DVec3 {
+        let w = self.w_of_depth(d);
         DVec3::new(
-            (x - self.cx) / self.sx * d,
-            -(y - self.cy) / self.sy * d,
+            (x - self.cx) / self.sx * w,
+            -(y - self.cy) / self.sy * w,
             -d,
         )
     }
 
-    /// Pixels per unit of x_cam/d (the same vertically): converts a camera-space size
-    /// at depth d to pixels as `size * scale / d`.
+    /// Pixels per unit of x_cam/w, the larger of the two axes: converts a
+    /// camera-space size at depth d to (at most) pixels as `size * scale / w`.
     pub fn pixel_scale(&self) -> f64 {
-        self.sx
+        self.sx.max(self.sy)
     }
 }
 
@@ -157,6 +314,7 @@ mod tests {
             fov_y: 90.0,
             near: 0.1,
             far: 100.0,
+            view: None,
         }
     }
 
@@ -181,6 +339,60 @@ mod tests {
         let (x, y) = p.camera_to_raster(q);
         let back = p.raster_to_camera(x, y, f64::from(-q.z));
         assert!((back.as_vec3() - q).length() < 1e-5);
+    }
+
+    #[test]
+    fn explicit_views_project_through_their_screen_window() {
+        // RenderMan's default perspective view of a 200×100 image, fov 90: the
+        // screen window [-2, 2] × [-1, 1] (the shorter side spans the field of view).
+        let m = Mat4::from_translation(Vec3::new(0.0, 0.0, -5.0));
+        let mut c = cam();
+        c.view = Some(CameraView {
+            world_to_camera: m,
+            window: [-2.0, 2.0, -1.0, 1.0],
+            perspective: true,
+        });
+        c.validate().unwrap();
+        let p = c.projection(200, 100);
+        let r = p.camera_to_raster(p.to_camera(Vec3::new(5.0, 5.0, 0.0)));
+        assert!((r.0 - 150.0).abs() < 1e-4 && r.1.abs() < 1e-4, "{r:?}");
+        assert!(!p.mirrored && p.perspective);
+        assert!((p.eye - Vec3::new(0.0, 0.0, 5.0)).length() < 1e-6);
+        // Orthographic: a window of camera units, independent of depth.
+        c.view = Some(CameraView {
+            world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0)) * m,
+            window: [-4.0, 4.0, -2.0, 2.0],
+            perspective: false,
+        });
+        let p = c.projection(200, 100);
+        assert!(p.mirrored && !p.perspective);
+        for z in [-3.0, 7.0] {
+            let q = p.to_camera(Vec3::new(2.0, -1.0, z));
+            let r = p.camera_to_raster(q);
+            assert!(
+                (r.0 - 150.0).abs() < 1e-4 && (r.1 - 75.0).abs() < 1e-4,
+                "{r:?}"
+            );
+            let back = p.raster_to_camera(r.0, r.1, f64::from(-q.z));
+            assert!((back.as_vec3() - q).length() < 1e-5);
+            let (hx, hy) = p.raster_homogeneous(q.as_dvec3());
+            assert!((hx - r.0).abs() < 1e-9 && (hy - r.1).abs() < 1e-9);
+        }
+        // The region planes agree with the projection for both kinds.
+        for persp in [true, false] {
+            c.view.as_mut().unwrap().perspective = persp;
+            let p = c.projection(200, 100);
+            let planes = p.region_planes(10.0, 20.0, 60.0, 70.0);
+            for (x, y, inside) in [(30.0, 40.0, true), (5.0, 40.0, false), (30.0, 80.0, false)] {
+                let q = p.raster_to_camera(x, y, 3.0);
+                let ok = planes
+                    .iter()
+                    .all(|pl| pl[0] * q.x + pl[1] * q.y + pl[2] * 3.0 + pl[3] >= 0.0);
+                assert_eq!(ok, inside, "{persp} {x} {y}");
+            }
+        }
+        c.view.as_mut().unwrap().window = [1.0, -1.0, -1.0, 1.0];
+        assert!(c.validate().is_err());
     }
 
     #[test]

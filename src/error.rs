@@ -14,6 +14,14 @@ pub enum Error {
         line: usize,
         msg: String,
     },
+    /// Bad input at a known line and column (RIB files: `file:line:col`).
+    #[error("{}:{line}:{col}: {msg}", file.display())]
+    InputAt {
+        file: PathBuf,
+        line: usize,
+        col: usize,
+        msg: String,
+    },
     /// Bad command-line usage or option combination.
     #[error("{0}")]
     Usage(String),
@@ -44,6 +52,16 @@ impl Error {
         Self::input(file, line_of(text, offset), msg)
     }
 
+    /// Builds an input error at `line`:`col` (both 1-based) of `file`.
+    pub fn input_at(file: &Path, line: usize, col: usize, msg: impl Into<String>) -> Self {
+        Error::InputAt {
+            file: file.to_path_buf(),
+            line,
+            col,
+            msg: msg.into(),
+        }
+    }
+
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {
             path: path.to_path_buf(),
@@ -54,7 +72,7 @@ impl Error {
     /// Process exit code: 2 for input/usage errors, 1 for everything else.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Input { .. } | Error::Usage(_) => 2,
+            Error::Input { .. } | Error::InputAt { .. } | Error::Usage(_) => 2,
             Error::Io { .. } | Error::Render(_) => 1,
         }
     }

@@ -48,6 +48,7 @@ pub mod geometry;
 pub mod hider;
 pub mod merge;
 pub mod patchscan;
+pub mod quadric_mesh;
 pub mod raster;
 pub mod render;
 pub mod sampler;

@@ -27,7 +27,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a TOML scene to a PNG or OpenEXR file.
+    /// Render a scene (TOML, or RenderMan RIB: .rib, .rib.gz, or - for standard
+    /// input) to a PNG or OpenEXR file.
     Render(RenderArgs),
     /// Join band parts (from `render --band K/N`) into one PNG or OpenEXR file,
     /// identical to rendering it in one process.
@@ -37,12 +38,14 @@ enum Command {
 /// The output file and its encoding (shared by render and merge).
 #[derive(Args)]
 struct OutputArgs {
-    /// Output image; the extension picks the format: .png or .exr.
+    /// Output image; the extension picks the format: .png or .exr. A RIB scene may
+    /// name it with Display instead (this option overrides it).
     #[arg(short, long)]
-    output: PathBuf,
-    /// PNG bits per channel: 8 or 16.
-    #[arg(long, default_value_t = 8, value_parser = parse_bit_depth)]
-    bit_depth: u8,
+    output: Option<PathBuf>,
+    /// PNG bits per channel: 8 or 16 (default 8; a RIB scene's Quantize may ask
+    /// for 16).
+    #[arg(long, value_parser = parse_bit_depth)]
+    bit_depth: Option<u8>,
     /// Write PNG with an alpha channel (coverage).
     #[arg(long)]
     alpha: bool,
@@ -69,7 +72,8 @@ struct MergeArgs {
 
 #[derive(Parser)]
 struct RenderArgs {
-    /// Scene file (TOML; see docs/scene-format.md).
+    /// Scene file: TOML (docs/scene-format.md), or RenderMan RIB (.rib, .rib.gz;
+    /// `-` reads RIB from standard input; docs/rib.md).
     scene: PathBuf,
     #[command(flatten)]
     out: OutputArgs,
@@ -215,9 +219,8 @@ enum Format {
     Exr,
 }
 
-fn output_format(o: &OutputArgs) -> Result<Format> {
-    let ext = o
-        .output
+fn output_format(path: &std::path::Path) -> Result<Format> {
+    let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
@@ -226,20 +229,40 @@ fn output_format(o: &OutputArgs) -> Result<Format> {
         Some("exr") => Ok(Format::Exr),
         _ => Err(usage(format!(
             "output {} must end in .png or .exr",
-            o.output.display()
+            path.display()
         ))),
     }
 }
 
-/// The sink for `o`; a band part or resumable render when asked.
+/// What a scene asks of its output (RIB `Display`, `Exposure`, `Quantize`), when
+/// the command line does not say otherwise.
+#[derive(Default)]
+struct SceneOutput {
+    transfer: Option<scanrender::sink::Transfer>,
+    quantize: Option<scanrender::scene::Quantize>,
+    alpha: bool,
+}
+
+/// The sink for `o` writing `path`; a band part or resumable render when asked.
 fn make_sink(
     o: &OutputArgs,
+    path: &std::path::Path,
+    scene: &SceneOutput,
     part: Option<PartInfo>,
     resume: Option<Fingerprint>,
 ) -> Result<Box<dyn Sink>> {
-    Ok(match output_format(o)? {
+    Ok(match output_format(path)? {
         Format::Png => {
-            let mut s = PngSink::new(&o.output, o.bit_depth, o.alpha);
+            // Quantize's "one" picks the depth a RIB asks for: 65535 is 16-bit.
+            let asked16 = scene.quantize.is_some_and(|q| q.one > 255.0);
+            let bits = o.bit_depth.unwrap_or(if asked16 { 16 } else { 8 });
+            let mut s = PngSink::new(path, bits, o.alpha || scene.alpha);
+            if let Some(t) = scene.transfer {
+                s = s.with_transfer(t);
+            }
+            if let Some(q) = scene.quantize {
+                s = s.with_dither(q.dither);
+            }
             if let Some(fp) = resume {
                 s = s.resumable(fp);
             }
@@ -248,7 +271,7 @@ fn make_sink(
         Format::Exr => {
             let compression =
                 ExrCompression::from_name(&o.exr_compression).expect("clap checked the name");
-            let mut s = ExrSink::new(&o.output, o.exr_half, compression);
+            let mut s = ExrSink::new(path, o.exr_half, compression);
             if let Some(p) = part {
                 s = s.with_part(p);
             }
@@ -261,12 +284,52 @@ fn make_sink(
 }
 
 fn run_merge(a: MergeArgs) -> Result<()> {
-    let mut sink = make_sink(&a.out, None, None)?;
+    let path = a
+        .out
+        .output
+        .clone()
+        .ok_or_else(|| usage("merge needs -o OUT.png|OUT.exr"))?;
+    let mut sink = make_sink(&a.out, &path, &SceneOutput::default(), None, None)?;
     scanrender::merge::merge(&a.parts, sink.as_mut(), a.threads)
 }
 
+/// The output file: `-o`, else the scene's (RIB `Display`), with an extension we
+/// write (`.png`, or `.exr` for a depth display) put in place of any other.
+fn output_path(a: &RenderArgs, scene: &Scene) -> Result<PathBuf> {
+    if let Some(p) = &a.out.output {
+        return Ok(p.clone());
+    }
+    let Some(named) = &scene.output.file else {
+        return Err(usage(
+            "no output file: give -o OUT.png|OUT.exr (the scene names none)",
+        ));
+    };
+    let ext = named
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    Ok(match ext.as_deref() {
+        Some("png" | "exr") => named.clone(),
+        _ => {
+            let p = named.with_extension("png");
+            eprintln!(
+                "warning: writing {} for the scene's display {} (PNG and OpenEXR are written)",
+                p.display(),
+                named.display()
+            );
+            p
+        }
+    })
+}
+
 fn run_render(a: RenderArgs) -> Result<()> {
-    let format = output_format(&a.out)?;
+    let t0 = std::time::Instant::now();
+    let mut scene = Scene::load(&a.scene)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    let out_path = output_path(&a, &scene)?;
+    let format = output_format(&out_path)?;
     let band = a.band.as_deref().map(Band::parse).transpose()?;
     if band.is_some() && (format != Format::Exr || a.out.exr_half) {
         return Err(usage(
@@ -275,8 +338,6 @@ fn run_render(a: RenderArgs) -> Result<()> {
              EXR from it)",
         ));
     }
-    let t0 = std::time::Instant::now();
-    let mut scene = Scene::load(&a.scene)?;
     let side = |v: u32, what: &str| {
         if v == 0 || v > MAX_IMAGE_SIDE {
             Err(usage(format!(
@@ -356,6 +417,13 @@ fn run_render(a: RenderArgs) -> Result<()> {
         return Err(usage("exact coverage needs the scanline hider"));
     }
     let mut crop = a.crop.as_deref().map(parse_crop).transpose()?;
+    if crop.is_none() && a.width.is_none() && a.height.is_none() {
+        // A RIB CropWindow, unless the command line changes the image.
+        crop = scene
+            .output
+            .crop
+            .map(|[x0, x1, y0, y1]| Rect { x0, x1, y0, y1 });
+    }
     let fingerprint = (band.is_some() || a.resume).then(|| Fingerprint::of_scene(&scene));
     let (w, h) = (scene.image.width, scene.image.height);
     let mut part = None;
@@ -372,7 +440,21 @@ fn run_render(a: RenderArgs) -> Result<()> {
         });
         crop = Some(rect);
     }
-    let mut sink = make_sink(&a.out, part, fingerprint.filter(|_| a.resume))?;
+    let scene_out = SceneOutput {
+        transfer: scene
+            .output
+            .exposure
+            .map(|(gain, gamma)| scanrender::sink::Transfer::Gamma { gain, gamma }),
+        quantize: scene.output.quantize,
+        alpha: scene.output.alpha,
+    };
+    let mut sink = make_sink(
+        &a.out,
+        &out_path,
+        &scene_out,
+        part,
+        fingerprint.filter(|_| a.resume),
+    )?;
     let load_time = t0.elapsed();
 
     let opts = RenderOptions {

@@ -360,9 +360,9 @@ impl<'a> PatchScan<'a> {
         // eye too (where it describes the mirrored half of the plane). Use the
         // homogeneous form and require every point on the outside.
         let lin = |p: &DVec3| {
-            let d = -p.z;
+            let w = self.proj.w(*p);
             let (hx, hy) = self.proj.raster_homogeneous(*p);
-            [hx - rx1 * d, rx0 * d - hx, hy - ry1 * d, ry0 * d - hy]
+            [hx - rx1 * w, rx0 * w - hx, hy - ry1 * w, ry0 * w - hy]
         };
         (0..4).any(|k| c.iter().all(|p| lin(p)[k] > 0.0 && -p.z > 0.0))
     }
@@ -622,6 +622,7 @@ mod tests {
             fov_y: 50.0,
             near: 0.01,
             far: 100.0,
+            view: None,
         }
         .projection(320, 240)
     }

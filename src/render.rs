@@ -90,7 +90,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let world = if reyes {
         WorldTriangles { meshes: Vec::new() }
     } else {
-        WorldTriangles::from_scene(scene)
+        WorldTriangles::from_scene(scene, &projection)
     };
     let table = if reyes {
         PrimTable::default()
@@ -354,6 +354,7 @@ impl StripJob<'_> {
         let region = rect.grow(self.filter.margin());
         let prims = StripPrims::build(
             g.scene,
+            g.world,
             g.projection,
             g.table,
             active,

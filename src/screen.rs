@@ -17,7 +17,7 @@
 
 use std::borrow::Cow;
 
-use glam::{DVec3, Vec2};
+use glam::DVec3;
 
 use crate::camera::Projection;
 use crate::film::Rect;
@@ -65,14 +65,34 @@ pub struct WorldTriangles<'a> {
 }
 
 impl<'a> WorldTriangles<'a> {
-    /// The scene's meshes; patch objects start empty.
-    pub fn from_scene(scene: &'a Scene) -> Self {
+    /// The scene's meshes, and its quadrics tessellated for `proj` within the
+    /// scene's flatness ([`crate::quadric_mesh`]); patch objects start empty.
+    pub fn from_scene(scene: &'a Scene, proj: &Projection) -> Self {
+        let flatness = f64::from(scene.render.flatness);
         let meshes = scene
             .objects
             .iter()
             .map(|o| match &o.shape {
                 Shape::Mesh(m) => Cow::Borrowed(m),
                 Shape::Patches(_) => Cow::Owned(TriangleMesh::default()),
+                Shape::Quadric(q) => {
+                    Cow::Owned(crate::quadric_mesh::tessellate(o, q, proj, flatness))
+                }
+            })
+            .collect();
+        WorldTriangles { meshes }
+    }
+
+    /// A strip's copy of `global`: meshes and quadrics borrowed, patch objects empty
+    /// (the strip fills them with its quads).
+    pub fn for_strip(scene: &Scene, global: &'a WorldTriangles<'a>) -> Self {
+        let meshes = scene
+            .objects
+            .iter()
+            .zip(&global.meshes)
+            .map(|(o, m)| match &o.shape {
+                Shape::Patches(_) => Cow::Owned(TriangleMesh::default()),
+                _ => Cow::Borrowed(m.as_ref()),
             })
             .collect();
         WorldTriangles { meshes }
@@ -119,7 +139,7 @@ impl PrimTable {
     pub fn project(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
         let mut table = PrimTable::default();
         for (oi, (obj, mesh)) in scene.objects.iter().zip(&world.meshes).enumerate() {
-            if !matches!(obj.shape, Shape::Mesh(_)) {
+            if matches!(obj.shape, Shape::Patches(_)) {
                 continue;
             }
             let m = proj.world_to_camera.as_dmat4();
@@ -225,7 +245,7 @@ impl PrimTable {
         if inside {
             let tri = [(v[0], bary[0]), (v[1], bary[1]), (v[2], bary[2])];
             let r = raster.unwrap_or_else(|| v.map(|p| proj.camera_to_raster_f64(p)));
-            self.push_raster(two_sided, id, &tri, r);
+            self.push_raster(back_sign(proj, two_sided), id, &tri, r);
             return;
         }
         self.clipped += 1;
@@ -249,13 +269,14 @@ impl PrimTable {
         v: &[(DVec3, [f32; 3]); 3],
     ) {
         let r = v.map(|(p, _)| proj.camera_to_raster_f64(p));
-        self.push_raster(two_sided, id, v, r);
+        self.push_raster(back_sign(proj, two_sided), id, v, r);
     }
 
-    /// [`push`](Self::push) with the raster positions of `v` given.
+    /// [`push`](Self::push) with the raster positions of `v` given; `back` is the
+    /// sign of the raster area of a back face (0: none is culled).
     fn push_raster(
         &mut self,
-        two_sided: bool,
+        back: f64,
         (object, tri, key): (u32, u32, u64),
         v: &[(DVec3, [f32; 3]); 3],
         r: [(f64, f64); 3],
@@ -264,8 +285,8 @@ impl PrimTable {
         let y = r.map(|r| r.1);
         let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
         // Counter-clockwise in a y-up view is clockwise in raster (y down): area2 < 0
-        // means front-facing.
-        if area2 == 0.0 || !area2.is_finite() || (!two_sided && area2 > 0.0) {
+        // means front-facing (through a camera that does not mirror).
+        if area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0 {
             self.culled += 1;
             return;
         }
@@ -278,6 +299,19 @@ impl PrimTable {
             tri,
             key,
         });
+    }
+}
+
+/// The sign of a back face's raster area for `push_raster`: 0 for a two-sided
+/// object, else positive (counter-clockwise world winding is front-facing), or
+/// negative through a mirroring camera.
+fn back_sign(proj: &Projection, two_sided: bool) -> f64 {
+    if two_sided {
+        0.0
+    } else if proj.mirrored {
+        -1.0
+    } else {
+        1.0
     }
 }
 
@@ -355,8 +389,10 @@ impl<'a> StripPrims<'a> {
     /// Gathers the strip's primitives: `active` mesh triangles of the global table,
     /// and every active patch subdivided (Lane–Carpenter, `flatness` pixels) within
     /// the sample `region`.
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         scene: &'a Scene,
+        global_world: &'a WorldTriangles<'a>,
         proj: &Projection,
         global: &PrimTable,
         active: &[u32],
@@ -364,7 +400,7 @@ impl<'a> StripPrims<'a> {
         active_patches: &[u32],
         region: Rect,
     ) -> StripPrims<'a> {
-        let mut world = WorldTriangles::from_scene(scene);
+        let mut world = WorldTriangles::for_strip(scene, global_world);
         let mut table = PrimTable {
             tris: active.iter().map(|&i| global.tris[i as usize]).collect(),
             ..Default::default()
@@ -398,7 +434,7 @@ impl<'a> StripPrims<'a> {
                     q,
                     &src[tp.index as usize],
                     tp.object,
-                    obj.two_sided,
+                    obj,
                 );
             }
             table.sort();
@@ -421,18 +457,27 @@ fn add_quad(
     q: &Quad,
     patch: &crate::geometry::bicubic::BezierPatch,
     object: u32,
-    two_sided: bool,
+    obj: &crate::scene::Object,
 ) {
     let base = mesh.positions.len() as u32;
     let normals = mesh.normals.get_or_insert_with(Vec::new);
     let uvs = mesh.uvs.get_or_insert_with(Vec::new);
+    // A reversed surface's front is the other side: normals and winding turn.
+    let reversed = obj.parametric.reversed;
     for k in 0..4 {
         let st = q.st[k];
-        normals.push(patch.normal(st.x as f32, st.y as f32));
-        uvs.push(Vec2::new(st.x as f32, st.y as f32));
+        let n = patch.normal(st.x as f32, st.y as f32);
+        normals.push(if reversed { -n } else { n });
+        uvs.push(obj.parametric.st_at(st.x as f32, st.y as f32));
         mesh.positions.push(proj.camera_to_world(q.p[k]).as_vec3());
     }
-    for (half, tri) in [[0u32, 1, 2], [0, 2, 3]].into_iter().enumerate() {
+    let halves = if reversed {
+        [[0u32, 2, 1], [0, 3, 2]]
+    } else {
+        [[0u32, 1, 2], [0, 2, 3]]
+    };
+    let two_sided = obj.two_sided;
+    for (half, tri) in halves.into_iter().enumerate() {
         let ti = mesh.indices.len() as u32;
         mesh.indices.push(tri.map(|i| base + i));
         let key = PATCH_KEY | (q.key << 1) | half as u64;

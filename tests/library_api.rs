@@ -45,6 +45,7 @@ fn front_camera() -> Camera {
         fov_y: 45.0,
         near: 0.1,
         far: 10.0,
+        view: None,
     }
 }
 
@@ -53,6 +54,8 @@ fn triangle(v: [Vec3; 3]) -> TriangleMesh {
     let mut mesh = TriangleMesh {
         positions: v.to_vec(),
         indices: vec![[0, 1, 2]],
+        colors: None,
+        opacities: None,
         ..Default::default()
     };
     mesh.compute_vertex_normals();
@@ -93,7 +96,9 @@ fn scene_built_in_code_renders_into_a_custom_sink() {
             two_sided: false,
             shading_rate: None,
             transform: glam::Mat4::IDENTITY,
+            parametric: Default::default(),
         }],
+        ..Default::default()
     };
     let mut sink = Summer::default();
     let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();
@@ -134,7 +139,9 @@ fn one_sided_objects_cull_back_faces() {
             two_sided: false,
             shading_rate: None,
             transform: glam::Mat4::IDENTITY,
+            parametric: Default::default(),
         }],
+        ..Default::default()
     };
     let mut sink = scanrender::sink::MemorySink::default();
     render(&scene, &RenderOptions::default(), &mut sink).unwrap();

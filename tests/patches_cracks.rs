@@ -121,6 +121,7 @@ fn view(rng: &mut Rng) -> Camera {
         fov_y: (30.0 + 60.0 * rng.unit()) as f32,
         near: 0.01,
         far: 10.0,
+        view: None,
     }
 }
 
@@ -156,7 +157,9 @@ fn scene(patches: Vec<BezierPatch>, camera: Camera, hider: HiderKind) -> Scene {
             two_sided: true,
             shading_rate: None,
             transform: glam::Mat4::IDENTITY,
+            parametric: Default::default(),
         }],
+        ..Default::default()
     }
 }
 
@@ -414,6 +417,7 @@ fn cube_sphere_shared_edge_chains_coincide() {
             fov_y: 45.0,
             near: 0.01,
             far: 10.0,
+            view: None,
         });
         for (ci, cam) in cams.iter().enumerate() {
             let (w, h) = (480, 360);

@@ -57,6 +57,7 @@ fn camera(eye: DVec3, at: DVec3, fov_y: f32) -> Camera {
         fov_y,
         near: 0.01,
         far: 100.0,
+        view: None,
     }
 }
 
@@ -102,7 +103,9 @@ fn scene(patches: &[BezierPatch], camera: Camera, hider: HiderKind, recon: Recon
             two_sided: true,
             shading_rate: None,
             transform: glam::Mat4::IDENTITY,
+            parametric: Default::default(),
         }],
+        ..Default::default()
     }
 }
 

@@ -141,6 +141,8 @@ fn quad_box(k: i64, rng: &mut Rng) -> TriangleMesh {
         normals: None,
         uvs: None,
         indices,
+        colors: None,
+        opacities: None,
     }
 }
 
@@ -183,6 +185,7 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
                 fov_y: 20.0 + 60.0 * rng.next(),
                 near: 0.01,
                 far: 100.0,
+                view: None,
             },
             lights: vec![],
             atmosphere: None,
@@ -196,7 +199,9 @@ fn no_background_from_inside(views: u64, shape: impl Fn(u64, &mut Rng) -> Shape)
                 two_sided: true,
                 shading_rate: None,
                 transform: glam::Mat4::IDENTITY,
+                parametric: Default::default(),
             }],
+            ..Default::default()
         };
         let mut sink = MemorySink::default();
         let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();

@@ -32,6 +32,8 @@ fn scene() -> Scene {
         normals: None,
         uvs: None,
         indices: vec![[0, 1, 2], [0, 2, 3]],
+        colors: None,
+        opacities: None,
     };
     s.objects.push(Object {
         name: "glass".into(),
@@ -40,6 +42,7 @@ fn scene() -> Scene {
         two_sided: true,
         shading_rate: None,
         transform: glam::Mat4::IDENTITY,
+        parametric: Default::default(),
     });
     s
 }

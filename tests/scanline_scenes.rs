@@ -75,7 +75,7 @@ fn ids_both(scene: &Scene, coh: scanline::Coherence) -> (Vec<u32>, Vec<u32>, Sta
     let proj = scene
         .camera
         .projection(scene.image.width, scene.image.height);
-    let world = WorldTriangles::from_scene(scene);
+    let world = WorldTriangles::from_scene(scene, &proj);
     let table = PrimTable::build(scene, &world, &proj);
     let prims: Vec<u32> = (0..table.tris.len() as u32).collect();
     let pattern = SamplePattern::new(scene.image.samples, scene.image.seed);
@@ -147,7 +147,7 @@ fn cube_with_clipped_front_face_renders_like_the_reference() {
     assert!(st.line_redos > 0, "{st}");
     // And the near plane must really have cut the front face.
     let proj = scene.camera.projection(96, 96);
-    let world = WorldTriangles::from_scene(&scene);
+    let world = WorldTriangles::from_scene(&scene, &proj);
     assert!(PrimTable::build(&scene, &world, &proj).clipped > 0);
 }
 

@@ -1,4 +1,5 @@
-//! Indexed triangle meshes with optional per-vertex normals and texture coordinates.
+//! Indexed triangle meshes with optional per-vertex normals, texture coordinates,
+//! colours and opacities.
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
 
@@ -10,6 +11,10 @@ pub struct TriangleMesh {
     pub normals: Option<Vec<Vec3>>,
     pub uvs: Option<Vec<Vec2>>,
     pub indices: Vec<[u32; 3]>,
+    /// Per-vertex surface colour and opacity (RenderMan's varying `Cs` and `Os`),
+    /// replacing the material's where given.
+    pub colors: Option<Vec<Vec3>>,
+    pub opacities: Option<Vec<Vec3>>,
 }
 
 impl TriangleMesh {
@@ -25,6 +30,13 @@ impl TriangleMesh {
                 .as_ref()
                 .map_or(0, |u| std::mem::size_of_val(u.as_slice()))
             + std::mem::size_of_val(self.indices.as_slice())
+            + [&self.colors, &self.opacities]
+                .iter()
+                .map(|c| {
+                    c.as_ref()
+                        .map_or(0, |c| std::mem::size_of_val(c.as_slice()))
+                })
+                .sum::<usize>()
     }
 
     /// Applies an object-to-world transform: points by `m`, normals by its inverse
@@ -89,6 +101,11 @@ impl TriangleMesh {
         if let Some(uv) = &self.uvs {
             if uv.len() != self.positions.len() {
                 return Err("texture-coordinate count differs from vertex count".into());
+            }
+        }
+        for c in [&self.colors, &self.opacities].into_iter().flatten() {
+            if c.len() != self.positions.len() {
+                return Err("colour or opacity count differs from vertex count".into());
             }
         }
         Ok(())

@@ -209,11 +209,25 @@ impl StripPixels {
             &mut self.z,
         );
         let bpp = enc.bytes_per_pixel;
+        let w = rect.width();
+        if let Some(at) = &enc.encode_at {
+            // Every pixel encodes by its position: the empty ones too.
+            let empty = empty_pixel(samples);
+            for r in 0..th {
+                let y = tile.y0 + r as i64;
+                let (lo, hi) = live_columns(filter, samples, tile, y);
+                let row = &mut self.rgba[r * tw..(r + 1) * tw];
+                row[..lo].fill(empty);
+                row[hi..].fill(empty);
+                let start = ((y - rect.y0) as usize * w + (tile.x0 - rect.x0) as usize) * bpp;
+                at(row, &mut self.encoded[start..start + tw * bpp], tile.x0, y);
+            }
+            return;
+        }
         // Pixels that saw nothing (most of a typical tile) all encode alike: encode
         // one and repeat its bytes, without filtering or encoding each.
         let mut empty = vec![0u8; bpp];
         (enc.encode)(&[empty_pixel(samples)], &[f32::INFINITY], &mut empty);
-        let w = rect.width();
         for r in 0..th {
             let row = (tile.y0 - rect.y0) as usize + r;
             let start = (row * w + (tile.x0 - rect.x0) as usize) * bpp;
@@ -493,6 +507,7 @@ mod tests {
     /// the strip receives shows.
     fn bits_encoder() -> StripEncoder {
         StripEncoder {
+            encode_at: None,
             bytes_per_pixel: 20,
             uses_depth: true,
             finish: None,

@@ -175,7 +175,7 @@ impl Env<'_> {
 
 /// Parameter value checks shared by every shader that has the parameter: the
 /// ranges a user can get wrong, reported at the key's line.
-fn check_param(name: &str, v: &Input) -> std::result::Result<(), String> {
+pub(super) fn check_param(name: &str, v: &Input) -> std::result::Result<(), String> {
     let nums: Vec<f64> = match v {
         Input::Num(x) => vec![*x],
         Input::List(l) => l

@@ -7,19 +7,21 @@
 mod materials;
 mod obj;
 mod parse;
+pub mod rib;
 mod teaset;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec3};
+use glam::{Mat4, Vec2, Vec3};
 
 use crate::camera::Camera;
 use crate::error::Result;
 use crate::filter::FilterKind;
 use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
+use crate::geometry::quadric::Quadric;
 use crate::shading::{Light, Material, NodeRegistry, Program};
 
 pub use obj::load_obj;
@@ -138,6 +140,63 @@ pub enum Shape {
     Mesh(TriangleMesh),
     /// Bicubic patches in Bézier form, world space.
     Patches(Vec<BezierPatch>),
+    /// A quadric surface in its object space ([`Object::transform`] takes it to
+    /// world space), kept exact.
+    Quadric(Quadric),
+}
+
+/// How a parametric surface (patches, quadrics) relates to its (u, v): RenderMan's
+/// orientation and `TextureCoordinates`. Meshes ignore it (their winding and
+/// texture coordinates say the same).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Parametric {
+    /// The surface's front is the side opposite dP/du × dP/dv (RenderMan: the
+    /// current orientation differs from the coordinate system's): normals are
+    /// flipped and one-sided culling turns round.
+    pub reversed: bool,
+    /// Texture coordinates (s, t) at the parametric corners (u, v) = (0, 0), (1, 0),
+    /// (0, 1), (1, 1), interpolated bilinearly; `None`: (s, t) = (u, v).
+    pub st: Option<[Vec2; 4]>,
+}
+
+impl Parametric {
+    /// (s, t) at (u, v).
+    #[inline]
+    pub fn st_at(&self, u: f32, v: f32) -> Vec2 {
+        match self.st {
+            None => Vec2::new(u, v),
+            Some([a, b, c, d]) => (a * (1.0 - u) + b * u) * (1.0 - v) + (c * (1.0 - u) + d * u) * v,
+        }
+    }
+}
+
+/// How the image leaves the renderer, as a RenderMan scene asks (`Display`,
+/// `Exposure`, `Quantize`, `CropWindow`); a TOML scene leaves the defaults, which
+/// the command line decides.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Output {
+    /// The file to write when the command line names none.
+    pub file: Option<PathBuf>,
+    /// The display mode asked for an alpha channel (`"rgba"`).
+    pub alpha: bool,
+    /// Exposure (gain, gamma) for 8- and 16-bit output, replacing the sRGB
+    /// encoding: code = (gain·value)^(1/gamma).
+    pub exposure: Option<(f32, f32)>,
+    /// Quantize: code values 0..=`one` (255 or 65535 pick the PNG bit depth), and
+    /// the amplitude of the dither added before rounding, in codes.
+    pub quantize: Option<Quantize>,
+    /// The pixel window to render, when the scene asks for one (RenderMan
+    /// `CropWindow`): (x0, x1, y0, y1), half-open.
+    pub crop: Option<[i64; 4]>,
+}
+
+/// RenderMan `Quantize "rgba" one min max dither`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quantize {
+    pub one: f32,
+    pub min: f32,
+    pub max: f32,
+    pub dither: f32,
 }
 
 /// One `[[object]]`: a shape with a material.
@@ -156,8 +215,10 @@ pub struct Object {
     /// per-pixel or per-sample shading follows the render setting only.
     pub shading_rate: Option<f32>,
     /// Object → world (the composed `transform` list; the geometry is already in
-    /// world space): shaders' "object" space.
+    /// world space, except a quadric's): shaders' "object" space.
     pub transform: Mat4,
+    /// Orientation and texture coordinates of patches and quadrics.
+    pub parametric: Parametric,
 }
 
 impl Object {
@@ -178,17 +239,43 @@ pub struct Scene {
     /// Applied to every shaded point after its surface (`[atmosphere]`).
     pub atmosphere: Option<Arc<Program>>,
     pub objects: Vec<Object>,
+    /// What the scene asks of the output file.
+    pub output: Output,
+    /// Things the scene asked for that are not rendered as asked (RIB requests that
+    /// are unknown or unsupported, …), to show the user.
+    pub warnings: Vec<String>,
+}
+
+impl Default for Scene {
+    /// An empty scene with the default settings and camera.
+    fn default() -> Self {
+        Scene {
+            image: ImageSettings::default(),
+            render: RenderSettings::default(),
+            camera: Camera::default(),
+            lights: Vec::new(),
+            materials: Vec::new(),
+            atmosphere: None,
+            objects: Vec::new(),
+            output: Output::default(),
+            warnings: Vec::new(),
+        }
+    }
 }
 
 impl Scene {
-    /// Reads and validates a TOML scene file. Relative paths inside it resolve
-    /// against the file's folder. Errors carry `file:line`.
+    /// Reads and validates a scene file: TOML, or RenderMan RIB when the name ends
+    /// in `.rib` or `.rib.gz` (see [`rib`]). Relative paths inside it resolve
+    /// against the file's folder. Errors carry `file:line` (RIB: `file:line:col`).
     pub fn load(path: &Path) -> Result<Scene> {
         Scene::load_with(path, &NodeRegistry::default())
     }
 
     /// [`Scene::load`] with shade-tree node types registered from Rust.
     pub fn load_with(path: &Path, registry: &NodeRegistry) -> Result<Scene> {
+        if rib::is_rib_path(path) {
+            return rib::load(path, registry);
+        }
         // An unreadable scene file is the caller's mistake (exit code 2), not an I/O
         // failure of the renderer.
         let text = std::fs::read_to_string(path).map_err(|e| {
@@ -236,6 +323,7 @@ impl Scene {
             .map(|o| match &o.shape {
                 Shape::Mesh(m) => m.bytes(),
                 Shape::Patches(p) => std::mem::size_of_val(p.as_slice()),
+                Shape::Quadric(q) => std::mem::size_of_val(q),
             })
             .sum()
     }

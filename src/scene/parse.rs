@@ -306,6 +306,8 @@ pub(super) fn parse_scene(path: &Path, text: &str, registry: &NodeRegistry) -> R
         materials,
         atmosphere,
         objects,
+        output: Default::default(),
+        warnings: Vec::new(),
     })
 }
 
@@ -423,6 +425,7 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
         fov_y: r.fov_y.as_ref().map_or(45.0, f32_of),
         near: r.near.as_ref().map_or(0.1, f32_of),
         far: r.far.as_ref().map_or(1.0e4, f32_of),
+        view: None,
     };
     camera.validate().map_err(|m| {
         // Point at the key most likely at fault.
@@ -532,6 +535,7 @@ fn parse_object(
                 two_sided,
                 shading_rate,
                 transform: xf,
+                parametric: Default::default(),
             });
         };
     let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
@@ -574,6 +578,7 @@ fn parse_object(
                     two_sided,
                     shading_rate,
                     transform: xf,
+                    parametric: Default::default(),
                 });
             }
         }
@@ -664,6 +669,7 @@ fn parse_object(
                 two_sided,
                 shading_rate,
                 transform: xf,
+                parametric: Default::default(),
             });
         }
         other => {

@@ -51,7 +51,15 @@ pub struct StripEncoder {
     pub finish: Option<StripFinisher>,
     /// Where the strips' `encoded` buffers come from, when the sink recycles them.
     pub buffers: Option<Arc<buffers::BufferPool>>,
+    /// A position-dependent encoding (dithered quantisation, RenderMan `Quantize`):
+    /// when given, it encodes every row of a tile in place of `encode`, and runs of
+    /// empty pixels are not repeated from one encoded pixel.
+    pub encode_at: Option<PositionalEncode>,
 }
+
+/// Encodes a run of one row's pixels whose first pixel is at full-image
+/// coordinates (x, y): `(rgba, out, x, y)`.
+pub type PositionalEncode = Arc<dyn Fn(&[[f32; 4]], &mut [u8], i64, i64) + Send + Sync>;
 
 /// Work a sink wants done on each encoded strip on the worker thread that rendered
 /// it, before the strip is handed to [`Sink::write_strip`] (the EXR sink compresses
@@ -205,11 +213,39 @@ impl Drop for PartialFile {
     }
 }
 
-/// Linear → quantised sRGB code values, by table: the thresholds in linear space
+/// How linear values become code values before quantising.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transfer {
+    /// The sRGB transfer function (IEC 61966-2-1): the default.
+    Srgb,
+    /// RenderMan's `Exposure gain gamma`: (gain·v)^(1/gamma) (a gamma of 1 is
+    /// linear).
+    Gamma { gain: f32, gamma: f32 },
+}
+
+impl Transfer {
+    /// Linear `v` → [0, 1] (clamped).
+    #[inline]
+    pub fn encode(self, v: f32) -> f32 {
+        match self {
+            Transfer::Srgb => srgb_encode(v),
+            Transfer::Gamma { gain, gamma } => {
+                let x = (gain * v).clamp(0.0, 1.0);
+                if gamma == 1.0 {
+                    x
+                } else {
+                    x.powf(1.0 / gamma)
+                }
+            }
+        }
+    }
+}
+
+/// Linear → quantised code values, by table: the thresholds in linear space
 /// where the code steps up, so that encoding a value is a binary search (no `powf`
 /// per channel in the writer thread, which is the one serial stage of a render).
-/// Code `k` covers the linear values whose sRGB encoding rounds to `k`.
-pub struct SrgbQuantizer {
+/// Code `k` covers the linear values whose encoding rounds to `k`.
+pub struct Quantizer {
     /// `thresholds[k]` is the smallest linear value encoded as code `k + 1`.
     thresholds: Vec<f32>,
     /// For 8-bit output, a direct table over [0, 1] in `BUCKETS` equal buckets: the
@@ -217,43 +253,48 @@ pub struct SrgbQuantizer {
     /// further apart than a bucket), so a code is two loads and a compare.
     /// (threshold, code) per bucket, side by side so a lookup is one load.
     buckets: Vec<(f32, u32)>,
+    max: u32,
+    transfer: Transfer,
 }
+
+/// The quantizer of the default (sRGB) encoding.
+pub type SrgbQuantizer = Quantizer;
 
 const BUCKETS: usize = 1 << 12;
 
-impl SrgbQuantizer {
-    /// For codes 0 ..= `max` (255 or 65535).
+impl Quantizer {
+    /// sRGB-encoded codes 0 ..= `max` (255 or 65535).
     pub fn new(max: u32) -> Self {
+        Quantizer::with_transfer(max, Transfer::Srgb)
+    }
+
+    /// Codes 0 ..= `max` of `transfer`'s encoding.
+    pub fn with_transfer(max: u32, transfer: Transfer) -> Self {
+        let code = |v: f32| (transfer.encode(v) * max as f32).round() as u32;
         let thresholds = (0..max)
             .map(|k| {
-                // The code steps from k to k+1 where srgb(v)·max crosses k + ½.
-                let e = (f64::from(k) + 0.5) / f64::from(max);
-                let lin = if e <= 0.040_45 {
-                    e / 12.92
-                } else {
-                    ((e + 0.055) / 1.055).powf(2.4)
-                };
-                // The smallest f32 that really encodes to k + 1 (the f64 threshold
-                // rounded either way).
-                let mut t = lin as f32;
-                while t > 0.0
-                    && (srgb_encode(f32::from_bits(t.to_bits() - 1)) * max as f32).round() as u32
-                        > k
-                {
-                    t = f32::from_bits(t.to_bits() - 1);
+                // The smallest f32 ≥ 0 that encodes to more than k: the encoding is
+                // monotone, and so are the bit patterns of non-negative floats.
+                let (mut lo, mut hi) = (0u32, 1.0f32.to_bits() + 1);
+                while lo < hi {
+                    let mid = lo + (hi - lo) / 2;
+                    if code(f32::from_bits(mid)) > k {
+                        hi = mid;
+                    } else {
+                        lo = mid + 1;
+                    }
                 }
-                while (srgb_encode(t) * max as f32).round() as u32 <= k {
-                    t = f32::from_bits(t.to_bits() + 1);
-                }
-                t
+                f32::from_bits(lo)
             })
             .collect::<Vec<f32>>();
-        let mut q = SrgbQuantizer {
+        let mut q = Quantizer {
             thresholds,
             buckets: Vec::new(),
+            max,
+            transfer,
         };
-        // Two thresholds in one bucket would break the table; 8-bit codes are at
-        // least 1/3300 apart in linear terms, 16-bit ones are not.
+        // Two thresholds in one bucket would break the table; 8-bit sRGB codes are at
+        // least 1/3300 apart in linear terms, 16-bit ones (and steep gammas) not.
         let spaced = q
             .thresholds
             .windows(2)
@@ -284,7 +325,8 @@ impl SrgbQuantizer {
     #[inline]
     pub fn code(&self, v: f32) -> u32 {
         if self.buckets.is_empty() {
-            return self.search(v);
+            // NaN compares false everywhere: code 0.
+            return if v > 0.0 { self.search(v) } else { 0 };
         }
         // NaN fails `v > 0` and becomes 0 (code 0). Written so the clamp and the
         // in-range conversion compile to plain min/convert instructions: this runs
@@ -293,6 +335,24 @@ impl SrgbQuantizer {
         let b = ((c * BUCKETS as f32) as i32).min(BUCKETS as i32 - 1) as usize;
         let (step, code) = self.buckets[b & (BUCKETS - 1)];
         code + u32::from(c >= step)
+    }
+
+    /// The code of `v` with `dither` (in codes, from −½ to ½ times the amplitude)
+    /// added before rounding (RenderMan `Quantize`'s dither): exact, by the
+    /// transfer function, not the table.
+    #[inline]
+    pub fn code_dithered(&self, v: f32, dither: f32) -> u32 {
+        let e = if v > 0.0 {
+            self.transfer.encode(v)
+        } else {
+            0.0
+        };
+        let c = (e * self.max as f32 + dither).round();
+        c.clamp(0.0, self.max as f32) as u32
+    }
+
+    pub fn max(&self) -> u32 {
+        self.max
     }
 }
 
@@ -310,6 +370,25 @@ pub fn srgb_encode(v: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gamma_quantizer_matches_its_transfer_function() {
+        for (max, gain, gamma) in [(255u32, 1.0f32, 2.2f32), (255, 0.7, 1.0), (65535, 1.3, 1.8)] {
+            let t = Transfer::Gamma { gain, gamma };
+            let q = Quantizer::with_transfer(max, t);
+            for i in 0..=20_000 {
+                let v = i as f32 / 20_000.0;
+                assert_eq!(
+                    q.code(v),
+                    (t.encode(v) * max as f32).round() as u32,
+                    "{max} {v}"
+                );
+                assert_eq!(q.code_dithered(v, 0.0), q.code(v));
+            }
+            assert_eq!(q.code(-1.0), 0);
+            assert_eq!(q.code(f32::NAN), 0);
+        }
+    }
 
     #[test]
     fn quantizer_matches_the_transfer_function() {

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::resume::{journal_path, Journal};
-use super::{ImageInfo, PartialFile, Sink, SrgbQuantizer, StripEncoder};
+use super::{ImageInfo, PartialFile, Quantizer, Sink, StripEncoder, Transfer};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 use crate::fingerprint::Fingerprint;
@@ -37,7 +37,7 @@ struct RowsFile {
     resumed_rows: u32,
 }
 
-/// 8- or 16-bit sRGB-encoded RGB(A) PNG.
+/// 8- or 16-bit RGB(A) PNG, sRGB-encoded (or by another [`Transfer`]).
 pub struct PngSink {
     path: PathBuf,
     bit_depth: u8,
@@ -46,7 +46,10 @@ pub struct PngSink {
     info: Option<ImageInfo>,
     state: Option<State>,
     row: Vec<u8>,
-    quant: Arc<SrgbQuantizer>,
+    quant: Arc<Quantizer>,
+    transfer: Transfer,
+    /// Dither amplitude in code values (RenderMan `Quantize`); 0: none.
+    dither: f32,
 }
 
 impl PngSink {
@@ -61,12 +64,28 @@ impl PngSink {
             info: None,
             state: None,
             row: Vec::new(),
-            quant: Arc::new(SrgbQuantizer::new(if bit_depth == 16 {
-                65535
-            } else {
-                255
-            })),
+            quant: Arc::new(Quantizer::new(if bit_depth == 16 { 65535 } else { 255 })),
+            transfer: Transfer::Srgb,
+            dither: 0.0,
         }
+    }
+
+    /// Encodes colour by `transfer` instead of sRGB (RenderMan `Exposure`); the
+    /// file then carries the matching gamma (gAMA) instead of the sRGB chunk.
+    pub fn with_transfer(mut self, transfer: Transfer) -> PngSink {
+        let max = if self.bit_depth == 16 { 65535 } else { 255 };
+        self.quant = Arc::new(Quantizer::with_transfer(max, transfer));
+        self.transfer = transfer;
+        self
+    }
+
+    /// Adds dither of `amplitude` code values before rounding (RenderMan
+    /// `Quantize`): a uniform value in [−amplitude/2, amplitude/2) per pixel and
+    /// channel, a pure function of the pixel's position, so renders stay
+    /// bit-identical for any threads, strips and crops.
+    pub fn with_dither(mut self, amplitude: f32) -> PngSink {
+        self.dither = amplitude.max(0.0);
+        self
     }
 
     /// Makes the render resumable: rows are kept in a journalled side file until
@@ -135,7 +154,12 @@ impl PngSink {
         } else {
             png::BitDepth::Eight
         });
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        match self.transfer {
+            Transfer::Srgb => enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual),
+            Transfer::Gamma { gamma, .. } => {
+                enc.set_source_gamma(png::ScaledFloat::new(1.0 / gamma.max(1e-3)))
+            }
+        }
         // fdeflate's ultra-fast mode with the Up filter: for the bunny at 4096² the
         // file is 12 % larger than with `Fast` (adaptive filters), but writing it
         // costs half the instructions, on the one thread that writes in order.
@@ -167,10 +191,17 @@ impl Sink for PngSink {
     fn encoder(&self) -> Option<StripEncoder> {
         let (quant, bit_depth, alpha) = (self.quant.clone(), self.bit_depth, self.alpha);
         let channels = if alpha { 4 } else { 3 };
+        let encode_at: Option<super::PositionalEncode> = (self.dither > 0.0).then(|| {
+            let (q, amp) = (self.quant.clone(), self.dither);
+            Arc::new(move |rgba: &[[f32; 4]], out: &mut [u8], x: i64, y: i64| {
+                encode_dithered(&q, bit_depth, alpha, amp, rgba, out, x, y)
+            }) as super::PositionalEncode
+        });
         Some(StripEncoder {
             uses_depth: false,
             finish: None,
             buffers: None,
+            encode_at,
             bytes_per_pixel: channels * usize::from(bit_depth / 8),
             encode: Arc::new(move |rgba: &[[f32; 4]], _z: &[f32], out: &mut [u8]| {
                 encode_pixels(&quant, bit_depth, alpha, rgba, out)
@@ -248,13 +279,7 @@ impl Sink for PngSink {
 }
 
 /// The PNG bytes of a whole strip (when the renderer did not encode it already).
-fn encode_rows(
-    quant: &SrgbQuantizer,
-    bit_depth: u8,
-    alpha: bool,
-    strip: &Strip,
-    out: &mut Vec<u8>,
-) {
+fn encode_rows(quant: &Quantizer, bit_depth: u8, alpha: bool, strip: &Strip, out: &mut Vec<u8>) {
     let channels = if alpha { 4 } else { 3 };
     let start = out.len();
     out.resize(
@@ -266,13 +291,7 @@ fn encode_rows(
 
 /// The PNG bytes of a run of pixels: sRGB-quantised colour, linear alpha, big-endian
 /// for 16 bits. `out` holds exactly the run's bytes.
-fn encode_pixels(
-    quant: &SrgbQuantizer,
-    bit_depth: u8,
-    alpha: bool,
-    rgba: &[[f32; 4]],
-    out: &mut [u8],
-) {
+fn encode_pixels(quant: &Quantizer, bit_depth: u8, alpha: bool, rgba: &[[f32; 4]], out: &mut [u8]) {
     // One monomorphic loop per layout: the per-channel branches on depth and alpha
     // cost as much as the table lookups.
     match (bit_depth, alpha) {
@@ -283,13 +302,57 @@ fn encode_pixels(
     }
 }
 
-/// `C` channels of `B` bytes each.
-#[inline]
-fn encode_as<const C: usize, const B: usize>(
-    quant: &SrgbQuantizer,
+/// The PNG bytes of a run of one row's pixels starting at (x, y), with dither of
+/// amplitude `amp` codes: u = hash(x, y, channel) uniform in [0, 1), added as
+/// (u − ½)·amp before rounding.
+#[allow(clippy::too_many_arguments)]
+fn encode_dithered(
+    quant: &Quantizer,
+    bit_depth: u8,
+    alpha: bool,
+    amp: f32,
     rgba: &[[f32; 4]],
     out: &mut [u8],
+    x: i64,
+    y: i64,
 ) {
+    let channels = if alpha { 4 } else { 3 };
+    let bytes = usize::from(bit_depth / 8);
+    let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
+    for (i, p) in rgba.iter().enumerate() {
+        let px = &mut out[i * channels * bytes..(i + 1) * channels * bytes];
+        for c in 0..channels {
+            let q = if c == 3 {
+                (p[3].clamp(0.0, 1.0) * max).round() as u32
+            } else {
+                let u = dither_unit(x + i as i64, y, c as u64);
+                quant.code_dithered(p[c], (u - 0.5) * amp)
+            };
+            if bytes == 2 {
+                px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
+            } else {
+                px[c] = q as u8;
+            }
+        }
+    }
+}
+
+/// A uniform value in [0, 1) from a pixel position and channel (splitmix64).
+#[inline]
+fn dither_unit(x: i64, y: i64, c: u64) -> f32 {
+    let mut z = (x as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))
+        .wrapping_add(c.wrapping_mul(0x1656_67B1_9E37_79F9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// `C` channels of `B` bytes each.
+#[inline]
+fn encode_as<const C: usize, const B: usize>(quant: &Quantizer, rgba: &[[f32; 4]], out: &mut [u8]) {
     let max = if B == 2 { 65535.0 } else { 255.0 };
     let size = C * B;
     let n = rgba.len().min(out.len() / size);

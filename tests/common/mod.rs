@@ -129,11 +129,14 @@ pub fn add_wall(
             normals: None,
             uvs: None,
             indices: vec![[0, 1, 2], [0, 2, 3]],
+            colors: None,
+            opacities: None,
         }),
         material: s.materials.len() - 1,
         two_sided: true,
         shading_rate,
         transform: glam::Mat4::IDENTITY,
+        parametric: Default::default(),
     });
 }
 

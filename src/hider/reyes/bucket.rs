@@ -21,7 +21,8 @@ use std::collections::BinaryHeap;
 use std::time::Instant;
 
 use super::grid::{DiceCtx, Grid, ShadeScratch};
-use super::prim::{Decision, Frustum, Prim, View};
+use super::piece::Piece;
+use super::prim::{Decision, Frustum, View};
 use super::ReyesHider;
 use super::MAX_GRID;
 use crate::film::{Rect, SampleBuffer};
@@ -31,7 +32,7 @@ use crate::stats::Stats;
 use super::zbuffer::ZBuffer;
 
 enum Item {
-    Prim(Box<Prim>),
+    Prim(Box<Piece>),
     Grid(Box<Grid>),
 }
 
@@ -51,11 +52,11 @@ struct Queued {
 }
 
 impl Queued {
-    fn prim(p: Box<Prim>, bucket: u32, z: f32) -> Queued {
+    fn prim(p: Box<Piece>, bucket: u32, z: f32) -> Queued {
         Queued {
             bucket,
             z,
-            tie: (p.src, p.path, 0),
+            tie: (p.src(), p.path(), 0),
             item: Item::Prim(p),
         }
     }
@@ -309,7 +310,7 @@ fn run(
     let region = [sx0, sy0, sx1, sy1];
     let nb = (layout.nbx * layout.nby) as u32;
     let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
-    let prim_range = |p: &Prim| -> Option<(Range, f32, Option<super::prim::Bound>)> {
+    let prim_range = |p: &Piece| -> Option<(Range, f32, Option<super::prim::Bound>)> {
         match p.bound(&view) {
             Some(b) => layout
                 .range(b.x0, b.y0, b.x1, b.y1)
@@ -361,7 +362,7 @@ fn run(
                             }
                         }
                     }
-                    match p.decide(&view, h.side(p.src), &frustum, MAX_GRID) {
+                    match p.decide(&view, h.side(p.src()), &frustum, MAX_GRID) {
                         Decision::Cull => stats.reyes_culled += 1,
                         Decision::EyeDrop => stats.reyes_eye_dropped += 1,
                         Decision::Split { dir, eye } => {

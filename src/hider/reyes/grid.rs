@@ -25,7 +25,9 @@
 
 use glam::{Mat4, Vec2, Vec3};
 
+use super::piece::Piece;
 use super::prim::{Edge, Prim, View};
+use super::qprim::QPrim;
 use crate::camera::Projection;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
@@ -42,14 +44,17 @@ pub enum Source {
     /// planar convex quad, as one bilinear patch. Attributes are interpolated in
     /// the triangle the point lies in, as the triangle hiders do.
     Quad { object: u32, tri: u32 },
+    /// The quadric of object `object`, diced along its own (u, v).
+    Quadric { object: u32 },
 }
 
 impl Source {
     pub fn object(&self) -> u32 {
         match *self {
-            Source::Patch { object } | Source::Tri { object, .. } | Source::Quad { object, .. } => {
-                object
-            }
+            Source::Patch { object }
+            | Source::Tri { object, .. }
+            | Source::Quad { object, .. }
+            | Source::Quadric { object } => object,
         }
     }
 }
@@ -71,13 +76,15 @@ pub struct Grid {
     pub c: Vec<Vec3>,
     /// Shaded opacity per vertex; empty when every vertex is opaque.
     pub o: Vec<Vec3>,
-    /// The primitive this grid was diced from, kept until the grid is shaded.
-    pub prim: Option<Box<Prim>>,
+    /// The piece this grid was diced from, kept until the grid is shaded.
+    pub prim: Option<Box<Piece>>,
     pub shaded: bool,
     pub src: u32,
     pub path: u64,
     pub object: u32,
-    pub two_sided: bool,
+    /// Which micropolygons are back faces: 0 for a two-sided surface, else the sign
+    /// of the raster area (`tri_culled`) a back-facing one has.
+    pub back: f64,
     /// Raster bound of the vertices and depth range.
     pub x0: f64,
     pub y0: f64,
@@ -153,7 +160,7 @@ pub struct Shaded {
 /// Grid vertex `i` of `n` on a frozen edge with `k ≤ n` segments → edge vertex
 /// `round(i·k/n)`: monotone and onto, so the grid's boundary is the edge's polyline.
 #[inline]
-fn snap(i: usize, n: usize, k: u32) -> u32 {
+pub(crate) fn snap(i: usize, n: usize, k: u32) -> u32 {
     ((2 * i * k as usize + n) / (2 * n)) as u32
 }
 
@@ -183,11 +190,11 @@ fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Opti
 /// Shared by [`Grid::shade`] (which skips vertices only such triangles use) and the
 /// z-buffer, so the two agree exactly.
 #[inline]
-pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], two_sided: bool) -> bool {
+pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], back: f64) -> bool {
     let (tx, ty) = (tri.map(|k| xs[k]), tri.map(|k| ys[k]));
     let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
     // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
-    area2 == 0.0 || !area2.is_finite() || (!two_sided && area2 > 0.0)
+    area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0
 }
 
 /// The two triangles of a micropolygon, as corner indices (v00, v10, v11, v01).
@@ -269,10 +276,10 @@ fn mesh_point(mesh: &TriangleMesh, tri: u32, w: [f32; 3]) -> (Vec3, Vec2, Vec3) 
 impl Grid {
     /// Dices `prim` into nu × nv micropolygons (positions only). The grid keeps
     /// `prim` for shading.
-    pub fn dice(prim: Box<Prim>, nu: u32, nv: u32, cx: &DiceCtx) -> Grid {
+    pub fn dice(prim: Box<Piece>, nu: u32, nv: u32, cx: &DiceCtx) -> Grid {
         let (nu, nv) = (nu as usize, nv as usize);
         let nvert = (nu + 1) * (nv + 1);
-        let object = cx.sources[prim.src as usize].object();
+        let object = cx.sources[prim.src() as usize].object();
         let obj = &cx.scene.objects[object as usize];
         let mut g = Grid {
             nu,
@@ -285,10 +292,23 @@ impl Grid {
             o: Vec::new(),
             prim: None,
             shaded: false,
-            src: prim.src,
-            path: prim.path,
+            src: prim.src(),
+            path: prim.path(),
             object,
-            two_sided: obj.two_sided,
+            back: if obj.two_sided {
+                0.0
+            } else {
+                // The grid runs along (u, v): its front is the side of the camera-space
+                // dP/du × dP/dv (negative raster area), unless the surface is
+                // reversed, or the camera mirrors (then camera-space cross products
+                // point the other way from world-space ones).
+                let flip = obj.parametric.reversed != cx.view.proj.mirrored;
+                if flip {
+                    -1.0
+                } else {
+                    1.0
+                }
+            },
             x0: f64::INFINITY,
             y0: f64::INFINITY,
             x1: f64::NEG_INFINITY,
@@ -299,9 +319,12 @@ impl Grid {
             let tl = j as f32 / nv as f32;
             for i in 0..=nu {
                 let sl = i as f32 / nu as f32;
-                // `eval` is bitwise the position `eval_derivs` gives at shading time.
-                let pc =
-                    boundary_point(&prim, i, j, nu, nv).unwrap_or_else(|| prim.patch.eval(sl, tl));
+                let pc = match &*prim {
+                    // `eval` is bitwise the position `eval_derivs` gives at shading time.
+                    Piece::Patch(prim) => boundary_point(prim, i, j, nu, nv)
+                        .unwrap_or_else(|| prim.patch.eval(sl, tl)),
+                    Piece::Quadric(q) => q.grid_point(i, j, nu, nv),
+                };
                 let (rx, ry) = cx.view.proj.camera_to_raster(pc);
                 let d = -pc.z;
                 g.p.push(pc);
@@ -321,7 +344,7 @@ impl Grid {
     #[allow(clippy::too_many_arguments)]
     fn attrs(
         &self,
-        prim: &Prim,
+        piece: &Piece,
         cx: &DiceCtx,
         mesh: Option<&TriangleMesh>,
         quad_opp: usize,
@@ -329,6 +352,10 @@ impl Grid {
         j: usize,
         pc: Vec3,
     ) -> Attrs {
+        let prim = match piece {
+            Piece::Patch(p) => p,
+            Piece::Quadric(q) => return self.quadric_attrs(q, cx, i, j, pc),
+        };
         let (nu, nv) = (self.nu, self.nv);
         let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
         let [s0, s1, t0, t1] = prim.dom;
@@ -378,7 +405,12 @@ impl Grid {
                     // Collapsed row (teapot lid, triangle apex): limit normal.
                     prim.patch.normal(sl, tl)
                 };
-                let nw = m.transform_vector3(nc).normalize_or_zero();
+                // The world-space dP/du × dP/dv, towards the surface's front.
+                let obj = &cx.scene.objects[self.object as usize];
+                let flip = cx.view.proj.mirrored != obj.parametric.reversed;
+                let nw = m
+                    .transform_vector3(if flip { -nc } else { nc })
+                    .normalize_or_zero();
                 let (ds, dt) = (
                     (s1 - s0).max(f32::MIN_POSITIVE),
                     (t1 - t0).max(f32::MIN_POSITIVE),
@@ -393,6 +425,33 @@ impl Grid {
                     dpdv: m.transform_vector3(pt) / dt,
                 }
             }
+        }
+    }
+
+    /// The shading inputs of vertex (i, j) of a quadric grid: the exact normal and
+    /// derivatives at the vertex's (u, v), in world space, (s, t) from the
+    /// object's texture coordinates.
+    fn quadric_attrs(&self, q: &QPrim, cx: &DiceCtx, i: usize, j: usize, pc: Vec3) -> Attrs {
+        let obj = &cx.scene.objects[self.object as usize];
+        let uv = q.uv(i, j, self.nu, self.nv);
+        let (_, du, dv) = q.placed.q.derivs(uv.x, uv.y);
+        let m = obj.transform.as_dmat4();
+        let lin = glam::DMat3::from_mat4(m);
+        // The cofactor matrix: the world cross product of the transformed
+        // derivatives, as the triangle hiders' winding (crate::quadric_mesh).
+        let cof = lin.inverse().transpose() * lin.determinant();
+        let sign = if obj.parametric.reversed { -1.0 } else { 1.0 };
+        let n = ((cof * q.placed.q.normal(uv.x, uv.y)).normalize_or_zero() * sign).as_vec3();
+        let (du, dv) = (lin * du, lin * dv);
+        let (u, v) = (uv.x as f32, uv.y as f32);
+        Attrs {
+            p: cx.cam_to_world.transform_point3(pc),
+            n,
+            ng: n,
+            st: obj.parametric.st_at(u, v),
+            uv: Vec2::new(u, v),
+            dpdu: du.as_vec3(),
+            dpdv: dv.as_vec3(),
         }
     }
 
@@ -429,7 +488,7 @@ impl Grid {
                 if !q.meets(region)
                     || UPOLY_TRIS
                         .iter()
-                        .all(|&t| tri_culled(&q.xs, &q.ys, t, self.two_sided))
+                        .all(|&t| tri_culled(&q.xs, &q.ys, t, self.back))
                 {
                     continue;
                 }
@@ -454,15 +513,15 @@ impl Grid {
             }
         }
         done.points = sc.idx.len() as u64;
-        let src = cx.sources[prim.src as usize];
+        let src = cx.sources[prim.src() as usize];
         let mesh = match src {
             Source::Tri { object, .. } | Source::Quad { object, .. } => {
                 match &cx.scene.objects[object as usize].shape {
                     Shape::Mesh(mesh) => Some(mesh),
-                    Shape::Patches(_) => None,
+                    _ => None,
                 }
             }
-            Source::Patch { .. } => None,
+            Source::Patch { .. } | Source::Quadric { .. } => None,
         };
         // A quad's first triangle: the corner off the shared diagonal, whose
         // barycentric is ≥ 0 exactly on that triangle's side of the diagonal.
@@ -490,7 +549,7 @@ impl Grid {
             Global::DxV,
             Global::DyV,
         ]);
-        let [s0, s1, t0, t1] = prim.dom;
+        let [s0, s1, t0, t1] = prim.dom().map(|x| x as f32);
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
         batch.object_to_world = obj.transform;

@@ -33,7 +33,9 @@
 
 pub mod bucket;
 pub mod grid;
+pub mod piece;
 pub mod prim;
+pub mod qprim;
 pub mod zbuffer;
 
 use std::collections::HashMap;
@@ -41,7 +43,9 @@ use std::collections::HashMap;
 use glam::{Mat4, Vec3};
 
 use self::grid::Source;
+use self::piece::Piece;
 use self::prim::{hull_bound, Bound, Frustum, Prim, View};
+use self::qprim::{Placed, QPrim};
 use super::{Frame, Hider, HiderContext, StripPixels};
 use crate::camera::Projection;
 use crate::film::{Rect, SampleBuffer};
@@ -59,10 +63,17 @@ pub const MAX_GRID: u32 = 256;
 
 /// A source primitive, in camera space, with its screen bound.
 pub(crate) struct TopPrim {
-    pub patch: BezierPatch,
+    pub piece: Top,
     pub src: u32,
     /// `None` when the hull reaches the eye plane (then it meets every strip).
     pub bound: Option<Bound>,
+}
+
+/// A top-level piece: a whole patch (or mesh face), or a top-level piece of a
+/// quadric (at most 90° each way, see [`qprim`]).
+pub(crate) enum Top {
+    Patch(BezierPatch),
+    Quadric(Box<QPrim>),
 }
 
 pub struct ReyesHider {
@@ -225,12 +236,13 @@ impl ReyesHider {
             }
             let bound = hull_bound(&view, &patch.cp);
             prims.push(TopPrim {
-                patch,
+                piece: Top::Patch(patch),
                 src: sources.len() as u32,
                 bound,
             });
             sources.push(src);
         };
+        let mut quadric_pieces = Vec::new();
         for (oi, obj) in scene.objects.iter().enumerate() {
             let object = oi as u32;
             match &obj.shape {
@@ -238,6 +250,13 @@ impl ReyesHider {
                     for p in ps {
                         add(p.transform(&m), Source::Patch { object });
                     }
+                }
+                Shape::Quadric(q) => {
+                    let placed = Placed {
+                        q: *q,
+                        m: crate::quadric_mesh::object_to_camera(obj, proj),
+                    };
+                    quadric_pieces.push((placed, object));
                 }
                 Shape::Mesh(mesh) => {
                     let cam: Vec<Vec3> =
@@ -263,6 +282,28 @@ impl ReyesHider {
                 }
             }
         }
+        for (placed, object) in quadric_pieces {
+            let src = sources.len() as u32;
+            let cells = crate::quadric_mesh::start_cells(&placed.q);
+            let mut any = false;
+            for piece in QPrim::top(placed, cells, src) {
+                let (pts, n) = piece.hull();
+                if frustum.outside(&pts[..n]) {
+                    continue;
+                }
+                any = true;
+                prims.push(TopPrim {
+                    bound: piece.bound(&view),
+                    piece: Top::Quadric(Box::new(piece)),
+                    src,
+                });
+            }
+            if any {
+                sources.push(Source::Quadric { object });
+            } else {
+                culled += 1;
+            }
+        }
         let key = |p: &TopPrim| p.bound.map_or(f64::NEG_INFINITY, |b| b.y0);
         prims.sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.src.cmp(&b.src)));
         ReyesHider {
@@ -282,12 +323,15 @@ impl ReyesHider {
     }
 
     /// Fresh primitives for the strip whose sample rows are [y0, y1].
-    pub(crate) fn prims_for(&self, y0: f64, y1: f64) -> impl Iterator<Item = Prim> + '_ {
+    pub(crate) fn prims_for(&self, y0: f64, y1: f64) -> impl Iterator<Item = Piece> + '_ {
         self.prims
             .iter()
             .take_while(move |p| p.bound.map_or(true, |b| b.y0 <= y1))
             .filter(move |p| p.bound.map_or(true, |b| b.y1 >= y0))
-            .map(|p| Prim::new(p.patch, p.src))
+            .map(|p| match &p.piece {
+                Top::Patch(patch) => Piece::Patch(Prim::new(*patch, p.src)),
+                Top::Quadric(q) => Piece::Quadric((**q).clone()),
+            })
     }
 }
 
@@ -323,9 +367,8 @@ mod tests {
     fn mesh(positions: Vec<Vec3>, indices: Vec<[u32; 3]>) -> TriangleMesh {
         TriangleMesh {
             positions,
-            normals: None,
-            uvs: None,
             indices,
+            ..Default::default()
         }
     }
 

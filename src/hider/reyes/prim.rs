@@ -284,29 +284,24 @@ pub struct Bound {
     pub zmin: f32,
 }
 
-/// An axis-aligned raster-space region as four camera-space half-spaces through the
-/// eye, valid for points on either side of the eye plane.
+/// An axis-aligned raster-space region as four camera-space half-spaces (through
+/// the eye for a perspective camera), valid for points on either side of the eye
+/// plane.
 #[derive(Clone, Copy, Debug)]
 pub struct Frustum {
-    /// (a, b, c): inside iff a·x + b·y + c·d ≥ 0 with d = −z.
-    planes: [[f64; 3]; 4],
+    /// (a, b, c, e): inside iff a·x + b·y + c·d + e ≥ 0 with d = −z
+    /// ([`Projection::region_planes`]).
+    planes: [[f64; 4]; 4],
     near: f32,
     far: f32,
 }
 
 impl Frustum {
-    /// The pyramid through raster region [x0, x1] × [y0, y1].
+    /// The pyramid (a box, for an orthographic camera) through raster region
+    /// [x0, x1] × [y0, y1].
     pub fn new(proj: &Projection, x0: f64, y0: f64, x1: f64, y1: f64) -> Frustum {
-        let s = proj.pixel_scale();
-        let (cx, cy) = proj.camera_to_raster(Vec3::new(0.0, 0.0, -1.0));
-        // raster x = cx + s·x/d ≥ x0  ⇔  s·x + (cx − x0)·d ≥ 0  (d > 0), etc.
         Frustum {
-            planes: [
-                [s, 0.0, cx - x0],
-                [-s, 0.0, x1 - cx],
-                [0.0, -s, cy - y0],
-                [0.0, s, y1 - cy],
-            ],
+            planes: proj.region_planes(x0, y0, x1, y1),
             near: proj.near,
             far: proj.far,
         }
@@ -319,7 +314,8 @@ impl Frustum {
         }
         self.planes.iter().any(|pl| {
             cp.iter().all(|p| {
-                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) < 0.0
+                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) + pl[3]
+                    < 0.0
             })
         })
     }

@@ -187,7 +187,7 @@ impl ZBuffer {
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
-                    if tri_culled(&xs, &ys, tri, g.two_sided) {
+                    if tri_culled(&xs, &ys, tri, g.back) {
                         stats.reyes_upolys_culled += 1;
                         continue;
                     }
@@ -337,7 +337,7 @@ mod tests {
             src: 0,
             path: 1,
             object: 0,
-            two_sided: true,
+            back: 0.0,
             x0: 0.0,
             y0: 0.0,
             x1: n as f64,

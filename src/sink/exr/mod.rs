@@ -304,6 +304,7 @@ impl Sink for ExrSink {
         let (layout, pool) = (w.layout.clone(), w.buffers.clone());
         let (finish, buffers) = (layout.clone(), pool.clone());
         Some(StripEncoder {
+            encode_at: None,
             bytes_per_pixel: layout.pixel_bytes(),
             uses_depth: true,
             encode: Arc::new(move |rgba: &[[f32; 4]], z: &[f32], out: &mut [u8]| {
