@@ -73,11 +73,22 @@ impl Placed {
 /// parameter (see [`super::prim::Edge`] for the Bézier twin).
 #[derive(Clone, Copy, Debug)]
 pub struct QEdge {
+    /// The parameters of the end vertices.
     pub a: DVec2,
     pub b: DVec2,
+    /// The parameter line the inner vertices lie on, from `la` (at `a`) to `lb`.
+    /// It is the segment a–b except for the inner edge of a split whose cut edges
+    /// were frozen: that edge lies at the parametric midpoint, but its ends are the
+    /// cut edges' middle vertices, which need not be there (a degenerate edge at a
+    /// pole or a disk's centre has one segment, so its "middle vertex" is a corner;
+    /// a line from corner to midpoint would fold the grid over itself).
+    la: DVec2,
+    lb: DVec2,
     pub frozen: bool,
     fa: DVec2,
     fb: DVec2,
+    fla: DVec2,
+    flb: DVec2,
     e: u32,
     j0: u32,
     j1: u32,
@@ -90,12 +101,22 @@ fn cmp_uv(a: DVec2, b: DVec2) -> Ordering {
 
 impl QEdge {
     pub fn new(a: DVec2, b: DVec2) -> QEdge {
+        QEdge::on_line(a, b, a, b)
+    }
+
+    /// An edge with end vertices at `a` and `b` whose inner vertices lie on the
+    /// parameter line `la`–`lb`.
+    pub fn on_line(a: DVec2, b: DVec2, la: DVec2, lb: DVec2) -> QEdge {
         QEdge {
             a,
             b,
+            la,
+            lb,
             frozen: false,
             fa: a,
             fb: b,
+            fla: la,
+            flb: lb,
             e: 0,
             j0: 0,
             j1: 0,
@@ -103,12 +124,13 @@ impl QEdge {
         }
     }
 
-    /// The endpoints in canonical order, and whether that reverses the piece's.
-    fn canonical(&self) -> (DVec2, DVec2, bool) {
+    /// The endpoints and the line in canonical order, and whether that reverses the
+    /// piece's.
+    fn canonical(&self) -> (DVec2, DVec2, DVec2, DVec2, bool) {
         if cmp_uv(self.b, self.a) == Ordering::Less {
-            (self.b, self.a, true)
+            (self.b, self.a, self.lb, self.la, true)
         } else {
-            (self.a, self.b, false)
+            (self.a, self.b, self.la, self.lb, false)
         }
     }
 
@@ -116,14 +138,16 @@ impl QEdge {
         if self.frozen {
             return Some(self.count());
         }
-        let (a, b, _) = self.canonical();
-        pl.rate(view, a, b, side)
+        let (_, _, la, lb, _) = self.canonical();
+        pl.rate(view, la, lb, side)
     }
 
     pub fn freeze(&mut self, e: u32) {
-        let (a, b, rev) = self.canonical();
+        let (a, b, la, lb, rev) = self.canonical();
         self.fa = a;
         self.fb = b;
+        self.fla = la;
+        self.flb = lb;
         self.e = e;
         self.j0 = 0;
         self.j1 = e;
@@ -146,7 +170,7 @@ impl QEdge {
         } else if c == self.e {
             self.fb
         } else {
-            self.fa.lerp(self.fb, f64::from(c) / f64::from(self.e))
+            self.fla.lerp(self.flb, f64::from(c) / f64::from(self.e))
         }
     }
 
@@ -169,8 +193,12 @@ impl QEdge {
             second.a = m;
             (first, second, m)
         } else {
-            let m = (self.a + self.b) * 0.5;
-            (QEdge::new(self.a, m), QEdge::new(m, self.b), m)
+            let m = (self.la + self.lb) * 0.5;
+            (
+                QEdge::on_line(self.a, m, self.la, m),
+                QEdge::on_line(m, self.b, m, self.lb),
+                m,
+            )
         }
     }
 }
@@ -364,8 +392,8 @@ impl QPrim {
             Dir::S => {
                 let (b1, b2, mb) = e0.split();
                 let (t1, t2, mt) = e2.split();
-                let inner = QEdge::new(mb, mt);
                 let um = 0.5 * (u0 + u1);
+                let inner = QEdge::on_line(mb, mt, DVec2::new(um, v0), DVec2::new(um, v1));
                 (
                     mk([b1, inner, t1, e3], [u0, um, v0, v1], 0),
                     mk([b2, e1, t2, inner], [um, u1, v0, v1], 1),
@@ -374,8 +402,8 @@ impl QPrim {
             Dir::T => {
                 let (l1, l2, ml) = e3.split();
                 let (r1, r2, mr) = e1.split();
-                let inner = QEdge::new(ml, mr);
                 let vm = 0.5 * (v0 + v1);
+                let inner = QEdge::on_line(ml, mr, DVec2::new(u0, vm), DVec2::new(u1, vm));
                 (
                     mk([e0, r1, inner, l1], [u0, u1, v0, vm], 0),
                     mk([inner, r2, e2, l2], [u0, u1, vm, v1], 1),
