@@ -19,6 +19,19 @@
 
 use glam::{DMat4, DVec3, Mat4, Vec3};
 
+/// Smallest vertical field of view, degrees. Below it the projection scale
+/// (pixels per unit at unit depth, up to 2^19 / tan(fov/2)) outgrows what f32
+/// camera-space positions can resolve: `fov_y = 1e-45` passed "> 0" and rendered
+/// an empty image.
+pub const MIN_FOV_Y: f32 = 1e-3;
+
+/// How far beyond the image's edges, in pixels, triangles may reach before they are
+/// clipped (a guard band). Edge functions are evaluated from a canonical vertex;
+/// a vertex 10^17 px away (a control point at 1e16) left no precision for the
+/// samples on screen and the triangle vanished. Within 2^24 px the f64 edge
+/// functions keep ~2^-26 px precision on screen.
+pub const GUARD_BAND: f64 = (1u64 << 24) as f64;
+
 /// A validated camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
@@ -92,14 +105,32 @@ pub struct Projection {
 }
 
 impl Camera {
-    /// Checks the geometric validity of the camera; returns a message naming the problem.
+    /// Checks the geometric validity of the camera *in the f32 arithmetic it is
+    /// used in*; returns a message naming the problem. (Values that differ in the
+    /// file's f64 may coincide, overflow or underflow as f32.)
     pub fn validate(&self) -> Result<(), String> {
         if let Some(v) = &self.view {
             return self.validate_view(v);
         }
+        if !(self.eye.is_finite() && self.look_at.is_finite() && self.up.is_finite()) {
+            return Err("camera eye, look_at and up must be finite".into());
+        }
         let dir = self.look_at - self.eye;
-        if dir.length_squared() <= 0.0 {
-            return Err("camera eye and look_at coincide".into());
+        if !dir.is_finite() {
+            return Err(
+                "camera eye and look_at are too far apart: their difference overflows f32".into(),
+            );
+        }
+        // glam normalises through length², which overflows beyond ~1.8e19.
+        if !dir.length_squared().is_finite() {
+            return Err(
+                "camera eye and look_at are too far apart: their squared distance overflows f32"
+                    .into(),
+            );
+        }
+        // length² underflows to 0 for a tiny difference: as good as coincident.
+        if dir.length_squared() <= 0.0 || dir.normalize_or_zero() == Vec3::ZERO {
+            return Err("camera eye and look_at coincide (as f32)".into());
         }
         if dir
             .normalize()
@@ -109,20 +140,34 @@ impl Camera {
         {
             return Err("camera up is parallel to the viewing direction (or zero)".into());
         }
-        if !(self.fov_y > 0.0 && self.fov_y < 180.0) {
+        if !(self.fov_y >= MIN_FOV_Y && self.fov_y < 180.0) {
             return Err(format!(
-                "fov_y must be in (0, 180) degrees, got {}",
+                "fov_y must be in [{MIN_FOV_Y}, 180) degrees, got {}",
                 self.fov_y
             ));
         }
         if self.near.is_nan() || self.near <= 0.0 {
             return Err(format!("near must be > 0, got {}", self.near));
         }
+        if !self.near.is_normal() {
+            return Err(format!(
+                "near must be at least {:e} (a normal f32), got {:e}",
+                f32::MIN_POSITIVE,
+                self.near
+            ));
+        }
         if self.near >= self.far {
             return Err(format!(
                 "near ({}) must be less than far ({})",
                 self.near, self.far
             ));
+        }
+        // The view matrix carries dot(eye, axis) terms: a huge eye overflows there.
+        let m = Mat4::look_at_rh(self.eye, self.look_at, self.up);
+        if !m.is_finite() || !m.determinant().is_finite() || m.determinant() == 0.0 {
+            return Err(
+                "camera eye is too far from the origin: its view transform overflows f32".into(),
+            );
         }
         Ok(())
     }
@@ -142,8 +187,19 @@ impl Camera {
                 "the screen window must have left < right and bottom < top, got {l} {r} {b} {t}"
             ));
         }
+        // A window narrower than f32 resolves makes the raster scale overflow.
+        if !(((r - l) as f32).is_normal() && ((t - b) as f32).is_normal()) {
+            return Err(format!("the screen window is too small: {l} {r} {b} {t}"));
+        }
         if self.near.is_nan() || self.near <= 0.0 {
             return Err(format!("near must be > 0, got {}", self.near));
+        }
+        if !self.near.is_normal() {
+            return Err(format!(
+                "near must be at least {:e} (a normal f32), got {:e}",
+                f32::MIN_POSITIVE,
+                self.near
+            ));
         }
         if self.near.is_nan() || self.far.is_nan() || self.near >= self.far {
             return Err(format!(
@@ -293,6 +349,22 @@ impl Projection {
             -(y - self.cy) / self.sy * w,
             -d,
         )
+    }
+
+    /// The guard band's four clip planes, as (a, b, c, e) with a·x + b·y + c·d + e ≥ 0
+    /// inside (camera space, d = −z; [`Projection::region_planes`]): raster x and y within [`GUARD_BAND`] pixels
+    /// beyond the image's edges (valid for d > 0, i.e. after near clipping). Linear
+    /// in the point, so a clipper interpolates exactly as against the near plane.
+    pub fn guard_band_planes(&self) -> [[f64; 4]; 4] {
+        let (gx, gy) = (self.cx + GUARD_BAND, self.cy + GUARD_BAND);
+        self.region_planes(self.cx - gx, self.cy - gy, self.cx + gx, self.cy + gy)
+    }
+
+    /// Is raster point `r` beyond the guard band?
+    #[inline]
+    pub fn beyond_guard_band(&self, r: (f64, f64)) -> bool {
+        !((r.0 - self.cx).abs() <= self.cx + GUARD_BAND
+            && (r.1 - self.cy).abs() <= self.cy + GUARD_BAND)
     }
 
     /// Pixels per unit of x_cam/w, the larger of the two axes: converts a

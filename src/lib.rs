@@ -40,12 +40,14 @@
 
 pub mod band;
 pub mod camera;
+pub mod caps;
 pub mod error;
 pub mod film;
 pub mod filter;
 pub mod fingerprint;
 pub mod geometry;
 pub mod hider;
+pub mod memory;
 pub mod merge;
 pub mod patchscan;
 pub mod quadric_mesh;

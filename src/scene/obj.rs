@@ -2,9 +2,10 @@
 //!
 //! tobj reports *what* went wrong but not *where*; we count the lines it has consumed
 //! when it fails. Index-range errors are only found when tobj finishes a model, so
-//! for those we locate the first offending face line ourselves.
+//! for those (and for non-finite vertices) we locate the first offending line
+//! ourselves. MTL files are read by [`super::mtl`], which reports their own lines.
 
-use std::fs::File;
+use std::cell::RefCell;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
@@ -46,9 +47,9 @@ impl<R: BufRead> BufRead for ByteCounter<R> {
     }
 }
 
-/// The 1-based line of `path` being (or last) read after `consumed` bytes.
-fn line_after(path: &Path, consumed: usize) -> usize {
-    let Ok(text) = std::fs::read(path) else {
+/// The 1-based line of `text` being (or last) read after `consumed` bytes.
+fn line_after(text: Option<Vec<u8>>, consumed: usize) -> usize {
+    let Some(text) = text else {
         return 1;
     };
     let taken = &text[..consumed.min(text.len())];
@@ -57,13 +58,121 @@ fn line_after(path: &Path, consumed: usize) -> usize {
     newlines + usize::from(mid_line).max(usize::from(newlines == 0))
 }
 
+/// The meshes of an OBJ file, one per material used, each with its MTL material.
+pub type ObjParts = Vec<(TriangleMesh, Option<Material>)>;
+
 /// Loads an OBJ file as one triangle mesh per material used (triangulated, with a
 /// single index per vertex). Missing normals are computed (smooth, area-weighted).
-/// Materials come from the OBJ's MTL files when it has any.
-pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+/// Materials come from the OBJ's MTL files when it has any. Only regular files are
+/// read (see [`super::input`]).
+pub fn load_obj(path: &Path) -> Result<ObjParts> {
+    let (file, _) = super::input::open_regular(path)?;
+    check_indices(path, BufReader::new(file))?;
+    let (file, _) = super::input::open_regular(path)?;
+    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    read_obj(
+        path,
+        BufReader::new(file),
+        &|| std::fs::read(path).ok(),
+        &|mtl| super::mtl::load_mtl(&folder.join(mtl)),
+    )
+}
+
+/// [`load_obj`] for OBJ text in memory, reported as `path`; `mtl(name)` gives the
+/// bytes of the material library `name` (as written after `mtllib`), or `None`
+/// if there is none. For library callers with their own storage, and fuzzing.
+pub fn parse_obj(
+    path: &Path,
+    obj: &[u8],
+    mtl: &dyn Fn(&str) -> Option<Vec<u8>>,
+) -> Result<ObjParts> {
+    check_indices(path, obj)?;
+    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    read_obj(path, obj, &|| Some(obj.to_vec()), &|name| {
+        let mtl_path = folder.join(name);
+        match mtl(name) {
+            Some(bytes) => {
+                let text = super::input::text_of(&mtl_path, bytes)?;
+                super::mtl::parse_mtl(&mtl_path, &text)
+            }
+            None => Err(Error::io(
+                &mtl_path,
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )),
+        }
+    })
+}
+
+/// Largest face index accepted (in magnitude): far beyond any real mesh, and small
+/// enough that tobj's index arithmetic (`3·i + 2`) cannot overflow.
+const MAX_INDEX: i64 = 1 << 40;
+
+/// A pass over the OBJ before tobj reads it, rejecting at its line every face or
+/// line index that tobj would turn into an overflowing offset: 0, a relative
+/// (negative) index reaching before the first element defined so far, or one
+/// beyond [`MAX_INDEX`]. (tobj resolves `-k` as `count − k` cast to usize, which
+/// wraps to ~2^64 and overflowed its `3·i + 2` bounds check — a panic found by
+/// fuzzing.) Streams the text, so it costs a read and no memory.
+fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<()> {
+    let (mut counts, mut line, mut n) = ([0i64; 3], Vec::new(), 0usize);
+    loop {
+        line.clear();
+        if r.read_until(b'\n', &mut line)
+            .map_err(|e| Error::io(path, e))?
+            == 0
+        {
+            return Ok(());
+        }
+        n += 1;
+        let l = line.trim_ascii_start();
+        let kind = match l {
+            [b'v', b' ' | b'\t', ..] => Some(0),
+            [b'v', b't', b' ' | b'\t', ..] => Some(1),
+            [b'v', b'n', b' ' | b'\t', ..] => Some(2),
+            _ => None,
+        };
+        if let Some(k) = kind {
+            counts[k] += 1;
+            continue;
+        }
+        if !matches!(l, [b'f' | b'l', b' ' | b'\t', ..]) {
+            continue;
+        }
+        for corner in l[2..].split(|b| b.is_ascii_whitespace()) {
+            for (k, part) in corner.split(|&b| b == b'/').enumerate().take(3) {
+                let Some(idx) = std::str::from_utf8(part)
+                    .ok()
+                    .and_then(|p| p.parse::<i64>().ok())
+                else {
+                    continue; // empty (v//vn) or malformed: tobj reports those
+                };
+                let bad = idx == 0 || idx.abs() > MAX_INDEX || (idx < 0 && -idx > counts[k]);
+                if bad {
+                    let what = ["vertex", "texture coordinate", "normal"][k];
+                    return Err(Error::input(
+                        path,
+                        n,
+                        format!(
+                            "malformed OBJ: {what} index {idx} refers to none of the {} defined before it",
+                            counts[k]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+}
+
+/// The OBJ reader proper: `reader` streams the OBJ, `text` re-reads it whole for
+/// error lines (only on an error), `mtl` loads a material library by name.
+fn read_obj<R: BufRead>(
+    path: &Path,
+    reader: R,
+    text: &dyn Fn() -> Option<Vec<u8>>,
+    mtl: &dyn Fn(&str) -> Result<super::mtl::Library>,
+) -> Result<ObjParts> {
     let mut reader = ByteCounter {
-        inner: BufReader::new(file),
+        inner: reader,
         consumed: 0,
     };
     let opts = tobj::LoadOptions {
@@ -71,8 +180,25 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         single_index: true,
         ..Default::default()
     };
-    let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let result = tobj::load_obj_buf(&mut reader, &opts, |mtl| tobj::load_mtl(folder.join(mtl)));
+    // tobj's loader callback can only return its own error kinds: keep ours (with
+    // the MTL file's line) aside and return it once tobj is done.
+    let mtl_error: RefCell<Option<Error>> = RefCell::new(None);
+    let result = tobj::load_obj_buf(&mut reader, &opts, |name| {
+        match mtl(&name.to_string_lossy()) {
+            Ok(lib) => Ok(lib),
+            // A missing MTL file is not fatal (as in most OBJ readers).
+            Err(Error::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+            Err(e) => {
+                mtl_error.borrow_mut().get_or_insert(e);
+                Err(tobj::LoadError::MaterialParseError)
+            }
+        }
+    });
+    if let Some(e) = mtl_error.into_inner() {
+        return Err(e);
+    }
     let (models, mtls) = match result {
         Ok(v) => v,
         Err(e) => {
@@ -80,20 +206,24 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
                 tobj::LoadError::FaceVertexOutOfBounds
                 | tobj::LoadError::FaceTexCoordOutOfBounds
                 | tobj::LoadError::FaceNormalOutOfBounds => {
-                    find_bad_index(path).unwrap_or_else(|| line_after(path, reader.consumed))
+                    find_bad_index(text()).unwrap_or_else(|| line_after(text(), reader.consumed))
                 }
-                _ => line_after(path, reader.consumed),
+                _ => line_after(text(), reader.consumed),
             };
-            return Err(Error::input(path, line, format!("malformed OBJ: {e}")));
+            // tobj reads lines as UTF-8 and says only "read error" when one is not.
+            let utf8 = matches!(e, tobj::LoadError::ReadError)
+                && text().is_some_and(|t| std::str::from_utf8(&t).is_err());
+            let what = if utf8 {
+                "invalid UTF-8 (OBJ files must be UTF-8 or ASCII)".to_string()
+            } else {
+                e.to_string()
+            };
+            return Err(Error::input(path, line, format!("malformed OBJ: {what}")));
         }
     };
-    // Materials that failed to load are not fatal (as in most OBJ readers), but an
-    // MTL that exists and is malformed is.
-    let mtls = match mtls {
-        Ok(m) => m,
-        Err(tobj::LoadError::OpenFileFailed) => Vec::new(),
-        Err(e) => return Err(Error::input(path, 1, format!("malformed MTL file: {e}"))),
-    };
+    // Materials that failed to load are not fatal (as in most OBJ readers); an MTL
+    // that exists and is malformed was reported above.
+    let mtls = mtls.unwrap_or_default();
 
     let mut parts: Vec<(Option<usize>, TriangleMesh)> = Vec::new();
     for model in models {
@@ -159,7 +289,11 @@ pub fn load_obj(path: &Path) -> Result<Vec<(TriangleMesh, Option<Material>)>> {
         {
             mesh.uvs = None;
         }
-        mesh.validate().map_err(|m| Error::input(path, 1, m))?;
+        mesh.validate().map_err(|m| {
+            // tobj accepts numbers that overflow f32 ("1e39" is +inf): name the line.
+            let line = find_non_finite_vertex(text()).unwrap_or(1);
+            Error::input(path, line, m)
+        })?;
         let mat = key.map(|i| material_from_mtl(&mtls[i]));
         out.push((mesh, mat));
     }
@@ -195,10 +329,23 @@ fn material_from_mtl(m: &tobj::Material) -> Material {
         .unwrap_or_else(|_| Material::default_named(&m.name))
 }
 
+/// The first `v` line with a number that is not finite as an f32 (diagnostics
+/// only).
+fn find_non_finite_vertex(text: Option<Vec<u8>>) -> Option<usize> {
+    let text = text?;
+    let text = String::from_utf8_lossy(&text);
+    text.lines()
+        .position(|line| {
+            let mut it = line.split_whitespace();
+            it.next() == Some("v") && it.any(|w| w.parse::<f32>().is_ok_and(|v| !v.is_finite()))
+        })
+        .map(|i| i + 1)
+}
+
 /// The first face line that refers to a vertex, texture coordinate or normal that
 /// does not exist (diagnostics only; tobj has done the real parsing).
-fn find_bad_index(path: &Path) -> Option<usize> {
-    let text = std::fs::read_to_string(path).ok()?;
+fn find_bad_index(text: Option<Vec<u8>>) -> Option<usize> {
+    let text = String::from_utf8_lossy(&text?).into_owned();
     let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
     for (i, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();
@@ -228,4 +375,21 @@ fn find_bad_index(path: &Path) -> Option<usize> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `obj_mtl` fuzz target's first crash (tobj overflowing on a relative
+    /// index before the first texture coordinate): an error at its line now.
+    #[test]
+    fn relative_indices_before_the_first_element_are_errors() {
+        let obj = include_bytes!("../../tests/data/fuzz/obj_mtl-relative-index-overflow.obj");
+        let e = parse_obj(Path::new("f.obj"), obj, &|_| None).unwrap_err();
+        assert!(matches!(e, Error::Input { .. }), "{e}");
+        let ok = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf -3/-1 -2/1 -1/1\n";
+        let parts = parse_obj(Path::new("f.obj"), ok, &|_| None).unwrap();
+        assert_eq!(parts[0].0.indices.len(), 1);
+    }
 }

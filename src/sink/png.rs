@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::resume::{journal_path, Journal};
-use super::{ImageInfo, PartialFile, Quantizer, Sink, StripEncoder, Transfer};
+use super::{ImageInfo, OutputFile, PartialFile, Quantizer, Sink, StripEncoder, Transfer};
 use crate::error::{Error, Result};
 use crate::film::Strip;
 use crate::fingerprint::Fingerprint;
@@ -22,7 +22,12 @@ use crate::fingerprint::Fingerprint;
 /// Where the rows go.
 enum State {
     /// (Boxed: the stream writer is 400 bytes, the side file a quarter of that.)
-    Stream(Box<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)>),
+    Stream(
+        Box<(
+            PartialFile,
+            png::StreamWriter<'static, BufWriter<OutputFile>>,
+        )>,
+    ),
     /// A resumable render's side file of encoded rows.
     Rows(RowsFile),
 }
@@ -135,8 +140,13 @@ impl PngSink {
     fn start_png(
         &self,
         info: &ImageInfo,
-    ) -> Result<(PartialFile, png::StreamWriter<'static, BufWriter<File>>)> {
-        let (partial, file) = PartialFile::create(&self.path)?;
+    ) -> Result<(
+        PartialFile,
+        png::StreamWriter<'static, BufWriter<OutputFile>>,
+    )> {
+        // Through an OutputFile: the BufWriter's flush when the stream writer drops
+        // it after `finish` reports no error, so the file keeps it for the commit.
+        let (partial, file) = PartialFile::create_checked(&self.path)?;
         let mut enc = png::Encoder::new(
             // 256 KiB: large enough for few, big writes; a bigger buffer is only
             // ever filled by big images and so grew their peak memory.

@@ -17,7 +17,7 @@
 //! nearest-first order makes it effective.
 
 use std::cell::RefCell;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
 use super::grid::{DiceCtx, Grid, ShadeScratch};
@@ -25,6 +25,7 @@ use super::piece::Piece;
 use super::prim::{Decision, Frustum, View};
 use super::ReyesHider;
 use super::MAX_GRID;
+use crate::caps::Caps;
 use crate::film::{Rect, SampleBuffer};
 use crate::hider::{Frame, HiderContext, StripPixels};
 use crate::stats::Stats;
@@ -104,6 +105,8 @@ struct Scratch {
     /// Raster positions of the grid being sampled.
     xs: Vec<f64>,
     ys: Vec<f64>,
+    /// Splits made in this strip per source primitive, for [`Caps::per_prim`].
+    splits_of: HashMap<u32, u64>,
 }
 
 thread_local! {
@@ -177,15 +180,17 @@ impl Layout {
 
     /// Buckets whose sample region (bucket ± margin) meets the raster bound.
     fn range(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> Option<Range> {
+        if x0.is_nan() || y0.is_nan() || x1.is_nan() || y1.is_nan() {
+            return None;
+        }
         let (r, m, b) = (self.rect, self.margin, self.size);
-        let bx0 = (x0.floor() as i64 - r.x0 - m).div_euclid(b).max(0);
-        let bx1 = (x1.floor() as i64 - r.x0 + m)
-            .div_euclid(b)
-            .min(self.nbx - 1);
-        let by0 = (y0.floor() as i64 - r.y0 - m).div_euclid(b).max(0);
-        let by1 = (y1.floor() as i64 - r.y0 + m)
-            .div_euclid(b)
-            .min(self.nby - 1);
+        // Clamped, so a bound far off screen (a control point at 1e19) cannot
+        // overflow the integer arithmetic below.
+        let px = crate::raster::pixel_of;
+        let bx0 = (px(x0) - r.x0 - m).div_euclid(b).max(0);
+        let bx1 = (px(x1) - r.x0 + m).div_euclid(b).min(self.nbx - 1);
+        let by0 = (px(y0) - r.y0 - m).div_euclid(b).max(0);
+        let by1 = (px(y1) - r.y0 + m).div_euclid(b).min(self.nby - 1);
         (bx0 <= bx1 && by0 <= by1).then_some(Range { bx0, bx1, by0, by1 })
     }
 
@@ -324,8 +329,12 @@ fn run(
         shade,
         xs,
         ys,
+        splits_of,
     } = sc;
     heap.clear();
+    splits_of.clear();
+    let caps = Caps::for_region(region);
+    let mut strip_splits = 0u64;
     let t0 = Instant::now();
     for p in h.prims_for(sy0, sy1) {
         if let Some((rg, z, _)) = prim_range(&p) {
@@ -362,9 +371,40 @@ fn run(
                             }
                         }
                     }
-                    match p.decide(&view, h.side(p.src()), &frustum, MAX_GRID) {
+                    let side = h.side(p.src());
+                    let mut decision = p.decide(&view, side, &frustum, MAX_GRID);
+                    if let Decision::Split { .. } = decision {
+                        // Work bounded by the image (crate::caps): past a bound the
+                        // piece is diced as it is.
+                        let n = splits_of.entry(p.src()).or_insert(0);
+                        if strip_splits >= caps.per_strip
+                            || *n >= caps.per_prim
+                            || heap.len() >= caps.pending
+                        {
+                            decision = if bound.is_some() {
+                                p.forced(&view, side, false)
+                            } else {
+                                // Still spanning the eye plane: dicing it would
+                                // make a grid of mostly culled micropolygons (an
+                                // object scaled by 1e30 around the eye made 800 000
+                                // of them); past a bound it is left out.
+                                Decision::Cull
+                            };
+                            stats.reyes_capped += u64::from(bound.is_none());
+                        } else {
+                            *n += 1;
+                            strip_splits += 1;
+                        }
+                    }
+                    if let Decision::Forced { eye, .. } = decision {
+                        if eye {
+                            stats.reyes_eye_diced += 1;
+                        } else {
+                            stats.reyes_capped += 1;
+                        }
+                    }
+                    match decision {
                         Decision::Cull => stats.reyes_culled += 1,
-                        Decision::EyeDrop => stats.reyes_eye_dropped += 1,
                         Decision::Split { dir, eye } => {
                             stats.reyes_split += 1;
                             stats.reyes_eye_split += u64::from(eye);
@@ -380,7 +420,7 @@ fn run(
                                 }
                             }
                         }
-                        Decision::Dice { nu, nv } => {
+                        Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
                             let td = Instant::now();
                             let g = Box::new(Grid::dice(p, nu, nv, &dcx));
                             stats.reyes_grids += 1;

@@ -43,6 +43,13 @@ impl Piece {
         }
     }
 
+    pub fn forced(&mut self, view: &View, side: f64, eye: bool) -> Decision {
+        match self {
+            Piece::Patch(p) => p.forced(view, side, eye),
+            Piece::Quadric(q) => q.forced(view, side, eye),
+        }
+    }
+
     pub fn split(&self, dir: Dir, eye: bool) -> (Piece, Piece) {
         match self {
             Piece::Patch(p) => {

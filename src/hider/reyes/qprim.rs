@@ -296,12 +296,15 @@ impl QPrim {
                 rates[k] = r;
             }
         }
+        if pts[..n].iter().any(|p| !p.is_finite()) {
+            return Decision::Cull;
+        }
         let projectable = pts[..n].iter().all(|p| -p.z >= view.eye_d);
         if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
-            return Decision::EyeDrop;
+            return self.forced(view, side, true);
         }
         if self.depth >= MAX_DEPTH {
-            return Decision::Cull;
+            return self.forced(view, side, false);
         }
         let [u0, u1, v0, v1] = self.dom;
         if !projectable {
@@ -374,6 +377,23 @@ impl QPrim {
             }
         }
         Decision::Dice { nu, nv }
+    }
+
+    /// Dices as it is (as [`super::prim::Prim::forced`]): every edge frozen at its
+    /// rate, at most [`MAX_EDGE`], and the grid takes the edges' counts.
+    pub fn forced(&mut self, view: &View, side: f64, eye: bool) -> Decision {
+        for e in &mut self.edges {
+            if !e.frozen {
+                let r = e.rate(&self.placed, view, side).unwrap_or(MAX_EDGE);
+                e.freeze(r.clamp(1, MAX_EDGE));
+            }
+        }
+        let c = |k: usize| self.edges[k].count();
+        Decision::Forced {
+            nu: c(0).max(c(2)).max(1),
+            nv: c(1).max(c(3)).max(1),
+            eye,
+        }
     }
 
     pub fn split(&self, dir: Dir, eye: bool) -> (QPrim, QPrim) {
