@@ -107,6 +107,15 @@ pub(super) enum Handle {
     Name(String),
 }
 
+impl std::fmt::Display for Handle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Handle::Num(n) => write!(f, "{n}"),
+            Handle::Name(s) => write!(f, "\"{s}\""),
+        }
+    }
+}
+
 /// The attribute state (§4.2), saved by `AttributeBegin`.
 #[derive(Clone)]
 pub(super) struct Attrs {
@@ -704,11 +713,17 @@ impl<'r> Rib<'r> {
                     .insert("camera".into(), self.attrs.ctm.inverse());
                 self.attrs.ctm = DMat4::IDENTITY;
                 self.coordsys.insert("world".into(), DMat4::IDENTITY);
-                self.stack.push(Saved::World);
+                // The attributes under the world marker, so that an AttributeEnd
+                // without its AttributeBegin meets the marker and is an error.
                 self.stack.push(Saved::Attrs(Box::new(self.attrs.clone())));
+                self.stack.push(Saved::World);
             }
             "WorldEnd" => {
                 self.pop_to(c, |s| matches!(s, Saved::World), "WorldBegin")?;
+                if let Some(Saved::Attrs(_)) = self.stack.last() {
+                    let s = self.stack.pop().expect("checked");
+                    self.restore(s);
+                }
                 self.in_world = false;
             }
             "AttributeBegin" => self.stack.push(Saved::Attrs(Box::new(self.attrs.clone()))),
@@ -1045,9 +1060,7 @@ impl<'r> Rib<'r> {
                 let handle = self.handle(&mut a)?;
                 at!(self, a.end());
                 let Some(def) = self.definitions.get(&handle).cloned() else {
-                    return Err(
-                        self.err(at, format!("ObjectInstance: no object {handle:?} defined"))
-                    );
+                    return Err(self.err(at, format!("ObjectInstance: no object {handle} defined")));
                 };
                 if self.instance_depth >= MAX_INSTANCE_DEPTH {
                     return Err(self.err(at, "ObjectInstance: objects nested too deep"));
@@ -1086,6 +1099,15 @@ impl<'r> Rib<'r> {
                 let at = a.here();
                 let input = at!(self, a.string("picture name"));
                 let output = at!(self, a.string("texture name"));
+                // RI 3.2 §8.1: MakeTexture's wrap modes, then the filter and its
+                // widths (MakeLatLongEnvironment has no wrap modes); the lookups
+                // filter by the shaders' own settings (src/shading/texture).
+                if c.name == "MakeTexture" {
+                    let _ = at!(self, a.string("swrap"));
+                    let _ = at!(self, a.string("twrap"));
+                }
+                let _ = at!(self, a.string("filter"));
+                let _ = at!(self, a.nums(2, "swidth twidth"));
                 let _ = at!(self, a.params());
                 // Textures are read from the picture itself (MIP maps are built at
                 // load): the texture name stands for the picture from here on.
@@ -1282,14 +1304,16 @@ impl<'r> Rib<'r> {
                     if v[0] < 1.0 {
                         return Err(self.err(p.vat, "gridsize must be at least 1"));
                     }
-                    self.warn(
-                        "gridsize",
-                        p.at,
-                        format!(
-                            "gridsize: grids hold at most {} micropolygons (fixed)",
-                            crate::hider::reyes::MAX_GRID
-                        ),
-                    );
+                    if v[0] != f64::from(crate::hider::reyes::MAX_GRID) {
+                        self.warn(
+                            "gridsize",
+                            p.at,
+                            format!(
+                                "gridsize: grids hold at most {} micropolygons (fixed)",
+                                crate::hider::reyes::MAX_GRID
+                            ),
+                        );
+                    }
                 }
                 (
                     "searchpath",
