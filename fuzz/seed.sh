@@ -99,4 +99,7 @@ open("corpus/patchmesh/bezier4", "wb").write(
 open("corpus/patchmesh/catmull-wrap", "wb").write(
     mesh(8, 5, 2 | 2 << 2 | 16, lambda u, v: (u * 0.5, v * 0.5, (u % 3) * 0.1)))
 P
+# RIB: the bundled RIB scenes and the every-request test scene.
+mk rib
+cp ../scenes/rib/*.rib ../tests/data/rib/*.rib corpus/rib/
 for d in corpus/*; do echo "$d: $(ls "$d" | wc -l) files"; done
