@@ -1034,7 +1034,7 @@ impl<'r> Rib<'r> {
                 at!(self, a.end());
                 match self.light_handles.get(&handle) {
                     Some(&i) => self.attrs.lights_on[i] = on != 0.0,
-                    None => return Err(self.err(at, format!("Illuminate: no light {handle:?}"))),
+                    None => return Err(self.err(at, format!("Illuminate: no light {handle}"))),
                 }
             }
             // ---- objects, archives, textures ----
