@@ -212,16 +212,45 @@ impl ZBuffer {
                     ) else {
                         continue;
                     };
+                    // Only the strata that can meet the triangle's bound are
+                    // tested (a micropolygon covers about one pixel, and its bound
+                    // most of four: testing each pixel's every sample did ~4× the
+                    // edge tests). Skipped samples lie outside the bound, so none
+                    // could be covered: the image is the same.
+                    let (bx0, bx1) = (tx[0].min(tx[1]).min(tx[2]), tx[0].max(tx[1]).max(tx[2]));
+                    let (by0, by1) = (ty[0].min(ty[1]).min(ty[2]), ty[0].max(ty[1]).max(ty[2]));
+                    let sxf = sx as f64;
                     for py in py0..=py1 {
                         let prow = (py - r.y0) as usize;
+                        // Stratum rows whose (shared) y lies in the bound.
+                        let pyf = py as f64;
+                        let oy = &self.s.oy[prow * sy..prow * sy + sy];
+                        let iy0 = oy.iter().position(|&o| pyf + f64::from(o) >= by0);
+                        let iy1 = oy.iter().rposition(|&o| pyf + f64::from(o) <= by1);
+                        let (Some(iy0), Some(iy1)) = (iy0, iy1) else {
+                            continue;
+                        };
+                        if iy0 > iy1 {
+                            continue;
+                        }
                         for px in px0..=px1 {
+                            // Stratum columns: column ix's x offsets lie in
+                            // [ix/sx, (ix+1)/sx) up to rounding (the margin).
+                            let pxf = px as f64;
+                            let ix0 = ((bx0 - pxf) * sxf - 1e-3).floor().max(0.0) as usize;
+                            let ix1 = ((bx1 - pxf) * sxf + 1e-3).floor().min(sxf - 1.0);
+                            if ix1 < ix0 as f64 {
+                                continue;
+                            }
+                            let ix1 = ix1 as usize;
                             let base = (prow * w + (px - r.x0) as usize) * spp;
                             self.s.ensure_pixel_offsets(base, px, py);
                             let mut touched = false;
-                            for k in base..base + spp {
-                                let x = px as f64 + f64::from(self.s.ox[k]);
-                                let y =
-                                    py as f64 + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
+                            for k in (iy0..=iy1)
+                                .flat_map(|iy| (ix0..=ix1).map(move |ix| base + iy * sx + ix))
+                            {
+                                let x = pxf + f64::from(self.s.ox[k]);
+                                let y = pyf + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
                                 stats.sample_tests += 1;
                                 if !setup.covers(x, y) {
                                     continue;
