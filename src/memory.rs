@@ -58,18 +58,20 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
         None => (u64::from(scene.image.width), u64::from(scene.image.height)),
     };
     let reyes = scene.render.hider == HiderKind::Reyes;
-    let (mut triangles, mut patches) = (0u64, 0u64);
+    let (mut triangles, mut patches, mut quadrics) = (0u64, 0u64, 0u64);
     for o in &scene.objects {
         match &o.shape {
             Shape::Mesh(m) => triangles += m.indices.len() as u64,
             Shape::Patches(p) => patches += p.len() as u64,
             // Reyes: at most 16 top pieces (quarter sweeps and profiles); the
             // triangle hiders: its flat pieces, a few thousand for a quadric
-            // that fills the image.
+            // that fills the image, and all of them within the cell budget.
             Shape::Quadric(_) if reyes => patches += 16,
-            Shape::Quadric(_) => triangles += 4096,
+            Shape::Quadric(_) => quadrics += 1,
         }
     }
+    let budget = crate::quadric_mesh::cell_budget(w * h) as u64;
+    triangles += (quadrics * 4096).min(2 * budget);
     let tables = if reyes {
         (triangles + patches) * REYES_PRIM_BYTES
     } else {

@@ -21,8 +21,20 @@ use crate::scene::Object;
 
 /// Most grid cells along one parameter.
 pub const MAX_SIDE: usize = 4096;
-/// Most grid cells in all.
+/// Most grid cells of one quadric.
 pub const MAX_CELLS: usize = 1 << 21;
+
+/// The cells all the quadrics of a scene may take together for a `pixels`-pixel
+/// image: work bounded by the image, not by the input (as [`crate::caps`]). A
+/// quadric flat to half a pixel needs cells in proportion to its outline and
+/// curvature on the screen, far fewer than the pixels it covers; but one passing
+/// just in front of the eye asks for the finest grid, and eight of them at
+/// [`MAX_CELLS`] (found by fuzzing: the quadrics scene with the camera moved in)
+/// held gigabytes of triangles. Past the budget a quadric keeps the grid it has
+/// (coarser than the flatness asks, never missing).
+pub fn cell_budget(pixels: u64) -> usize {
+    pixels.clamp(1 << 16, 1 << 24) as usize
+}
 
 /// Cells per direction before any flatness doubling: one per 90° of angle.
 pub fn start_cells(q: &Quadric) -> (usize, usize) {
@@ -38,7 +50,15 @@ pub fn start_cells(q: &Quadric) -> (usize, usize) {
 
 /// The grid (nu, nv) for quadric `q` of `obj` seen through `proj`, with edges
 /// flat within `flatness` pixels.
-pub fn grid_size(obj: &Object, q: &Quadric, proj: &Projection, flatness: f64) -> (usize, usize) {
+/// At most `max_cells` cells (at least the starting grid).
+pub fn grid_size(
+    obj: &Object,
+    q: &Quadric,
+    proj: &Projection,
+    flatness: f64,
+    max_cells: usize,
+) -> (usize, usize) {
+    let max_cells = max_cells.min(MAX_CELLS);
     let m = proj.world_to_camera.as_dmat4() * obj.transform.as_dmat4();
     let near = f64::from(proj.near);
     let scale = proj.pixel_scale();
@@ -75,8 +95,8 @@ pub fn grid_size(obj: &Object, q: &Quadric, proj: &Projection, flatness: f64) ->
                 worst_v = worst_v.max(sag(cam(u, v0), cam(u, v1), cam(u, 0.5 * (v0 + v1))));
             }
         }
-        let split_u = worst_u > tol && nu * 2 <= MAX_SIDE && nu * nv * 2 <= MAX_CELLS;
-        let split_v = worst_v > tol && nv * 2 <= MAX_SIDE && nu * nv * 2 <= MAX_CELLS;
+        let split_u = worst_u > tol && nu * 2 <= MAX_SIDE && nu * nv * 2 <= max_cells;
+        let split_v = worst_v > tol && nv * 2 <= MAX_SIDE && nu * nv * 2 <= max_cells;
         if !split_u && !split_v {
             return (nu, nv);
         }
@@ -90,9 +110,16 @@ pub fn grid_size(obj: &Object, q: &Quadric, proj: &Projection, flatness: f64) ->
     }
 }
 
-/// The world-space triangle mesh of quadric `q` of `obj`.
-pub fn tessellate(obj: &Object, q: &Quadric, proj: &Projection, flatness: f64) -> TriangleMesh {
-    let (nu, nv) = grid_size(obj, q, proj, flatness);
+/// The world-space triangle mesh of quadric `q` of `obj`, of at most `max_cells`
+/// cells (two triangles each).
+pub fn tessellate(
+    obj: &Object,
+    q: &Quadric,
+    proj: &Projection,
+    flatness: f64,
+    max_cells: usize,
+) -> TriangleMesh {
+    let (nu, nv) = grid_size(obj, q, proj, flatness, max_cells);
     mesh(obj, q, nu, nv)
 }
 
@@ -186,12 +213,29 @@ mod tests {
     }
 
     #[test]
+    fn a_quadric_at_the_eye_stays_within_its_budget() {
+        // The unit sphere just in front of the eye: every edge near the eye is
+        // far from flat in pixels.
+        let mut cam = Camera::default();
+        cam.eye = Vec3::new(0.0, 0.0, 1.0001);
+        cam.near = 1e-5;
+        let proj = cam.projection(16, 12);
+        let (o, q) = sphere_obj(false, Mat4::IDENTITY);
+        let budget = cell_budget(16 * 12);
+        let (nu, nv) = grid_size(&o, &q, &proj, 0.5, budget);
+        assert!(
+            nu * nv <= budget && nu * nv * 4 > budget,
+            "{nu}x{nv} of {budget}"
+        );
+    }
+
+    #[test]
     fn finer_where_bigger_on_screen_and_wound_to_the_normals() {
         let proj = Camera::default().projection(200, 200);
         let (o, q) = sphere_obj(false, Mat4::IDENTITY);
-        let (nu, nv) = grid_size(&o, &q, &proj, 0.5);
+        let (nu, nv) = grid_size(&o, &q, &proj, 0.5, MAX_CELLS);
         let (o2, q2) = sphere_obj(false, Mat4::from_scale(Vec3::splat(0.1)));
-        let (nu2, nv2) = grid_size(&o2, &q2, &proj, 0.5);
+        let (nu2, nv2) = grid_size(&o2, &q2, &proj, 0.5, MAX_CELLS);
         assert!(nu > nu2 && nv >= nv2, "{nu}x{nv} vs {nu2}x{nv2}");
         // Every edge flat: the sagitta of a sphere segment of angle a is
         // r(1 − cos(a/2)); on screen the sphere's radius is about 60 px.

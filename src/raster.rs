@@ -62,7 +62,12 @@ impl Edge {
     /// Is (x, y) on the inside of this edge (top-left rule on the line)?
     #[inline]
     pub fn covers(&self, x: f64, y: f64) -> bool {
-        let e = self.eval(x, y);
+        self.inside(self.eval(x, y))
+    }
+
+    /// Is a point whose edge function is `e` inside (top-left rule on the line)?
+    #[inline]
+    pub fn inside(&self, e: f64) -> bool {
         e > 0.0 || (e == 0.0 && self.inclusive)
     }
 }
@@ -105,14 +110,45 @@ impl TriSetup {
         self.edges[0].covers(x, y) && self.edges[1].covers(x, y) && self.edges[2].covers(x, y)
     }
 
+    /// The three edge functions at (x, y), for [`TriSetup::covers_at`],
+    /// [`TriSetup::bary_at`] and [`TriSetup::depth_at`]: a sampler that needs more
+    /// than coverage evaluates the edges once (the same bits as each method's own).
+    #[inline]
+    pub fn edge_values(&self, x: f64, y: f64) -> [f64; 3] {
+        [
+            self.edges[0].eval(x, y),
+            self.edges[1].eval(x, y),
+            self.edges[2].eval(x, y),
+        ]
+    }
+
+    /// [`covers`](Self::covers) from the edge values.
+    #[inline]
+    pub fn covers_at(&self, e: &[f64; 3]) -> bool {
+        self.edges[0].inside(e[0]) && self.edges[1].inside(e[1]) && self.edges[2].inside(e[2])
+    }
+
+    /// [`screen_bary`](Self::screen_bary) from the edge values.
+    #[inline]
+    pub fn bary_at(&self, e: &[f64; 3]) -> [f64; 3] {
+        [
+            e[1] * self.inv_area,
+            e[2] * self.inv_area,
+            e[0] * self.inv_area,
+        ]
+    }
+
+    /// [`depth`](Self::depth) from the edge values.
+    #[inline]
+    pub fn depth_at(&self, e: &[f64; 3]) -> f32 {
+        let l = self.bary_at(e);
+        (1.0 / (l[0] * self.inv_z[0] + l[1] * self.inv_z[1] + l[2] * self.inv_z[2])) as f32
+    }
+
     /// Screen-space barycentrics (λ0, λ1, λ2) at (x, y).
     #[inline]
     pub fn screen_bary(&self, x: f64, y: f64) -> [f64; 3] {
-        [
-            self.edges[1].eval(x, y) * self.inv_area,
-            self.edges[2].eval(x, y) * self.inv_area,
-            self.edges[0].eval(x, y) * self.inv_area,
-        ]
+        self.bary_at(&self.edge_values(x, y))
     }
 
     /// Camera-space depth at (x, y): 1/z is affine in screen space, so
@@ -120,8 +156,7 @@ impl TriSetup {
     /// Moreton 1991; Foley §15.4's 1/z remark).
     #[inline]
     pub fn depth(&self, x: f64, y: f64) -> f32 {
-        let l = self.screen_bary(x, y);
-        (1.0 / (l[0] * self.inv_z[0] + l[1] * self.inv_z[1] + l[2] * self.inv_z[2])) as f32
+        self.depth_at(&self.edge_values(x, y))
     }
 
     /// Perspective-correct barycentrics at (x, y): `bk = (λk/zk) / Σ λj/zj`.

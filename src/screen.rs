@@ -69,6 +69,9 @@ impl<'a> WorldTriangles<'a> {
     /// scene's flatness ([`crate::quadric_mesh`]); patch objects start empty.
     pub fn from_scene(scene: &'a Scene, proj: &Projection) -> Self {
         let flatness = f64::from(scene.render.flatness);
+        // The quadrics share one budget of cells, spent in scene order.
+        let pixels = u64::from(scene.image.width) * u64::from(scene.image.height);
+        let mut budget = crate::quadric_mesh::cell_budget(pixels);
         let meshes = scene
             .objects
             .iter()
@@ -76,7 +79,9 @@ impl<'a> WorldTriangles<'a> {
                 Shape::Mesh(m) => Cow::Borrowed(m),
                 Shape::Patches(_) => Cow::Owned(TriangleMesh::default()),
                 Shape::Quadric(q) => {
-                    Cow::Owned(crate::quadric_mesh::tessellate(o, q, proj, flatness))
+                    let m = crate::quadric_mesh::tessellate(o, q, proj, flatness, budget);
+                    budget = budget.saturating_sub(m.indices.len() / 2);
+                    Cow::Owned(m)
                 }
             })
             .collect();

@@ -281,3 +281,31 @@ fn rib_from_stdin_and_gzip() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(dir.path().join("x.png").exists());
 }
+
+/// Quadrics right in front of the eye ask for the finest grids; together they stay
+/// within the image's cell budget (found by fuzzing: eight of them at the
+/// per-quadric limit held gigabytes of triangles).
+#[test]
+fn quadrics_at_the_eye_share_a_bounded_budget() {
+    let mut rib = String::from(
+        "Format 64 48 1\nClipping 0.00001 100\nProjection \"perspective\" \"fov\" 40\nWorldBegin\n",
+    );
+    for k in 0..8 {
+        // Each sphere's surface passes 10 µm in front of the eye.
+        rib += &format!(
+            "AttributeBegin Translate 0 0 {} Sphere 1 -1 1 360 AttributeEnd\n",
+            1.00001 + f64::from(k) * 1e-5
+        );
+    }
+    rib += "WorldEnd\n";
+    let s = parse(&rib).unwrap();
+    let proj = s.camera.projection(s.image.width, s.image.height);
+    let world = scanrender::screen::WorldTriangles::from_scene(&s, &proj);
+    let triangles: usize = world.meshes.iter().map(|m| m.indices.len()).sum();
+    let budget = scanrender::quadric_mesh::cell_budget(64 * 48);
+    assert!(triangles <= 2 * budget + 8 * 32, "{triangles} triangles");
+    assert!(
+        triangles > budget,
+        "the first spheres are refined: {triangles}"
+    );
+}

@@ -237,55 +237,73 @@ impl ZBuffer {
                             // Stratum columns: column ix's x offsets lie in
                             // [ix/sx, (ix+1)/sx) up to rounding (the margin).
                             let pxf = px as f64;
-                            let ix0 = ((bx0 - pxf) * sxf - 1e-3).floor().max(0.0) as usize;
-                            let ix1 = ((bx1 - pxf) * sxf + 1e-3).floor().min(sxf - 1.0);
-                            if ix1 < ix0 as f64 {
+                            // (Truncation is floor here: negative values clamp
+                            // to column 0 or skip the pixel either way.)
+                            let ix0 = ((bx0 - pxf) * sxf - 1e-3).max(0.0) as usize;
+                            let hi = (bx1 - pxf) * sxf + 1e-3;
+                            if hi < 0.0 {
                                 continue;
                             }
-                            let ix1 = ix1 as usize;
+                            let ix1 = (hi as usize).min(sx - 1);
+                            if ix1 < ix0 {
+                                continue;
+                            }
                             let base = (prow * w + (px - r.x0) as usize) * spp;
                             self.s.ensure_pixel_offsets(base, px, py);
                             let mut touched = false;
-                            for k in (iy0..=iy1)
-                                .flat_map(|iy| (ix0..=ix1).map(move |ix| base + iy * sx + ix))
-                            {
-                                let x = pxf + f64::from(self.s.ox[k]);
-                                let y = pyf + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
-                                stats.sample_tests += 1;
-                                if !setup.covers(x, y) {
-                                    continue;
-                                }
-                                let z = setup.depth(x, y);
-                                // Hither/yon clip per sample.
-                                if z.is_nan() || z < self.near || z > self.far {
-                                    continue;
-                                }
-                                let cur = self.s.depth[k];
-                                if !(z < cur || (z == cur && key < self.key[k])) {
-                                    continue;
-                                }
-                                let (c, o) = if smooth {
-                                    let l = setup.screen_bary(x, y).map(|w| w as f32);
-                                    let mix =
-                                        |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
-                                    (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
-                                } else {
-                                    (flat, flat_o)
-                                };
-                                if opaque {
-                                    self.s.depth[k] = z;
-                                    self.key[k] = key;
-                                    self.s.color[k] = c;
-                                    self.s.alpha[k] = 1.0;
-                                    touched = true;
-                                } else {
-                                    self.frags.push(Frag {
-                                        sample: k as u32,
-                                        z,
-                                        key,
-                                        c,
-                                        o,
-                                    });
+                            for iy in iy0..=iy1 {
+                                let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
+                                for k in base + iy * sx + ix0..=base + iy * sx + ix1 {
+                                    let x = pxf + f64::from(self.s.ox[k]);
+                                    stats.sample_tests += 1;
+                                    // `covers`, keeping the edge values for the depth
+                                    // and barycentrics (the same bits as recomputed).
+                                    let [ea, eb, ec] = &setup.edges;
+                                    let e0 = ea.eval(x, y);
+                                    if !ea.inside(e0) {
+                                        continue;
+                                    }
+                                    let e1 = eb.eval(x, y);
+                                    if !eb.inside(e1) {
+                                        continue;
+                                    }
+                                    let e2 = ec.eval(x, y);
+                                    if !ec.inside(e2) {
+                                        continue;
+                                    }
+                                    let e = [e0, e1, e2];
+                                    let z = setup.depth_at(&e);
+                                    // Hither/yon clip per sample.
+                                    if z.is_nan() || z < self.near || z > self.far {
+                                        continue;
+                                    }
+                                    let cur = self.s.depth[k];
+                                    if !(z < cur || (z == cur && key < self.key[k])) {
+                                        continue;
+                                    }
+                                    let (c, o) = if smooth {
+                                        let l = setup.bary_at(&e).map(|w| w as f32);
+                                        let mix =
+                                            |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
+                                        (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
+                                    } else {
+                                        (flat, flat_o)
+                                    };
+                                    if opaque {
+                                        self.s.depth[k] = z;
+                                        self.key[k] = key;
+                                        self.s.color[k] = c;
+                                        self.s.alpha[k] = 1.0;
+                                        touched = true;
+                                    } else {
+                                        self.frags.push(Frag {
+                                            sample: k as u32,
+                                            z,
+                                            key,
+                                            c,
+                                            o,
+                                        });
+                                    }
                                 }
                             }
                             if touched {
