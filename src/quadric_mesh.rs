@@ -216,9 +216,11 @@ mod tests {
     fn a_quadric_at_the_eye_stays_within_its_budget() {
         // The unit sphere just in front of the eye: every edge near the eye is
         // far from flat in pixels.
-        let mut cam = Camera::default();
-        cam.eye = Vec3::new(0.0, 0.0, 1.0001);
-        cam.near = 1e-5;
+        let cam = Camera {
+            eye: Vec3::new(0.0, 0.0, 1.0001),
+            near: 1e-5,
+            ..Default::default()
+        };
         let proj = cam.projection(16, 12);
         let (o, q) = sphere_obj(false, Mat4::IDENTITY);
         let budget = cell_budget(16 * 12);
