@@ -35,6 +35,34 @@ enum Command {
     /// Join band parts (from `render --band K/N`) into one PNG or OpenEXR file,
     /// identical to rendering it in one process.
     Merge(MergeArgs),
+    /// Render a cube environment map of the scene seen from a point (six 90° views
+    /// through the same pipeline, stacked +x, −x, +y, −y, +z, −z into one image six
+    /// times as tall as wide), for `environment` lookups by a reflecting object.
+    Envmap(EnvmapArgs),
+}
+
+#[derive(Parser)]
+struct EnvmapArgs {
+    /// Scene file (TOML; see docs/scene-format.md).
+    scene: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
+    /// The point the map is seen from (the reflecting object's centre).
+    #[arg(long, value_name = "X,Y,Z")]
+    from: String,
+    /// Texels along each face's side.
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Leave out the object of this name (the reflecting object itself, whose map
+    /// need not exist yet); repeatable.
+    #[arg(long, value_name = "NAME")]
+    hide: Vec<String>,
+    /// Override [image] samples (per pixel).
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Threads (0 = one per core; 1 = everything on one thread, no pool).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
 }
 
 /// The output file and its encoding (shared by render and merge).
@@ -186,6 +214,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => run_render(args),
         Command::Merge(args) => run_merge(args),
+        Command::Envmap(args) => run_envmap(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -331,6 +360,64 @@ fn output_path(a: &RenderArgs, scene: &Scene) -> Result<PathBuf> {
             p
         }
     })
+}
+
+fn run_envmap(a: EnvmapArgs) -> Result<()> {
+    let bad = || {
+        usage(format!(
+            "--from wants three numbers X,Y,Z, got \"{}\"",
+            a.from
+        ))
+    };
+    let v: Vec<f32> = a
+        .from
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| bad())?;
+    let [x, y, z] = v[..] else {
+        return Err(bad());
+    };
+    if a.size == 0 || a.size > MAX_IMAGE_SIDE / 6 {
+        return Err(usage(format!(
+            "--size must be between 1 and {}, got {}",
+            MAX_IMAGE_SIDE / 6,
+            a.size
+        )));
+    }
+    let registry = scanrender::shading::registry::NodeRegistry::default();
+    let mut scene = Scene::load_hiding(&a.scene, &registry, &a.hide)?;
+    if let Some(s) = a.samples {
+        if s == 0 || s > 4096 {
+            return Err(usage(format!(
+                "--samples must be between 1 and 4096, got {s}"
+            )));
+        }
+        scene.image.samples = s;
+    }
+    let path = a
+        .out
+        .output
+        .clone()
+        .ok_or_else(|| usage("envmap needs -o OUT.png|OUT.exr"))?;
+    let mut sink = make_sink(&a.out, &path, &SceneOutput::default(), None, None)?;
+    let opts = RenderOptions {
+        threads: a.threads,
+        crop: None,
+    };
+    let stats = scanrender::envmap::render_cube(
+        &scene,
+        glam::Vec3::new(x, y, z),
+        a.size,
+        &opts,
+        sink.as_mut(),
+    )?;
+    for s in &stats {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(())
 }
 
 fn run_render(a: RenderArgs) -> Result<()> {

@@ -51,7 +51,7 @@ fn quadrics_reyes() {
 }
 
 #[test]
-#[ignore = "needs transparency in the scan-line hider (issue 14): 30.5 dB, 38.3 dB without the Opacity 0.4 sphere"]
+#[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
 fn quadrics_scanline() {
     against_aqsis("quadrics", "scanline", 32.0);
 }
@@ -81,7 +81,8 @@ fn transparent_quadric_layers_composite_once() {
         &scanrender::shading::NodeRegistry::default(),
     )
     .unwrap();
-    for hider in [scanrender::scene::HiderKind::Reyes] {
+    use scanrender::scene::HiderKind;
+    for hider in [HiderKind::Reyes, HiderKind::Scanline, HiderKind::Reference] {
         let mut s = s.clone();
         s.render.hider = hider;
         let mut sink = scanrender::sink::MemorySink::default();
