@@ -146,16 +146,7 @@ impl Camera {
                 self.fov_y
             ));
         }
-        if self.near.is_nan() || self.near <= 0.0 {
-            return Err(format!("near must be > 0, got {}", self.near));
-        }
-        if !self.near.is_normal() {
-            return Err(format!(
-                "near must be at least {:e} (a normal f32), got {:e}",
-                f32::MIN_POSITIVE,
-                self.near
-            ));
-        }
+        self.validate_near()?;
         if self.near >= self.far {
             return Err(format!(
                 "near ({}) must be less than far ({})",
@@ -168,6 +159,21 @@ impl Camera {
             return Err(
                 "camera eye is too far from the origin: its view transform overflows f32".into(),
             );
+        }
+        Ok(())
+    }
+
+    /// near > 0 and a normal f32 (shared by both kinds of camera).
+    fn validate_near(&self) -> Result<(), String> {
+        if self.near.is_nan() || self.near <= 0.0 {
+            return Err(format!("near must be > 0, got {}", self.near));
+        }
+        if !self.near.is_normal() {
+            return Err(format!(
+                "near must be at least {:e} (a normal f32), got {:e}",
+                f32::MIN_POSITIVE,
+                self.near
+            ));
         }
         Ok(())
     }
@@ -191,16 +197,7 @@ impl Camera {
         if !(((r - l) as f32).is_normal() && ((t - b) as f32).is_normal()) {
             return Err(format!("the screen window is too small: {l} {r} {b} {t}"));
         }
-        if self.near.is_nan() || self.near <= 0.0 {
-            return Err(format!("near must be > 0, got {}", self.near));
-        }
-        if !self.near.is_normal() {
-            return Err(format!(
-                "near must be at least {:e} (a normal f32), got {:e}",
-                f32::MIN_POSITIVE,
-                self.near
-            ));
-        }
+        self.validate_near()?;
         if self.near.is_nan() || self.far.is_nan() || self.near >= self.far {
             return Err(format!(
                 "near ({}) must be less than far ({})",

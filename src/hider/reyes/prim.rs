@@ -456,47 +456,8 @@ impl Prim {
             row_len[j] = view.rate(&self.patch.row(j), side).unwrap_or(u32::MAX);
             col_len[j] = view.rate(&self.patch.col(j), side).unwrap_or(u32::MAX);
         }
-        let nu = row_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[0].count())
-            .max(self.edges[2].count())
-            .max(1);
-        let nv = col_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[1].count())
-            .max(self.edges[3].count())
-            .max(1);
-        if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
-            let dir = if nu >= nv { Dir::S } else { Dir::T };
-            return Decision::Split { dir, eye: false };
-        }
-        // Micropolygons of very different sizes in one grid (rows or columns whose
-        // lengths differ a lot): split across the variation.
-        let uneven = |l: &[u32; 4]| {
-            let (mn, mx) = (*l.iter().min().unwrap(), *l.iter().max().unwrap());
-            mx > 8 && mx > 4 * mn
-        };
-        if nu * nv > 16 {
-            if uneven(&row_len) && nv > 1 {
-                return Decision::Split {
-                    dir: Dir::T,
-                    eye: false,
-                };
-            }
-            if uneven(&col_len) && nu > 1 {
-                return Decision::Split {
-                    dir: Dir::S,
-                    eye: false,
-                };
-            }
-        }
-        Decision::Dice { nu, nv }
+        let counts = self.edges.map(|e| e.count());
+        dice_or_split(&row_len, &col_len, counts, max_grid)
     }
 
     /// Dices as it is: every edge not yet frozen is frozen at its rate (or
@@ -561,6 +522,47 @@ impl Prim {
             }
         }
     }
+}
+
+/// The last step of a split/dice decision once every edge is frozen (shared by
+/// patches and [`super::qprim`] pieces): the grid takes the largest interior rate
+/// of its rows (`row_len`) and columns (`col_len`) and at least the frozen edges'
+/// segment `counts` (edges 0, 2 along u; 1, 3 along v); a grid over `max_grid`
+/// micropolygons splits across its longer direction, and so does one whose
+/// micropolygons would differ a lot in size (rows or columns of very different
+/// lengths).
+pub fn dice_or_split(
+    row_len: &[u32; 4],
+    col_len: &[u32; 4],
+    counts: [u32; 4],
+    max_grid: u32,
+) -> Decision {
+    let longest = |l: &[u32; 4]| *l.iter().max().expect("four");
+    let nu = longest(row_len).max(counts[0]).max(counts[2]).max(1);
+    let nv = longest(col_len).max(counts[1]).max(counts[3]).max(1);
+    if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
+        let dir = if nu >= nv { Dir::S } else { Dir::T };
+        return Decision::Split { dir, eye: false };
+    }
+    let uneven = |l: &[u32; 4]| {
+        let (mn, mx) = (*l.iter().min().expect("four"), longest(l));
+        mx > 8 && mx > 4 * mn
+    };
+    if nu * nv > 16 {
+        if uneven(row_len) && nv > 1 {
+            return Decision::Split {
+                dir: Dir::T,
+                eye: false,
+            };
+        }
+        if uneven(col_len) && nu > 1 {
+            return Decision::Split {
+                dir: Dir::S,
+                eye: false,
+            };
+        }
+    }
+    Decision::Dice { nu, nv }
 }
 
 /// Raster bound of points that all lie in front of the eye plane.

@@ -22,7 +22,8 @@ use std::cmp::Ordering;
 use glam::{DMat4, DVec2, Vec3};
 
 use super::prim::{
-    hull_bound, Bound, Decision, Dir, Frustum, View, EYE_SPLIT_LIMIT, MAX_DEPTH, MAX_EDGE,
+    dice_or_split, hull_bound, Bound, Decision, Dir, Frustum, View, EYE_SPLIT_LIMIT, MAX_DEPTH,
+    MAX_EDGE,
 };
 use crate::geometry::quadric::Quadric;
 
@@ -338,45 +339,8 @@ impl QPrim {
                 .rate(view, DVec2::new(u, v0), DVec2::new(u, v1), side)
                 .unwrap_or(u32::MAX);
         }
-        let nu = row_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[0].count())
-            .max(self.edges[2].count())
-            .max(1);
-        let nv = col_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[1].count())
-            .max(self.edges[3].count())
-            .max(1);
-        if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
-            let dir = if nu >= nv { Dir::S } else { Dir::T };
-            return Decision::Split { dir, eye: false };
-        }
-        let uneven = |l: &[u32; 4]| {
-            let (mn, mx) = (*l.iter().min().unwrap(), *l.iter().max().unwrap());
-            mx > 8 && mx > 4 * mn
-        };
-        if nu * nv > 16 {
-            if uneven(&row_len) && nv > 1 {
-                return Decision::Split {
-                    dir: Dir::T,
-                    eye: false,
-                };
-            }
-            if uneven(&col_len) && nu > 1 {
-                return Decision::Split {
-                    dir: Dir::S,
-                    eye: false,
-                };
-            }
-        }
-        Decision::Dice { nu, nv }
+        let counts = self.edges.map(|e| e.count());
+        dice_or_split(&row_len, &col_len, counts, max_grid)
     }
 
     /// Dices as it is (as [`super::prim::Prim::forced`]): every edge frozen at its
