@@ -6,3 +6,4 @@ pub mod bicubic;
 pub mod mesh;
 pub mod patchmesh;
 pub mod quadric;
+pub mod sphere;

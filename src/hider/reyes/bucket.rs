@@ -296,6 +296,7 @@ fn run(
         sources: &h.sources,
         cam_to_world: h.cam_to_world,
         shading: crate::hider::shading_context(ctx),
+        adjacency: &h.adjacency,
     };
     let culling = scene.render.occlusion_culling;
     let smooth = scene.render.reyes_smooth;
@@ -316,7 +317,7 @@ fn run(
     let nb = (layout.nbx * layout.nby) as u32;
     let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
     let prim_range = |p: &Piece| -> Option<(Range, f32, Option<super::prim::Bound>)> {
-        match p.bound(&view) {
+        match p.bound(&view, h.grow(p.src())) {
             Some(b) => layout
                 .range(b.x0, b.y0, b.x1, b.y1)
                 .map(|rg| (rg, b.zmin, Some(b))),
@@ -372,7 +373,7 @@ fn run(
                         }
                     }
                     let side = h.side(p.src());
-                    let mut decision = p.decide(&view, side, &frustum, MAX_GRID);
+                    let mut decision = p.decide(&view, side, h.grow(p.src()), &frustum, MAX_GRID);
                     if let Decision::Split { .. } = decision {
                         // Work bounded by the image (crate::caps): past a bound the
                         // piece is diced as it is.
@@ -422,7 +423,7 @@ fn run(
                         }
                         Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
                             let td = Instant::now();
-                            let g = Box::new(Grid::dice(p, nu, nv, &dcx));
+                            let g = Box::new(Grid::dice(p, nu, nv, &dcx, shade, stats));
                             stats.reyes_grids += 1;
                             stats.reyes_upolys += g.micropolygons();
                             if let Some(n) = layout

@@ -29,17 +29,25 @@ impl Piece {
         }
     }
 
-    pub fn bound(&self, view: &View) -> Option<Bound> {
+    /// The raster bound, grown by `grow` (the displacement bound).
+    pub fn bound(&self, view: &View, grow: f32) -> Option<Bound> {
         match self {
-            Piece::Patch(p) => p.bound(view),
-            Piece::Quadric(q) => q.bound(view),
+            Piece::Patch(p) => p.bound(view, grow),
+            Piece::Quadric(q) => q.bound(view, grow),
         }
     }
 
-    pub fn decide(&mut self, view: &View, side: f64, frustum: &Frustum, max_grid: u32) -> Decision {
+    pub fn decide(
+        &mut self,
+        view: &View,
+        side: f64,
+        grow: f32,
+        frustum: &Frustum,
+        max_grid: u32,
+    ) -> Decision {
         match self {
-            Piece::Patch(p) => p.decide(view, side, frustum, max_grid),
-            Piece::Quadric(q) => q.decide(view, side, frustum, max_grid),
+            Piece::Patch(p) => p.decide(view, side, grow, frustum, max_grid),
+            Piece::Quadric(q) => q.decide(view, side, grow, frustum, max_grid),
         }
     }
 

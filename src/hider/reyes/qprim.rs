@@ -273,15 +273,24 @@ impl QPrim {
         (out, n)
     }
 
-    pub fn bound(&self, view: &View) -> Option<Bound> {
+    /// The raster bound, grown by `grow` (a displacement bound: quadric grids are
+    /// not displaced, but the bound is the object's, as for patches).
+    pub fn bound(&self, view: &View, grow: f32) -> Option<Bound> {
         let (pts, n) = self.hull();
-        hull_bound(view, &pts[..n])
+        hull_bound(view, &pts[..n], grow)
     }
 
     /// The split/dice decision (as [`super::prim::Prim::decide`]).
-    pub fn decide(&mut self, view: &View, side: f64, frustum: &Frustum, max_grid: u32) -> Decision {
+    pub fn decide(
+        &mut self,
+        view: &View,
+        side: f64,
+        grow: f32,
+        frustum: &Frustum,
+        max_grid: u32,
+    ) -> Decision {
         let (pts, n) = self.hull();
-        if frustum.outside(&pts[..n]) {
+        if frustum.outside(&pts[..n], grow) {
             return Decision::Cull;
         }
         let mut rates = [u32::MAX; 4];
@@ -300,7 +309,7 @@ impl QPrim {
         if pts[..n].iter().any(|p| !p.is_finite()) {
             return Decision::Cull;
         }
-        let projectable = pts[..n].iter().all(|p| -p.z >= view.eye_d);
+        let projectable = pts[..n].iter().all(|p| -p.z - grow >= view.eye_d);
         if !projectable && self.eyesplits >= EYE_SPLIT_LIMIT {
             return self.forced(view, side, true);
         }
@@ -457,12 +466,12 @@ mod tests {
         // Piece 0 and piece 1 share piece 0's edge 1 (u = 1/4) as piece 1's edge 3.
         let (mut a, b) = (top[0].clone(), top[1].clone());
         let fr = Frustum::new(&proj, 0.0, 0.0, 320.0, 240.0);
-        let _ = a.decide(&view, 1.0, &fr, 256);
+        let _ = a.decide(&view, 1.0, 0.0, &fr, 256);
         // Split b twice across the shared edge's direction first.
         let (b1, _) = b.split(Dir::T, false);
         let (mut b11, mut b12) = b1.split(Dir::T, false);
-        let _ = b11.decide(&view, 1.0, &fr, 256);
-        let _ = b12.decide(&view, 1.0, &fr, 256);
+        let _ = b11.decide(&view, 1.0, 0.0, &fr, 256);
+        let _ = b12.decide(&view, 1.0, 0.0, &fr, 256);
         let ea = a.edges[1];
         // Vertices of b's pieces along u = 1/4, bottom to top, against a's.
         if ea.frozen && b11.edges[3].frozen && b12.edges[3].frozen {
