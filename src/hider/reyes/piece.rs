@@ -6,6 +6,9 @@
 use super::prim::{Bound, Decision, Dir, Frustum, Prim, View};
 use super::qprim::QPrim;
 
+// Pieces travel boxed (`bucket::Item::Prim(Box<Piece>)`) and most are patches:
+// boxing the larger variant too would add an allocation per split for nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Piece {
     Patch(Prim),
