@@ -1,9 +1,21 @@
-//! The pinhole camera: world space → camera space → raster space.
+//! The camera: world space → camera space → raster space.
 //!
 //! Camera space is right-handed with the eye at the origin looking down −z and y up
 //! (as in OpenGL and Foley et al. §6.5). We carry *depth* `d = −z_cam > 0` instead of
 //! z so that nearer means smaller. Raster space has x to the right and y **down**, in
 //! pixels, with pixel (i, j) covering [i, i+1)×[j, j+1).
+//!
+//! Two projections (Foley et al. §6.1): perspective, where raster x is affine in
+//! x/d, and orthographic (parallel), where it is affine in x. Either way a point's
+//! raster position is `(cx·w + sx·x, cy·w − sy·y) / w` with the homogeneous
+//! `w = d` (perspective) or `w = 1` (orthographic), so every hider that tests planes
+//! in homogeneous raster coordinates, or interpolates attributes with 1/w
+//! (perspective-correct; plain screen-linear when w = 1), handles both.
+//!
+//! A scene gives the camera either by eye, look-at point and vertical field of view
+//! (the TOML format), or by an explicit world → camera transform and screen window
+//! ([`CameraView`]: RenderMan's camera transformation, `ScreenWindow` and
+//! `Projection`, mapped from its left-handed camera space, +z forward, by negating z).
 
 use glam::{DMat4, DVec3, Mat4, Vec3};
 
@@ -20,7 +32,7 @@ pub const MIN_FOV_Y: f32 = 1e-3;
 /// functions keep ~2^-26 px precision on screen.
 pub const GUARD_BAND: f64 = (1u64 << 24) as f64;
 
-/// A validated perspective camera.
+/// A validated camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
     pub eye: Vec3,
@@ -30,6 +42,38 @@ pub struct Camera {
     pub fov_y: f32,
     pub near: f32,
     pub far: f32,
+    /// When given, the camera is this transform and screen window instead of eye,
+    /// look-at, up and field of view.
+    pub view: Option<CameraView>,
+}
+
+impl Default for Camera {
+    /// At (0, 0, 5) looking at the origin, 45° vertically.
+    fn default() -> Self {
+        Camera {
+            eye: Vec3::new(0.0, 0.0, 5.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y: 45.0,
+            near: 0.1,
+            far: 1.0e4,
+            view: None,
+        }
+    }
+}
+
+/// An explicit camera (RenderMan's): where it is, and which part of its screen plane
+/// the image shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraView {
+    /// World → camera space (ours: right-handed, looking down −z). Any invertible
+    /// affine transform; a mirroring one (RenderMan's left-handed world) is allowed.
+    pub world_to_camera: Mat4,
+    /// The image's extent on the screen plane, [left, right, bottom, top]: in units
+    /// of x/d and y/d for a perspective camera (the tangents of the half-angles),
+    /// of camera-space x and y for an orthographic one.
+    pub window: [f64; 4],
+    pub perspective: bool,
 }
 
 /// The camera bound to an image size: everything needed to project points.
@@ -48,14 +92,25 @@ pub struct Projection {
     pub origin: DVec3,
     pub near: f32,
     pub far: f32,
-    /// Raster x = cx + sx · x_cam / d, raster y = cy − sy · y_cam / d.
+    /// Raster x = cx + sx · x_cam / w, raster y = cy − sy · y_cam / w, with w = d
+    /// (perspective) or 1 (orthographic).
     sx: f64,
     sy: f64,
     cx: f64,
     cy: f64,
     /// Camera → stored geometry, f64, inverted once here rather than per point.
     camera_to_stored: DMat4,
+    /// The eye (perspective), or the camera's origin (orthographic).
     pub eye: Vec3,
+    /// False for an orthographic camera.
+    pub perspective: bool,
+    /// Whether world → camera reverses orientation: then a surface whose world-space
+    /// winding is counter-clockwise seen from its front appears clockwise on the
+    /// screen, and back-face culling tests the other sign.
+    pub mirrored: bool,
+    /// World-space viewing direction (unit): an orthographic camera's incident
+    /// direction I is this times the depth (RenderMan's parallel rays).
+    pub forward: Vec3,
 }
 
 impl Camera {
@@ -63,6 +118,9 @@ impl Camera {
     /// used in*; returns a message naming the problem. (Values that differ in the
     /// file's f64 may coincide, overflow or underflow as f32.)
     pub fn validate(&self) -> Result<(), String> {
+        if let Some(v) = &self.view {
+            return self.validate_view(v);
+        }
         if !(self.eye.is_finite() && self.look_at.is_finite() && self.up.is_finite()) {
             return Err("camera eye, look_at and up must be finite".into());
         }
@@ -97,16 +155,7 @@ impl Camera {
                 self.fov_y
             ));
         }
-        if self.near.is_nan() || self.near <= 0.0 {
-            return Err(format!("near must be > 0, got {}", self.near));
-        }
-        if !self.near.is_normal() {
-            return Err(format!(
-                "near must be at least {:e} (a normal f32), got {:e}",
-                f32::MIN_POSITIVE,
-                self.near
-            ));
-        }
+        self.validate_near()?;
         if self.near >= self.far {
             return Err(format!(
                 "near ({}) must be less than far ({})",
@@ -123,23 +172,110 @@ impl Camera {
         Ok(())
     }
 
-    /// Binds the camera to a `width`×`height` raster. The pixel aspect is square, the
-    /// vertical extent is `fov_y` and the horizontal one follows from the aspect ratio.
+    /// near > 0 and a normal f32 (shared by both kinds of camera).
+    fn validate_near(&self) -> Result<(), String> {
+        if self.near.is_nan() || self.near <= 0.0 {
+            return Err(format!("near must be > 0, got {}", self.near));
+        }
+        if !self.near.is_normal() {
+            return Err(format!(
+                "near must be at least {:e} (a normal f32), got {:e}",
+                f32::MIN_POSITIVE,
+                self.near
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_view(&self, v: &CameraView) -> Result<(), String> {
+        let m = v.world_to_camera;
+        let det = m.determinant();
+        if !m.is_finite() || !det.is_finite() || det == 0.0 {
+            return Err("the camera transform is singular or not finite".into());
+        }
+        if m.row(3) != glam::Vec4::W {
+            return Err("the camera transform must be affine (no perspective row)".into());
+        }
+        let [l, r, b, t] = v.window;
+        if !(l.is_finite() && r.is_finite() && b.is_finite() && t.is_finite() && l < r && b < t) {
+            return Err(format!(
+                "the screen window must have left < right and bottom < top, got {l} {r} {b} {t}"
+            ));
+        }
+        // A window narrower than f32 resolves makes the raster scale overflow.
+        if !(((r - l) as f32).is_normal() && ((t - b) as f32).is_normal()) {
+            return Err(format!("the screen window is too small: {l} {r} {b} {t}"));
+        }
+        self.validate_near()?;
+        if self.near.is_nan() || self.far.is_nan() || self.near >= self.far {
+            return Err(format!(
+                "near ({}) must be less than far ({})",
+                self.near, self.far
+            ));
+        }
+        Ok(())
+    }
+
+    /// Binds the camera to a `width`×`height` raster. Without a [`CameraView`] the
+    /// pixel aspect is square, the vertical extent is `fov_y` and the horizontal one
+    /// follows from the aspect ratio; with one, the screen window spans the raster.
     pub fn projection(&self, width: u32, height: u32) -> Projection {
         self.projection_about(DVec3::ZERO, width, height)
+    }
+
+    /// The eye in world space: the look-from point, or where a [`CameraView`]'s
+    /// transform puts the camera's origin.
+    pub fn eye_position(&self) -> DVec3 {
+        match &self.view {
+            Some(v) => v
+                .world_to_camera
+                .as_dmat4()
+                .inverse()
+                .transform_point3(DVec3::ZERO),
+            None => self.eye.as_dvec3(),
+        }
     }
 
     /// [`projection`](Self::projection) for geometry stored relative to `origin`.
     /// The view matrix is built in f64 from the eye and target relative to the
     /// origin (for the loader's far-away scenes the eye is the origin, and the
-    /// matrix a pure rotation).
+    /// matrix a pure rotation); an explicit [`CameraView`] is composed with the
+    /// translation to the origin in f64.
     pub fn projection_about(&self, origin: DVec3, width: u32, height: u32) -> Projection {
+        let (h, w) = (f64::from(height), f64::from(width));
+        if let Some(v) = &self.view {
+            let m = v.world_to_camera;
+            let [l, r, b, t] = v.window;
+            let stored_to_camera = m.as_dmat4() * DMat4::from_translation(origin);
+            let camera_to_stored = stored_to_camera.inverse();
+            let eye = (camera_to_stored.transform_point3(DVec3::ZERO) + origin).as_vec3();
+            let forward = camera_to_stored
+                .transform_vector3(DVec3::NEG_Z)
+                .normalize_or_zero()
+                .as_vec3();
+            // raster x = (x/w − l)/(r − l)·W, raster y = (t − y/w)/(t − b)·H.
+            let (sx, sy) = (w / (r - l), h / (t - b));
+            return Projection {
+                world_to_camera: m,
+                near: self.near,
+                far: self.far,
+                sx,
+                sy,
+                cx: -l * sx,
+                cy: t * sy,
+                stored_to_camera,
+                origin,
+                camera_to_stored,
+                eye,
+                perspective: v.perspective,
+                mirrored: m.determinant() < 0.0,
+                forward,
+            };
+        }
         let (eye, at) = (self.eye.as_dvec3(), self.look_at.as_dvec3());
         let stored_to_camera = DMat4::look_at_rh(eye - origin, at - origin, self.up.as_dvec3());
         let world_to_camera = (stored_to_camera * DMat4::from_translation(-origin)).as_mat4();
         let t = (f64::from(self.fov_y).to_radians() * 0.5).tan();
-        let h = f64::from(height);
-        let w = f64::from(width);
         // y_cam/d = ±t maps to the top/bottom image edge; x uses the same scale.
         let s = h * 0.5 / t;
         Projection {
@@ -154,6 +290,9 @@ impl Camera {
             origin,
             camera_to_stored: stored_to_camera.inverse(),
             eye: self.eye,
+            perspective: true,
+            mirrored: false,
+            forward: (self.look_at - self.eye).normalize_or_zero(),
         }
     }
 }
@@ -171,25 +310,67 @@ impl Projection {
     /// hiders' exact edge tests see the same numbers.
     #[inline]
     pub fn camera_to_raster(&self, p: Vec3) -> (f64, f64) {
-        let q = DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
-        let d = -q.z;
-        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        self.camera_to_raster_f64(DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z)))
     }
 
     /// The same mapping for an f64 camera-space point (patch subdivision works in
     /// f64 so that chord-snapped vertices stay exactly consistent).
     #[inline]
     pub fn camera_to_raster_f64(&self, q: DVec3) -> (f64, f64) {
-        let d = -q.z;
-        (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        if self.perspective {
+            let d = -q.z;
+            (self.cx + self.sx * q.x / d, self.cy - self.sy * q.y / d)
+        } else {
+            (self.cx + self.sx * q.x, self.cy - self.sy * q.y)
+        }
     }
 
-    /// Homogeneous raster coordinates `(x·d, y·d)` of a camera-space point: linear in
+    /// The homogeneous coordinate w of a camera-space point: its depth `d = −z`
+    /// (perspective) or 1 (orthographic).
+    #[inline]
+    pub fn w(&self, q: DVec3) -> f64 {
+        if self.perspective {
+            -q.z
+        } else {
+            1.0
+        }
+    }
+
+    /// The homogeneous coordinate of a point at depth `d` (see [`Projection::w`]).
+    #[inline]
+    pub fn w_of_depth(&self, d: f64) -> f64 {
+        if self.perspective {
+            d
+        } else {
+            1.0
+        }
+    }
+
+    /// Homogeneous raster coordinates `(x·w, y·w)` of a camera-space point: linear in
     /// the point, valid (as a plane test) even where d ≤ 0.
     #[inline]
     pub fn raster_homogeneous(&self, q: DVec3) -> (f64, f64) {
-        let d = -q.z;
-        (self.cx * d + self.sx * q.x, self.cy * d - self.sy * q.y)
+        let w = self.w(q);
+        (self.cx * w + self.sx * q.x, self.cy * w - self.sy * q.y)
+    }
+
+    /// The raster region [x0, x1] × [y0, y1] as four camera-space half-spaces
+    /// `a·x + b·y + c·d + e ≥ 0` (d = −z), valid for points on either side of the eye
+    /// plane: rows (a, b, c, e).
+    pub fn region_planes(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> [[f64; 4]; 4] {
+        // raster x = cx + sx·x/w ≥ x0  ⇔  sx·x + (cx − x0)·w ≥ 0 (w > 0), etc.
+        let (c, e) = if self.perspective {
+            (1.0, 0.0)
+        } else {
+            (0.0, 1.0)
+        };
+        let (sx, sy, cx, cy) = (self.sx, self.sy, self.cx, self.cy);
+        [
+            [sx, 0.0, (cx - x0) * c, (cx - x0) * e],
+            [-sx, 0.0, (x1 - cx) * c, (x1 - cx) * e],
+            [0.0, -sy, (cy - y0) * c, (cy - y0) * e],
+            [0.0, sy, (y1 - cy) * c, (y1 - cy) * e],
+        ]
     }
 
     /// Camera space → stored geometry (world space less the origin).
@@ -209,25 +390,21 @@ impl Projection {
 
     /// Inverse of the raster mapping at depth `d`: a raster point back to camera space.
     pub fn raster_to_camera(&self, x: f64, y: f64, d: f64) -> DVec3 {
+        let w = self.w_of_depth(d);
         DVec3::new(
-            (x - self.cx) / self.sx * d,
-            -(y - self.cy) / self.sy * d,
+            (x - self.cx) / self.sx * w,
+            -(y - self.cy) / self.sy * w,
             -d,
         )
     }
 
-    /// The guard band's four clip planes, as (a, b, c) with a·x + b·y + c·d ≥ 0
-    /// inside (camera space, d = −z): raster x and y within [`GUARD_BAND`] pixels
+    /// The guard band's four clip planes, as (a, b, c, e) with a·x + b·y + c·d + e ≥ 0
+    /// inside (camera space, d = −z; [`Projection::region_planes`]): raster x and y within [`GUARD_BAND`] pixels
     /// beyond the image's edges (valid for d > 0, i.e. after near clipping). Linear
     /// in the point, so a clipper interpolates exactly as against the near plane.
-    pub fn guard_band_planes(&self) -> [[f64; 3]; 4] {
+    pub fn guard_band_planes(&self) -> [[f64; 4]; 4] {
         let (gx, gy) = (self.cx + GUARD_BAND, self.cy + GUARD_BAND);
-        [
-            [self.sx, 0.0, gx],
-            [-self.sx, 0.0, gx],
-            [0.0, self.sy, gy],
-            [0.0, -self.sy, gy],
-        ]
+        self.region_planes(self.cx - gx, self.cy - gy, self.cx + gx, self.cy + gy)
     }
 
     /// Is raster point `r` beyond the guard band?
@@ -237,10 +414,10 @@ impl Projection {
             && (r.1 - self.cy).abs() <= self.cy + GUARD_BAND)
     }
 
-    /// Pixels per unit of x_cam/d (the same vertically): converts a camera-space size
-    /// at depth d to pixels as `size * scale / d`.
+    /// Pixels per unit of x_cam/w, the larger of the two axes: converts a
+    /// camera-space size at depth d to (at most) pixels as `size * scale / w`.
     pub fn pixel_scale(&self) -> f64 {
-        self.sx
+        self.sx.max(self.sy)
     }
 }
 
@@ -256,6 +433,7 @@ mod tests {
             fov_y: 90.0,
             near: 0.1,
             far: 100.0,
+            view: None,
         }
     }
 
@@ -280,6 +458,60 @@ mod tests {
         let (x, y) = p.camera_to_raster(q);
         let back = p.raster_to_camera(x, y, f64::from(-q.z));
         assert!((back.as_vec3() - q).length() < 1e-5);
+    }
+
+    #[test]
+    fn explicit_views_project_through_their_screen_window() {
+        // RenderMan's default perspective view of a 200×100 image, fov 90: the
+        // screen window [-2, 2] × [-1, 1] (the shorter side spans the field of view).
+        let m = Mat4::from_translation(Vec3::new(0.0, 0.0, -5.0));
+        let mut c = cam();
+        c.view = Some(CameraView {
+            world_to_camera: m,
+            window: [-2.0, 2.0, -1.0, 1.0],
+            perspective: true,
+        });
+        c.validate().unwrap();
+        let p = c.projection(200, 100);
+        let r = p.camera_to_raster(p.to_camera(Vec3::new(5.0, 5.0, 0.0)));
+        assert!((r.0 - 150.0).abs() < 1e-4 && r.1.abs() < 1e-4, "{r:?}");
+        assert!(!p.mirrored && p.perspective);
+        assert!((p.eye - Vec3::new(0.0, 0.0, 5.0)).length() < 1e-6);
+        // Orthographic: a window of camera units, independent of depth.
+        c.view = Some(CameraView {
+            world_to_camera: Mat4::from_scale(Vec3::new(1.0, 1.0, -1.0)) * m,
+            window: [-4.0, 4.0, -2.0, 2.0],
+            perspective: false,
+        });
+        let p = c.projection(200, 100);
+        assert!(p.mirrored && !p.perspective);
+        for z in [-3.0, 7.0] {
+            let q = p.to_camera(Vec3::new(2.0, -1.0, z));
+            let r = p.camera_to_raster(q);
+            assert!(
+                (r.0 - 150.0).abs() < 1e-4 && (r.1 - 75.0).abs() < 1e-4,
+                "{r:?}"
+            );
+            let back = p.raster_to_camera(r.0, r.1, f64::from(-q.z));
+            assert!((back.as_vec3() - q).length() < 1e-5);
+            let (hx, hy) = p.raster_homogeneous(q.as_dvec3());
+            assert!((hx - r.0).abs() < 1e-9 && (hy - r.1).abs() < 1e-9);
+        }
+        // The region planes agree with the projection for both kinds.
+        for persp in [true, false] {
+            c.view.as_mut().unwrap().perspective = persp;
+            let p = c.projection(200, 100);
+            let planes = p.region_planes(10.0, 20.0, 60.0, 70.0);
+            for (x, y, inside) in [(30.0, 40.0, true), (5.0, 40.0, false), (30.0, 80.0, false)] {
+                let q = p.raster_to_camera(x, y, 3.0);
+                let ok = planes
+                    .iter()
+                    .all(|pl| pl[0] * q.x + pl[1] * q.y + pl[2] * 3.0 + pl[3] >= 0.0);
+                assert_eq!(ok, inside, "{persp} {x} {y}");
+            }
+        }
+        c.view.as_mut().unwrap().window = [1.0, -1.0, -1.0, 1.0];
+        assert!(c.validate().is_err());
     }
 
     #[test]

@@ -33,6 +33,7 @@ pub fn face_scene(scene: &Scene, from: Vec3, size: u32, f: usize) -> Scene {
         fov_y: 90.0,
         near: scene.camera.near,
         far: scene.camera.far,
+        view: None,
     };
     s
 }

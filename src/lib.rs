@@ -53,6 +53,7 @@ pub mod memory;
 pub mod merge;
 pub mod overrides;
 pub mod patchscan;
+pub mod quadric_mesh;
 pub mod raster;
 pub mod ray;
 pub mod render;

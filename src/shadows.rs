@@ -220,20 +220,30 @@ fn depth_pass(
         materials: vec![Material::from_library("shadow depth", "constant", &[])?],
         atmosphere: None,
         objects: scene.objects.clone(),
+        ..Default::default()
     };
     d.render.exact_coverage = false;
+    // Quadrics are kept in object space under their transform, which the depth
+    // pass drops (and a warp is not affine): they enter as world-space meshes.
+    let tol = crate::ray::tessellate::scene_tolerance(scene);
     for o in &mut d.objects {
-        o.material = 0;
-        o.two_sided = true;
-        o.transform = Mat4::IDENTITY;
-        if scene.origin != glam::DVec3::ZERO {
-            let at = scene.origin;
-            let world = |p: &mut Vec3| *p = (p.as_dvec3() + at).as_vec3();
+        // Stored geometry is relative to the scene origin; a quadric's mesh is
+        // made in world space from its transform.
+        let at = scene.origin;
+        let world = |p: &mut Vec3| *p = (p.as_dvec3() + at).as_vec3();
+        if let Shape::Quadric(q) = &o.shape {
+            let m = crate::ray::tessellate::quadric_world_mesh(o, q, tol);
+            o.shape = Shape::Mesh(m);
+        } else if at != glam::DVec3::ZERO {
             match &mut o.shape {
                 Shape::Mesh(m) => m.positions.iter_mut().for_each(world),
                 Shape::Patches(ps) => ps.iter_mut().for_each(|p| p.cp.iter_mut().for_each(world)),
+                Shape::Quadric(_) => {}
             }
         }
+        o.material = 0;
+        o.two_sided = true;
+        o.transform = Mat4::IDENTITY;
         if let Some(w) = warp {
             match &mut o.shape {
                 Shape::Mesh(m) => m.positions.iter_mut().for_each(|p| *p = w(*p)),
@@ -242,6 +252,8 @@ fn depth_pass(
                         p.cp.iter_mut().for_each(|c| *c = w(*c));
                     }
                 }
+                // None left: made meshes above.
+                Shape::Quadric(_) => {}
             }
         }
     }
@@ -306,6 +318,7 @@ fn build_map(scene: &Scene, em: Emission, res: u32, threads: usize) -> Result<Op
                         fov_y: (2.0 * half).to_degrees() as f32,
                         near,
                         far,
+                        view: None,
                     };
                     MapView::Point {
                         from,
@@ -324,6 +337,7 @@ fn build_map(scene: &Scene, em: Emission, res: u32, threads: usize) -> Result<Op
                             fov_y: fov,
                             near,
                             far,
+                            view: None,
                         };
                         faces.push(depth_pass(scene, cam, res, None, threads)?);
                     }
@@ -357,6 +371,7 @@ fn build_map(scene: &Scene, em: Emission, res: u32, threads: usize) -> Result<Op
                 fov_y: 90.0,
                 near,
                 far,
+                view: None,
             };
             let w = |p: Vec3| warp.warp(p);
             let mut face = depth_pass(scene, cam, res, Some(&w), threads)?;

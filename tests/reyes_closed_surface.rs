@@ -105,6 +105,8 @@ fn quad_box(k: i64, rng: &mut Rng) -> TriangleMesh {
         normals: None,
         uvs: None,
         indices,
+        colors: None,
+        opacities: None,
     }
 }
 
@@ -162,6 +164,7 @@ fn no_background_from_inside(
                 fov_y: 20.0 + 60.0 * rng.next(),
                 near: 0.01,
                 far: 100.0,
+                view: None,
             },
             lights: vec![],
             atmosphere: None,
@@ -173,7 +176,9 @@ fn no_background_from_inside(
                 two_sided: true,
                 shading_rate: None,
                 transform: glam::Mat4::IDENTITY,
+                parametric: Default::default(),
             }],
+            ..Default::default()
         };
         let mut sink = MemorySink::default();
         let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();

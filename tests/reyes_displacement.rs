@@ -96,6 +96,7 @@ fn render_sphere(
             fov_y: FOV_Y,
             near: 0.1,
             far: 100.0,
+            view: None,
         },
         lights: vec![],
         atmosphere: None,
@@ -107,7 +108,9 @@ fn render_sphere(
             two_sided: false,
             shading_rate: None,
             transform: Mat4::IDENTITY,
+            parametric: Default::default(),
         }],
+        ..Default::default()
     };
     let mut sink = MemorySink::default();
     let stats = render(&scene, &RenderOptions::default(), &mut sink).unwrap();

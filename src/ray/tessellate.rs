@@ -38,11 +38,62 @@ pub fn scene_bound(scene: &Scene) -> (Vec3, Vec3) {
                     hi = hi.max(b);
                 }
             }
+            Shape::Quadric(q) => {
+                let (a, b) = quadric_bound(o, q);
+                lo = lo.min(a);
+                hi = hi.max(b);
+            }
         }
     }
     // World space: the stored positions are relative to the scene's origin.
     let at = scene.origin.as_vec3();
     (lo + at, hi + at)
+}
+
+/// World-space bound of a quadric: its pieces' hulls (at most 90° each way, see
+/// [`crate::geometry::quadric::Quadric::hull`]) through the object's transform.
+fn quadric_bound(o: &crate::scene::Object, q: &crate::geometry::quadric::Quadric) -> (Vec3, Vec3) {
+    let (nu, nv) = crate::quadric_mesh::start_cells(q);
+    let m = o.transform.as_dmat4();
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for j in 0..nv {
+        for i in 0..nu {
+            let (u0, u1) = (i as f64 / nu as f64, (i + 1) as f64 / nu as f64);
+            let (v0, v1) = (j as f64 / nv as f64, (j + 1) as f64 / nv as f64);
+            let (h, n) = q.hull(u0, u1, v0, v1);
+            for p in &h[..n] {
+                let w = m.transform_point3(*p).as_vec3();
+                if w.is_finite() {
+                    lo = lo.min(w);
+                    hi = hi.max(w);
+                }
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// The grid of a quadric for ray casting: per 90° of angle, steps whose chords of
+/// the quadric's extent `r` lie within `tol` (a chord of angle a on radius r
+/// deviates r(1 − cos(a/2)) ≈ r·a²/8), at most [`MAX_DICE`].
+fn quadric_dice(
+    o: &crate::scene::Object,
+    q: &crate::geometry::quadric::Quadric,
+    tol: f32,
+) -> (usize, usize) {
+    let (a, b) = quadric_bound(o, q);
+    let r = f64::from((b - a).length());
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let per_quarter = if tol > 0.0 && r.is_finite() {
+        ((quarter * quarter * r / (8.0 * f64::from(tol)))
+            .sqrt()
+            .ceil() as usize)
+            .clamp(1, MAX_DICE)
+    } else {
+        MAX_DICE
+    };
+    let (nu, nv) = crate::quadric_mesh::start_cells(q);
+    (nu * per_quarter, nv * per_quarter)
 }
 
 /// Steps per side for `p` so that its chords stay within `tol` of it.
@@ -84,6 +135,23 @@ pub fn dice_patch(p: &BezierPatch, n: usize, out: &mut Vec<[Vec3; 3]>) {
     }
 }
 
+/// Quadric `q` of `o` as a world-space mesh whose chords lie within `tol` of it
+/// (for rays, and for depth passes that warp positions).
+pub fn quadric_world_mesh(
+    o: &crate::scene::Object,
+    q: &crate::geometry::quadric::Quadric,
+    tol: f32,
+) -> crate::geometry::mesh::TriangleMesh {
+    let (nu, nv) = quadric_dice(o, q, tol);
+    crate::quadric_mesh::mesh(o, q, nu, nv)
+}
+
+/// The chord tolerance of [`scene_triangles`] for `scene`.
+pub fn scene_tolerance(scene: &Scene) -> f32 {
+    let (lo, hi) = scene_bound(scene);
+    RAY_TOLERANCE * (hi - lo).length()
+}
+
 /// Every surface of `scene` as world-space triangles.
 pub fn scene_triangles(scene: &Scene) -> Vec<[Vec3; 3]> {
     let (lo, hi) = scene_bound(scene);
@@ -98,6 +166,10 @@ pub fn scene_triangles(scene: &Scene) -> Vec<[Vec3; 3]> {
                 for p in ps {
                     dice_patch(p, patch_dice(p, tol), &mut out);
                 }
+            }
+            Shape::Quadric(q) => {
+                let m = quadric_world_mesh(o, q, tol);
+                out.extend(m.indices.iter().map(|t| t.map(|i| m.positions[i as usize])));
             }
         }
     }

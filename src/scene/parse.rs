@@ -365,6 +365,8 @@ pub(super) fn parse_scene(
         materials,
         atmosphere,
         objects,
+        output: Default::default(),
+        warnings: Vec::new(),
     })
 }
 
@@ -491,6 +493,7 @@ fn parse_camera(c: &Ctx, cam: &Spanned<RawCamera>) -> Result<Camera> {
         fov_y: r.fov_y.as_ref().map_or(45.0, f32_of),
         near: r.near.as_ref().map_or(0.1, f32_of),
         far: r.far.as_ref().map_or(1.0e4, f32_of),
+        view: None,
     };
     camera.validate().map_err(|m| {
         // Point at the key most likely at fault.
@@ -532,6 +535,8 @@ fn check_positions(
         let overflow = match &obj.shape {
             Shape::Mesh(m) => m.positions.iter().any(bad),
             Shape::Patches(ps) => ps.iter().any(|p| p.cp.iter().any(bad)),
+            // Not made by scene files (RIB only, which checks its own).
+            Shape::Quadric(_) => false,
         };
         if overflow {
             return Err(c.err(
@@ -656,6 +661,7 @@ fn parse_object(
                 two_sided,
                 shading_rate,
                 transform: xf,
+                parametric: Default::default(),
             });
         };
     let file = |what: &str| -> Result<(PathBuf, Range<usize>)> {
@@ -698,6 +704,7 @@ fn parse_object(
                     two_sided,
                     shading_rate,
                     transform: xf,
+                    parametric: Default::default(),
                 });
             }
         }
@@ -788,6 +795,7 @@ fn parse_object(
                 two_sided,
                 shading_rate,
                 transform: xf,
+                parametric: Default::default(),
             });
         }
         other => {

@@ -21,7 +21,8 @@ use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
 use super::grid::{DiceCtx, Grid, ShadeScratch};
-use super::prim::{Decision, Frustum, Prim, View};
+use super::piece::Piece;
+use super::prim::{Decision, Frustum, View};
 use super::ReyesHider;
 use super::MAX_GRID;
 use crate::caps::Caps;
@@ -32,7 +33,7 @@ use crate::stats::Stats;
 use super::zbuffer::ZBuffer;
 
 enum Item {
-    Prim(Box<Prim>),
+    Prim(Box<Piece>),
     Grid(Box<Grid>),
 }
 
@@ -52,11 +53,11 @@ struct Queued {
 }
 
 impl Queued {
-    fn prim(p: Box<Prim>, bucket: u32, z: f32) -> Queued {
+    fn prim(p: Box<Piece>, bucket: u32, z: f32) -> Queued {
         Queued {
             bucket,
             z,
-            tie: (p.src, p.path, 0),
+            tie: (p.src(), p.path(), 0),
             item: Item::Prim(p),
         }
     }
@@ -315,8 +316,8 @@ fn run(
     let region = [sx0, sy0, sx1, sy1];
     let nb = (layout.nbx * layout.nby) as u32;
     let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
-    let prim_range = |p: &Prim| -> Option<(Range, f32, Option<super::prim::Bound>)> {
-        match p.bound(&view, h.grow(p.src)) {
+    let prim_range = |p: &Piece| -> Option<(Range, f32, Option<super::prim::Bound>)> {
+        match p.bound(&view, h.grow(p.src())) {
             Some(b) => layout
                 .range(b.x0, b.y0, b.x1, b.y1)
                 .map(|rg| (rg, b.zmin, Some(b))),
@@ -371,12 +372,12 @@ fn run(
                             }
                         }
                     }
-                    let side = h.side(p.src);
-                    let mut decision = p.decide(&view, side, h.grow(p.src), &frustum, MAX_GRID);
+                    let side = h.side(p.src());
+                    let mut decision = p.decide(&view, side, h.grow(p.src()), &frustum, MAX_GRID);
                     if let Decision::Split { .. } = decision {
                         // Work bounded by the image (crate::caps): past a bound the
                         // piece is diced as it is.
-                        let n = splits_of.entry(p.src).or_insert(0);
+                        let n = splits_of.entry(p.src()).or_insert(0);
                         if strip_splits >= caps.per_strip
                             || *n >= caps.per_prim
                             || heap.len() >= caps.pending

@@ -229,7 +229,7 @@ pub fn vertex_param(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> (V
 fn mesh_of(scene: &Scene, source: Source) -> Option<&TriangleMesh> {
     match &scene.objects[source.object() as usize].shape {
         Shape::Mesh(m) => Some(m),
-        Shape::Patches(_) => None,
+        Shape::Patches(_) | Shape::Quadric(_) => None,
     }
 }
 
@@ -245,7 +245,7 @@ fn mesh_side(mesh: &TriangleMesh, source: Source, k: usize) -> Option<[u32; 2]> 
             quad_corners(mesh.indices[tri as usize], mesh.indices[tri as usize + 1])?
         }
         // Clipped pieces belong to undisplaced objects only (super::clip).
-        Source::Patch { .. } | Source::Clipped { .. } => return None,
+        Source::Patch { .. } | Source::Quadric { .. } | Source::Clipped { .. } => return None,
     };
     Some([[a, b], [b, c], [d, c], [a, d]][k])
 }
@@ -284,7 +284,9 @@ pub(super) fn surface_at(scene: &Scene, source: Source, st: Vec2) -> Attrs {
                     ((a * (1.0 - s) + b * s) * (1.0 - t) + c * t, 1)
                 }
                 // Displaced objects are never clipped (super::clip).
-                Source::Patch { .. } | Source::Clipped { .. } => (Vec3::ZERO, 1),
+                Source::Patch { .. } | Source::Quadric { .. } | Source::Clipped { .. } => {
+                    (Vec3::ZERO, 1)
+                }
             };
             mesh_surface(mesh, source, st, pw, opp, true)
         }
@@ -570,7 +572,14 @@ mod tests {
         };
         let (mut sc, mut stats) = (ShadeScratch::default(), Stats::default());
         let mut out = Vec::new();
-        let mut stack: Vec<Prim> = hider.prims_for(f64::MIN, f64::MAX).collect();
+        // The test scenes are patches only.
+        let mut stack: Vec<Prim> = hider
+            .prims_for(f64::MIN, f64::MAX)
+            .filter_map(|p| match p {
+                super::super::piece::Piece::Patch(p) => Some(p),
+                super::super::piece::Piece::Quadric(_) => None,
+            })
+            .collect();
         while let Some(mut p) = stack.pop() {
             let (side, grow) = (hider.side(p.src), hider.grow(p.src));
             match p.decide(&view, side, grow, &frustum, MAX_GRID) {
@@ -584,7 +593,14 @@ mod tests {
                         .flat_map(|j| (0..=n).map(move |i| (i, j)))
                         .map(|(i, j)| super::super::grid::grid_point(&p, i, j, n, m))
                         .collect();
-                    let g = Grid::dice(Box::new(p), nu, nv, &cx, &mut sc, &mut stats);
+                    let g = Grid::dice(
+                        Box::new(super::super::piece::Piece::Patch(p)),
+                        nu,
+                        nv,
+                        &cx,
+                        &mut sc,
+                        &mut stats,
+                    );
                     out.push((g, before));
                 }
                 Decision::Cull => {}
@@ -655,13 +671,16 @@ displacement_bound = 0.08
             two_sided: true,
             shading_rate: None,
             transform: Mat4::IDENTITY,
+            parametric: Default::default(),
         });
         let grids = dice_all(&scene);
         let mut moved: HashMap<[u32; 3], ([u32; 3], u32)> = HashMap::new();
         let mut snapped = 0;
         for (g, before) in &grids {
             assert!(g.displaced);
-            let prim = g.prim.as_ref().unwrap();
+            let super::super::piece::Piece::Patch(prim) = &**g.prim.as_ref().unwrap() else {
+                panic!("patches only")
+            };
             snapped += prim
                 .edges
                 .iter()

@@ -26,7 +26,9 @@
 use glam::{Mat4, Vec2, Vec3};
 
 use super::displace::Adjacency;
+use super::piece::Piece;
 use super::prim::{Prim, View};
+use super::qprim::QPrim;
 use crate::camera::Projection;
 use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
@@ -48,6 +50,8 @@ pub enum Source {
     /// degenerate bilinear patch; attributes are interpolated in the whole
     /// triangle at the point's barycentrics.
     Clipped { object: u32, tri: u32 },
+    /// The quadric of object `object`, diced along its own (u, v).
+    Quadric { object: u32 },
 }
 
 impl Source {
@@ -56,7 +60,8 @@ impl Source {
             Source::Patch { object, .. }
             | Source::Tri { object, .. }
             | Source::Quad { object, .. }
-            | Source::Clipped { object, .. } => object,
+            | Source::Clipped { object, .. }
+            | Source::Quadric { object } => object,
         }
     }
 
@@ -68,6 +73,7 @@ impl Source {
             Source::Tri { object, tri }
             | Source::Quad { object, tri }
             | Source::Clipped { object, tri } => (object, tri),
+            Source::Quadric { object } => (object, 0),
         }
     }
 }
@@ -90,7 +96,7 @@ pub struct Grid {
     /// Shaded opacity per vertex; empty when every vertex is opaque.
     pub o: Vec<Vec3>,
     /// The primitive this grid was diced from, kept until the grid is shaded.
-    pub prim: Option<Box<Prim>>,
+    pub prim: Option<Box<Piece>>,
     pub shaded: bool,
     /// Whether `p` holds displaced positions ([`super::displace`]).
     pub displaced: bool,
@@ -100,7 +106,9 @@ pub struct Grid {
     pub src: u32,
     pub path: u64,
     pub object: u32,
-    pub two_sided: bool,
+    /// Which micropolygons are back faces: 0 for a two-sided surface, else the sign
+    /// of the raster area (`tri_culled`) a back-facing one has.
+    pub back: f64,
     /// Raster bound of the vertices and depth range.
     pub x0: f64,
     pub y0: f64,
@@ -322,7 +330,7 @@ pub(super) fn mesh_surface(
                 dpdv,
             };
         }
-        Source::Patch { .. } => (0, false),
+        Source::Patch { .. } | Source::Quadric { .. } => (0, false),
     };
     let at = |tri: u32, w: [f32; 3]| {
         let (n, uv, ng) = mesh_point(mesh, tri, w, read_st);
@@ -447,11 +455,11 @@ fn raster_point(proj: &Projection, p: Vec3) -> Option<(f64, f64)> {
 /// Shared by [`Grid::shade`] (which skips vertices only such triangles use) and the
 /// z-buffer, so the two agree exactly.
 #[inline]
-pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], two_sided: bool) -> bool {
+pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], back: f64) -> bool {
     let (tx, ty) = (tri.map(|k| xs[k]), tri.map(|k| ys[k]));
     let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
     // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
-    area2 == 0.0 || !area2.is_finite() || (!two_sided && area2 > 0.0)
+    area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0
 }
 
 /// The two triangles of a micropolygon, as corner indices (v00, v10, v11, v01).
@@ -538,7 +546,7 @@ impl Grid {
     /// material's displacement shader if it has one ([`super::displace`]). The grid
     /// keeps `prim` for shading.
     pub fn dice(
-        prim: Box<Prim>,
+        prim: Box<Piece>,
         nu: u32,
         nv: u32,
         cx: &DiceCtx,
@@ -547,7 +555,7 @@ impl Grid {
     ) -> Grid {
         let (nu, nv) = (nu as usize, nv as usize);
         let nvert = (nu + 1) * (nv + 1);
-        let object = cx.sources[prim.src as usize].object();
+        let object = cx.sources[prim.src() as usize].object();
         let obj = &cx.scene.objects[object as usize];
         let mut g = Grid {
             nu,
@@ -562,10 +570,23 @@ impl Grid {
             shaded: false,
             displaced: false,
             n: Vec::new(),
-            src: prim.src,
-            path: prim.path,
+            src: prim.src(),
+            path: prim.path(),
             object,
-            two_sided: obj.two_sided,
+            back: if obj.two_sided {
+                0.0
+            } else {
+                // The grid runs along (u, v): its front is the side of the camera-space
+                // dP/du × dP/dv (negative raster area), unless the surface is
+                // reversed, or the camera mirrors (then camera-space cross products
+                // point the other way from world-space ones).
+                let flip = obj.parametric.reversed != cx.view.proj.mirrored;
+                if flip {
+                    -1.0
+                } else {
+                    1.0
+                }
+            },
             x0: f64::INFINITY,
             y0: f64::INFINITY,
             x1: f64::NEG_INFINITY,
@@ -574,11 +595,19 @@ impl Grid {
         };
         for j in 0..=nv {
             for i in 0..=nu {
-                g.p.push(grid_point(&prim, i, j, nu, nv));
+                g.p.push(match &*prim {
+                    Piece::Patch(p) => grid_point(p, i, j, nu, nv),
+                    Piece::Quadric(q) => q.grid_point(i, j, nu, nv),
+                });
             }
         }
-        if cx.scene.materials[obj.material].displacement.is_some() {
-            super::displace::displace_grid(&mut g, &prim, cx, sc, stats);
+        // Quadric grids are not displaced (docs/rib.md): the crack-free displacement
+        // of super::displace works on patch edges.
+        if let (Piece::Patch(p), true) = (
+            &*prim,
+            cx.scene.materials[obj.material].displacement.is_some(),
+        ) {
+            super::displace::displace_grid(&mut g, p, cx, sc, stats);
         }
         for &pc in &g.p {
             // Vertices behind the eye plane (only in a grid forced at the
@@ -601,7 +630,7 @@ impl Grid {
     #[allow(clippy::too_many_arguments)]
     fn attrs(
         &self,
-        prim: &Prim,
+        piece: &Piece,
         cx: &DiceCtx,
         mesh: Option<&TriangleMesh>,
         quad_opp: usize,
@@ -610,6 +639,10 @@ impl Grid {
         pc: Vec3,
         st: bool,
     ) -> Attrs {
+        let prim = match piece {
+            Piece::Patch(p) => p,
+            Piece::Quadric(q) => return self.quadric_attrs(q, cx, i, j, pc),
+        };
         let (nu, nv) = (self.nu, self.nv);
         let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
         let [s0, s1, t0, t1] = prim.dom;
@@ -621,7 +654,12 @@ impl Grid {
             Some(mesh) => mesh_surface(mesh, src, Vec2::new(sg, tg), pw, quad_opp, st),
             None => {
                 let (_, nc, ps, pt) = patch_frame(&prim.patch, sl, tl);
-                let nw = m.transform_vector3(nc).normalize_or_zero();
+                // The world-space dP/du × dP/dv, towards the surface's front.
+                let obj = &cx.scene.objects[self.object as usize];
+                let flip = cx.view.proj.mirrored != obj.parametric.reversed;
+                let nw = m
+                    .transform_vector3(if flip { -nc } else { nc })
+                    .normalize_or_zero();
                 let (ds, dt) = (
                     (s1 - s0).max(f32::MIN_POSITIVE),
                     (t1 - t0).max(f32::MIN_POSITIVE),
@@ -636,6 +674,33 @@ impl Grid {
                     dpdv: m.transform_vector3(pt) / dt,
                 }
             }
+        }
+    }
+
+    /// The shading inputs of vertex (i, j) of a quadric grid: the exact normal and
+    /// derivatives at the vertex's (u, v), in world space, (s, t) from the
+    /// object's texture coordinates.
+    fn quadric_attrs(&self, q: &QPrim, cx: &DiceCtx, i: usize, j: usize, pc: Vec3) -> Attrs {
+        let obj = &cx.scene.objects[self.object as usize];
+        let uv = q.uv(i, j, self.nu, self.nv);
+        let (_, du, dv) = q.placed.q.derivs(uv.x, uv.y);
+        let m = obj.transform.as_dmat4();
+        let lin = glam::DMat3::from_mat4(m);
+        // The cofactor matrix: the world cross product of the transformed
+        // derivatives, as the triangle hiders' winding (crate::quadric_mesh).
+        let cof = lin.inverse().transpose() * lin.determinant();
+        let sign = if obj.parametric.reversed { -1.0 } else { 1.0 };
+        let n = ((cof * q.placed.q.normal(uv.x, uv.y)).normalize_or_zero() * sign).as_vec3();
+        let (du, dv) = (lin * du, lin * dv);
+        let (u, v) = (uv.x as f32, uv.y as f32);
+        Attrs {
+            p: cx.cam_to_world.transform_point3(pc),
+            n,
+            ng: n,
+            st: obj.parametric.st_at(u, v),
+            uv: Vec2::new(u, v),
+            dpdu: du.as_vec3(),
+            dpdv: dv.as_vec3(),
         }
     }
 
@@ -672,7 +737,7 @@ impl Grid {
                 if !q.meets(region)
                     || UPOLY_TRIS
                         .iter()
-                        .all(|&t| tri_culled(&q.xs, &q.ys, t, self.two_sided))
+                        .all(|&t| tri_culled(&q.xs, &q.ys, t, self.back))
                 {
                     continue;
                 }
@@ -697,15 +762,15 @@ impl Grid {
             }
         }
         done.points = sc.idx.len() as u64;
-        let src = cx.sources[prim.src as usize];
+        let src = cx.sources[prim.src() as usize];
         let mesh = match src {
             Source::Tri { object, .. }
             | Source::Quad { object, .. }
             | Source::Clipped { object, .. } => match &cx.scene.objects[object as usize].shape {
                 Shape::Mesh(mesh) => Some(mesh),
-                Shape::Patches(_) => None,
+                _ => None,
             },
-            Source::Patch { .. } => None,
+            Source::Patch { .. } | Source::Quadric { .. } => None,
         };
         let quad_opp = match (src, mesh) {
             (Source::Quad { tri, .. }, Some(mesh)) => quad_opposite(mesh, tri),
@@ -734,7 +799,7 @@ impl Grid {
         if st {
             done.st_points = done.points;
         }
-        let [s0, s1, t0, t1] = prim.dom;
+        let [s0, s1, t0, t1] = prim.dom().map(|x| x as f32);
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
         batch.object_to_world = obj.transform;
@@ -746,10 +811,11 @@ impl Grid {
         let this = &*self;
         let at = |i: usize, j: usize| -> Attrs {
             let k = j * row + i;
-            if !this.displaced {
-                return this.attrs(&prim, cx, mesh, quad_opp, i, j, this.p[k], st);
-            }
-            let pc = grid_point(&prim, i, j, nu, nv);
+            let patch = match &*prim {
+                Piece::Patch(p) if this.displaced => p,
+                _ => return this.attrs(&prim, cx, mesh, quad_opp, i, j, this.p[k], st),
+            };
+            let pc = grid_point(patch, i, j, nu, nv);
             let mut a = this.attrs(&prim, cx, mesh, quad_opp, i, j, pc, st);
             super::displace::moved_frame(&mut a, this, (i, j), cx.cam_to_world);
             a

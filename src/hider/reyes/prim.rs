@@ -446,29 +446,24 @@ pub struct Bound {
     pub zmin: f32,
 }
 
-/// An axis-aligned raster-space region as four camera-space half-spaces through the
-/// eye, valid for points on either side of the eye plane.
+/// An axis-aligned raster-space region as four camera-space half-spaces (through
+/// the eye for a perspective camera), valid for points on either side of the eye
+/// plane.
 #[derive(Clone, Copy, Debug)]
 pub struct Frustum {
-    /// (a, b, c): inside iff a·x + b·y + c·d ≥ 0 with d = −z.
-    planes: [[f64; 3]; 4],
+    /// (a, b, c, e): inside iff a·x + b·y + c·d + e ≥ 0 with d = −z
+    /// ([`Projection::region_planes`]).
+    planes: [[f64; 4]; 4],
     near: f32,
     far: f32,
 }
 
 impl Frustum {
-    /// The pyramid through raster region [x0, x1] × [y0, y1].
+    /// The pyramid (a box, for an orthographic camera) through raster region
+    /// [x0, x1] × [y0, y1].
     pub fn new(proj: &Projection, x0: f64, y0: f64, x1: f64, y1: f64) -> Frustum {
-        let s = proj.pixel_scale();
-        let (cx, cy) = proj.camera_to_raster(Vec3::new(0.0, 0.0, -1.0));
-        // raster x = cx + s·x/d ≥ x0  ⇔  s·x + (cx − x0)·d ≥ 0  (d > 0), etc.
         Frustum {
-            planes: [
-                [s, 0.0, cx - x0],
-                [-s, 0.0, x1 - cx],
-                [0.0, -s, cy - y0],
-                [0.0, s, y1 - cy],
-            ],
+            planes: proj.region_planes(x0, y0, x1, y1),
             near: proj.near,
             far: proj.far,
         }
@@ -486,7 +481,8 @@ impl Frustum {
             // the plane function).
             let margin = -g * (pl[0] * pl[0] + pl[1] * pl[1] + pl[2] * pl[2]).sqrt();
             cp.iter().all(|p| {
-                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) < margin
+                pl[0] * f64::from(p.x) + pl[1] * f64::from(p.y) - pl[2] * f64::from(p.z) + pl[3]
+                    < margin
             })
         })
     }
@@ -611,47 +607,8 @@ impl Prim {
             row_len[j] = view.rate(&self.patch.row(j), side).unwrap_or(u32::MAX);
             col_len[j] = view.rate(&self.patch.col(j), side).unwrap_or(u32::MAX);
         }
-        let nu = row_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[0].count())
-            .max(self.edges[2].count())
-            .max(1);
-        let nv = col_len
-            .iter()
-            .copied()
-            .max()
-            .unwrap()
-            .max(self.edges[1].count())
-            .max(self.edges[3].count())
-            .max(1);
-        if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
-            let dir = if nu >= nv { Dir::S } else { Dir::T };
-            return Decision::Split { dir, eye: false };
-        }
-        // Micropolygons of very different sizes in one grid (rows or columns whose
-        // lengths differ a lot): split across the variation.
-        let uneven = |l: &[u32; 4]| {
-            let (mn, mx) = (*l.iter().min().unwrap(), *l.iter().max().unwrap());
-            mx > 8 && mx > 4 * mn
-        };
-        if nu * nv > 16 {
-            if uneven(&row_len) && nv > 1 {
-                return Decision::Split {
-                    dir: Dir::T,
-                    eye: false,
-                };
-            }
-            if uneven(&col_len) && nu > 1 {
-                return Decision::Split {
-                    dir: Dir::S,
-                    eye: false,
-                };
-            }
-        }
-        Decision::Dice { nu, nv }
+        let counts = self.edges.map(|e| e.count());
+        dice_or_split(&row_len, &col_len, counts, max_grid)
     }
 
     /// Dices as it is: every edge not yet frozen is frozen at its rate (or
@@ -720,6 +677,47 @@ impl Prim {
     }
 }
 
+/// The last step of a split/dice decision once every edge is frozen (shared by
+/// patches and [`super::qprim`] pieces): the grid takes the largest interior rate
+/// of its rows (`row_len`) and columns (`col_len`) and at least the frozen edges'
+/// segment `counts` (edges 0, 2 along u; 1, 3 along v); a grid over `max_grid`
+/// micropolygons splits across its longer direction, and so does one whose
+/// micropolygons would differ a lot in size (rows or columns of very different
+/// lengths).
+pub fn dice_or_split(
+    row_len: &[u32; 4],
+    col_len: &[u32; 4],
+    counts: [u32; 4],
+    max_grid: u32,
+) -> Decision {
+    let longest = |l: &[u32; 4]| *l.iter().max().expect("four");
+    let nu = longest(row_len).max(counts[0]).max(counts[2]).max(1);
+    let nv = longest(col_len).max(counts[1]).max(counts[3]).max(1);
+    if u64::from(nu) * u64::from(nv) > u64::from(max_grid) {
+        let dir = if nu >= nv { Dir::S } else { Dir::T };
+        return Decision::Split { dir, eye: false };
+    }
+    let uneven = |l: &[u32; 4]| {
+        let (mn, mx) = (*l.iter().min().expect("four"), longest(l));
+        mx > 8 && mx > 4 * mn
+    };
+    if nu * nv > 16 {
+        if uneven(row_len) && nv > 1 {
+            return Decision::Split {
+                dir: Dir::T,
+                eye: false,
+            };
+        }
+        if uneven(col_len) && nu > 1 {
+            return Decision::Split {
+                dir: Dir::S,
+                eye: false,
+            };
+        }
+    }
+    Decision::Dice { nu, nv }
+}
+
 /// Raster bound of the points grown by `grow` (everything within that distance of
 /// their convex hull), if all of it lies in front of the eye plane. Grown, the bound
 /// is that of the corners of the points' bounding box grown by `grow`.
@@ -778,6 +776,7 @@ mod tests {
             fov_y: 60.0,
             near: 0.1,
             far: 100.0,
+            view: None,
         }
         .projection(64, 48);
         let view = View {

@@ -188,7 +188,7 @@ impl ZBuffer {
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
-                    if tri_culled(&xs, &ys, tri, g.two_sided) {
+                    if tri_culled(&xs, &ys, tri, g.back) {
                         stats.reyes_upolys_culled += 1;
                         continue;
                     }
@@ -213,52 +213,99 @@ impl ZBuffer {
                     ) else {
                         continue;
                     };
+                    // Only the strata that can meet the triangle's bound are
+                    // tested (a micropolygon covers about one pixel, and its bound
+                    // most of four: testing each pixel's every sample did ~4× the
+                    // edge tests). Skipped samples lie outside the bound, so none
+                    // could be covered: the image is the same.
+                    let (bx0, bx1) = (tx[0].min(tx[1]).min(tx[2]), tx[0].max(tx[1]).max(tx[2]));
+                    let (by0, by1) = (ty[0].min(ty[1]).min(ty[2]), ty[0].max(ty[1]).max(ty[2]));
+                    let sxf = sx as f64;
                     for py in py0..=py1 {
                         let prow = (py - r.y0) as usize;
+                        // Stratum rows whose (shared) y lies in the bound.
+                        let pyf = py as f64;
+                        let oy = &self.s.oy[prow * sy..prow * sy + sy];
+                        let iy0 = oy.iter().position(|&o| pyf + f64::from(o) >= by0);
+                        let iy1 = oy.iter().rposition(|&o| pyf + f64::from(o) <= by1);
+                        let (Some(iy0), Some(iy1)) = (iy0, iy1) else {
+                            continue;
+                        };
+                        if iy0 > iy1 {
+                            continue;
+                        }
                         for px in px0..=px1 {
+                            // Stratum columns: column ix's x offsets lie in
+                            // [ix/sx, (ix+1)/sx) up to rounding (the margin).
+                            let pxf = px as f64;
+                            // (Truncation is floor here: negative values clamp
+                            // to column 0 or skip the pixel either way.)
+                            let ix0 = ((bx0 - pxf) * sxf - 1e-3).max(0.0) as usize;
+                            let hi = (bx1 - pxf) * sxf + 1e-3;
+                            if hi < 0.0 {
+                                continue;
+                            }
+                            let ix1 = (hi as usize).min(sx - 1);
+                            if ix1 < ix0 {
+                                continue;
+                            }
                             let base = (prow * w + (px - r.x0) as usize) * spp;
                             self.s.ensure_pixel_offsets(base, px, py);
                             let mut touched = false;
-                            for k in base..base + spp {
-                                let x = px as f64 + f64::from(self.s.ox[k]);
-                                let y =
-                                    py as f64 + f64::from(self.s.oy[prow * sy + (k - base) / sx]);
-                                stats.sample_tests += 1;
-                                if !setup.covers(x, y) {
-                                    continue;
-                                }
-                                let z = setup.depth(x, y);
-                                // Hither/yon clip per sample.
-                                if z.is_nan() || z < self.near || z > self.far {
-                                    continue;
-                                }
-                                let cur = self.s.depth[k];
-                                if !(z < cur || (z == cur && key < self.key[k])) {
-                                    continue;
-                                }
-                                let (c, o) = if smooth {
-                                    let l = setup.screen_bary(x, y).map(|w| w as f32);
-                                    let mix =
-                                        |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
-                                    (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
-                                } else {
-                                    (flat, flat_o)
-                                };
-                                if opaque {
-                                    self.s.depth[k] = z;
-                                    self.key[k] = key;
-                                    self.s.color[k] = c;
-                                    self.s.alpha[k] = 1.0;
-                                    touched = true;
-                                } else {
-                                    stats.transparent_fragments += 1;
-                                    self.frags.push(Frag {
-                                        sample: k as u32,
-                                        z,
-                                        key,
-                                        c,
-                                        o,
-                                    });
+                            for iy in iy0..=iy1 {
+                                let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
+                                for k in base + iy * sx + ix0..=base + iy * sx + ix1 {
+                                    let x = pxf + f64::from(self.s.ox[k]);
+                                    stats.sample_tests += 1;
+                                    // `covers`, keeping the edge values for the depth
+                                    // and barycentrics (the same bits as recomputed).
+                                    let [ea, eb, ec] = &setup.edges;
+                                    let e0 = ea.eval(x, y);
+                                    if !ea.inside(e0) {
+                                        continue;
+                                    }
+                                    let e1 = eb.eval(x, y);
+                                    if !eb.inside(e1) {
+                                        continue;
+                                    }
+                                    let e2 = ec.eval(x, y);
+                                    if !ec.inside(e2) {
+                                        continue;
+                                    }
+                                    let e = [e0, e1, e2];
+                                    let z = setup.depth_at(&e);
+                                    // Hither/yon clip per sample.
+                                    if z.is_nan() || z < self.near || z > self.far {
+                                        continue;
+                                    }
+                                    let cur = self.s.depth[k];
+                                    if !(z < cur || (z == cur && key < self.key[k])) {
+                                        continue;
+                                    }
+                                    let (c, o) = if smooth {
+                                        let l = setup.bary_at(&e).map(|w| w as f32);
+                                        let mix =
+                                            |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
+                                        (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
+                                    } else {
+                                        (flat, flat_o)
+                                    };
+                                    if opaque {
+                                        self.s.depth[k] = z;
+                                        self.key[k] = key;
+                                        self.s.color[k] = c;
+                                        self.s.alpha[k] = 1.0;
+                                        touched = true;
+                                    } else {
+                                        stats.transparent_fragments += 1;
+                                        self.frags.push(Frag {
+                                            sample: k as u32,
+                                            z,
+                                            key,
+                                            c,
+                                            o,
+                                        });
+                                    }
                                 }
                             }
                             if touched {
@@ -324,7 +371,7 @@ mod tests {
             src: 0,
             path: 1,
             object: 0,
-            two_sided: true,
+            back: 0.0,
             x0: 0.0,
             y0: 0.0,
             x1: n as f64,
