@@ -7,9 +7,10 @@
 //! The data flow, one module per stage, is one-directional:
 //!
 //! ```text
-//! scene file ─▶ scene::Scene ─▶ screen::PrimTable ─▶ render (strip scheduler)
-//!   (TOML)      world space      projected, sorted      │ per strip, per tile
-//!                                by y-min               ▼
+//! scene file ─▶ scene::Scene ─▶ strip_bins ──────▶ render (strip scheduler)
+//!   (TOML)      world space      vertices projected  │ per strip: a sorted
+//!                                once, triangles     │ screen::PrimTable
+//!                                binned by strip     ▼ per tile
 //!                                         hider::Hider ─▶ film::SampleBuffer
 //!                                   (visibility, then    (colour, alpha, depth
 //!                                    shading::shade)      per sample)
@@ -64,6 +65,7 @@ pub mod shading;
 pub mod shadows;
 pub mod sink;
 pub mod stats;
+pub mod strip_bins;
 
 pub use error::{Error, Result};
 pub use render::{render, RenderOptions};

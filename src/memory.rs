@@ -5,10 +5,12 @@
 //! flight holds, from the sizes of the structures involved:
 //!
 //! * the scene's geometry (already loaded), and the screen tables built from it:
-//!   the projected triangle table and its y order (triangle hiders) or the
-//!   camera-space primitive table (Reyes), and the camera-space patch table;
+//!   the projected vertices and the strip bins of the triangles
+//!   ([`crate::strip_bins`], triangle hiders) or the camera-space primitive table
+//!   (Reyes), and the camera-space patch table;
 //! * per strip in flight (`threads + 1` of them, see [`crate::render`]): the
-//!   strip's pixels — encoded bytes when the sink encodes, else RGBA + Z floats;
+//!   strip's pixels — encoded bytes when the sink encodes, else RGBA + Z floats —
+//!   and (triangle hiders) the records of the strip's active triangles;
 //! * per worker: the sample buffer of one tile plus its filter margin (colour,
 //!   alpha, depth, offsets; Reyes adds a tie key per sample), and the strip's
 //!   sample row storage;
@@ -33,8 +35,13 @@ use crate::scene::{HiderKind, Scene, Shape};
 /// x and y offsets (8); the Reyes z-buffer adds a 16-byte tie key.
 const SAMPLE_BYTES: u64 = 28;
 const REYES_KEY_BYTES: u64 = 16;
-/// A projected triangle (`screen::ScreenTri`, 112 B) plus its y-order entry (36 B).
-const TRIANGLE_BYTES: u64 = 148;
+/// A projected vertex in `strip_bins` (raster x, y in f64, depth in f32, and a
+/// flag while the bins are built).
+const VERTEX_BYTES: u64 = 21;
+/// A triangle's slot in its strip bin.
+const TRIANGLE_BYTES: u64 = 4;
+/// A strip's record of one active triangle (`screen::ScreenTri`).
+const STRIP_TRIANGLE_BYTES: u64 = 112;
 /// A Reyes top-level primitive (`TopPrim`: a Bézier patch and its bound, ~240 B);
 /// one per triangle (pairs forming quads share one, counted as two here).
 const REYES_PRIM_BYTES: u64 = 240;
@@ -58,10 +65,13 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
         None => (u64::from(scene.image.width), u64::from(scene.image.height)),
     };
     let reyes = scene.render.hider == HiderKind::Reyes;
-    let (mut triangles, mut patches, mut quadrics) = (0u64, 0u64, 0u64);
+    let (mut triangles, mut vertices, mut patches, mut quadrics) = (0u64, 0u64, 0u64, 0u64);
     for o in &scene.objects {
         match &o.shape {
-            Shape::Mesh(m) => triangles += m.indices.len() as u64,
+            Shape::Mesh(m) => {
+                triangles += m.indices.len() as u64;
+                vertices += m.positions.len() as u64;
+            }
             Shape::Patches(p) => patches += p.len() as u64,
             // Reyes: at most 16 top pieces (quarter sweeps and profiles); the
             // triangle hiders: its flat pieces, a few thousand for a quadric
@@ -71,18 +81,27 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
         }
     }
     let budget = crate::quadric_mesh::cell_budget(w * h) as u64;
-    triangles += (quadrics * 4096).min(2 * budget);
-    let tables = if reyes {
-        (triangles + patches) * REYES_PRIM_BYTES
-    } else {
-        triangles * TRIANGLE_BYTES + patches * PATCH_BYTES
-    };
+    let quadric_triangles = (quadrics * 4096).min(2 * budget);
+    triangles += quadric_triangles;
+    // A quadric's grid has about half as many vertices as triangles; counting as
+    // many keeps the estimate on the safe side.
+    vertices += quadric_triangles;
     let strip_h = u64::from(scene.render.strip_height.max(1)).min(h.max(1));
+    let margin = crate::filter::Filter::margin_for(scene.image.filter_width) as u64;
+    // The triangles one strip sees, as if spread evenly down the image.
+    let strip_triangles = triangles * (strip_h + 2 * margin + 1).min(h.max(1)) / h.max(1);
+    let (tables, per_strip_tables) = if reyes {
+        ((triangles + patches) * REYES_PRIM_BYTES, 0)
+    } else {
+        (
+            vertices * VERTEX_BYTES + triangles * TRIANGLE_BYTES + patches * PATCH_BYTES,
+            strip_triangles * STRIP_TRIANGLE_BYTES,
+        )
+    };
     let pixel_bytes = bytes_per_pixel.map_or(20, |b| b as u64);
     // A float sink (EXR) also holds the strips its writer is compressing.
     let in_flight = threads + 1 + if bytes_per_pixel.is_none() { 2 } else { 0 };
-    let strips = in_flight * w * strip_h * pixel_bytes;
-    let margin = crate::filter::Filter::margin_for(scene.image.filter_width) as u64;
+    let strips = in_flight * w * strip_h * pixel_bytes + (threads + 1) * per_strip_tables;
     let spp = u64::from(scene.image.samples);
     let tile_side = u64::from(scene.render.bucket_size) + 2 * margin;
     let per_sample = SAMPLE_BYTES + if reyes { REYES_KEY_BYTES } else { 0 };

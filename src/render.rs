@@ -1,10 +1,11 @@
 //! The strip scheduler: from a [`Scene`] to finished strips delivered in order.
 //!
 //! ```text
-//!  Scene ──project──▶ PrimTable (walked in y-min order)
+//!  Scene ──project──▶ StripBins (vertices projected, triangles binned by strip)
 //!                        │  activate when the strip reaches a primitive,
 //!                        ▼  retire it once the strip has passed (Foley Fig. 15.39)
-//!  for each strip ─▶ active list ─▶ tiles ─▶ hider (samples) ─▶ filter ─▶ Strip ─▶ Sink
+//!  for each strip ─▶ active list ─▶ PrimTable ─▶ tiles ─▶ hider (samples) ─▶ filter
+//!                                                           ─▶ Strip ─▶ Sink
 //! ```
 //!
 //! Strips are rendered in parallel on a rayon pool but handed to the sink strictly
@@ -29,11 +30,12 @@ use crate::hider::{
 };
 use crate::sampler::SamplePattern;
 use crate::scene::{HiderKind, Scene};
-use crate::screen::{PatchTable, PrimTable, StripPrims, WorldTriangles};
+use crate::screen::{PatchTable, StripPrims, WorldTriangles};
 use crate::shading::shadow::ShadowSource;
 use crate::shadows::RenderShadows;
 use crate::sink::{ImageInfo, Sink, StripEncoder};
 use crate::stats::Stats;
+use crate::strip_bins::{BinActivator, StripBins};
 
 /// How to run a render (everything that does not change the picture, plus the crop).
 #[derive(Clone, Debug, Default)]
@@ -94,11 +96,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     } else {
         WorldTriangles::from_scene(scene, &projection)
     };
-    let table = if reyes {
-        PrimTable::default()
-    } else {
-        PrimTable::project(scene, &world, &projection)
-    };
     let patches = if reyes {
         PatchTable {
             patches: Vec::new(),
@@ -107,8 +104,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         PatchTable::build(scene, &projection)
     };
     stats.triangles_in = world.meshes.iter().map(|m| m.indices.len() as u64).sum();
-    stats.triangles_culled = table.culled;
-    stats.triangles_clipped = table.clipped;
     stats.t_project = t0.elapsed();
 
     let filter = Filter::new(scene.image.filter, scene.image.filter_width);
@@ -156,25 +151,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     // Shadow maps and the BVH, built when a lookup first needs them.
     let shadows = RenderShadows::new(scene, opts.threads);
     let transparent = crate::hider::transparent_objects(scene);
-    let ctx = HiderContext {
-        scene,
-        world: &world,
-        table: &table,
-        projection: &projection,
-        // Strips a sink receives as floats may be read for z; encoded ones say.
-        needs_depth: encoder.as_ref().map_or(true, |e| e.uses_depth),
-        shadows: shadows.as_ref().map(|s| s as &dyn ShadowSource),
-        transparent: &transparent,
-    };
-    let job = StripJob {
-        ctx: &ctx,
-        encoder: encoder.as_ref(),
-        patches: &patches,
-        hider: hider.as_ref(),
-        filter: &filter,
-        pattern,
-        window,
-    };
 
     let threads = if opts.threads == 0 {
         rayon::current_num_threads().max(1)
@@ -197,18 +173,42 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         })
         .collect();
     let region = window.grow(filter.margin());
-    // The table stays in scene order; strips meet its triangles in y order.
-    let (tri_order, tri_bounds) = table.y_order();
-    let mut tri_activator = Activator::new(tri_bounds, Some(tri_order), region, filter.margin());
+    // The mesh triangles, binned by the first of these strips that samples them.
+    let t0 = Instant::now();
+    let bins = if reyes {
+        StripBins::default()
+    } else {
+        StripBins::build(scene, &world, &projection, &strips, filter.margin(), region)
+    };
+    stats.triangles_culled = bins.culled;
+    stats.triangles_clipped = bins.clipped_count;
+    stats.t_project += t0.elapsed();
+    let job = StripJob {
+        scene,
+        world: &world,
+        bins: &bins,
+        projection: &projection,
+        // Strips a sink receives as floats may be read for z; encoded ones say.
+        needs_depth: encoder.as_ref().map_or(true, |e| e.uses_depth),
+        shadows: shadows.as_ref().map(|s| s as &dyn ShadowSource),
+        transparent: &transparent,
+        encoder: encoder.as_ref(),
+        patches: &patches,
+        hider: hider.as_ref(),
+        filter: &filter,
+        pattern,
+        window,
+    };
+    let mut tri_activator = BinActivator::new(&bins, &world);
     let patch_bounds = patches
         .patches
         .iter()
         .map(|p| [f64::NEG_INFINITY, p.ymin, f64::INFINITY, p.ymax])
         .collect();
-    let mut patch_activator = Activator::new(patch_bounds, None, region, filter.margin());
+    let mut patch_activator = Activator::new(patch_bounds, region, filter.margin());
     let mut activate = |k: usize| {
         (
-            tri_activator.active_for(strips[k]),
+            tri_activator.active_for(k),
             patch_activator.active_for(strips[k]),
         )
     };
@@ -305,14 +305,13 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     Ok(stats)
 }
 
-/// The active-primitive list, maintained incrementally as strips move down the
-/// image: primitives enter when the strip's sample rows reach their y-min and
-/// leave once the rows have passed their y-max.
+/// The active-patch list, maintained incrementally as strips move down the
+/// image: patches enter when the strip's sample rows reach their y-min and
+/// leave once the rows have passed their y-max. (Mesh triangles are activated
+/// from their bins, [`BinActivator`], by the same rule.)
 struct Activator {
     /// Raster bounds (x0, y0, x1, y1) of the table's primitives, sorted by y0.
     bounds: Vec<[f64; 4]>,
-    /// The table index of each bound (`None`: the bounds are in table order).
-    ids: Option<Vec<u32>>,
     /// Sample region of the whole render (window plus margin), for x culling.
     region: Rect,
     margin: i64,
@@ -321,10 +320,9 @@ struct Activator {
 }
 
 impl Activator {
-    fn new(bounds: Vec<[f64; 4]>, ids: Option<Vec<u32>>, region: Rect, margin: i64) -> Self {
+    fn new(bounds: Vec<[f64; 4]>, region: Rect, margin: i64) -> Self {
         Activator {
             bounds,
-            ids,
             region,
             margin,
             next: 0,
@@ -356,16 +354,20 @@ impl Activator {
             self.next += 1;
         }
         self.active.retain(|&i| b[i as usize][3] >= sy0);
-        match &self.ids {
-            Some(ids) => self.active.iter().map(|&i| ids[i as usize]).collect(),
-            None => self.active.clone(),
-        }
+        self.active.clone()
     }
 }
 
 /// What every strip worker shares.
 struct StripJob<'a> {
-    ctx: &'a HiderContext<'a>,
+    scene: &'a Scene,
+    /// The scene's meshes (patch objects empty: each strip makes its own).
+    world: &'a WorldTriangles<'a>,
+    bins: &'a StripBins,
+    projection: &'a crate::camera::Projection,
+    needs_depth: bool,
+    shadows: Option<&'a dyn ShadowSource>,
+    transparent: &'a [bool],
     encoder: Option<&'a StripEncoder>,
     patches: &'a PatchTable,
     hider: &'a dyn Hider,
@@ -391,13 +393,13 @@ impl StripJob<'_> {
         // The strip's own primitive table: the active triangles, plus the quads of
         // the active patches subdivided for this strip's rows only.
         let tp = Instant::now();
-        let g = self.ctx;
+        let g = self;
         let region = rect.grow(self.filter.margin());
         let prims = StripPrims::build(
             g.scene,
             g.world,
             g.projection,
-            g.table,
+            g.bins,
             active,
             self.patches,
             active_patches,

@@ -1,19 +1,19 @@
 //! Screen-space primitives and the primitive table.
 //!
-//! Every triangle of the scene is transformed to camera space once, clipped against
-//! the near and far planes (Sutherland–Hodgman, Foley et al. §3.14 / §6.5.4), projected
-//! to raster space and stored in a flat structure-of-arrays table, together with its
-//! screen-space bound. The table is sorted by the bound's y-min so the strip scheduler
-//! can activate primitives when the scan reaches them and retire them after (the
-//! surface table / active-surface table of Foley Fig. 15.39).
+//! A triangle is transformed to camera space, clipped against the near and far
+//! planes (Sutherland–Hodgman, Foley et al. §3.14 / §6.5.4), projected to raster
+//! space and stored as a [`ScreenTri`] in a [`PrimTable`], sorted by the y-min of its
+//! bound (the polygon table of Foley Fig. 15.39). The renderer keeps such a table
+//! per strip only ([`StripPrims`]): the scene's mesh triangles wait between strips in
+//! [`crate::strip_bins`], projected once per vertex, and a strip builds the records
+//! of those it samples.
 //!
 //! Clipping creates new vertices; each screen vertex keeps its barycentric coordinates
 //! in the *source* triangle, so shading interpolates the original attributes.
 //!
 //! Bicubic patches are not diced here: they wait in a [`PatchTable`] (sorted the same
 //! way, by the y-min of their projected control hull) and are subdivided lazily, per
-//! strip, by [`crate::patchscan`]; the quads that come out join a strip-local copy of
-//! this table ([`StripPrims`]).
+//! strip, by [`crate::patchscan`]; the quads that come out join the strip's table.
 
 use std::borrow::Cow;
 
@@ -24,6 +24,7 @@ use crate::film::Rect;
 use crate::geometry::mesh::TriangleMesh;
 use crate::patchscan::{to_camera, DPatch, PatchScan, PatchStats, Quad};
 use crate::scene::{Scene, Shape};
+use crate::strip_bins::StripBins;
 
 /// A projected triangle. Raster coordinates in f64 (the exact edge tests read them),
 /// depths are camera-space distances along the view axis (> near).
@@ -105,14 +106,14 @@ impl<'a> WorldTriangles<'a> {
 }
 
 /// Keys of mesh triangles: object and triangle index. Patch quads set the top bit.
-fn mesh_key(object: u32, tri: u32) -> u64 {
+pub(crate) fn mesh_key(object: u32, tri: u32) -> u64 {
     (u64::from(object) << 32) | u64::from(tri)
 }
 
 const PATCH_KEY: u64 = 1 << 63;
 
 /// `f64::total_cmp`'s order of `y` as an integer.
-fn y_order_key(y: f64) -> i64 {
+pub(crate) fn y_order_key(y: f64) -> i64 {
     let b = y.to_bits() as i64;
     b ^ ((((b >> 63) as u64) >> 1) as i64)
 }
@@ -121,7 +122,7 @@ fn y_order_key(y: f64) -> i64 {
 #[derive(Debug, Default, Clone)]
 pub struct PrimTable {
     /// Sorted by y-min (then by key, for determinism) after [`PrimTable::build`] or
-    /// [`PrimTable::sort`]; in scene order after [`PrimTable::project`].
+    /// [`PrimTable::sort`].
     pub tris: Vec<ScreenTri>,
     /// Triangles dropped entirely (outside near/far, degenerate or back-facing).
     pub culled: u64,
@@ -138,10 +139,8 @@ impl PrimTable {
     }
 
     /// [`build`](Self::build) without the sort: the triangles in scene order (object,
-    /// then triangle). The renderer walks this table through [`y_order`](Self::y_order)
-    /// instead of sorting it: moving the large records into order was a cache miss
-    /// per triangle, half of the serial set-up before the first strip.
-    pub fn project(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
+    /// then triangle).
+    fn project(scene: &Scene, world: &WorldTriangles, proj: &Projection) -> PrimTable {
         let mut table = PrimTable::default();
         for (oi, (obj, mesh)) in scene.objects.iter().zip(&world.meshes).enumerate() {
             if matches!(obj.shape, Shape::Patches(_)) {
@@ -165,44 +164,6 @@ impl PrimTable {
             }
         }
         table
-    }
-
-    /// Indices of the triangles in the order [`sort`](Self::sort) would put them:
-    /// by y-min, ties by key (unique, so the order is total). Returned with each
-    /// one's raster bound (x0, y0, x1, y1), in the same order.
-    pub fn y_order(&self) -> (Vec<u32>, Vec<[f64; 4]>) {
-        // One sequential pass over the large records; the sort and the gather
-        // below then touch only this compact copy (gathering bounds from the
-        // records in y order was a cache miss per triangle).
-        let mut keys_ascend = true;
-        let mut last_key = 0;
-        let bounds: Vec<[f64; 4]> = self
-            .tris
-            .iter()
-            .map(|t| {
-                keys_ascend &= t.key >= last_key;
-                last_key = t.key;
-                let (x0, y0, x1, y1) = t.bound();
-                [x0, y0, x1, y1]
-            })
-            .collect();
-        let order: Vec<u32> = if keys_ascend {
-            // Keys in table order (as `project` leaves them): the index breaks
-            // ties exactly as the key would, and the sort moves 16-byte items.
-            let mut o: Vec<(i64, u32)> = (bounds.iter().enumerate())
-                .map(|(i, b)| (y_order_key(b[1]), i as u32))
-                .collect();
-            o.sort_unstable();
-            o.into_iter().map(|(_, i)| i).collect()
-        } else {
-            let mut o: Vec<(i64, u64, u32)> = (bounds.iter().zip(&self.tris).enumerate())
-                .map(|(i, (b, t))| (y_order_key(b[1]), t.key, i as u32))
-                .collect();
-            o.sort_unstable();
-            o.into_iter().map(|(_, _, i)| i).collect()
-        };
-        let sorted = order.iter().map(|&i| bounds[i as usize]).collect();
-        (order, sorted)
     }
 
     /// Sorts by y-min, ties by key. Keys are unique, so the order is total and an
@@ -320,7 +281,7 @@ impl PrimTable {
 /// The sign of a back face's raster area for `push_raster`: 0 for a two-sided
 /// object, else positive (counter-clockwise world winding is front-facing), or
 /// negative through a mirroring camera.
-fn back_sign(proj: &Projection, two_sided: bool) -> f64 {
+pub(crate) fn back_sign(proj: &Projection, two_sided: bool) -> f64 {
     if two_sided {
         0.0
     } else if proj.mirrored {
@@ -401,15 +362,15 @@ pub struct StripPrims<'a> {
 }
 
 impl<'a> StripPrims<'a> {
-    /// Gathers the strip's primitives: `active` mesh triangles of the global table,
-    /// and every active patch subdivided (Lane–Carpenter, `flatness` pixels) within
-    /// the sample `region`.
+    /// Gathers the strip's primitives: the `active` mesh triangles (slots of
+    /// `bins`, in table order), and every active patch subdivided (Lane–Carpenter,
+    /// `flatness` pixels) within the sample `region`.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         scene: &'a Scene,
         global_world: &'a WorldTriangles<'a>,
         proj: &Projection,
-        global: &PrimTable,
+        bins: &StripBins,
         active: &[u32],
         patches: &PatchTable,
         active_patches: &[u32],
@@ -417,7 +378,7 @@ impl<'a> StripPrims<'a> {
     ) -> StripPrims<'a> {
         let mut world = WorldTriangles::for_strip(scene, global_world);
         let mut table = PrimTable {
-            tris: active.iter().map(|&i| global.tris[i as usize]).collect(),
+            tris: active.iter().map(|&s| bins.tri(global_world, s)).collect(),
             ..Default::default()
         };
         let mut patch_stats = PatchStats::default();
@@ -557,50 +518,6 @@ mod tests {
             let b = b.map(f64::from);
             let q = poly[0].0 * b[0] + poly[1].0 * b[1] + poly[2].0 * b[2];
             assert!((q - *p).length() < 1e-5);
-        }
-    }
-
-    /// A table of flat triangles with the given y-mins and keys.
-    fn table_of(rows: &[(f64, u64)]) -> PrimTable {
-        let tris = rows
-            .iter()
-            .map(|&(y, key)| ScreenTri {
-                x: [0.0, 1.0, 0.5],
-                y: [y + 1.0, y, y + 2.0],
-                z: [1.0; 3],
-                bary: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                object: 0,
-                tri: 0,
-                key,
-            })
-            .collect();
-        PrimTable {
-            tris,
-            ..Default::default()
-        }
-    }
-
-    #[test]
-    fn y_order_is_the_sorted_order_with_its_bounds() {
-        // Ties in y-min, -0 against +0, and keys both ascending (as `project`
-        // leaves them) and not.
-        let ys = [3.0, -0.0, 0.0, 3.0, -5.5, 3.0, 0.0, 1e9, -1e-300];
-        for keys in [
-            (0..ys.len() as u64).collect::<Vec<_>>(),
-            vec![7, 3, 9, 1, 4, 0, 8, 2, 6],
-        ] {
-            let rows: Vec<(f64, u64)> = ys.iter().copied().zip(keys).collect();
-            let table = table_of(&rows);
-            let (order, bounds) = table.y_order();
-            let mut sorted = table.clone();
-            sorted.sort();
-            let by_order: Vec<u64> = order.iter().map(|&i| table.tris[i as usize].key).collect();
-            let by_sort: Vec<u64> = sorted.tris.iter().map(|t| t.key).collect();
-            assert_eq!(by_order, by_sort);
-            for (&i, b) in order.iter().zip(&bounds) {
-                let (x0, y0, x1, y1) = table.tris[i as usize].bound();
-                assert_eq!(*b, [x0, y0, x1, y1]);
-            }
         }
     }
 }
