@@ -118,6 +118,38 @@ fn map_d_alpha_makes_the_left_half_transparent() {
     );
 }
 
+/// MTL `d` (dissolve) is the material's opacity, `Tr` its complement, and map_d
+/// multiplies it: the ambient-lit white quad over the blue background composites as
+/// d · white + (1 − d) · blue, in every hider.
+#[test]
+fn mtl_dissolve_is_the_opacity() {
+    for (mtl, d) in [
+        ("newmtl m\nKd 1 1 1\nd 0.25\n", 0.25f32),
+        ("newmtl m\nKd 1 1 1\nTr 0.25\n", 0.75),
+        ("newmtl m\nKd 1 1 1\nd 0.5\nmap_d maps/a.png\n", 0.5),
+        ("newmtl m\nKd 1 1 1\n", 1.0),
+    ] {
+        for hider in ["scanline", "reyes", "reference"] {
+            let dir = tempfile::tempdir().unwrap();
+            quad_obj(dir.path(), mtl);
+            halves(
+                &dir.path().join("obj/maps/a.png"),
+                [255, 255, 255, 255],
+                [255, 255, 255, 255],
+            );
+            let px = pixels(&scene(dir.path(), AMBIENT, hider));
+            let p = px[32 * 64 + 32];
+            let want = [d, d, 1.0];
+            for c in 0..3 {
+                assert!(
+                    (p[c] - want[c]).abs() < 2e-3,
+                    "{hider} {mtl:?}: {p:?} vs {want:?}"
+                );
+            }
+        }
+    }
+}
+
 /// A height ramp along s under a light from straight above: Blinn's normal of the
 /// plane (Eq. 16.23) is N' ∝ Pu × Pv + Fu (N̂ × Pv), with Pu = 2 x̂, Pv = 2 ŷ and
 /// Fu = bm (the ramp rises by 1 over s ∈ [0, 1]), so the diffuse term is

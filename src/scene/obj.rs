@@ -306,8 +306,16 @@ fn read_obj<R: BufRead>(
 /// multiplies the colour, map_bump / bump is a bump height (× `-bm`), map_d
 /// multiplies the opacity. Its images are opened here — the object takes the
 /// material, so they are read in any case — and one that cannot be read is an error
-/// at its MTL line.
+/// at its MTL line. `d` (dissolve; `Tr` is 1 − d) is the material's opacity Os,
+/// which map_d multiplies.
 fn material_from_mtl(m: &tobj::Material) -> Result<Material> {
+    // The MTL reader checked the number is finite; out-of-range values are clamped.
+    let dissolve = m.dissolve.unwrap_or(1.0).clamp(0.0, 1.0);
+    material_from_mtl_opaque(m).map(|x| x.with_opacity(dissolve))
+}
+
+/// [`material_from_mtl`] before its opacity.
+fn material_from_mtl_opaque(m: &tobj::Material) -> Result<Material> {
     let kd = m.diffuse.unwrap_or([0.8; 3]);
     let ks = m.specular.unwrap_or([0.0; 3]);
     let has_spec = ks.iter().any(|&v| v > 0.0);
