@@ -58,6 +58,9 @@ struct BenchArgs {
     /// Only these scenes of the pareto set (bunny, teapot, textured-plane, showcase).
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
+    /// Only these curves of the scaling set.
+    #[arg(long, value_delimiter = ',', value_parser = ["size", "patches", "triangles", "threads"])]
+    curve: Vec<String>,
     /// Renders per setting; the median time is kept (default 3, quick 1).
     #[arg(long)]
     repeats: Option<usize>,
@@ -420,6 +423,7 @@ fn run_bench(a: BenchArgs) -> Result<()> {
             _ => Sets::All,
         },
         only: a.only,
+        curves: a.curve,
         log: |m| eprintln!("{m}"),
     };
     bench::run(&cfg).map(|_| ())

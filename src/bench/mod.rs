@@ -59,6 +59,9 @@ pub struct BenchConfig {
     pub sets: Sets,
     /// Only these scenes of the pareto set (all when empty).
     pub only: Vec<String>,
+    /// Only these curves of the scaling set (`size`, `patches`, `triangles`,
+    /// `threads`; all when empty).
+    pub curves: Vec<String>,
     /// Progress lines.
     pub log: fn(&str),
 }

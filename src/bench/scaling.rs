@@ -142,6 +142,7 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     let teapot = cfg.root.join("scenes/teapot-patches.toml");
     let mut rows = Vec::new();
     let runs = |big: bool| if big { 1 } else { cfg.repeats.max(1) };
+    let wants = |curve: &str| cfg.curves.is_empty() || cfg.curves.iter().any(|c| c == curve);
     let mut go = |j: Job| -> Result<()> {
         rows.push(measure(runner, &out, &j, cfg.log)?);
         Ok(())
@@ -149,7 +150,9 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
 
     // Image size: 1 sample per pixel, so the curve is the per-pixel and per-strip
     // cost of the pipeline (what docs/benchmarks.md's memory tables measure).
-    let sizes: &[u32] = if q {
+    let sizes: &[u32] = if !wants("size") {
+        &[]
+    } else if q {
         &[128, 256]
     } else {
         &[1024, 2048, 4096, 8192, 16384, 32768]
@@ -167,7 +170,9 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
             runs: runs(s > 4096),
         })?;
     }
-    let reyes_sizes: &[u32] = if q {
+    let reyes_sizes: &[u32] = if !wants("size") {
+        &[]
+    } else if q {
         &[128, 256]
     } else {
         &[1024, 2048, 4096, 8192]
@@ -187,7 +192,13 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     }
 
     // Patches at fixed coverage: the teapot pre-split, both hiders.
-    let levels: &[u32] = if q { &[0, 1, 2] } else { &[0, 1, 2, 3, 4, 5] };
+    let levels: &[u32] = if !wants("patches") {
+        &[]
+    } else if q {
+        &[0, 1, 2]
+    } else {
+        &[0, 1, 2, 3, 4, 5]
+    };
     let tea_size = if q { (128, 96) } else { (1024, 768) };
     for &l in levels {
         let data = gen.join(format!("teapot-split{l}"));
@@ -209,7 +220,13 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     }
 
     // Triangles at fixed coverage: the bunny subdivided, at 4096² (1 spp).
-    let cuts: &[u32] = if q { &[1, 2] } else { &[1, 2, 3, 4, 6, 9] };
+    let cuts: &[u32] = if !wants("triangles") {
+        &[]
+    } else if q {
+        &[1, 2]
+    } else {
+        &[1, 2, 3, 4, 6, 9]
+    };
     let mesh_size = if q { 256 } else { 4096 };
     for &n in cuts {
         let data = gen.join(format!("bunny-sub{n}.obj"));
@@ -233,14 +250,18 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
                 runs: runs(big),
             })?;
         }
-        // The big OBJ files are regenerated each run rather than kept.
-        if big {
-            let _ = std::fs::remove_file(&data);
-        }
+        // The OBJ files are regenerated every run (never stale) and left in the
+        // cache for bench/scaling.sh, which times the biggest again.
     }
 
     // Threads: 1 … 4 on the 2-core machine (3 and 4 oversubscribe it).
-    let threads: &[usize] = if q { &[1, 2] } else { &[1, 2, 3, 4] };
+    let threads: &[usize] = if !wants("threads") {
+        &[]
+    } else if q {
+        &[1, 2]
+    } else {
+        &[1, 2, 3, 4]
+    };
     let (bs, ts) = if q {
         ((256, 256), (128, 96))
     } else {

@@ -16,6 +16,10 @@ pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
 }
 
 /// Parses teaset text (`path` names it in errors).
+///
+/// One pass over the lines, no allocation per line: a pre-split teapot is 20 MB of
+/// text (32 768 patches, 524 288 vertices), and reading it is whole-process time
+/// that the patch-count scaling curve counts (docs/benchmarks.md, "Scaling").
 pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     // Non-blank lines with their 1-based line numbers.
     let mut lines = text
@@ -23,9 +27,10 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty());
-    let last_line = text.lines().count().max(1);
     let mut next = |what: &str| {
         lines.next().ok_or_else(|| {
+            // Counted only here: the line count is an error message's business.
+            let last_line = text.lines().count().max(1);
             Error::input(
                 path,
                 last_line,
@@ -33,6 +38,7 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
             )
         })
     };
+
     let count = |(line, s): (usize, &str), what: &str| -> Result<usize> {
         s.parse::<usize>()
             .ok()
@@ -52,16 +58,17 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     let mut nets = Vec::with_capacity(n.min(text.len() / 31 + 1));
     for _ in 0..n {
         let (line, s) = next("a patch line of 16 indices")?;
-        let idx: Vec<&str> = s.split(',').map(str::trim).collect();
-        if idx.len() != 16 {
+        let fields = commas(s) + 1;
+        if fields != 16 {
             return Err(Error::input(
                 path,
                 line,
-                format!("a patch needs 16 vertex indices, got {}", idx.len()),
+                format!("a patch needs 16 vertex indices, got {fields}"),
             ));
         }
         let mut net = [0usize; 16];
-        for (k, t) in idx.iter().enumerate() {
+        for (k, t) in s.split(',').enumerate() {
+            let t = t.trim();
             net[k] = t.parse::<usize>().ok().filter(|&i| i >= 1).ok_or_else(|| {
                 Error::input(
                     path,
@@ -76,21 +83,28 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     let mut verts = Vec::with_capacity(m.min(text.len() / 6 + 1));
     for _ in 0..m {
         let (line, s) = next("a vertex line x,y,z")?;
-        let c: Vec<f32> = s
-            .split(',')
-            .map(|t| t.trim().parse::<f32>().ok().filter(|v| v.is_finite()))
-            .collect::<Option<Vec<_>>>()
-            .filter(|c| c.len() == 3)
-            .ok_or_else(|| {
-                Error::input(
-                    path,
-                    line,
-                    format!("expected a vertex \"x,y,z\" of finite numbers, got \"{s}\""),
-                )
-            })?;
-        verts.push(Vec3::new(c[0], c[1], c[2]));
+        let bad = || {
+            Error::input(
+                path,
+                line,
+                format!("expected a vertex \"x,y,z\" of finite numbers, got \"{s}\""),
+            )
+        };
+        if commas(s) != 2 {
+            return Err(bad());
+        }
+        let mut c = [0f32; 3];
+        for (k, t) in s.split(',').enumerate() {
+            c[k] = t
+                .trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(bad)?;
+        }
+        verts.push(Vec3::from_array(c));
     }
-    if let Ok((line, s)) = next("") {
+    if let Some((line, s)) = lines.next() {
         return Err(Error::input(
             path,
             line,
@@ -112,6 +126,11 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
             Ok(BezierPatch { cp })
         })
         .collect()
+}
+
+/// The number of commas in `s`.
+fn commas(s: &str) -> usize {
+    s.bytes().filter(|&b| b == b',').count()
 }
 
 #[cfg(test)]
@@ -146,5 +165,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("t:20:"), "{e}");
+        // Field counts are checked before the fields: 17 indices, 2 coordinates.
+        let bad = one_patch("").replacen(",16\n", ",16,x\n", 1);
+        let e = parse_teaset(Path::new("t"), &bad).unwrap_err().to_string();
+        assert!(e.starts_with("t:2:") && e.contains("got 17"), "{e}");
+        let bad = one_patch("").replace("3.0,3.0,0\n", "3.0,3.0\n");
+        let e = parse_teaset(Path::new("t"), &bad).unwrap_err().to_string();
+        assert!(e.starts_with("t:19:") && e.contains("\"3.0,3.0\""), "{e}");
+        // A file that ends early names its last line.
+        let short: String = one_patch("")
+            .lines()
+            .take(10)
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let e = parse_teaset(Path::new("t"), &short)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t:10:") && e.contains("end of file"), "{e}");
     }
 }
