@@ -175,11 +175,8 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let region = window.grow(filter.margin());
     // The mesh triangles, binned by the first of these strips that samples them.
     let t0 = Instant::now();
-    let bins = if reyes {
-        StripBins::default()
-    } else {
-        StripBins::build(scene, &world, &projection, &strips, filter.margin(), region)
-    };
+    // (Reyes: no meshes in `world`, so empty bins, one per strip.)
+    let bins = StripBins::build(scene, &world, &projection, &strips, filter.margin(), region);
     stats.triangles_culled = bins.culled;
     stats.triangles_clipped = bins.clipped_count;
     stats.t_project += t0.elapsed();

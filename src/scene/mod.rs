@@ -8,6 +8,7 @@ pub mod input;
 mod materials;
 mod mtl;
 mod obj;
+mod obj_plain;
 mod parse;
 pub mod rib;
 mod teaset;

@@ -67,15 +67,25 @@ pub type ObjParts = Vec<(TriangleMesh, Option<Material>)>;
 /// read (see [`super::input`]).
 pub fn load_obj(path: &Path) -> Result<ObjParts> {
     let (file, _) = super::input::open_regular(path)?;
-    check_indices(path, BufReader::new(file))?;
+    let survey = check_indices(path, BufReader::new(file))?;
+    let text = || std::fs::read(path).ok();
+    if survey.plain {
+        let (file, _) = super::input::open_regular(path)?;
+        let plain = super::obj_plain::read_plain(
+            BufReader::new(file),
+            survey.vertices,
+            survey.triangles,
+        )
+        .map_err(|e| Error::io(path, e))?;
+        if let Some(mesh) = plain {
+            return finish(path, vec![(None, mesh)], &[], &text);
+        }
+    }
     let (file, _) = super::input::open_regular(path)?;
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    read_obj(
-        path,
-        BufReader::new(file),
-        &|| std::fs::read(path).ok(),
-        &|mtl| super::mtl::load_mtl(&folder.join(mtl)),
-    )
+    read_obj(path, BufReader::new(file), &text, &|mtl| {
+        super::mtl::load_mtl(&folder.join(mtl))
+    })
 }
 
 /// [`load_obj`] for OBJ text in memory, reported as `path`; `mtl(name)` gives the
@@ -86,9 +96,17 @@ pub fn parse_obj(
     obj: &[u8],
     mtl: &dyn Fn(&str) -> Option<Vec<u8>>,
 ) -> Result<ObjParts> {
-    check_indices(path, obj)?;
+    let survey = check_indices(path, obj)?;
+    let text = || Some(obj.to_vec());
+    if survey.plain {
+        let plain = super::obj_plain::read_plain(obj, survey.vertices, survey.triangles)
+            .map_err(|e| Error::io(path, e))?;
+        if let Some(mesh) = plain {
+            return finish(path, vec![(None, mesh)], &[], &text);
+        }
+    }
     let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    read_obj(path, obj, &|| Some(obj.to_vec()), &|name| {
+    read_obj(path, obj, &text, &|name| {
         let mtl_path = folder.join(name);
         match mtl(name) {
             Some(bytes) => {
@@ -107,21 +125,38 @@ pub fn parse_obj(
 /// enough that tobj's index arithmetic (`3·i + 2`) cannot overflow.
 const MAX_INDEX: i64 = 1 << 40;
 
+/// What [`check_indices`] saw of a file.
+struct Survey {
+    /// `v` lines.
+    vertices: usize,
+    /// Triangles the `f` lines make (n − 2 for n corners).
+    triangles: usize,
+    /// Whether the file may be plain (no texture coordinates, normals, groups,
+    /// materials, lines or slashed corners): worth trying
+    /// [`super::obj_plain::read_plain`] first.
+    plain: bool,
+}
+
 /// A pass over the OBJ before tobj reads it, rejecting at its line every face or
 /// line index that tobj would turn into an overflowing offset: 0, a relative
 /// (negative) index reaching before the first element defined so far, or one
 /// beyond [`MAX_INDEX`]. (tobj resolves `-k` as `count − k` cast to usize, which
 /// wraps to ~2^64 and overflowed its `3·i + 2` bounds check — a panic found by
 /// fuzzing.) Streams the text, so it costs a read and no memory.
-fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<()> {
+fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<Survey> {
     let (mut counts, mut line, mut n) = ([0i64; 3], Vec::new(), 0usize);
+    let (mut triangles, mut plain) = (0usize, true);
     loop {
         line.clear();
         if r.read_until(b'\n', &mut line)
             .map_err(|e| Error::io(path, e))?
             == 0
         {
-            return Ok(());
+            return Ok(Survey {
+                vertices: counts[0] as usize,
+                triangles,
+                plain,
+            });
         }
         n += 1;
         let l = line.trim_ascii_start();
@@ -133,11 +168,22 @@ fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<()> {
         };
         if let Some(k) = kind {
             counts[k] += 1;
+            plain &= k == 0;
             continue;
+        }
+        let word = l.split(|b| b.is_ascii_whitespace()).next().unwrap_or_default();
+        if matches!(word, b"l" | b"o" | b"g" | b"mtllib" | b"usemtl") {
+            plain = false;
         }
         if !matches!(l, [b'f' | b'l', b' ' | b'\t', ..]) {
             continue;
         }
+        let corners = l[2..]
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|c| !c.is_empty())
+            .count();
+        triangles += corners.saturating_sub(2);
+        plain &= !l.contains(&b'/');
         for corner in l[2..].split(|b| b.is_ascii_whitespace()) {
             for (k, part) in corner.split(|&b| b == b'/').enumerate().take(3) {
                 let Some(idx) = std::str::from_utf8(part)
@@ -268,6 +314,17 @@ fn read_obj<R: BufRead>(
                 .map(|t| [base + t[0], base + t[1], base + t[2]]),
         );
     }
+    finish(path, parts, &mtls, text)
+}
+
+/// The meshes of an OBJ, one per material key (an index into `mtls`): normals
+/// computed where the file gave none, checked, with their materials.
+fn finish(
+    path: &Path,
+    parts: Vec<(Option<usize>, TriangleMesh)>,
+    mtls: &[tobj::Material],
+    text: &dyn Fn() -> Option<Vec<u8>>,
+) -> Result<ObjParts> {
     if parts.iter().all(|(_, m)| m.indices.is_empty()) {
         return Err(Error::input(path, 1, "OBJ file has no faces"));
     }
