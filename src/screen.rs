@@ -339,7 +339,17 @@ impl PatchTable {
                 });
             }
         }
-        patches.sort_by(|a, b| a.ymin.total_cmp(&b.ymin));
+        // By y-min, ties in scene order. The order is found on (key, index) pairs
+        // and the 400-byte records moved once: sorting the records themselves was
+        // a third of the table's build at 32 768 patches.
+        let mut order: Vec<(i64, u32)> = (patches.iter().enumerate())
+            .map(|(i, p)| (y_order_key(p.ymin), i as u32))
+            .collect();
+        order.sort_unstable();
+        let mut slots: Vec<Option<TablePatch>> = patches.into_iter().map(Some).collect();
+        let patches = (order.iter())
+            .filter_map(|&(_, i)| slots[i as usize].take())
+            .collect();
         PatchTable { patches }
     }
 

@@ -58,7 +58,8 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     let mut nets = Vec::with_capacity(n.min(text.len() / 31 + 1));
     for _ in 0..n {
         let (line, s) = next("a patch line of 16 indices")?;
-        let fields = commas(s) + 1;
+        let mut f = [""; 16];
+        let fields = split_commas(s, &mut f);
         if fields != 16 {
             return Err(Error::input(
                 path,
@@ -67,8 +68,7 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
             ));
         }
         let mut net = [0usize; 16];
-        for (k, t) in s.split(',').enumerate() {
-            let t = t.trim();
+        for (k, t) in f.into_iter().enumerate() {
             net[k] = t.parse::<usize>().ok().filter(|&i| i >= 1).ok_or_else(|| {
                 Error::input(
                     path,
@@ -90,13 +90,13 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
                 format!("expected a vertex \"x,y,z\" of finite numbers, got \"{s}\""),
             )
         };
-        if commas(s) != 2 {
+        let mut f = [""; 3];
+        if split_commas(s, &mut f) != 3 {
             return Err(bad());
         }
         let mut c = [0f32; 3];
-        for (k, t) in s.split(',').enumerate() {
+        for (k, t) in f.into_iter().enumerate() {
             c[k] = t
-                .trim()
                 .parse::<f32>()
                 .ok()
                 .filter(|v| v.is_finite())
@@ -128,9 +128,24 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
         .collect()
 }
 
-/// The number of commas in `s`.
-fn commas(s: &str) -> usize {
-    s.bytes().filter(|&b| b == b',').count()
+/// Splits `s` at its commas into `out` (each field trimmed; fields beyond
+/// `out.len()` are counted, not kept) and returns the number of fields. A byte
+/// loop: `str::split(',')` was a tenth of the load time of a 20 MB file.
+fn split_commas<'a>(s: &'a str, out: &mut [&'a str]) -> usize {
+    let (mut n, mut start) = (0, 0);
+    for (i, &b) in s.as_bytes().iter().enumerate() {
+        if b == b',' {
+            if let Some(o) = out.get_mut(n) {
+                *o = s[start..i].trim();
+            }
+            n += 1;
+            start = i + 1;
+        }
+    }
+    if let Some(o) = out.get_mut(n) {
+        *o = s[start..].trim();
+    }
+    n + 1
 }
 
 #[cfg(test)]
