@@ -152,6 +152,9 @@ impl DPatch {
     }
 }
 
+/// The control points of each edge, as [`DPatch::edge`] orders them.
+const EDGE_POINTS: [[usize; 4]; 4] = [[0, 1, 2, 3], [3, 7, 11, 15], [12, 13, 14, 15], [0, 4, 8, 12]];
+
 /// A flat edge, from then on treated as the segment between the corner positions
 /// `a` (at parameter `pa`) and `b` (at `pb`) along the edge's own parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -198,6 +201,10 @@ struct Piece {
     /// Raster y range of the control hull (−∞..∞ when it cannot be projected).
     ymin: f64,
     ymax: f64,
+    /// The control points' raster positions, once [`PatchScan::push`] has
+    /// projected them (`None` before, or when one cannot be projected): the
+    /// flatness tests read them instead of projecting the points again.
+    raster: Option<[DVec2; 16]>,
 }
 
 /// A flat piece, ready for the polygon table: a quadrilateral in camera space with
@@ -317,6 +324,7 @@ impl<'a> PatchScan<'a> {
             depth: [0, 0],
             ymin: 0.0,
             ymax: 0.0,
+            raster: None,
         };
         self.push(piece);
     }
@@ -362,39 +370,49 @@ impl<'a> PatchScan<'a> {
             self.stats.culled += 1;
             return;
         }
-        let projected: Option<Vec<DVec2>> = pts.iter().map(|&p| self.raster(p)).collect();
-        match projected {
-            Some(r) => {
-                let (mut x0, mut y0, mut x1, mut y1) = (
-                    f64::INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::NEG_INFINITY,
-                );
-                for q in &r {
-                    x0 = x0.min(q.x);
-                    x1 = x1.max(q.x);
-                    y0 = y0.min(q.y);
-                    y1 = y1.max(q.y);
+        let mut r = [DVec2::ZERO; 20];
+        let mut projected = true;
+        for (q, &p) in r.iter_mut().zip(&pts) {
+            match self.raster(p) {
+                Some(x) => *q = x,
+                None => {
+                    projected = false;
+                    break;
                 }
-                let [rx0, ry0, rx1, ry1] = self.region;
-                if x1 < rx0 || x0 >= rx1 || y1 < ry0 || y0 >= ry1 {
-                    self.stats.culled += 1;
-                    return;
-                }
-                piece.ymin = y0;
-                piece.ymax = y1;
             }
-            None => {
-                // Crosses the near plane: cull against the side planes of the view
-                // in camera space, else keep it at the top of the table.
-                if self.outside_sides(&pts) {
-                    self.stats.culled += 1;
-                    return;
-                }
-                piece.ymin = f64::NEG_INFINITY;
-                piece.ymax = f64::INFINITY;
+        }
+        if projected {
+            let (mut x0, mut y0, mut x1, mut y1) = (
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            );
+            for q in &r {
+                x0 = x0.min(q.x);
+                x1 = x1.max(q.x);
+                y0 = y0.min(q.y);
+                y1 = y1.max(q.y);
             }
+            let [rx0, ry0, rx1, ry1] = self.region;
+            if x1 < rx0 || x0 >= rx1 || y1 < ry0 || y0 >= ry1 {
+                self.stats.culled += 1;
+                return;
+            }
+            piece.ymin = y0;
+            piece.ymax = y1;
+            let mut cp = [DVec2::ZERO; 16];
+            cp.copy_from_slice(&r[..16]);
+            piece.raster = Some(cp);
+        } else {
+            // Crosses the near plane: cull against the side planes of the view
+            // in camera space, else keep it at the top of the table.
+            if self.outside_sides(&pts) {
+                self.stats.culled += 1;
+                return;
+            }
+            piece.ymin = f64::NEG_INFINITY;
+            piece.ymax = f64::INFINITY;
         }
         self.seq += 1;
         self.heap.push(Entry {
@@ -440,7 +458,8 @@ impl<'a> PatchScan<'a> {
     }
 
     fn process(&mut self, mut p: Piece, out: &mut Vec<Quad>) {
-        let raster: Option<Vec<DVec2>> = p.cp.cp.iter().map(|&q| self.raster(q)).collect();
+        // Projected by `push` (the same function of the same points).
+        let raster = p.raster;
         let (s_flat, t_flat) = match &raster {
             Some(r) => piece_flatness(r, self.tol),
             None => (false, false),
@@ -515,15 +534,21 @@ impl<'a> PatchScan<'a> {
         if p.chord[e].is_some() {
             return;
         }
-        let pts = p.cp.edge(e);
-        let Some(r) = pts
-            .iter()
-            .map(|&q| self.raster(q))
-            .collect::<Option<Vec<_>>>()
-        else {
-            return;
+        let r = match p.raster {
+            Some(r) => EDGE_POINTS[e].map(|i| r[i]),
+            None => {
+                let pts = p.cp.edge(e);
+                let mut r = [DVec2::ZERO; 4];
+                for (q, &x) in r.iter_mut().zip(&pts) {
+                    match self.raster(x) {
+                        Some(x) => *q = x,
+                        None => return,
+                    }
+                }
+                r
+            }
         };
-        if edge_flat([r[0], r[1], r[2], r[3]], self.tol) {
+        if edge_flat(r, self.tol) {
             let (pa, pb) = if e == 0 || e == 2 {
                 (p.s[0], p.s[1])
             } else {
@@ -651,6 +676,7 @@ fn split_piece_s(p: &Piece) -> [Piece; 2] {
         depth,
         ymin: 0.0,
         ymax: 0.0,
+        raster: None,
     };
     let right = Piece {
         cp: r,
@@ -662,6 +688,7 @@ fn split_piece_s(p: &Piece) -> [Piece; 2] {
         depth,
         ymin: 0.0,
         ymax: 0.0,
+        raster: None,
     };
     [left, right]
 }
@@ -682,6 +709,7 @@ fn split_piece_t(p: &Piece) -> [Piece; 2] {
         depth,
         ymin: 0.0,
         ymax: 0.0,
+        raster: None,
     };
     let top = Piece {
         cp: t,
@@ -693,6 +721,7 @@ fn split_piece_t(p: &Piece) -> [Piece; 2] {
         depth,
         ymin: 0.0,
         ymax: 0.0,
+        raster: None,
     };
     [bottom, top]
 }
