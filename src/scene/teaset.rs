@@ -136,16 +136,28 @@ fn split_commas<'a>(s: &'a str, out: &mut [&'a str]) -> usize {
     for (i, &b) in s.as_bytes().iter().enumerate() {
         if b == b',' {
             if let Some(o) = out.get_mut(n) {
-                *o = s[start..i].trim();
+                *o = trim(&s[start..i]);
             }
             n += 1;
             start = i + 1;
         }
     }
     if let Some(o) = out.get_mut(n) {
-        *o = s[start..].trim();
+        *o = trim(&s[start..]);
     }
     n + 1
+}
+
+/// `str::trim`, skipped for the usual field that starts and ends with a
+/// printable ASCII character (a number).
+#[inline]
+fn trim(f: &str) -> &str {
+    let printable = |b: Option<&u8>| b.is_some_and(|&b| b > b' ' && b < 0x7f);
+    if printable(f.as_bytes().first()) && printable(f.as_bytes().last()) {
+        f
+    } else {
+        f.trim()
+    }
 }
 
 #[cfg(test)]
