@@ -153,7 +153,12 @@ impl DPatch {
 }
 
 /// The control points of each edge, as [`DPatch::edge`] orders them.
-const EDGE_POINTS: [[usize; 4]; 4] = [[0, 1, 2, 3], [3, 7, 11, 15], [12, 13, 14, 15], [0, 4, 8, 12]];
+const EDGE_POINTS: [[usize; 4]; 4] = [
+    [0, 1, 2, 3],
+    [3, 7, 11, 15],
+    [12, 13, 14, 15],
+    [0, 4, 8, 12],
+];
 
 /// A flat edge, from then on treated as the segment between the corner positions
 /// `a` (at parameter `pa`) and `b` (at `pb`) along the edge's own parameter.

@@ -196,7 +196,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         pattern,
         window,
     };
-    let mut tri_activator = BinActivator::new(&bins, &world);
+    let mut tri_activator = BinActivator::new(&bins);
     let patch_bounds = patches
         .patches
         .iter()

@@ -388,7 +388,10 @@ impl<'a> StripPrims<'a> {
     ) -> StripPrims<'a> {
         let mut world = WorldTriangles::for_strip(scene, global_world);
         let mut table = PrimTable {
-            tris: active.iter().map(|&s| bins.tri(global_world, s)).collect(),
+            tris: active
+                .iter()
+                .map(|&s| bins.tri(global_world, proj, s))
+                .collect(),
             ..Default::default()
         };
         let mut patch_stats = PatchStats::default();

@@ -1,5 +1,5 @@
-//! Mesh triangles waiting for the strips: every vertex projected once, every
-//! triangle binned by the first strip that samples it.
+//! Mesh triangles waiting for the strips: binned by the first strip that samples
+//! them, with nothing else kept per triangle.
 //!
 //! The strip scheduler activates a primitive when the scan reaches its y-min and
 //! retires it once the scan has passed its y-max (the polygon table and active
@@ -7,10 +7,12 @@
 //! triangle for the whole render (`screen::ScreenTri`: raster and camera
 //! coordinates, 112 B) plus a y-ordered copy of its bounds held ~150 B per
 //! triangle, 1 GB above the geometry for a 5.6 M-triangle mesh. What the whole
-//! render keeps here is, per vertex, its raster position and depth (20 B: the values
-//! a `ScreenTri` is made of, so a strip rebuilds its triangles bit for bit from
-//! them), and per triangle one `u32` in the bin of its first strip. Each strip
-//! builds the records of its active triangles only ([`StripBins::tri`]).
+//! render keeps here is, per triangle, its slot in the bin of its first strip
+//! (4 B) and how many strips further it reaches (1 B). The vertices are projected
+//! once while the bins are built (for the bounds, the culling and the order
+//! within a bin) and again by each strip for its active triangles only
+//! ([`StripBins::tri`]), by the same f64 arithmetic, so the records are bit for bit
+//! what a table of all triangles held.
 //!
 //! A triangle that must be clipped (through the near or far plane, or beyond the
 //! guard band) is clipped up front, as before, into a side table of records:
@@ -27,17 +29,11 @@ use crate::film::Rect;
 use crate::scene::{Scene, Shape};
 use crate::screen::{back_sign, mesh_key, y_order_key, PrimTable, ScreenTri, WorldTriangles};
 
-/// The scene's mesh triangles, projected per vertex and binned by strip.
+/// The scene's mesh triangles, binned by strip.
 #[derive(Debug, Default)]
 pub struct StripBins {
-    /// Per vertex of every mesh object, in scene order: raster x and y (f64, what
-    /// the exact edge tests read) and depth d = −z (f32, as `ScreenTri::z` holds it).
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f32>,
-    /// Per object: its first triangle slot and its first vertex.
+    /// Per object: its first triangle slot.
     tri_base: Vec<u32>,
-    vert_base: Vec<usize>,
     /// Slots below this are mesh triangles; slot `mesh_slots + i` is
     /// `clipped.tris[i]`.
     mesh_slots: u32,
@@ -45,12 +41,34 @@ pub struct StripBins {
     /// Bin k is `order[start[k]..start[k + 1]]`.
     order: Vec<u32>,
     start: Vec<usize>,
+    /// Per entry of `order`: the strips after its first that the triangle reaches
+    /// (its last strip less its first), [`SPAN_FAR`] for those that reach
+    /// further, whose last strip is in `far`.
+    span: Vec<u8>,
+    far: std::collections::HashMap<usize, u32>,
     /// Per strip, the first sample row it reads (strip y0 less the filter margin).
     sy0: Vec<f64>,
     /// Triangles dropped entirely (outside near/far, degenerate or back-facing).
     pub culled: u64,
     /// Triangles that went through the clipper.
     pub clipped_count: u64,
+}
+
+/// `StripBins::span` of a triangle reaching [`SPAN_FAR`] strips or more past its
+/// first (a triangle taller than ~4000 rows at 16-row strips).
+const SPAN_FAR: u8 = u8::MAX;
+
+/// Per vertex of every mesh object, in scene order, while the bins are built:
+/// raster x and y (f64, what the exact edge tests read), and whether the vertex
+/// is inside [near, far] and the guard band (triangles of such vertices need no
+/// clipping).
+#[derive(Default)]
+struct Projected {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    simple: Vec<bool>,
+    /// Per object, its first vertex.
+    base: Vec<usize>,
 }
 
 /// Why a mesh triangle has no bound of its own: it is in the clipper's table, or
@@ -81,33 +99,30 @@ impl StripBins {
         let sy1: Vec<f64> = strips.iter().map(|s| (s.y1 + margin) as f64).collect();
         let m = proj.stored_to_camera;
         let (near, far) = (f64::from(proj.near), f64::from(proj.far));
-        // Whether each vertex can take the fast path: inside [near, far] and the
-        // guard band (only the build needs it).
-        let mut simple: Vec<bool> = Vec::new();
+        let mut pv = Projected::default();
         let mut slots = 0u32;
         for (oi, (obj, mesh)) in scene.objects.iter().zip(&world.meshes).enumerate() {
             bins.tri_base.push(slots);
-            bins.vert_base.push(bins.x.len());
+            pv.base.push(pv.x.len());
             if matches!(obj.shape, Shape::Patches(_)) {
                 continue;
             }
             let n = mesh.positions.len();
-            bins.x.reserve(n);
-            bins.y.reserve(n);
-            bins.z.reserve(n);
-            simple.reserve(n);
+            pv.x.reserve(n);
+            pv.y.reserve(n);
+            pv.simple.reserve(n);
             for p in &mesh.positions {
                 let q = m.transform_point3(p.as_dvec3());
                 let d = -q.z;
                 let r = proj.camera_to_raster_f64(q);
-                bins.x.push(r.0);
-                bins.y.push(r.1);
-                bins.z.push(d as f32);
-                simple.push(d >= near && d <= far && !proj.beyond_guard_band(r));
+                pv.x.push(r.0);
+                pv.y.push(r.1);
+                pv.simple
+                    .push(d >= near && d <= far && !proj.beyond_guard_band(r));
             }
-            let vb = bins.vert_base[oi];
+            let vb = pv.base[oi];
             for (ti, t) in mesh.indices.iter().enumerate() {
-                if !t.iter().all(|&i| simple[vb + i as usize]) {
+                if !t.iter().all(|&i| pv.simple[vb + i as usize]) {
                     // The clipper's pieces, from camera-space points computed
                     // exactly as above.
                     let v = t.map(|i| m.transform_point3(mesh.positions[i as usize].as_dvec3()));
@@ -126,20 +141,23 @@ impl StripBins {
         // reaches rows [sy0, sy1) iff y0 < sy1 and y1 >= sy0; one outside the
         // region in x, or above it, is never active.
         let (rx0, ry0, rx1) = (region.x0 as f64, region.y0 as f64, region.x1 as f64);
+        let sy0 = bins.sy0.clone();
         let first_strip = |b: [f64; 4]| -> Option<usize> {
             let [x0, y0, x1, y1] = b;
             if !(x1 >= rx0 && x0 < rx1 && y1 >= ry0) {
                 return None;
             }
             let k = sy1.partition_point(|&s1| !(y0 < s1));
-            (k < sy1.len() && y1 >= bins.sy0[k]).then_some(k)
+            (k < sy1.len() && y1 >= sy0[k]).then_some(k)
         };
+        // The last strip whose rows the bound still reaches (y1 >= sy0).
+        let last_strip = |b: [f64; 4]| sy0.partition_point(|&s0| s0 <= b[3]) - 1;
         // Two passes over the triangles (count, then fill) rather than a stored
         // strip number per triangle: the bound is cheap to recompute, 4 B per
         // triangle is not small at millions of them.
         let mut count = vec![0usize; strips.len() + 1];
         let mut culled = 0u64;
-        bins.for_each_bound(scene, world, proj, &simple, |_, b| match b {
+        bins.for_each_bound(scene, world, proj, &pv, |_, b| match b {
             Ok(b) => {
                 if let Some(k) = first_strip(b) {
                     count[k + 1] += 1;
@@ -153,31 +171,71 @@ impl StripBins {
             count[k] += count[k - 1];
         }
         let mut fill = count.clone();
-        let mut order = vec![0u32; count[strips.len()]];
-        bins.for_each_bound(scene, world, proj, &simple, |slot, b| {
-            if let Some(k) = b.ok().and_then(first_strip) {
-                order[fill[k]] = slot;
-                fill[k] += 1;
+        let n = count[strips.len()];
+        let (mut order, mut last) = (vec![0u32; n], vec![0u32; n]);
+        bins.for_each_bound(scene, world, proj, &pv, |slot, b| {
+            if let Ok(b) = b {
+                if let Some(k) = first_strip(b) {
+                    order[fill[k]] = slot;
+                    last[fill[k]] = last_strip(b) as u32;
+                    fill[k] += 1;
+                }
             }
         });
         // Each bin by (y-min, key, slot): keys are unique to a source triangle,
         // and a clipped triangle's pieces follow each other in slot order.
-        let mut keyed: Vec<(i64, u64, u32)> = Vec::new();
+        let mut keyed: Vec<(i64, u64, u32, u32)> = Vec::new();
+        let mut span = vec![0u8; n];
         for k in 0..strips.len() {
-            let bin = &mut order[count[k]..count[k + 1]];
+            let (a, b) = (count[k], count[k + 1]);
             keyed.clear();
-            keyed.extend(bin.iter().map(|&s| {
-                let t = bins.tri(world, s);
-                (y_order_key(t.bound().1), t.key, s)
+            keyed.extend((a..b).map(|j| {
+                let s = order[j];
+                let (y0, key) = bins.y_min_and_key(&pv, world, s);
+                (y_order_key(y0), key, s, last[j])
             }));
             keyed.sort_unstable();
-            for (o, &(_, _, s)) in bin.iter_mut().zip(&keyed) {
-                *o = s;
+            for (j, &(_, _, s, l)) in (a..b).zip(&keyed) {
+                order[j] = s;
+                let reach = l as usize - k;
+                span[j] = reach.min(usize::from(SPAN_FAR)) as u8;
+                if reach >= usize::from(SPAN_FAR) {
+                    bins.far.insert(j, l);
+                }
             }
         }
         bins.order = order;
+        bins.span = span;
         bins.start = count;
         bins
+    }
+
+    /// The y-min and tie key of the triangle in `slot`, while building.
+    fn y_min_and_key(&self, pv: &Projected, world: &WorldTriangles, slot: u32) -> (f64, u64) {
+        if slot >= self.mesh_slots {
+            let t = &self.clipped.tris[(slot - self.mesh_slots) as usize];
+            return (t.bound().1, t.key);
+        }
+        let (o, ti) = self.object_of(slot);
+        let vb = pv.base[o];
+        let y = world.meshes[o].indices[ti as usize].map(|i| pv.y[vb + i as usize]);
+        (y[0].min(y[1]).min(y[2]), mesh_key(o as u32, ti))
+    }
+
+    /// The object of a mesh triangle's slot, and the triangle's index in it: the
+    /// last object starting at or before the slot (objects without triangles
+    /// share their successor's start).
+    fn object_of(&self, slot: u32) -> (usize, u32) {
+        let o = self.tri_base.partition_point(|&b| b <= slot) - 1;
+        (o, slot - self.tri_base[o])
+    }
+
+    /// The last strip of entry `j` of `order` (in bin `k`).
+    fn last_of(&self, j: usize, k: usize) -> usize {
+        match self.span[j] {
+            SPAN_FAR => self.far[&j] as usize,
+            s => k + usize::from(s),
+        }
     }
 
     /// Calls `f(slot, bound)` for every triangle slot, in slot order: mesh
@@ -188,7 +246,7 @@ impl StripBins {
         scene: &Scene,
         world: &WorldTriangles,
         proj: &Projection,
-        simple: &[bool],
+        pv: &Projected,
         mut f: impl FnMut(u32, Result<[f64; 4], NoBound>),
     ) {
         let mut slot = 0u32;
@@ -196,12 +254,12 @@ impl StripBins {
             if matches!(obj.shape, Shape::Patches(_)) {
                 continue;
             }
-            let vb = self.vert_base[oi];
+            let vb = pv.base[oi];
             let back = back_sign(proj, obj.two_sided);
             for t in &mesh.indices {
                 let v = t.map(|i| vb + i as usize);
-                let b = if v.iter().all(|&i| simple[i]) {
-                    self.fast_bound(v, back)
+                let b = if v.iter().all(|&i| pv.simple[i]) {
+                    fast_bound(pv, v, back)
                 } else {
                     Err(NoBound::Clipped)
                 };
@@ -215,86 +273,63 @@ impl StripBins {
         }
     }
 
-    /// The raster bound of the triangle on vertices `v`, or `Culled` when
-    /// `PrimTable` would cull it: zero or non-finite raster area, or a back face
-    /// (`back`: the sign of a back face's area, 0 when none is culled).
-    fn fast_bound(&self, v: [usize; 3], back: f64) -> Result<[f64; 4], NoBound> {
-        let x = v.map(|i| self.x[i]);
-        let y = v.map(|i| self.y[i]);
-        let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
-        if area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0 {
-            return Err(NoBound::Culled);
-        }
-        let (x0, x1) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
-        let (y0, y1) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
-        Ok([x0, y0, x1, y1])
-    }
-
     /// The triangle in `slot` as a table record, bit for bit what
-    /// `PrimTable::build` makes of it.
-    pub fn tri(&self, world: &WorldTriangles, slot: u32) -> ScreenTri {
+    /// `PrimTable::build` makes of it: its vertices projected through `proj` as
+    /// the build projected them.
+    pub fn tri(&self, world: &WorldTriangles, proj: &Projection, slot: u32) -> ScreenTri {
         if slot >= self.mesh_slots {
             return self.clipped.tris[(slot - self.mesh_slots) as usize];
         }
-        // The last object starting at or before the slot (objects without
-        // triangles share their successor's start).
-        let o = self.tri_base.partition_point(|&b| b <= slot) - 1;
-        let ti = slot - self.tri_base[o];
-        let vb = self.vert_base[o];
-        let v = world.meshes[o].indices[ti as usize].map(|i| vb + i as usize);
+        let (o, ti) = self.object_of(slot);
+        let mesh = &world.meshes[o];
+        let m = proj.stored_to_camera;
+        let (mut x, mut y, mut z) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+        for (k, &i) in mesh.indices[ti as usize].iter().enumerate() {
+            let q = m.transform_point3(mesh.positions[i as usize].as_dvec3());
+            (x[k], y[k]) = proj.camera_to_raster_f64(q);
+            z[k] = (-q.z) as f32;
+        }
         let o = o as u32;
         ScreenTri {
-            x: v.map(|i| self.x[i]),
-            y: v.map(|i| self.y[i]),
-            z: v.map(|i| self.z[i]),
+            x,
+            y,
+            z,
             bary: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             object: o,
             tri: ti,
             key: mesh_key(o, ti),
         }
     }
+}
 
-    /// The y-max of the triangle in `slot`.
-    fn y_max(&self, world: &WorldTriangles, slot: u32) -> f64 {
-        if slot >= self.mesh_slots {
-            return self.clipped.tris[(slot - self.mesh_slots) as usize]
-                .bound()
-                .3;
-        }
-        let o = self.tri_base.partition_point(|&b| b <= slot) - 1;
-        let vb = self.vert_base[o];
-        let t = world.meshes[o].indices[(slot - self.tri_base[o]) as usize];
-        let y = t.map(|i| self.y[vb + i as usize]);
-        y[0].max(y[1]).max(y[2])
+/// The raster bound of the triangle on vertices `v`, or `Culled` when
+/// `PrimTable` would cull it: zero or non-finite raster area, or a back face
+/// (`back`: the sign of a back face's area, 0 when none is culled).
+fn fast_bound(pv: &Projected, v: [usize; 3], back: f64) -> Result<[f64; 4], NoBound> {
+    let x = v.map(|i| pv.x[i]);
+    let y = v.map(|i| pv.y[i]);
+    let area2 = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0]);
+    if area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0 {
+        return Err(NoBound::Culled);
     }
-
-    /// Bytes held for the whole render (what `--stats` and the memory estimate
-    /// count as the triangle tables).
-    pub fn bytes(&self) -> usize {
-        use std::mem::size_of_val;
-        size_of_val(self.x.as_slice())
-            + size_of_val(self.y.as_slice())
-            + size_of_val(self.z.as_slice())
-            + size_of_val(self.order.as_slice())
-            + size_of_val(self.clipped.tris.as_slice())
-    }
+    let (x0, x1) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
+    let (y0, y1) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
+    Ok([x0, y0, x1, y1])
 }
 
 /// The active triangles strip by strip: a strip's bin joins the triangles kept
 /// from the strip above, which leave once the strip's rows have passed their y-max.
 pub struct BinActivator<'a> {
     bins: &'a StripBins,
-    world: &'a WorldTriangles<'a>,
     next: usize,
-    /// Active slots with their y-max.
-    active: Vec<(u32, f64)>,
+    /// Active slots with their last strip.
+    active: Vec<(u32, usize)>,
 }
 
 impl<'a> BinActivator<'a> {
-    pub fn new(bins: &'a StripBins, world: &'a WorldTriangles<'a>) -> Self {
+    pub fn new(bins: &'a StripBins) -> Self {
         BinActivator {
             bins,
-            world,
             next: 0,
             active: Vec::new(),
         }
@@ -309,12 +344,13 @@ impl<'a> BinActivator<'a> {
     pub fn active_for(&mut self, k: usize) -> Vec<u32> {
         assert_eq!(k, self.next, "strips are activated top to bottom");
         self.next += 1;
-        let sy0 = self.bins.sy0[k];
-        self.active.retain(|&(_, y1)| y1 >= sy0);
-        let bin = &self.bins.order[self.bins.start[k]..self.bins.start[k + 1]];
-        let (bins, world) = (self.bins, self.world);
+        // A triangle reaches strip k's rows iff its y-max >= the rows' first:
+        // for every k up to its last strip, as sy0 grows with k.
+        self.active.retain(|&(_, last)| last >= k);
+        let b = self.bins;
+        let bin = b.start[k]..b.start[k + 1];
         self.active
-            .extend(bin.iter().map(|&s| (s, bins.y_max(world, s))));
+            .extend(bin.map(|j| (b.order[j], b.last_of(j, k))));
         self.active.iter().map(|&(s, _)| s).collect()
     }
 }
@@ -367,7 +403,12 @@ mod tests {
     /// heights, a crop window and a resumed start.
     #[test]
     fn strips_see_the_sorted_tables_triangles() {
-        let (w, h) = (160, 120);
+        for (w, h, far) in [(160, 120, false), (40, 600, true)] {
+            check_strips(w, h, far);
+        }
+    }
+
+    fn check_strips(w: u32, h: u32, far: bool) {
         let s = scene(w, h);
         let proj = s.projection(w, h);
         let world = WorldTriangles::from_scene(&s, &proj);
@@ -384,9 +425,12 @@ mod tests {
                 .collect();
             let region = window.grow(margin);
             let bins = StripBins::build(&s, &world, &proj, &strips, margin, region);
+            // Triangles reaching more than 255 strips past their first (the
+            // floor, in 1-row strips of a 600-row image) are kept aside.
+            assert_eq!(!bins.far.is_empty(), far && strip_h == 1, "{w}×{h}");
             assert_eq!(bins.culled, table.culled);
             assert_eq!(bins.clipped_count, table.clipped);
-            let mut act = BinActivator::new(&bins, &world);
+            let mut act = BinActivator::new(&bins);
             for (k, st) in strips.iter().enumerate() {
                 let (sy0, sy1) = ((st.y0 - margin) as f64, (st.y1 + margin) as f64);
                 let want: Vec<ScreenTri> = (table.tris.iter())
@@ -401,13 +445,13 @@ mod tests {
                     .copied()
                     .collect();
                 let got: Vec<ScreenTri> = (act.active_for(k).iter())
-                    .map(|&slot| bins.tri(&world, slot))
+                    .map(|&slot| bins.tri(&world, &proj, slot))
                     .collect();
                 assert_eq!(got, want, "window {window:?}, strip {st:?}");
                 checked += got.len();
             }
         }
-        assert!(table.clipped > 0 && table.culled > 0, "{table:?}");
+        assert!(table.clipped > 0 && table.culled > 0, "{w}×{h}");
         assert!(checked > 10_000, "{checked}");
     }
 }

@@ -71,12 +71,9 @@ pub fn load_obj(path: &Path) -> Result<ObjParts> {
     let text = || std::fs::read(path).ok();
     if survey.plain {
         let (file, _) = super::input::open_regular(path)?;
-        let plain = super::obj_plain::read_plain(
-            BufReader::new(file),
-            survey.vertices,
-            survey.triangles,
-        )
-        .map_err(|e| Error::io(path, e))?;
+        let plain =
+            super::obj_plain::read_plain(BufReader::new(file), survey.vertices, survey.triangles)
+                .map_err(|e| Error::io(path, e))?;
         if let Some(mesh) = plain {
             return finish(path, vec![(None, mesh)], &[], &text);
         }
@@ -171,7 +168,10 @@ fn check_indices<R: BufRead>(path: &Path, mut r: R) -> Result<Survey> {
             plain &= k == 0;
             continue;
         }
-        let word = l.split(|b| b.is_ascii_whitespace()).next().unwrap_or_default();
+        let word = l
+            .split(|b| b.is_ascii_whitespace())
+            .next()
+            .unwrap_or_default();
         if matches!(word, b"l" | b"o" | b"g" | b"mtllib" | b"usemtl") {
             plain = false;
         }

@@ -121,9 +121,10 @@ mod tests {
             single_index: true,
             ..Default::default()
         };
-        let (models, _) =
-            tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-                .unwrap();
+        let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| {
+            Err(tobj::LoadError::OpenFileFailed)
+        })
+        .unwrap();
         assert_eq!(models.len(), 1);
         let m = &models[0].mesh;
         (m.positions.clone(), m.indices.clone())
@@ -158,8 +159,13 @@ mod tests {
             "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n",
             "v 0 0 x\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
         ] {
-            assert!(read_plain(text.as_bytes(), 3, 1).unwrap().is_none(), "{text}");
+            assert!(
+                read_plain(text.as_bytes(), 3, 1).unwrap().is_none(),
+                "{text}"
+            );
         }
-        assert!(read_plain(&b"v 0 0 0\nv \xff 0 0\n"[..], 2, 0).unwrap().is_none());
+        assert!(read_plain(&b"v 0 0 0\nv \xff 0 0\n"[..], 2, 0)
+            .unwrap()
+            .is_none());
     }
 }
