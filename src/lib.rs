@@ -8,9 +8,9 @@
 //!
 //! ```text
 //! scene file ─▶ scene::Scene ─▶ strip_bins ──────▶ render (strip scheduler)
-//!   (TOML)      world space      vertices projected  │ per strip: a sorted
-//!                                once, triangles     │ screen::PrimTable
-//!                                binned by strip     ▼ per tile
+//!   (TOML)      world space      triangles binned    │ per strip: a sorted
+//!                                by first strip      │ screen::PrimTable
+//!                                                    ▼ per tile
 //!                                         hider::Hider ─▶ film::SampleBuffer
 //!                                   (visibility, then    (colour, alpha, depth
 //!                                    shading::shade)      per sample)

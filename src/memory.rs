@@ -5,7 +5,7 @@
 //! flight holds, from the sizes of the structures involved:
 //!
 //! * the scene's geometry (already loaded), and the screen tables built from it:
-//!   the projected vertices and the strip bins of the triangles
+//!   the strip bins of the triangles and the vertices projected to build them
 //!   ([`crate::strip_bins`], triangle hiders) or the camera-space primitive table
 //!   (Reyes), and the camera-space patch table;
 //! * per strip in flight (`threads + 1` of them, see [`crate::render`]): the
@@ -35,11 +35,11 @@ use crate::scene::{HiderKind, Scene, Shape};
 /// x and y offsets (8); the Reyes z-buffer adds a 16-byte tie key.
 const SAMPLE_BYTES: u64 = 28;
 const REYES_KEY_BYTES: u64 = 16;
-/// A projected vertex in `strip_bins` (raster x, y in f64, depth in f32, and a
-/// flag while the bins are built).
-const VERTEX_BYTES: u64 = 21;
-/// A triangle's slot in its strip bin.
-const TRIANGLE_BYTES: u64 = 4;
+/// A vertex projected while `strip_bins` builds the bins (raster x, y in f64 and
+/// a flag; freed before the first strip).
+const VERTEX_BYTES: u64 = 17;
+/// A triangle's slot in its strip bin and its span of strips.
+const TRIANGLE_BYTES: u64 = 5;
 /// A strip's record of one active triangle (`screen::ScreenTri`).
 const STRIP_TRIANGLE_BYTES: u64 = 112;
 /// A Reyes top-level primitive (`TopPrim`: a Bézier patch and its bound, ~240 B);

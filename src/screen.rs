@@ -5,7 +5,7 @@
 //! space and stored as a [`ScreenTri`] in a [`PrimTable`], sorted by the y-min of its
 //! bound (the polygon table of Foley Fig. 15.39). The renderer keeps such a table
 //! per strip only ([`StripPrims`]): the scene's mesh triangles wait between strips in
-//! [`crate::strip_bins`], projected once per vertex, and a strip builds the records
+//! [`crate::strip_bins`], binned by strip, and a strip builds the records
 //! of those it samples.
 //!
 //! Clipping creates new vertices; each screen vertex keeps its barycentric coordinates
