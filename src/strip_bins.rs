@@ -147,7 +147,8 @@ impl StripBins {
             if !(x1 >= rx0 && x0 < rx1 && y1 >= ry0) {
                 return None;
             }
-            let k = sy1.partition_point(|&s1| !(y0 < s1));
+            // (A NaN y0 is never below a strip's rows: no strip samples it.)
+            let k = sy1.partition_point(|&s1| y0 >= s1 || y0.is_nan());
             (k < sy1.len() && y1 >= sy0[k]).then_some(k)
         };
         // The last strip whose rows the bound still reaches (y1 >= sy0).
