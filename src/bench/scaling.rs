@@ -143,6 +143,15 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     let mut rows = Vec::new();
     let runs = |big: bool| if big { 1 } else { cfg.repeats.max(1) };
     let wants = |curve: &str| cfg.curves.is_empty() || cfg.curves.iter().any(|c| c == curve);
+    // A curve's points: none when the curve is not asked for, else the quick or
+    // the full set.
+    fn points<'a, T>(wanted: bool, quick: bool, small: &'a [T], full: &'a [T]) -> &'a [T] {
+        match (wanted, quick) {
+            (false, _) => &[],
+            (true, true) => small,
+            (true, false) => full,
+        }
+    }
     let mut go = |j: Job| -> Result<()> {
         rows.push(measure(runner, &out, &j, cfg.log)?);
         Ok(())
@@ -150,13 +159,12 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
 
     // Image size: 1 sample per pixel, so the curve is the per-pixel and per-strip
     // cost of the pipeline (what docs/benchmarks.md's memory tables measure).
-    let sizes: &[u32] = if !wants("size") {
-        &[]
-    } else if q {
-        &[128, 256]
-    } else {
-        &[1024, 2048, 4096, 8192, 16384, 32768]
-    };
+    let sizes: &[u32] = points(
+        wants("size"),
+        q,
+        &[128, 256],
+        &[1024, 2048, 4096, 8192, 16384, 32768],
+    );
     for &s in sizes {
         go(Job {
             curve: "image size",
@@ -170,13 +178,7 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
             runs: runs(s > 4096),
         })?;
     }
-    let reyes_sizes: &[u32] = if !wants("size") {
-        &[]
-    } else if q {
-        &[128, 256]
-    } else {
-        &[1024, 2048, 4096, 8192]
-    };
+    let reyes_sizes: &[u32] = points(wants("size"), q, &[128, 256], &[1024, 2048, 4096, 8192]);
     for &s in reyes_sizes {
         go(Job {
             curve: "image size",
@@ -192,13 +194,7 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     }
 
     // Patches at fixed coverage: the teapot pre-split, both hiders.
-    let levels: &[u32] = if !wants("patches") {
-        &[]
-    } else if q {
-        &[0, 1, 2]
-    } else {
-        &[0, 1, 2, 3, 4, 5]
-    };
+    let levels: &[u32] = points(wants("patches"), q, &[0, 1, 2], &[0, 1, 2, 3, 4, 5]);
     let tea_size = if q { (128, 96) } else { (1024, 768) };
     for &l in levels {
         let data = gen.join(format!("teapot-split{l}"));
@@ -220,13 +216,7 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     }
 
     // Triangles at fixed coverage: the bunny subdivided, at 4096² (1 spp).
-    let cuts: &[u32] = if !wants("triangles") {
-        &[]
-    } else if q {
-        &[1, 2]
-    } else {
-        &[1, 2, 3, 4, 6, 9]
-    };
+    let cuts: &[u32] = points(wants("triangles"), q, &[1, 2], &[1, 2, 3, 4, 6, 9]);
     let mesh_size = if q { 256 } else { 4096 };
     for &n in cuts {
         let data = gen.join(format!("bunny-sub{n}.obj"));
@@ -255,13 +245,7 @@ pub fn run(cfg: &BenchConfig, runner: &Runner) -> Result<Vec<ScaleRow>> {
     }
 
     // Threads: 1 … 4 on the 2-core machine (3 and 4 oversubscribe it).
-    let threads: &[usize] = if !wants("threads") {
-        &[]
-    } else if q {
-        &[1, 2]
-    } else {
-        &[1, 2, 3, 4]
-    };
+    let threads: &[usize] = points(wants("threads"), q, &[1, 2], &[1, 2, 3, 4]);
     let (bs, ts) = if q {
         ((256, 256), (128, 96))
     } else {
