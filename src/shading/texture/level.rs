@@ -181,6 +181,18 @@ pub(crate) fn decode<S: Store, const CH: usize>(v: S, k: usize) -> [f32; 4] {
     }
 }
 
+/// `CH` stored channels as RGBA, as [`decode`] expands them (grey replicated; alpha
+/// 1 when absent).
+#[inline(always)]
+pub(crate) fn expand_stored<const CH: usize>(c: [f32; CH]) -> [f32; 4] {
+    match CH {
+        1 => [c[0], c[0], c[0], 1.0],
+        2 => [c[0], c[0], c[0], c[CH - 1]],
+        3 => [c[0], c[1], c[2 % CH], 1.0],
+        _ => std::array::from_fn(|i| c[i % CH]),
+    }
+}
+
 /// Runs `$e` with `$v` the level's texels as their [`Store`] and `$ch` the stored
 /// channel count as a constant: one match per call, so the expression is compiled
 /// per format.
@@ -206,14 +218,24 @@ macro_rules! by_format {
 pub(crate) use by_format;
 
 /// The texel coordinates `i` and `i + 1` under a wrap mode ([`wrap`] of each), with
-/// at most one reduction: periodic coordinates (a tiled texture: most lookups of a
-/// repeating pattern fall outside the first tile) reduce `i` alone, by a mask when
-/// `n` is a power of two, and step to the next texel modulo `n`.
+/// at most one reduction (see [`wrap2_in`]).
 #[inline(always)]
 fn wrap2(i: i64, n: usize, mode: Wrap) -> [Option<usize>; 2] {
+    if mode == Wrap::Black {
+        return [wrap(i, n, mode), wrap(i + 1, n, mode)];
+    }
+    wrap2_in(i, n, mode).map(Some)
+}
+
+/// [`wrap2`] for the modes that land every coordinate on a texel (periodic, clamp;
+/// `Black` is taken as clamp here). Periodic coordinates (a tiled texture: most
+/// lookups of a repeating pattern fall outside the first tile) reduce `i` alone, by
+/// a mask when `n` is a power of two, and step to the next texel modulo `n`.
+#[inline(always)]
+fn wrap2_in(i: i64, n: usize, mode: Wrap) -> [usize; 2] {
     let m = n as i64;
     if i >= 0 && i + 1 < m {
-        return [Some(i as usize), Some(i as usize + 1)];
+        return [i as usize, i as usize + 1];
     }
     if mode == Wrap::Periodic {
         let a = if n.is_power_of_two() {
@@ -222,9 +244,15 @@ fn wrap2(i: i64, n: usize, mode: Wrap) -> [Option<usize>; 2] {
             i.rem_euclid(m) as usize
         };
         let b = if a + 1 == n { 0 } else { a + 1 };
-        return [Some(a), Some(b)];
+        return [a, b];
     }
-    [wrap(i, n, mode), wrap(i + 1, n, mode)]
+    [i.clamp(0, m - 1) as usize, (i + 1).clamp(0, m - 1) as usize]
+}
+
+/// Whether stored channel `k` of `ch` is alpha (the last of 2 or 4).
+#[inline(always)]
+const fn is_alpha(k: usize, ch: usize) -> bool {
+    ch % 2 == 0 && k == ch - 1
 }
 
 impl Level {
@@ -280,10 +308,10 @@ impl Level {
         sw: Wrap,
         tw: Wrap,
     ) -> [f32; 4] {
-        let x = f64::from(s) * self.w as f64 - 0.5;
-        let y = f64::from(t) * self.h as f64 - 0.5;
-        let (x0, y0) = (floor(x), floor(y));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        if sw != Wrap::Black && tw != Wrap::Black {
+            return expand_stored(self.bilinear_stored::<S, CH>(v, s, t, sw, tw));
+        }
+        let (x0, y0, fx, fy) = self.corner(s, t);
         let (xs, ys) = (wrap2(x0, self.w, sw), wrap2(y0, self.h, tw));
         let at = |x: Option<usize>, y: Option<usize>| match (x, y) {
             (Some(x), Some(y)) => decode::<S, CH>(v, (y * self.w + x) * CH),
@@ -304,6 +332,50 @@ impl Level {
         } else {
             std::array::from_fn(lerp)
         }
+    }
+
+    /// The texel whose centre is the top-left of the four around (s, t), and the
+    /// position of (s, t) between their centres. In f64: a tiled texture's
+    /// coordinates reach many times the side, where f32 would lose the fraction.
+    #[inline(always)]
+    fn corner(&self, s: f32, t: f32) -> (i64, i64, f32, f32) {
+        let x = f64::from(s) * self.w as f64 - 0.5;
+        let y = f64::from(t) * self.h as f64 - 0.5;
+        let (x0, y0) = (floor(x), floor(y));
+        (x0, y0, (x - x0 as f64) as f32, (y - y0 as f64) as f32)
+    }
+
+    /// The bilinear read of the `CH` stored channels (linear, not expanded to RGBA)
+    /// under wrap modes that land on texels (periodic or clamp; see [`wrap2_in`]):
+    /// every texel read is in range, so no texel is tested. The inner read of
+    /// trilinear lookups, and of [`Level::bilinear_in`] in those modes.
+    #[inline(always)]
+    pub(crate) fn bilinear_stored<S: Store, const CH: usize>(
+        &self,
+        v: S,
+        s: f32,
+        t: f32,
+        sw: Wrap,
+        tw: Wrap,
+    ) -> [f32; CH] {
+        let (x0, y0, fx, fy) = self.corner(s, t);
+        let [xa, xb] = wrap2_in(x0, self.w, sw);
+        let [ya, yb] = wrap2_in(y0, self.h, tw);
+        let (ra, rb) = (ya * self.w, yb * self.w);
+        let at = |k: usize| Self::stored::<S, CH>(v, k);
+        let (a, b) = (at(ra + xa), at(ra + xb));
+        let (c, d) = (at(rb + xa), at(rb + xb));
+        std::array::from_fn(|i| {
+            let top = a[i] + (b[i] - a[i]) * fx;
+            let bot = c[i] + (d[i] - c[i]) * fx;
+            top + (bot - top) * fy
+        })
+    }
+
+    /// The `CH` stored channels of texel `k` (in texels from the start), linear.
+    #[inline(always)]
+    pub(crate) fn stored<S: Store, const CH: usize>(v: S, k: usize) -> [f32; CH] {
+        std::array::from_fn(|c| v.get(k * CH + c, is_alpha(c, CH)))
     }
 
     /// The next coarser level: each texel the mean of (up to) 2 × 2 texels, averaged
@@ -346,7 +418,7 @@ impl Level {
                         let k = (sy * self.w + sx) * CH;
                         for (i, s) in sum.iter_mut().enumerate() {
                             // Alpha: the last of 2 or 4 channels.
-                            *s += v.get(k + i, CH % 2 == 0 && i == CH - 1);
+                            *s += v.get(k + i, is_alpha(i, CH));
                         }
                         n += 1.0;
                     }

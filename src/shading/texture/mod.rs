@@ -29,7 +29,6 @@ mod load;
 mod sat;
 mod trilinear;
 
-use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -140,9 +139,18 @@ impl Image {
             Filter::Point => l.base.point(s, t, q.swrap, q.twrap, cs),
             Filter::Bilinear => l.base.bilinear(s, t, q.swrap, q.twrap, cs),
             Filter::Trilinear => {
-                let mut c = [[0.0; 4]];
-                trilinear::lookup(self.levels(cs), std::slice::from_ref(q), cs, &mut c);
-                c[0]
+                let fp = Footprints {
+                    s: &[q.s],
+                    t: &[q.t],
+                    dsx: &[q.d0[0]],
+                    dtx: &[q.d0[1]],
+                    dsy: &[q.d1[0]],
+                    dty: &[q.d1[1]],
+                };
+                let mut c = [[0f32; 1]; 4];
+                let out = c.each_mut().map(|c| &mut c[..]);
+                trilinear::lookup(self.levels(cs), &fp, q.swrap, q.twrap, cs, out);
+                c.map(|c| c[0])
             }
             Filter::Sat => {
                 let sat = l.sat.get_or_init(|| Sat::build(&l.base, cs));
@@ -159,15 +167,16 @@ impl Image {
         }
     }
 
-    /// [`Image::lookup`] of each query (all of one filter), into `out`: trilinear
+    /// [`Image::lookup`] of each footprint, into `out` (RGBA planes): trilinear
     /// lookups run as a batch ([`trilinear`]).
-    fn lookup_batch(&self, qs: &[Query], cs: ColorSpace, out: &mut [[f32; 4]]) {
-        match qs.first().map(|q| q.filter) {
-            Some(Filter::Trilinear) => trilinear::lookup(self.levels(cs), qs, cs, out),
-            _ => {
-                for (q, o) in qs.iter().zip(out) {
-                    *o = self.lookup(q, cs);
-                }
+    fn lookup_batch(&self, fp: &Footprints, how: How, cs: ColorSpace, mut out: [&mut [f32]; 4]) {
+        if how.filter == Filter::Trilinear {
+            return trilinear::lookup(self.levels(cs), fp, how.swrap, how.twrap, cs, out);
+        }
+        for j in 0..fp.len() {
+            let c = self.lookup(&fp.query(j, how), cs);
+            for (o, c) in out.iter_mut().zip(c) {
+                o[j] = c;
             }
         }
     }
@@ -255,11 +264,16 @@ impl Texture {
         l.image.lookup(q, self.colorspace)
     }
 
-    /// [`Texture::lookup`] of each query (all of one filter), into `out`.
-    pub fn lookup_batch(&self, qs: &[Query], out: &mut [[f32; 4]]) {
+    /// [`Texture::lookup`] of each footprint, into `out` (RGBA planes, each at least
+    /// as long as the footprints).
+    pub fn lookup_batch(&self, fp: &Footprints, how: How, mut out: [&mut [f32]; 4]) {
         match self.loaded.get() {
-            Some(Ok(l)) => l.image.lookup_batch(qs, self.colorspace, out),
-            _ => out.fill([0.0; 4]),
+            Some(Ok(l)) => l.image.lookup_batch(fp, how, self.colorspace, out),
+            _ => {
+                for o in &mut out {
+                    o[..fp.len()].fill(0.0);
+                }
+            }
         }
     }
 
@@ -290,6 +304,63 @@ fn expand(c: [f32; 4], ch: usize) -> [f32; 4] {
         2 => [c[0], c[0], c[0], c[1]],
         3 => [c[0], c[1], c[2], 1.0],
         _ => c,
+    }
+}
+
+/// How a run of lookups filters and wraps.
+#[derive(Clone, Copy, Debug)]
+pub struct How {
+    pub filter: Filter,
+    pub swrap: Wrap,
+    pub twrap: Wrap,
+}
+
+/// The footprints of a run of lookups, a slice per coordinate (structure of arrays,
+/// as the evaluator holds them): (s, t) and the axes (∂s/∂x, ∂t/∂x), (∂s/∂y, ∂t/∂y)
+/// of each. All slices as long as `s`.
+#[derive(Clone, Copy, Debug)]
+pub struct Footprints<'a> {
+    pub s: &'a [f32],
+    pub t: &'a [f32],
+    pub dsx: &'a [f32],
+    pub dtx: &'a [f32],
+    pub dsy: &'a [f32],
+    pub dty: &'a [f32],
+}
+
+impl<'a> Footprints<'a> {
+    pub fn len(&self) -> usize {
+        self.s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.s.is_empty()
+    }
+
+    /// Footprints `j0 .. j0 + m`.
+    pub fn range(&self, j0: usize, m: usize) -> Footprints<'a> {
+        let r = |v: &'a [f32]| &v[j0..j0 + m];
+        Footprints {
+            s: r(self.s),
+            t: r(self.t),
+            dsx: r(self.dsx),
+            dtx: r(self.dtx),
+            dsy: r(self.dsy),
+            dty: r(self.dty),
+        }
+    }
+
+    /// Footprint `j` as one query.
+    pub fn query(&self, j: usize, how: How) -> Query {
+        Query {
+            s: self.s[j],
+            t: self.t[j],
+            d0: [self.dsx[j], self.dtx[j]],
+            d1: [self.dsy[j], self.dty[j]],
+            filter: how.filter,
+            swrap: how.swrap,
+            twrap: how.twrap,
+        }
     }
 }
 
@@ -347,55 +418,85 @@ impl TexOp {
     /// Runs the lookups of a chunk: `args` are s, t, ∂s/∂x, ∂t/∂x, ∂s/∂y, ∂t/∂y,
     /// blur, width.
     pub(crate) fn eval(&self, a: &[super::eval::Arg], d: &mut [&mut [f32]], n: usize) {
+        const CHUNK: usize = super::eval::CHUNK;
         self.texture.lookups.fetch_add(n as u64, Ordering::Relaxed);
+        let how = How {
+            filter: self.filter,
+            swrap: self.swrap,
+            twrap: self.twrap,
+        };
         // RenderMan's defaults (blur 0, width 1) leave the footprint as it is.
         let plain = matches!(a[6].lane(0), Lane::U(b) if b <= 0.0)
             && matches!(a[7].lane(0), Lane::U(w) if w == 1.0);
+        // Uniform arguments splatted (the derivatives of a constant, the blur), the
+        // widened footprint, and the RGBA planes the outputs do not take: allocated
+        // only when needed (zeroing them all would cost more than the lookups of a
+        // chunk's grey texture).
+        let uniform = |k: usize| matches!(a[k].lane(0), Lane::U(_));
+        let mut splat: [Vec<f32>; 8] = std::array::from_fn(|k| {
+            if uniform(k) && (k < 6 || !plain) {
+                vec![0f32; n.min(CHUNK)]
+            } else {
+                Vec::new()
+            }
+        });
+        let mut wide = if plain {
+            Vec::new()
+        } else {
+            vec![0f32; 4 * n.min(CHUNK)]
+        };
+        let mut spare: [Vec<f32>; 4] = std::array::from_fn(|k| match self.channel {
+            None if k < 3 => Vec::new(),
+            Some(ch) if usize::from(ch) == k => Vec::new(),
+            _ => vec![0f32; n.min(CHUNK)],
+        });
         // The evaluator's chunks are at most CHUNK points; longer runs go in pieces.
-        // Buffers are sized per piece, not zeroed at the largest size: this runs once
-        // per chunk of every textured material.
-        for i0 in (0..n).step_by(super::eval::CHUNK) {
-            let m = (n - i0).min(super::eval::CHUNK);
-            // Argument k as a slice of the piece (a uniform one splatted).
+        for i0 in (0..n).step_by(CHUNK) {
+            let m = (n - i0).min(CHUNK);
+            for (k, sp) in splat.iter_mut().enumerate() {
+                if let (Lane::U(x), false) = (a[k].lane(0), sp.is_empty()) {
+                    sp[..m].fill(x);
+                }
+            }
+            // Argument k over the piece.
             let col = |k: usize| match a[k].lane(0) {
-                Lane::V(v) => Cow::Borrowed(&v[i0..i0 + m]),
-                Lane::U(x) => Cow::Owned(vec![x; m]),
+                Lane::V(v) => &v[i0..i0 + m],
+                Lane::U(_) => &splat[k][..m],
             };
-            let (s, t) = (col(0), col(1));
-            let (dsx, dtx, dsy, dty) = (col(2), col(3), col(4), col(5));
-            let mut qs: Vec<Query> = (0..m)
-                .map(|j| Query {
-                    s: s[j],
-                    t: t[j],
-                    d0: [dsx[j], dtx[j]],
-                    d1: [dsy[j], dty[j]],
-                    filter: self.filter,
-                    swrap: self.swrap,
-                    twrap: self.twrap,
-                })
-                .collect();
+            let mut fp = Footprints {
+                s: col(0),
+                t: col(1),
+                dsx: col(2),
+                dtx: col(3),
+                dsy: col(4),
+                dty: col(5),
+            };
             if !plain {
                 let (blur, width) = (col(6), col(7));
-                for (j, q) in qs.iter_mut().enumerate() {
-                    *q = q.widen(blur[j], width[j]);
-                }
-            }
-            let mut cs = vec![[0f32; 4]; m];
-            self.texture.lookup_batch(&qs, &mut cs);
-            match self.channel {
-                None => {
-                    for (k, d) in d.iter_mut().enumerate() {
-                        for (o, c) in d[i0..i0 + m].iter_mut().zip(&cs) {
-                            *o = c[k];
-                        }
+                let w = n.min(CHUNK);
+                for j in 0..m {
+                    let q = fp.query(j, how).widen(blur[j], width[j]);
+                    for (k, x) in [q.d0[0], q.d0[1], q.d1[0], q.d1[1]].into_iter().enumerate() {
+                        wide[k * w + j] = x;
                     }
                 }
-                Some(ch) => {
-                    for (o, c) in d[0][i0..i0 + m].iter_mut().zip(&cs) {
-                        *o = c[ch as usize];
-                    }
-                }
+                let (dsx, rest) = wide.split_at(w);
+                let (dtx, rest) = rest.split_at(w);
+                let (dsy, dty) = rest.split_at(w);
+                (fp.dsx, fp.dtx, fp.dsy, fp.dty) = (&dsx[..m], &dtx[..m], &dsy[..m], &dty[..m]);
             }
+            // The outputs take their planes directly; the rest go to `spare`.
+            let mut planes = spare.each_mut().map(|p| p.get_mut(..m).unwrap_or_default());
+            match (self.channel, &mut *d) {
+                (None, [r, g, b, ..]) => {
+                    planes[0] = &mut r[i0..i0 + m];
+                    planes[1] = &mut g[i0..i0 + m];
+                    planes[2] = &mut b[i0..i0 + m];
+                }
+                (Some(ch), [o, ..]) => planes[usize::from(ch.min(3))] = &mut o[i0..i0 + m],
+                _ => {}
+            }
+            self.texture.lookup_batch(&fp, how, planes);
         }
     }
 }
