@@ -425,26 +425,19 @@ impl TexOp {
             swrap: self.swrap,
             twrap: self.twrap,
         };
-        // RenderMan's defaults (blur 0, width 1) leave the footprint as it is.
-        let plain = matches!(a[6].lane(0), Lane::U(b) if b <= 0.0)
-            && matches!(a[7].lane(0), Lane::U(w) if w == 1.0);
-        // Uniform arguments splatted (the derivatives of a constant, the blur), the
-        // widened footprint, and the RGBA planes the outputs do not take: allocated
-        // only when needed (zeroing them all would cost more than the lookups of a
-        // chunk's grey texture).
+        // Uniform arguments splatted (the evaluator passes them splatted already; a
+        // caller that does not gets the same), the widened footprint, and the RGBA
+        // planes the outputs do not take: allocated only when needed (zeroing them
+        // all would cost more than the lookups of a chunk's grey texture).
         let uniform = |k: usize| matches!(a[k].lane(0), Lane::U(_));
         let mut splat: [Vec<f32>; 8] = std::array::from_fn(|k| {
-            if uniform(k) && (k < 6 || !plain) {
+            if uniform(k) {
                 vec![0f32; n.min(CHUNK)]
             } else {
                 Vec::new()
             }
         });
-        let mut wide = if plain {
-            Vec::new()
-        } else {
-            vec![0f32; 4 * n.min(CHUNK)]
-        };
+        let mut wide = Vec::new();
         let mut spare: [Vec<f32>; 4] = std::array::from_fn(|k| match self.channel {
             None if k < 3 => Vec::new(),
             Some(ch) if usize::from(ch) == k => Vec::new(),
@@ -471,9 +464,14 @@ impl TexOp {
                 dsy: col(4),
                 dty: col(5),
             };
+            // RenderMan's defaults (blur 0, width 1) leave the footprint as it is
+            // (bit for bit), so the widening is skipped for a piece of defaults.
+            let (blur, width) = (col(6), col(7));
+            // (A fold, not `all`: no early exit, so it vectorises.)
+            let plain = blur.iter().zip(width).fold(true, |p, (&b, &w)| p & (b <= 0.0) & (w == 1.0));
             if !plain {
-                let (blur, width) = (col(6), col(7));
                 let w = n.min(CHUNK);
+                wide.resize(4 * w, 0.0);
                 for j in 0..m {
                     let q = fp.query(j, how).widen(blur[j], width[j]);
                     for (k, x) in [q.d0[0], q.d0[1], q.d1[0], q.d1[1]].into_iter().enumerate() {

@@ -17,9 +17,9 @@
 use super::level::{by_format, expand_stored, srgb_lut, Float, Level, Lin8, Srgb8, StoreOf, Texels};
 use super::{ColorSpace, Footprints, Wrap};
 
-/// Most pyramid levels read (a 2^31-texel side has 32; the levels of a texture
-/// larger than any the loader accepts beyond this are not used).
-const MAX_LEVELS: usize = 40;
+/// Most pyramid levels read (a 2^31-texel side has 32; a power of two, the tables'
+/// index mask).
+const MAX_LEVELS: usize = 64;
 
 /// log2 of `x ≥ 1` (finite): the exponent from the bits and the mantissa's log by the
 /// series log2 m = (2 / ln 2)·atanh z = (2 / ln 2)(z + z³/3 + z⁵/5 + z⁷/7 + …), z =
@@ -69,43 +69,188 @@ pub(crate) fn lookup(
     mut out: [&mut [f32]; 4],
 ) {
     let levels = &levels[..levels.len().min(MAX_LEVELS)];
-    let top = levels.len() - 1;
+    let sizes = Sizes::of(levels);
+    let mut scratch = Scratch::new();
     let n = fp.len();
-    for (j0, m) in (0..n)
-        .step_by(crate::shading::eval::CHUNK)
-        .map(|j0| (j0, (n - j0).min(crate::shading::eval::CHUNK)))
-    {
+    for j0 in (0..n).step_by(CHUNK) {
+        let m = (n - j0).min(CHUNK);
         let fp = fp.range(j0, m);
-        let mut lod = [0f32; crate::shading::eval::CHUNK];
-        let lod = &mut lod[..m];
-        let (w, h) = (levels[0].w as f32, levels[0].h as f32);
-        lods(&fp, w, h, top as f32, lod);
         let mut planes = out.each_mut().map(|o| &mut o[j0..j0 + m]);
-        by_format!(levels[0], cs, |v, CH| reads::<_, CH>(
+        by_format!(levels[0], cs, |v, CH| chunk::<_, CH>(
             v,
             levels,
+            &sizes,
             &fp,
-            lod,
             sw,
             tw,
+            &mut scratch,
             &mut planes
         ));
     }
 }
 
-/// The texel reads and blends of one chunk, for one texel format (`v` reads the base
-/// level; `CH` stored channels).
+/// The points of one pass (the evaluator's chunk).
+const CHUNK: usize = crate::shading::eval::CHUNK;
+
+/// Level tables, indexed by the level masked to `MAX_LEVELS − 1` (a power of two),
+/// so that the vectorised loops have no bounds checks.
+struct Sizes {
+    w: [f64; MAX_LEVELS],
+    h: [f64; MAX_LEVELS],
+    /// 1 / w, 1 / h (the periodic reduction's quotient; exactness not needed).
+    rw: [f64; MAX_LEVELS],
+    rh: [f64; MAX_LEVELS],
+    wi: [i32; MAX_LEVELS],
+    hi: [i32; MAX_LEVELS],
+}
+
+impl Sizes {
+    fn of(levels: &[Level]) -> Sizes {
+        let mut z = Sizes {
+            w: [1.0; MAX_LEVELS],
+            h: [1.0; MAX_LEVELS],
+            rw: [1.0; MAX_LEVELS],
+            rh: [1.0; MAX_LEVELS],
+            wi: [1; MAX_LEVELS],
+            hi: [1; MAX_LEVELS],
+        };
+        for (k, l) in levels.iter().enumerate() {
+            // The loader caps a texture at 2^31 bytes, so a side fits an i32.
+            let (w, h) = (l.w.min(i32::MAX as usize), l.h.min(i32::MAX as usize));
+            (z.w[k], z.h[k]) = (w as f64, h as f64);
+            (z.rw[k], z.rh[k]) = (1.0 / w as f64, 1.0 / h as f64);
+            (z.wi[k], z.hi[k]) = (w as i32, h as i32);
+        }
+        z
+    }
+}
+
+/// One chunk's per-point arrays: the levels of detail, then for one level at a time
+/// the texel columns and rows around each point and the positions between them.
+struct Scratch {
+    lod: [f32; CHUNK],
+    level: [u32; CHUNK],
+    frac: [f32; CHUNK],
+    x: [[i32; CHUNK]; 2],
+    y: [[i32; CHUNK]; 2],
+    fx: [f32; CHUNK],
+    fy: [f32; CHUNK],
+}
+
+impl Scratch {
+    fn new() -> Box<Scratch> {
+        Box::new(Scratch {
+            lod: [0.0; CHUNK],
+            level: [0; CHUNK],
+            frac: [0.0; CHUNK],
+            x: [[0; CHUNK]; 2],
+            y: [[0; CHUNK]; 2],
+            fx: [0.0; CHUNK],
+            fy: [0.0; CHUNK],
+        })
+    }
+}
+
+/// 1.5·2^52: added to an f64 below 2^51 in magnitude, it leaves the nearest integer
+/// (ties to even) in the low bits of the mantissa.
+const MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// ⌊x⌋ for |x| < 2^51 (beyond, a nearby integer) by [`MAGIC`], corrected down: plain
+/// arithmetic, where `f64::floor` is a libm call on baseline x86-64 and a conversion
+/// to an integer does not vectorise.
 #[inline(always)]
-fn reads<'a, S: StoreOf<'a>, const CH: usize>(
+fn floor_f64(x: f64) -> f64 {
+    let r = (x + MAGIC) - MAGIC;
+    if r > x {
+        r - 1.0
+    } else {
+        r
+    }
+}
+
+/// An integral f64 of magnitude below 2^31 as an i32, from the low mantissa bits
+/// after [`MAGIC`] is added (vectorises, unlike `as`, which saturates and maps NaN to 0
+/// per lane).
+#[inline(always)]
+fn to_i32(x: f64) -> i32 {
+    (x + MAGIC).to_bits() as u32 as i32
+}
+
+/// The side of level `l` of a pyramid whose base side is `n0`: ⌈n0 / 2^l⌉ ([`Level::downsample`]
+/// halves rounding up, and ⌈⌈n/2⌉/2⌉ = ⌈n/4⌉), from the exponent bits rather than a
+/// table, so that the loops over points of different levels vectorise.
+#[inline(always)]
+fn side(n0: f64, l: u32) -> f64 {
+    let scale = f64::from_bits(u64::from(1023 - (l & 63)) << 52);
+    let x = n0 * scale;
+    let c = floor_f64(x);
+    if c < x {
+        c + 1.0
+    } else {
+        c
+    }
+}
+
+/// The texel coordinates around each of `u` (s or t) in the level of each point on a
+/// base of side `n0`: `i0`, `i0 + 1` wrapped, and the position between their centres
+/// — as [`Level::bilinear_in`] finds them, the same values, for the modes that land
+/// on texels (periodic, clamp). A plain loop per mode in f64 (exact: u · n is a
+/// 24-bit by at most 31-bit product), which the compiler vectorises.
+fn axis(u: &[f32], level: &[u32], n0: f64, mode: Wrap, i: &mut [[i32; CHUNK]; 2], frac: &mut [f32; CHUNK]) {
+    /// From here on an f32 is an integer.
+    const INTEGRAL: f64 = 16_777_216.0;
+    let m = u.len();
+    let [i0, i1] = i;
+    let (level, i0, i1, frac) = (&level[..m], &mut i0[..m], &mut i1[..m], &mut frac[..m]);
+    if mode == Wrap::Periodic {
+        for j in 0..m {
+            let n = side(n0, level[j]);
+            // Whole periods removed first (exactly: u less its floor), so x is in
+            // [−½, n − ½) and differs from u · n − ½ by a multiple of n: the same
+            // fraction and the same texels modulo n. Beyond 2^24 (and not finite) u
+            // is taken as 0.
+            let uf = f64::from(u[j]);
+            let ur = if uf.abs() < INTEGRAL {
+                uf - floor_f64(uf)
+            } else {
+                0.0
+            };
+            let x = ur * n - 0.5;
+            let x0 = floor_f64(x);
+            frac[j] = (x - x0) as f32;
+            // x0 is −1 … n − 1.
+            i0[j] = to_i32(if x0 < 0.0 { n - 1.0 } else { x0 });
+            i1[j] = to_i32(if x0 + 1.0 >= n { 0.0 } else { x0 + 1.0 });
+        }
+    } else {
+        for j in 0..m {
+            let n = side(n0, level[j]);
+            // Beyond a texel outside, clamping reads the edge texel whatever the
+            // fraction: the coordinate is held there first (NaN goes to −1).
+            let x = (f64::from(u[j]) * n - 0.5).max(-1.0).min(n);
+            let x0 = floor_f64(x);
+            frac[j] = (x - x0) as f32;
+            i0[j] = to_i32(x0.max(0.0).min(n - 1.0));
+            i1[j] = to_i32((x0 + 1.0).max(0.0).min(n - 1.0));
+        }
+    }
+}
+
+/// The lookups of one chunk, for one texel format (`v` reads the base level; `CH`
+/// stored channels), into `out`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
     v: S,
     levels: &'a [Level],
+    sizes: &Sizes,
     fp: &Footprints,
-    lod: &[f32],
     sw: Wrap,
     tw: Wrap,
+    z: &mut Scratch,
     out: &mut [&mut [f32]; 4],
 ) {
-    let n = lod.len();
+    let n = fp.len();
     let top = levels.len() - 1;
     let mut stores = [v; MAX_LEVELS];
     for (st, l) in stores.iter_mut().zip(levels) {
@@ -120,30 +265,23 @@ fn reads<'a, S: StoreOf<'a>, const CH: usize>(
         for (k, o) in out.iter_mut().take(CH).enumerate() {
             o[..n].fill(coarsest[k]);
         }
-    } else if sw != Wrap::Black && tw != Wrap::Black {
-        for j in 0..n {
-            // 0 ≤ lod ≤ top, so the conversion is the floor; at the top the blend is
-            // replaced by the coarsest texel below.
-            let il = (lod[j] as usize).min(top - 1);
-            let f = lod[j] - il as f32;
-            let a = levels[il].bilinear_stored::<S, CH>(stores[il], s[j], t[j], sw, tw);
-            let b = levels[il + 1].bilinear_stored::<S, CH>(stores[il + 1], s[j], t[j], sw, tw);
-            let at_top = lod[j] >= top as f32;
-            for k in 0..CH {
-                out[k][j] = if at_top {
-                    coarsest[k]
-                } else {
-                    a[k] + (b[k] - a[k]) * f
-                };
-            }
-        }
-    } else {
-        // `black` outside: texels are tested (and coverage becomes alpha), so the
-        // reads return RGBA and nothing is expanded afterwards.
+        return expand_planes::<CH>(out, n);
+    }
+    let lod = &mut z.lod[..n];
+    lods(fp, sizes.w[0] as f32, sizes.h[0] as f32, top as f32, lod);
+    // The finer level of each point (at the top, the blend is replaced below by the
+    // coarsest texel) and the blend's fraction: 0 ≤ lod ≤ top, so the conversion is
+    // the floor.
+    for ((l, f), &lod) in z.level[..n].iter_mut().zip(&mut z.frac[..n]).zip(&*lod) {
+        *l = (lod as u32).min(top as u32 - 1);
+        *f = lod - *l as f32;
+    }
+    if sw == Wrap::Black || tw == Wrap::Black {
+        // `black` outside: texels are tested (and coverage becomes alpha), one point
+        // at a time; the reads return RGBA and nothing is expanded afterwards.
         let coarsest = expand_stored(coarsest);
         for j in 0..n {
-            let il = (lod[j] as usize).min(top - 1);
-            let f = lod[j] - il as f32;
+            let (il, f) = (z.level[j] as usize, z.frac[j]);
             let a = levels[il].bilinear_in::<S, CH>(stores[il], s[j], t[j], sw, tw);
             let b = levels[il + 1].bilinear_in::<S, CH>(stores[il + 1], s[j], t[j], sw, tw);
             let at_top = lod[j] >= top as f32;
@@ -156,6 +294,45 @@ fn reads<'a, S: StoreOf<'a>, const CH: usize>(
             }
         }
         return;
+    }
+    // The finer level's bilinear reads into `out`, then the coarser level's, blended.
+    for step in 0..2 {
+        if step == 1 {
+            for l in &mut z.level[..n] {
+                *l += 1;
+            }
+        }
+        axis(s, &z.level, sizes.w[0], sw, &mut z.x, &mut z.fx);
+        axis(t, &z.level, sizes.h[0], tw, &mut z.y, &mut z.fy);
+        for j in 0..n {
+            let il = z.level[j] as usize;
+            let (st, w) = (stores[il], sizes.wi[il] as usize);
+            let (xa, xb) = (z.x[0][j] as usize, z.x[1][j] as usize);
+            let (ra, rb) = (z.y[0][j] as usize * w, z.y[1][j] as usize * w);
+            let at = |k: usize| Level::stored::<S, CH>(st, k);
+            let (a, b) = (at(ra + xa), at(ra + xb));
+            let (c, d) = (at(rb + xa), at(rb + xb));
+            let (fx, fy) = (z.fx[j], z.fy[j]);
+            for k in 0..CH {
+                // The arithmetic of `Level::bilinear_stored`, so the same bits.
+                let top_row = a[k] + (b[k] - a[k]) * fx;
+                let bot_row = c[k] + (d[k] - c[k]) * fx;
+                let v = top_row + (bot_row - top_row) * fy;
+                out[k][j] = if step == 0 {
+                    v
+                } else {
+                    let a = out[k][j];
+                    a + (v - a) * z.frac[j]
+                };
+            }
+        }
+    }
+    for (j, &lod) in lod.iter().enumerate() {
+        if lod >= top as f32 {
+            for k in 0..CH {
+                out[k][j] = coarsest[k];
+            }
+        }
     }
     expand_planes::<CH>(out, n);
 }
