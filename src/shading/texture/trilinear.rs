@@ -69,7 +69,7 @@ pub(crate) fn lookup(
     mut out: [&mut [f32]; 4],
 ) {
     let levels = &levels[..levels.len().min(MAX_LEVELS)];
-    let sizes = Sizes::of(levels);
+    let widths = widths(levels);
     let mut scratch = Scratch::new();
     let n = fp.len();
     for j0 in (0..n).step_by(CHUNK) {
@@ -79,7 +79,7 @@ pub(crate) fn lookup(
         by_format!(levels[0], cs, |v, CH| chunk::<_, CH>(
             v,
             levels,
-            &sizes,
+            &widths,
             &fp,
             sw,
             tw,
@@ -92,49 +92,26 @@ pub(crate) fn lookup(
 /// The points of one pass (the evaluator's chunk).
 const CHUNK: usize = crate::shading::eval::CHUNK;
 
-/// Level tables, indexed by the level masked to `MAX_LEVELS − 1` (a power of two),
-/// so that the vectorised loops have no bounds checks.
-struct Sizes {
-    w: [f64; MAX_LEVELS],
-    h: [f64; MAX_LEVELS],
-    /// 1 / w, 1 / h (the periodic reduction's quotient; exactness not needed).
-    rw: [f64; MAX_LEVELS],
-    rh: [f64; MAX_LEVELS],
-    wi: [i32; MAX_LEVELS],
-    hi: [i32; MAX_LEVELS],
-}
-
-impl Sizes {
-    fn of(levels: &[Level]) -> Sizes {
-        let mut z = Sizes {
-            w: [1.0; MAX_LEVELS],
-            h: [1.0; MAX_LEVELS],
-            rw: [1.0; MAX_LEVELS],
-            rh: [1.0; MAX_LEVELS],
-            wi: [1; MAX_LEVELS],
-            hi: [1; MAX_LEVELS],
-        };
-        for (k, l) in levels.iter().enumerate() {
-            // The loader caps a texture at 2^31 bytes, so a side fits an i32.
-            let (w, h) = (l.w.min(i32::MAX as usize), l.h.min(i32::MAX as usize));
-            (z.w[k], z.h[k]) = (w as f64, h as f64);
-            (z.rw[k], z.rh[k]) = (1.0 / w as f64, 1.0 / h as f64);
-            (z.wi[k], z.hi[k]) = (w as i32, h as i32);
-        }
-        z
+/// The row length of each level, indexed by the level masked to `MAX_LEVELS − 1`.
+fn widths(levels: &[Level]) -> [usize; MAX_LEVELS] {
+    let mut w = [1; MAX_LEVELS];
+    for (w, l) in w.iter_mut().zip(levels) {
+        *w = l.w;
     }
+    w
 }
 
-/// One chunk's per-point arrays: the levels of detail, then for one level at a time
-/// the texel columns and rows around each point and the positions between them.
+/// One chunk's per-point arrays: the levels of detail, the finer level and the
+/// blend's fraction, and for each of the two levels the texel columns (`x`) and rows
+/// (`y`) around each point and the positions between them.
 struct Scratch {
     lod: [f32; CHUNK],
     level: [u32; CHUNK],
     frac: [f32; CHUNK],
-    x: [[i32; CHUNK]; 2],
-    y: [[i32; CHUNK]; 2],
-    fx: [f32; CHUNK],
-    fy: [f32; CHUNK],
+    x: [[[i32; CHUNK]; 2]; 2],
+    y: [[[i32; CHUNK]; 2]; 2],
+    fx: [[f32; CHUNK]; 2],
+    fy: [[f32; CHUNK]; 2],
 }
 
 impl Scratch {
@@ -143,10 +120,10 @@ impl Scratch {
             lod: [0.0; CHUNK],
             level: [0; CHUNK],
             frac: [0.0; CHUNK],
-            x: [[0; CHUNK]; 2],
-            y: [[0; CHUNK]; 2],
-            fx: [0.0; CHUNK],
-            fy: [0.0; CHUNK],
+            x: [[[0; CHUNK]; 2]; 2],
+            y: [[[0; CHUNK]; 2]; 2],
+            fx: [[0.0; CHUNK]; 2],
+            fy: [[0.0; CHUNK]; 2],
         })
     }
 }
@@ -176,63 +153,91 @@ fn to_i32(x: f64) -> i32 {
     (x + MAGIC).to_bits() as u32 as i32
 }
 
-/// The side of level `l` of a pyramid whose base side is `n0`: ⌈n0 / 2^l⌉ ([`Level::downsample`]
-/// halves rounding up, and ⌈⌈n/2⌉/2⌉ = ⌈n/4⌉), from the exponent bits rather than a
-/// table, so that the loops over points of different levels vectorise.
-#[inline(always)]
-fn side(n0: f64, l: u32) -> f64 {
-    let scale = f64::from_bits(u64::from(1023 - (l & 63)) << 52);
-    let x = n0 * scale;
-    let c = floor_f64(x);
-    if c < x {
-        c + 1.0
-    } else {
-        c
-    }
-}
-
-/// The texel coordinates around each of `u` (s or t) in the level of each point on a
-/// base of side `n0`: `i0`, `i0 + 1` wrapped, and the position between their centres
-/// — as [`Level::bilinear_in`] finds them, the same values, for the modes that land
-/// on texels (periodic, clamp). A plain loop per mode in f64 (exact: u · n is a
-/// 24-bit by at most 31-bit product), which the compiler vectorises.
-fn axis(u: &[f32], level: &[u32], n0: f64, mode: Wrap, i: &mut [[i32; CHUNK]; 2], frac: &mut [f32; CHUNK]) {
+/// The texel coordinates around each of `u` (s or t) in `TAPS` levels from the
+/// level of each point on, on a base of side `n0`: for each level `i0`, `i0 + 1`
+/// wrapped and the position between their centres — as [`Level::bilinear_in`] finds
+/// them, the same values, for the modes that land on texels (periodic, clamp).
+///
+/// A plain loop per mode in f64 (exact: u · n is a 24-bit by at most 31-bit product),
+/// which the compiler vectorises. The side of level l is ⌈n0 / 2^l⌉
+/// ([`Level::downsample`] halves rounding up, and ⌈⌈n/2⌉/2⌉ = ⌈n/4⌉), from the
+/// exponent bits rather than a table; for a power of two (`POW2`) it is n0 / 2^l, at
+/// least 1.
+fn axis<const TAPS: usize, const POW2: bool>(
+    u: &[f32],
+    level: &[u32],
+    n0: f64,
+    mode: Wrap,
+    i: &mut [[[i32; CHUNK]; 2]; 2],
+    frac: &mut [[f32; CHUNK]; 2],
+) {
     /// From here on an f32 is an integer.
     const INTEGRAL: f64 = 16_777_216.0;
     let m = u.len();
-    let [i0, i1] = i;
-    let (level, i0, i1, frac) = (&level[..m], &mut i0[..m], &mut i1[..m], &mut frac[..m]);
-    if mode == Wrap::Periodic {
-        for j in 0..m {
-            let n = side(n0, level[j]);
-            // Whole periods removed first (exactly: u less its floor), so x is in
-            // [−½, n − ½) and differs from u · n − ½ by a multiple of n: the same
-            // fraction and the same texels modulo n. Beyond 2^24 (and not finite) u
-            // is taken as 0.
-            let uf = f64::from(u[j]);
-            let ur = if uf.abs() < INTEGRAL {
-                uf - floor_f64(uf)
+    let level = &level[..m];
+    let periodic = mode == Wrap::Periodic;
+    for j in 0..m {
+        let mut side = n0 * f64::from_bits(u64::from(1023 - (level[j] & 63)) << 52);
+        let uf = f64::from(u[j]);
+        // Periodic: whole periods removed first (exactly: u less its floor), so x is
+        // in [−½, n − ½) and differs from u · n − ½ by a multiple of n: the same
+        // fraction and the same texels modulo n. Beyond 2^24 (and not finite) u is
+        // taken as 0.
+        let ur = if !periodic {
+            uf
+        } else if uf.abs() < INTEGRAL {
+            uf - floor_f64(uf)
+        } else {
+            0.0
+        };
+        for k in 0..TAPS {
+            let n = if POW2 {
+                side.max(1.0)
             } else {
-                0.0
+                let c = floor_f64(side);
+                if c < side {
+                    c + 1.0
+                } else {
+                    c
+                }
             };
-            let x = ur * n - 0.5;
-            let x0 = floor_f64(x);
-            frac[j] = (x - x0) as f32;
-            // x0 is −1 … n − 1.
-            i0[j] = to_i32(if x0 < 0.0 { n - 1.0 } else { x0 });
-            i1[j] = to_i32(if x0 + 1.0 >= n { 0.0 } else { x0 + 1.0 });
+            side *= 0.5;
+            if periodic {
+                let x = ur * n - 0.5;
+                let x0 = floor_f64(x);
+                frac[k][j] = (x - x0) as f32;
+                // x0 is −1 … n − 1.
+                i[k][0][j] = to_i32(if x0 < 0.0 { n - 1.0 } else { x0 });
+                i[k][1][j] = to_i32(if x0 + 1.0 >= n { 0.0 } else { x0 + 1.0 });
+            } else {
+                // Beyond a texel outside, clamping reads the edge texel whatever the
+                // fraction: the coordinate is held there first (NaN goes to −1).
+                let x = (ur * n - 0.5).max(-1.0).min(n);
+                let x0 = floor_f64(x);
+                frac[k][j] = (x - x0) as f32;
+                i[k][0][j] = to_i32(x0.max(0.0).min(n - 1.0));
+                i[k][1][j] = to_i32((x0 + 1.0).max(0.0).min(n - 1.0));
+            }
         }
-    } else {
-        for j in 0..m {
-            let n = side(n0, level[j]);
-            // Beyond a texel outside, clamping reads the edge texel whatever the
-            // fraction: the coordinate is held there first (NaN goes to −1).
-            let x = (f64::from(u[j]) * n - 0.5).max(-1.0).min(n);
-            let x0 = floor_f64(x);
-            frac[j] = (x - x0) as f32;
-            i0[j] = to_i32(x0.max(0.0).min(n - 1.0));
-            i1[j] = to_i32((x0 + 1.0).max(0.0).min(n - 1.0));
-        }
+    }
+}
+
+/// [`axis`] for `taps` (1 or 2) levels and a base side `n0`, the specialised loop.
+fn axis_of(
+    taps: usize,
+    u: &[f32],
+    level: &[u32],
+    n0: usize,
+    mode: Wrap,
+    i: &mut [[[i32; CHUNK]; 2]; 2],
+    frac: &mut [[f32; CHUNK]; 2],
+) {
+    let f = n0 as f64;
+    match (taps, n0.is_power_of_two()) {
+        (1, true) => axis::<1, true>(u, level, f, mode, i, frac),
+        (1, false) => axis::<1, false>(u, level, f, mode, i, frac),
+        (_, true) => axis::<2, true>(u, level, f, mode, i, frac),
+        (_, false) => axis::<2, false>(u, level, f, mode, i, frac),
     }
 }
 
@@ -243,7 +248,7 @@ fn axis(u: &[f32], level: &[u32], n0: f64, mode: Wrap, i: &mut [[i32; CHUNK]; 2]
 fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
     v: S,
     levels: &'a [Level],
-    sizes: &Sizes,
+    widths: &[usize; MAX_LEVELS],
     fp: &Footprints,
     sw: Wrap,
     tw: Wrap,
@@ -268,7 +273,7 @@ fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
         return expand_planes::<CH>(out, n);
     }
     let lod = &mut z.lod[..n];
-    lods(fp, sizes.w[0] as f32, sizes.h[0] as f32, top as f32, lod);
+    lods(fp, levels[0].w as f32, levels[0].h as f32, top as f32, lod);
     // The finer level of each point (at the top, the blend is replaced below by the
     // coarsest texel) and the blend's fraction: 0 ≤ lod ≤ top, so the conversion is
     // the floor.
@@ -296,23 +301,36 @@ fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
         return;
     }
     // The finer level's bilinear reads into `out`, then the coarser level's, blended.
-    for step in 0..2 {
-        if step == 1 {
-            for l in &mut z.level[..n] {
-                *l += 1;
-            }
-        }
-        axis(s, &z.level, sizes.w[0], sw, &mut z.x, &mut z.fx);
-        axis(t, &z.level, sizes.h[0], tw, &mut z.y, &mut z.fy);
+    // A chunk of magnified points (level 0, fraction 0: the near part of a textured
+    // surface) blends nothing of the coarser level — a + (b − a)·0 = a — and skips
+    // its reads; a chunk all at the top reads nothing.
+    let (mut magnified, mut coarse) = (true, true);
+    for (&f, &lod) in z.frac[..n].iter().zip(&*lod) {
+        magnified &= f == 0.0;
+        coarse &= lod >= top as f32;
+    }
+    let steps = if coarse {
+        0
+    } else if magnified {
+        1
+    } else {
+        2
+    };
+    if steps > 0 {
+        axis_of(steps, s, &z.level, levels[0].w, sw, &mut z.x, &mut z.fx);
+        axis_of(steps, t, &z.level, levels[0].h, tw, &mut z.y, &mut z.fy);
+    }
+    for step in 0..steps {
+        let (x, y, fx, fy) = (&z.x[step], &z.y[step], &z.fx[step], &z.fy[step]);
         for j in 0..n {
-            let il = z.level[j] as usize;
-            let (st, w) = (stores[il], sizes.wi[il] as usize);
-            let (xa, xb) = (z.x[0][j] as usize, z.x[1][j] as usize);
-            let (ra, rb) = (z.y[0][j] as usize * w, z.y[1][j] as usize * w);
+            let il = (z.level[j] as usize + step) & (MAX_LEVELS - 1);
+            let (st, w) = (stores[il], widths[il]);
+            let (xa, xb) = (x[0][j] as usize, x[1][j] as usize);
+            let (ra, rb) = (y[0][j] as usize * w, y[1][j] as usize * w);
             let at = |k: usize| Level::stored::<S, CH>(st, k);
             let (a, b) = (at(ra + xa), at(ra + xb));
             let (c, d) = (at(rb + xa), at(rb + xb));
-            let (fx, fy) = (z.fx[j], z.fy[j]);
+            let (fx, fy) = (fx[j], fy[j]);
             for k in 0..CH {
                 // The arithmetic of `Level::bilinear_stored`, so the same bits.
                 let top_row = a[k] + (b[k] - a[k]) * fx;
