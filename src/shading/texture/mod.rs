@@ -468,7 +468,10 @@ impl TexOp {
             // (bit for bit), so the widening is skipped for a piece of defaults.
             let (blur, width) = (col(6), col(7));
             // (A fold, not `all`: no early exit, so it vectorises.)
-            let plain = blur.iter().zip(width).fold(true, |p, (&b, &w)| p & (b <= 0.0) & (w == 1.0));
+            let plain = blur
+                .iter()
+                .zip(width)
+                .fold(true, |p, (&b, &w)| p & (b <= 0.0) & (w == 1.0));
             if !plain {
                 let w = n.min(CHUNK);
                 wide.resize(4 * w, 0.0);

@@ -14,7 +14,9 @@
 //!    nothing tested per texel) and `black`. Only the stored channels are read and
 //!    blended (one for a grey texture), and expanded to RGBA once per chunk.
 
-use super::level::{by_format, expand_stored, srgb_lut, Float, Level, Lin8, Srgb8, StoreOf, Texels};
+use super::level::{
+    by_format, expand_stored, srgb_lut, Float, Level, Lin8, Srgb8, StoreOf, Texels,
+};
 use super::{ColorSpace, Footprints, Wrap};
 
 /// Most pyramid levels read (a 2^31-texel side has 32; a power of two, the tables'
@@ -376,6 +378,7 @@ fn expand_planes<const CH: usize>(out: &mut [&mut [f32]; 4], n: usize) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::{level, Filter, How, Query};
     use super::*;
 
     /// The series against the library's log2 over the range the levels of detail
@@ -384,14 +387,157 @@ mod tests {
     fn log2_matches_the_library() {
         let mut x = 1.0f32;
         while x < 1e30 {
-            for y in [x, x * 1.000_123, x * 1.414_2, x * 1.999_9] {
+            for y in [x, x * 1.000_123, x * std::f32::consts::SQRT_2, x * 1.999_9] {
                 let (a, b) = (log2(y), y.log2());
-                assert!((a - b).abs() <= 2.0 * f32::EPSILON * b.abs().max(1.0), "{y}: {a} {b}");
+                assert!(
+                    (a - b).abs() <= 2.0 * f32::EPSILON * b.abs().max(1.0),
+                    "{y}: {a} {b}"
+                );
             }
             x *= 2.0;
         }
         for k in 0..100 {
             assert_eq!(log2((2.0f32).powi(k)), k as f32);
+        }
+    }
+
+    /// SplitMix64 (Steele, Lea & Flood 2014): a fixed sequence per seed.
+    fn rng(mut x: u64) -> impl FnMut() -> u64 {
+        move || {
+            x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        }
+    }
+
+    /// A pseudo-random texture: `w` × `h`, `ch` channels, 8-bit or float.
+    fn texture(w: usize, h: usize, ch: usize, float: bool, seed: u64) -> Level {
+        let mut next = rng(seed);
+        let k = w * h * ch;
+        let data = if float {
+            Texels::F32(
+                (0..k)
+                    .map(|_| (next() % 4096) as f32 / 1024.0 - 1.0)
+                    .collect(),
+            )
+        } else {
+            Texels::U8((0..k).map(|_| next() as u8).collect())
+        };
+        Level { w, h, ch, data }
+    }
+
+    /// The lookup one point at a time, as Williams describes it: the level from the
+    /// longer axis (library log2), bilinear reads of the two levels around it
+    /// ([`Level::bilinear`], the f64 path), blended; the coarsest texel at the top.
+    fn reference(levels: &[Level], q: &Query, cs: ColorSpace) -> [f32; 4] {
+        let (w, h) = (levels[0].w as f32, levels[0].h as f32);
+        let len = |d: [f32; 2]| ((d[0] * w).powi(2) + (d[1] * h).powi(2)).sqrt();
+        let width = len(q.d0).max(len(q.d1));
+        let top = levels.len() - 1;
+        let lod = if !width.is_finite() {
+            f32::MAX
+        } else if width > 1.0 {
+            width.log2()
+        } else {
+            0.0
+        };
+        if lod >= top as f32 {
+            return levels[top].texel(0, 0, cs);
+        }
+        let (il, f) = (lod as usize, lod - lod.floor());
+        let a = levels[il].bilinear(q.s, q.t, q.swrap, q.twrap, cs);
+        let b = levels[il + 1].bilinear(q.s, q.t, q.swrap, q.twrap, cs);
+        std::array::from_fn(|k| a[k] + (b[k] - a[k]) * f)
+    }
+
+    /// The batched lookup against [`reference`] for every texel format, odd and
+    /// power-of-two sizes, every wrap mode, coordinates in and far outside [0, 1]
+    /// (tiled to 10^4 periods), footprints from none to wider than the texture and
+    /// not finite, in runs longer than a chunk and a chunk of magnified points:
+    /// equal but for the level of detail's log2 (a few ulp), most bit for bit.
+    #[test]
+    fn batched_lookups_match_one_at_a_time() {
+        let wraps = [Wrap::Periodic, Wrap::Clamp, Wrap::Black];
+        let cases = [
+            (64, 64, 1, false, ColorSpace::Srgb),
+            (37, 23, 3, false, ColorSpace::Linear),
+            (16, 8, 4, true, ColorSpace::Linear),
+            (5, 3, 2, false, ColorSpace::Srgb),
+            (1, 9, 4, false, ColorSpace::Srgb),
+            (1, 1, 1, true, ColorSpace::Linear),
+        ];
+        for (c, &(w, h, ch, float, cs)) in cases.iter().enumerate() {
+            let levels = level::pyramid(&texture(w, h, ch, float, c as u64), cs);
+            let n = 700;
+            let mut next = rng(100 + c as u64);
+            let mut unit = move || (next() >> 40) as f32 / (1u64 << 24) as f32;
+            let mut v: [Vec<f32>; 6] = std::array::from_fn(|_| vec![0.0; n]);
+            for j in 0..n {
+                let far = [1.0, 1.0, 20.0, 1e4][j % 4];
+                v[0][j] = (unit() * 2.0 - 1.0) * far + 0.5;
+                v[1][j] = (unit() * 2.0 - 1.0) * far + 0.5;
+            }
+            for d in &mut v[2..] {
+                for (j, d) in d.iter_mut().enumerate() {
+                    // Log-uniform widths from 1/1000 of a texel to ~100 textures.
+                    let e = unit() * 18.0 - 10.0;
+                    *d = if j % 97 == 5 {
+                        f32::INFINITY
+                    } else if j % 50 == 7 {
+                        0.0
+                    } else {
+                        (unit() - 0.5) * e.exp2() / w.max(h) as f32
+                    };
+                }
+                // The second chunk magnified (it skips the coarser level).
+                for d in &mut d[256..512] {
+                    *d *= 1e-3;
+                }
+            }
+            let fp = Footprints {
+                s: &v[0],
+                t: &v[1],
+                dsx: &v[2],
+                dtx: &v[3],
+                dsy: &v[4],
+                dty: &v[5],
+            };
+            for swrap in wraps {
+                for twrap in wraps {
+                    let mut out: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0.0; n]);
+                    lookup(
+                        &levels,
+                        &fp,
+                        swrap,
+                        twrap,
+                        cs,
+                        out.each_mut().map(|o| &mut o[..]),
+                    );
+                    let how = How {
+                        filter: Filter::Trilinear,
+                        swrap,
+                        twrap,
+                    };
+                    let mut same = 0;
+                    for j in 0..n {
+                        let r = reference(&levels, &fp.query(j, how), cs);
+                        let got: [f32; 4] = std::array::from_fn(|k| out[k][j]);
+                        for k in 0..4 {
+                            assert!(
+                                (got[k] - r[k]).abs() <= 1e-5,
+                                "case {c} {swrap:?}/{twrap:?} point {j} channel {k}: {got:?} vs {r:?}"
+                            );
+                        }
+                        same += usize::from(got == r);
+                    }
+                    assert!(
+                        same * 10 >= n * 9,
+                        "case {c} {swrap:?}/{twrap:?}: {same} of {n} equal"
+                    );
+                }
+            }
         }
     }
 }
