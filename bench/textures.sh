@@ -3,11 +3,15 @@
 # scenes/textured-plane.toml with each filter at 1 and 4 samples per pixel against a
 # 1024-sample point-sampled reference (every sample shaded), PSNR over the plane and its
 # far and near halves, whole-process time (median of RUNS); the images side by side in
-# docs/images/texture-filters.png; then the speed line: the plane at 2048², 4 spp,
-# trilinear, against the same pattern from the procedural checker node, and lookups per
-# second per core.
-# Usage: bench/textures.sh [RUNS]   (default 3; run from the repo root)
+# docs/images/texture-filters.png; then the speed line (docs/benchmarks.md, "Texture
+# speed"): the plane at 2048², 4 spp, trilinear, against the same pattern from the
+# procedural checker node, in interleaved rounds, medians of wall and CPU (user + sys)
+# time, and lookups per second per core.
+# Usage: bench/textures.sh [speed] [RUNS]   (default 3; run from the repo root;
+#        `speed`: the speed line alone, without the slow 1024-sample reference)
 set -euo pipefail
+SPEED_ONLY=0
+if [ "${1:-}" = speed ]; then SPEED_ONLY=1; shift; fi
 RUNS=${1:-3}
 cargo build --release -q
 OUT=$(mktemp -d)
@@ -34,6 +38,7 @@ else:
 open(out, "w").write(s)
 EOF
 }
+if [ "$SPEED_ONLY" = 0 ]; then
 variant point "$OUT/ref.toml"
 "$BIN" render "$OUT/ref.toml" --samples 1024 --shading-rate 0.25 -q -o "$OUT/ref.png"
 echo "### Texture filters: scenes/textured-plane.toml (512×256), every sample shaded, against 1024 point samples per pixel"
@@ -90,22 +95,42 @@ sheet.save(out)
 EOF
 echo "(images: docs/images/texture-filters.png)"
 echo
+fi
 # Speed: 2048², 4 spp, trilinear against the procedural checker, and throughput.
 variant trilinear "$OUT/tri.toml"
 variant procedural "$OUT/proc.toml"
-: >"$OUT/tex"; : >"$OUT/proc"
+read -r T P TC PC < <(python3 - "$BIN" "$OUT" "$RUNS" <<'EOF'
+import os, statistics, subprocess, sys, time
+# Interleaved rounds (texture, procedural, texture, ...) so that both see the same
+# machine load; CPU time of the child (user + sys) beside its wall time.
+bin, out, runs = sys.argv[1], sys.argv[2], int(sys.argv[3])
+res = {"tri": ([], []), "proc": ([], [])}
+for _ in range(runs):
+    for s in ("tri", "proc"):
+        t0 = time.perf_counter()
+        p = subprocess.Popen([bin, "render", f"{out}/{s}.toml", "--width", "2048", "--height", "2048",
+                              "--samples", "4", "-q", "-o", f"{out}/{s}.png"], stdout=subprocess.DEVNULL)
+        _, status, ru = os.wait4(p.pid, 0)
+        if status != 0:
+            sys.exit(f"render of {s} failed")
+        res[s][0].append(time.perf_counter() - t0)
+        res[s][1].append(ru.ru_utime + ru.ru_stime)
+m = statistics.median
+print(m(res["tri"][0]), m(res["proc"][0]), m(res["tri"][1]), m(res["proc"][1]))
+EOF
+)
+# Throughput: one thread's shading time (--stats), median of RUNS runs.
+: >"$OUT/shade"
 for i in $(seq "$RUNS"); do
-  t "$BIN" render "$OUT/tri.toml" --width 2048 --height 2048 --samples 4 -q -o "$OUT/t.png" >>"$OUT/tex"
-  t "$BIN" render "$OUT/proc.toml" --width 2048 --height 2048 --samples 4 -q -o "$OUT/p.png" >>"$OUT/proc"
+  st=$("$BIN" render "$OUT/tri.toml" --width 2048 --height 2048 --samples 4 -q --threads 1 --stats -o "$OUT/t1.png" 2>&1)
+  echo "$st" | awk '$1 == "shade" {print $2}' >>"$OUT/shade"
 done
-T=$(median <"$OUT/tex"); P=$(median <"$OUT/proc")
-st=$("$BIN" render "$OUT/tri.toml" --width 2048 --height 2048 --samples 4 -q --threads 1 --stats -o "$OUT/t1.png" 2>&1)
 lookups=$(echo "$st" | awk '/^textures/ {gsub(/[()]/, ""); print $5}')
-shade=$(echo "$st" | awk '$1 == "shade" {print $2}')
-echo "### Texture speed: the plane at 2048², 4 samples, 2 threads, whole process, medians of $RUNS"
+shade=$(median <"$OUT/shade")
+echo "### Texture speed: the plane at 2048², 4 samples, 2 threads, whole process, medians of $RUNS interleaved rounds"
 echo
-echo "| surface | time (s) |"
-echo "|---|---:|"
-printf '| 1024² image texture, trilinear | %.3f |\n| procedural checker node | %.3f |\n' "$T" "$P"
-printf '\ntexture / procedural = %.2f×; %s lookups in %.3f s of one thread'"'"'s shading = %.2f M lookups / s / core\n' \
-  "$(echo "$T/$P" | bc -l)" "$lookups" "$shade" "$(echo "$lookups / $shade / 1000000" | bc -l)"
+echo "| surface | wall (s) | CPU, user + sys (s) |"
+echo "|---|---:|---:|"
+printf '| 1024² image texture, trilinear | %.3f | %.3f |\n| procedural checker node | %.3f | %.3f |\n' "$T" "$TC" "$P" "$PC"
+printf '\ntexture / procedural = %.2f× wall, %.2f× CPU; %s lookups in %.3f s of one thread'"'"'s shading = %.1f M lookups / s / core\n' \
+  "$(echo "$T/$P" | bc -l)" "$(echo "$TC/$PC" | bc -l)" "$lookups" "$shade" "$(echo "$lookups / $shade / 1000000" | bc -l)"
