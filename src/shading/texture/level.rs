@@ -44,6 +44,69 @@ fn linear_to_srgb(v: f32) -> f32 {
     }
 }
 
+/// The 8-bit sRGB encoding of a linear value, `(linear_to_srgb(v) · 255)` rounded, the
+/// same byte for every f32, without its `powf`: the least linear value of each byte
+/// (found once by bisection over the f32s with the exact function, which is monotone)
+/// and a table of the byte at 4096 evenly spaced values; a value's byte is its bin's,
+/// stepped up past the thresholds inside the bin (at most two: the encoding's steepest
+/// slope, 12.92 · 255 at 0, is 0.8 bytes per bin). The MIP pyramid of an sRGB texture
+/// encodes every texel of every level.
+pub(crate) struct SrgbEncoder {
+    /// `least[k]`: the least f32 whose byte is at least k (`least[0]` unused).
+    least: [f32; 256],
+    /// The byte at k / BINS.
+    bin: [u8; SrgbEncoder::BINS + 1],
+}
+
+impl SrgbEncoder {
+    /// A power of two, so that v · BINS is exact and its floor is v's bin.
+    const BINS: usize = 4096;
+
+    /// The exact encoding (the reference the table reproduces).
+    fn exact(v: f32) -> u8 {
+        (linear_to_srgb(v) * 255.0).round() as u8
+    }
+
+    fn new() -> SrgbEncoder {
+        let mut least = [0f32; 256];
+        for (k, l) in least.iter_mut().enumerate().skip(1) {
+            // Bisection over the bit patterns of [0, 1] (ordered as the values).
+            let (mut lo, mut hi) = (0u32, 1f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if usize::from(Self::exact(f32::from_bits(mid))) >= k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            *l = f32::from_bits(lo);
+        }
+        let bin = std::array::from_fn(|i| Self::exact(i as f32 / Self::BINS as f32));
+        SrgbEncoder { least, bin }
+    }
+
+    #[inline]
+    pub(crate) fn encode(&self, v: f32) -> u8 {
+        // NaN and v ≤ 0 give 0 and v ≥ 1 gives 255, as the exact function does.
+        if v.is_nan() || v <= 0.0 {
+            return 0;
+        }
+        let v = v.min(1.0);
+        let mut b = self.bin[(v * Self::BINS as f32) as usize];
+        while b < 255 && v >= self.least[usize::from(b) + 1] {
+            b += 1;
+        }
+        b
+    }
+}
+
+/// The shared [`SrgbEncoder`].
+pub(crate) fn srgb_encoder() -> &'static SrgbEncoder {
+    static ENC: OnceLock<SrgbEncoder> = OnceLock::new();
+    ENC.get_or_init(SrgbEncoder::new)
+}
+
 /// Decoding table of 8-bit sRGB values.
 pub(crate) fn srgb_lut() -> &'static [f32; 256] {
     static LUT: OnceLock<[f32; 256]> = OnceLock::new();
@@ -391,12 +454,11 @@ impl Level {
                     .enumerate()
                     .map(|(k, &v)| {
                         let alpha = ch % 2 == 0 && k % ch == ch - 1;
-                        let e = if cs == ColorSpace::Srgb && !alpha {
-                            linear_to_srgb(v)
+                        if cs == ColorSpace::Srgb && !alpha {
+                            srgb_encoder().encode(v)
                         } else {
-                            v.clamp(0.0, 1.0)
-                        };
-                        (e * 255.0).round() as u8
+                            (v.clamp(0.0, 1.0) * 255.0).round() as u8
+                        }
                     })
                     .collect(),
             ),
@@ -502,6 +564,33 @@ mod tests {
         for b in 0..=255u8 {
             let l = srgb_lut()[b as usize];
             assert_eq!((linear_to_srgb(l) * 255.0).round() as u8, b);
+        }
+    }
+
+    /// The table encoder gives the exact function's byte for every f32 in [0, 1]
+    /// (every 61st bit pattern: all exponents, mantissas dense around each byte's
+    /// threshold) and outside it, NaN included.
+    #[test]
+    fn srgb_encoder_is_exact() {
+        let enc = srgb_encoder();
+        let mut bits = 0u32;
+        while bits <= 1f32.to_bits() {
+            let v = f32::from_bits(bits);
+            assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v:e}");
+            bits += 61;
+        }
+        for k in 1..256 {
+            let t = enc.least[k];
+            for v in [
+                t,
+                f32::from_bits(t.to_bits() - 1),
+                f32::from_bits(t.to_bits() + 1),
+            ] {
+                assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v:e}");
+            }
+        }
+        for v in [-1.0, -0.0, 1.0, 1.5, f32::INFINITY, f32::NAN] {
+            assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v}");
         }
     }
 
