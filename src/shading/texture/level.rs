@@ -256,6 +256,25 @@ pub(crate) fn expand_stored<const CH: usize>(c: [f32; CH]) -> [f32; 4] {
     }
 }
 
+/// Bilinear interpolation of four texels' channels: `a`, `b` the upper row, `c`, `d`
+/// the lower, `fx` across and `fy` down (the one arithmetic of every bilinear read,
+/// so that they agree to the bit).
+#[inline(always)]
+pub(crate) fn bilerp<const CH: usize>(
+    a: [f32; CH],
+    b: [f32; CH],
+    c: [f32; CH],
+    d: [f32; CH],
+    fx: f32,
+    fy: f32,
+) -> [f32; CH] {
+    std::array::from_fn(|i| {
+        let top = a[i] + (b[i] - a[i]) * fx;
+        let bot = c[i] + (d[i] - c[i]) * fx;
+        top + (bot - top) * fy
+    })
+}
+
 /// Runs `$e` with `$v` the level's texels as their [`Store`] and `$ch` the stored
 /// channel count as a constant: one match per call, so the expression is compiled
 /// per format.
@@ -382,19 +401,7 @@ impl Level {
         };
         let (a, b) = (at(xs[0], ys[0]), at(xs[1], ys[0]));
         let (c, d) = (at(xs[0], ys[1]), at(xs[1], ys[1]));
-        let lerp = |i: usize| {
-            let top = a[i] + (b[i] - a[i]) * fx;
-            let bot = c[i] + (d[i] - c[i]) * fx;
-            top + (bot - top) * fy
-        };
-        if CH <= 2 {
-            // Grey: the colour channels are one value (the same arithmetic on the
-            // same inputs), so one is computed.
-            let g = lerp(0);
-            [g, g, g, lerp(3)]
-        } else {
-            std::array::from_fn(lerp)
-        }
+        bilerp(a, b, c, d, fx, fy)
     }
 
     /// The texel whose centre is the top-left of the four around (s, t), and the
@@ -410,8 +417,8 @@ impl Level {
 
     /// The bilinear read of the `CH` stored channels (linear, not expanded to RGBA)
     /// under wrap modes that land on texels (periodic or clamp; see [`wrap2_in`]):
-    /// every texel read is in range, so no texel is tested. The inner read of
-    /// trilinear lookups, and of [`Level::bilinear_in`] in those modes.
+    /// every texel read is in range, so no texel is tested ([`Level::bilinear_in`] in
+    /// those modes).
     #[inline(always)]
     pub(crate) fn bilinear_stored<S: Store, const CH: usize>(
         &self,
@@ -428,11 +435,7 @@ impl Level {
         let at = |k: usize| Self::stored::<S, CH>(v, k);
         let (a, b) = (at(ra + xa), at(ra + xb));
         let (c, d) = (at(rb + xa), at(rb + xb));
-        std::array::from_fn(|i| {
-            let top = a[i] + (b[i] - a[i]) * fx;
-            let bot = c[i] + (d[i] - c[i]) * fx;
-            top + (bot - top) * fy
-        })
+        bilerp(a, b, c, d, fx, fy)
     }
 
     /// The `CH` stored channels of texel `k` (in texels from the start), linear.

@@ -15,7 +15,7 @@
 //!    blended (one for a grey texture), and expanded to RGBA once per chunk.
 
 use super::level::{
-    by_format, expand_stored, srgb_lut, Float, Level, Lin8, Srgb8, StoreOf, Texels,
+    bilerp, by_format, expand_stored, srgb_lut, Float, Level, Lin8, Srgb8, StoreOf, Texels,
 };
 use super::{ColorSpace, Footprints, Wrap};
 
@@ -332,12 +332,8 @@ fn chunk<'a, S: StoreOf<'a>, const CH: usize>(
             let at = |k: usize| Level::stored::<S, CH>(st, k);
             let (a, b) = (at(ra + xa), at(ra + xb));
             let (c, d) = (at(rb + xa), at(rb + xb));
-            let (fx, fy) = (fx[j], fy[j]);
-            for k in 0..CH {
-                // The arithmetic of `Level::bilinear_stored`, so the same bits.
-                let top_row = a[k] + (b[k] - a[k]) * fx;
-                let bot_row = c[k] + (d[k] - c[k]) * fx;
-                let v = top_row + (bot_row - top_row) * fy;
+            let v = bilerp(a, b, c, d, fx[j], fy[j]);
+            for (k, &v) in v.iter().enumerate() {
                 out[k][j] = if step == 0 {
                     v
                 } else {
