@@ -473,8 +473,26 @@ impl Level {
     /// (`CH` stored channels read through `v`), `w` × `h` of them.
     fn box_2x2<S: Store, const CH: usize>(&self, v: S, w: usize, h: usize) -> Vec<f32> {
         let mut lin = vec![0f32; w * h * CH];
+        // Columns whose 2 × 2 block lies inside (all but the last of an odd width).
+        let inner = self.w / 2;
         for y in 0..h {
-            for x in 0..w {
+            if 2 * y + 1 < self.h {
+                // A row of whole blocks: the four texels read without tests, summed
+                // in the order (and from the 0) of the general case below, so the
+                // same bits.
+                let (r0, r1) = (2 * y * self.w, (2 * y + 1) * self.w);
+                let row = &mut lin[y * w * CH..][..inner * CH];
+                for (x, o) in row.chunks_exact_mut(CH).enumerate() {
+                    let at = |k: usize| Self::stored::<S, CH>(v, k);
+                    let (a, b) = (at(r0 + 2 * x), at(r0 + 2 * x + 1));
+                    let (c, d) = (at(r1 + 2 * x), at(r1 + 2 * x + 1));
+                    for i in 0..CH {
+                        o[i] = (0.0 + a[i] + b[i] + c[i] + d[i]) / 4.0;
+                    }
+                }
+            }
+            let x0 = if 2 * y + 1 < self.h { inner } else { 0 };
+            for x in x0..w {
                 let mut sum = [0f32; CH];
                 let mut n = 0.0;
                 for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
