@@ -488,6 +488,73 @@ fn floor_i(x: f32) -> i64 {
     t - i64::from((t as f32) > x)
 }
 
+/// The samples of one stratum row of a source pixel, for the horizontal pass.
+struct Source<'a> {
+    ox: &'a [f32],
+    col: &'a [Vec3],
+    alpha: &'a [f32],
+}
+
+/// The horizontal pass for one stratum row of the source pixel at tile column `q`
+/// (may lie in the margin), whose samples reach the `T = 2m + 1` columns
+/// `q − m ..= q + m`: their weighted sums are formed in registers, then added to
+/// the targets inside the tile.
+#[inline(always)]
+fn hpass_pixel<const T: usize>(
+    filter: &Filter,
+    src: &Source,
+    q: i64,
+    m: i64,
+    hrow: &mut [(Vec4, f32)],
+) {
+    let mut acc = [(Vec4::ZERO, 0f32); T];
+    for ((&ox, c), &a) in src.ox.iter().zip(src.col).zip(src.alpha) {
+        // (r, g, b, a) as one SIMD vector: four lanes of the scalar arithmetic.
+        let c = c.extend(a);
+        // dx = (qx + ox) − (px + ½) = ox − ½ − dj for px = qx + dj. Outside the
+        // support the weight is exactly 0 and the term is dropped (selected, not
+        // branched on: which side a jittered sample falls is a coin toss), so an
+        // overflowed (infinite) colour reaches only the pixels its support does.
+        let e = ox - 0.5;
+        for (t, acc) in acc.iter_mut().enumerate() {
+            let w = filter.weight(e - (t as i64 - m) as f32);
+            let wv = Vec4::splat(w);
+            acc.0 += Vec4::select(wv.cmpne(Vec4::ZERO), c * wv, Vec4::ZERO);
+            acc.1 += w;
+        }
+    }
+    let tw = hrow.len() as i64;
+    for (t, acc) in acc.iter().enumerate() {
+        let x = q + t as i64 - m;
+        if (0..tw).contains(&x) {
+            let tgt = &mut hrow[x as usize];
+            tgt.0 += acc.0;
+            tgt.1 += acc.1;
+        }
+    }
+}
+
+/// [`hpass_pixel`] for margins past 3 (filters wider than 6 pixels): the terms go
+/// straight to the targets their support reaches.
+fn hpass_pixel_wide(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(Vec4, f32)]) {
+    let _ = m;
+    let radius = filter.radius();
+    let tw = hrow.len() as i64;
+    for ((&ox, c), &a) in src.ox.iter().zip(src.col).zip(src.alpha) {
+        let c = c.extend(a);
+        // The support [−r, r) holds dj ∈ (ox − ½ − r, ox − ½ + r].
+        let e = ox - 0.5;
+        let lo = (floor_i(e - radius) + 1).max(-q);
+        let hi = floor_i(e + radius).min(tw - 1 - q);
+        for dj in lo..=hi {
+            let w = filter.weight(e - dj as f32);
+            let tgt = &mut hrow[(q + dj) as usize];
+            tgt.0 += c * w;
+            tgt.1 += w;
+        }
+    }
+}
+
 fn filter_with(
     filter: &Filter,
     samples: &SampleBuffer,
@@ -517,17 +584,24 @@ fn filter_with(
     let live: Vec<(usize, usize)> = (tile.y0..tile.y1)
         .map(|py| live_columns(filter, samples, tile, py))
         .collect();
-    // Horizontal pass, in scatter form: every sample of a stratum row adds
-    // w·(r, g, b, a, 1) to the target columns within the filter's radius — only
-    // those, found by arithmetic (for a support of integer width their number is the
-    // same for every sample, so the loop is perfectly predictable). Targets receive
-    // their terms in increasing source column, then sample order — the same order
-    // whatever the tile, and whatever part of the row is live.
-    let radius = filter.radius();
+    // Horizontal pass: every sample of a stratum row adds w·(r, g, b, a, 1) to the
+    // target columns within the filter's radius. The 2m + 1 targets a source pixel
+    // can reach are summed in registers over its samples (in sample order), then
+    // added to the targets (in increasing source column): the same order whatever
+    // the tile, and whatever part of the row is live. (Adding straight into the
+    // targets made every sample's terms wait on the previous sample's store to the
+    // same target.)
     let hrows = (tile.height() + 2 * m as usize) * sy;
     h.clear();
     h.resize(hrows * tw, (Vec4::ZERO, 0.0));
     let mut own_ox = vec![0f32; spp];
+    let hpass = match m {
+        0 => hpass_pixel::<1>,
+        1 => hpass_pixel::<3>,
+        2 => hpass_pixel::<5>,
+        3 => hpass_pixel::<7>,
+        _ => hpass_pixel_wide,
+    };
     for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
         // The targets this row feeds: the live columns of the output rows within
         // the margin, and so the sources within the margin of those.
@@ -559,25 +633,12 @@ fn filter_with(
             for iy in 0..sy {
                 let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
                 let first = pixel + iy * sx;
-                let ox = &ox_all[iy * sx..iy * sx + sx];
-                let col = &samples.color[first..first + sx];
-                let alpha = &samples.alpha[first..first + sx];
-                for k in 0..sx {
-                    // (r, g, b, a) as one SIMD vector: the accumulation is four lanes
-                    // of exactly the scalar arithmetic, in the same order.
-                    let c = col[k].extend(alpha[k]);
-                    // dx = (qx + ox) − (px + ½) = ox − ½ − dj for px = qx + dj; the
-                    // support [−r, r) holds dj ∈ (ox − ½ − r, ox − ½ + r].
-                    let e = ox[k] - 0.5;
-                    let lo = (floor_i(e - radius) + 1).max(tile.x0 - qx);
-                    let hi = floor_i(e + radius).min(tile.x1 - 1 - qx);
-                    for dj in lo..=hi {
-                        let w = filter.weight(e - dj as f32);
-                        let tgt = &mut hrow[(qx + dj - tile.x0) as usize];
-                        tgt.0 += c * w;
-                        tgt.1 += w;
-                    }
-                }
+                let src = Source {
+                    ox: &ox_all[iy * sx..iy * sx + sx],
+                    col: &samples.color[first..first + sx],
+                    alpha: &samples.alpha[first..first + sx],
+                };
+                hpass(filter, &src, qx - tile.x0, m, hrow);
             }
         }
     }

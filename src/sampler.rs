@@ -9,7 +9,9 @@
 //! turns each stratum row into one *sub-scanline* across the whole image, which the
 //! scan-line hider (Foley et al. §15.6) walks with one active-edge table, while the x
 //! jitter stays independent per pixel. All hiders use exactly these positions, so their
-//! outputs are comparable sample by sample.
+//! outputs are comparable sample by sample. (The Reyes z-buffer tests them in fixed
+//! point, `hider::reyes::fixed`, on a grid these offsets lie on for strata up to
+//! 16 × 16; other stratum counts are snapped to it, by less than 2^−20 pixel.)
 //!
 //! Sample `i` of a pixel is stratum `(ix, iy) = (i % sx, i / sx)`.
 

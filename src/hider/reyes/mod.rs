@@ -34,6 +34,7 @@
 pub mod bucket;
 pub mod clip;
 pub mod displace;
+pub mod fixed;
 pub mod grid;
 pub mod piece;
 pub mod prim;

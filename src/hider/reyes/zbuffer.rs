@@ -3,10 +3,13 @@
 //!
 //! Samples are the project's [`SampleBuffer`] over the bucket plus the filter margin,
 //! so their positions are the same ones every other hider uses and the margins are
-//! recomputed identically by neighbouring buckets. Each micropolygon is tested as two
-//! triangles with [`crate::raster`]'s canonical edge functions and top-left rule, so a
-//! sample on an edge shared by two micropolygons (bitwise-identical vertices, which
-//! the dicer guarantees also across grids) belongs to exactly one of them.
+//! recomputed identically by neighbouring buckets. Each micropolygon is tested as its
+//! two triangles, in one pass over the samples of their bound, with exact fixed-point
+//! edge functions and the top-left rule ([`super::fixed`]), so a sample on an edge
+//! shared by two micropolygons (bitwise-identical vertices, which the dicer
+//! guarantees also across grids) belongs to exactly one of them. (Only the strata of
+//! the bound are visited; a micropolygon covers about one pixel, and its bound most
+//! of four.)
 //!
 //! Nearest wins; equal depths go to the smaller (source, split path, micropolygon)
 //! key so the result does not depend on the order grids arrive. Partially opaque
@@ -18,6 +21,7 @@
 
 use glam::Vec3;
 
+use super::fixed::{self, Exact, TriEdges};
 use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
 use crate::hider::transparency::{composite, Layer};
@@ -28,6 +32,25 @@ use crate::stats::Stats;
 const TILE: i64 = 4;
 
 type Key = (u32, u64, u32);
+
+/// Stratum rows of one pixel whose edge values are kept on the stack (16 × 16
+/// strata and fewer; more are recomputed per pixel).
+const MAX_STRATA_ROWS: usize = 16;
+
+/// What a covered sample of one micropolygon triangle needs: 1/z and the shaded
+/// colour and opacity at its vertices, its key, and the flat (micropolygon mean)
+/// values for `smooth = false`.
+#[derive(Clone, Copy, Debug)]
+struct Shade {
+    inv_z: [f64; 3],
+    cols: [Vec3; 3],
+    ops: [Vec3; 3],
+    key: Key,
+    flat: Vec3,
+    flat_o: Vec3,
+    smooth: bool,
+    opaque: bool,
+}
 
 /// A partially transparent surface sample: premultiplied colour and opacity
 /// (RenderMan's Ci and Oi).
@@ -49,6 +72,10 @@ pub struct ZBuffer {
     dirty: Vec<bool>,
     near: f32,
     far: f32,
+    /// Fixed-point vertices of the grid being sampled (scratch).
+    snapped: Vec<Option<(i64, i64)>>,
+    /// 1/z of the grid's vertices (scratch).
+    inv_z: Vec<f64>,
 }
 
 impl ZBuffer {
@@ -66,6 +93,8 @@ impl ZBuffer {
             dirty: vec![false; tiles_x * tiles_y],
             near,
             far,
+            snapped: Vec::new(),
+            inv_z: Vec::new(),
         }
     }
 
@@ -155,6 +184,11 @@ impl ZBuffer {
 
     /// Samples the micropolygons of `g` (shaded), whose vertices are at raster
     /// positions (`gx`, `gy`) ([`Grid::raster`]), into the buffer.
+    ///
+    /// Each micropolygon is tested as its two triangles in one pass over their
+    /// common bound, with exact fixed-point edge functions ([`fixed`]); a
+    /// triangle with a vertex beyond [`fixed::LIMIT`] goes through the f64 edge
+    /// functions of [`crate::raster`] instead.
     pub fn sample_grid(
         &mut self,
         g: &Grid,
@@ -165,20 +199,32 @@ impl ZBuffer {
     ) {
         let r = self.s.rect;
         let region = [r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64];
-        let spp = self.s.spp;
-        let sx = self.s.sx;
-        let sy = spp / sx;
-        let w = r.width();
         let opaque = g.o.is_empty();
         let row = g.nu + 1;
+        // Fixed-point vertices, once per grid (a vertex is shared by up to four
+        // micropolygons); `None` beyond the fixed-point range or behind the eye.
+        let mut snapped = std::mem::take(&mut self.snapped);
+        snapped.clear();
+        snapped.extend(gx.iter().zip(gy).map(|(&x, &y)| fixed::snap(x, y)));
+        // 1/z per vertex, for the perspective-correct depth.
+        let mut inv_z = std::mem::take(&mut self.inv_z);
+        inv_z.clear();
+        inv_z.extend(g.p.iter().map(|p| 1.0 / f64::from(-p.z)));
         for j in 0..g.nv {
             for i in 0..g.nu {
                 let q = Upoly::new(i, j, row, gx, gy);
                 if !q.meets(region) {
                     continue;
                 }
-                let Upoly { v, xs, ys, .. } = q;
                 stats.reyes_upolys_sampled += 1;
+                let v = q.v;
+                // The shader's test (`tri_culled`, in f64 on the raster positions),
+                // so that only triangles whose vertices were shaded are sampled.
+                let live = UPOLY_TRIS.map(|t| !tri_culled(&q.xs, &q.ys, t, g.back));
+                stats.reyes_upolys_culled += live.iter().filter(|&&l| !l).count() as u64;
+                if !live[0] && !live[1] {
+                    continue;
+                }
                 let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
                 let flat_o = if opaque {
                     Vec3::ONE
@@ -187,137 +233,286 @@ impl ZBuffer {
                 };
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
-                for (t, &tri) in UPOLY_TRIS.iter().enumerate() {
-                    if tri_culled(&xs, &ys, tri, g.back) {
-                        stats.reyes_upolys_culled += 1;
-                        continue;
+                let sh = |t: usize| {
+                    let tri = UPOLY_TRIS[t];
+                    Shade {
+                        inv_z: tri.map(|k| inv_z[v[k]]),
+                        cols: tri.map(|k| g.c[v[k]]),
+                        ops: if opaque {
+                            [Vec3::ONE; 3]
+                        } else {
+                            tri.map(|k| g.o[v[k]])
+                        },
+                        key: (g.src, g.path, quad * 2 + t as u32),
+                        flat,
+                        flat_o,
+                        smooth,
+                        opaque,
                     }
-                    let tx = tri.map(|k| xs[k]);
-                    let ty = tri.map(|k| ys[k]);
-                    let tz = tri.map(|k| -g.p[v[k]].z);
-                    let Some(setup) = TriSetup::new(&tx, &ty, &tz) else {
-                        continue;
-                    };
-                    let key = (g.src, g.path, quad * 2 + t as u32);
-                    let cols = tri.map(|k| g.c[v[k]]);
-                    let ops = if opaque {
-                        [Vec3::ONE; 3]
-                    } else {
-                        tri.map(|k| g.o[v[k]])
-                    };
-                    let Some((px0, px1, py0, py1)) = self.pixels(
-                        tx[0].min(tx[1]).min(tx[2]),
-                        ty[0].min(ty[1]).min(ty[2]),
-                        tx[0].max(tx[1]).max(tx[2]),
-                        ty[0].max(ty[1]).max(ty[2]),
-                    ) else {
-                        continue;
-                    };
-                    // Only the strata that can meet the triangle's bound are
-                    // tested (a micropolygon covers about one pixel, and its bound
-                    // most of four: testing each pixel's every sample did ~4× the
-                    // edge tests). Skipped samples lie outside the bound, so none
-                    // could be covered: the image is the same.
-                    let (bx0, bx1) = (tx[0].min(tx[1]).min(tx[2]), tx[0].max(tx[1]).max(tx[2]));
-                    let (by0, by1) = (ty[0].min(ty[1]).min(ty[2]), ty[0].max(ty[1]).max(ty[2]));
-                    let sxf = sx as f64;
-                    for py in py0..=py1 {
-                        let prow = (py - r.y0) as usize;
-                        // Stratum rows whose (shared) y lies in the bound.
-                        let pyf = py as f64;
-                        let oy = &self.s.oy[prow * sy..prow * sy + sy];
-                        let iy0 = oy.iter().position(|&o| pyf + f64::from(o) >= by0);
-                        let iy1 = oy.iter().rposition(|&o| pyf + f64::from(o) <= by1);
-                        let (Some(iy0), Some(iy1)) = (iy0, iy1) else {
-                            continue;
-                        };
-                        if iy0 > iy1 {
-                            continue;
+                };
+                // The corners the live triangles use, in fixed point; a dead
+                // triangle's own corner may be anything (it is not sampled).
+                let mut corners = [Some((0, 0)); 4];
+                for (t, tri) in UPOLY_TRIS.iter().enumerate() {
+                    if live[t] {
+                        for &k in tri {
+                            corners[k] = snapped[v[k]];
                         }
-                        for px in px0..=px1 {
-                            // Stratum columns: column ix's x offsets lie in
-                            // [ix/sx, (ix+1)/sx) up to rounding (the margin).
-                            let pxf = px as f64;
-                            // (Truncation is floor here: negative values clamp
-                            // to column 0 or skip the pixel either way.)
-                            let ix0 = ((bx0 - pxf) * sxf - 1e-3).max(0.0) as usize;
-                            let hi = (bx1 - pxf) * sxf + 1e-3;
-                            if hi < 0.0 {
-                                continue;
-                            }
-                            let ix1 = (hi as usize).min(sx - 1);
-                            if ix1 < ix0 {
-                                continue;
-                            }
-                            let base = (prow * w + (px - r.x0) as usize) * spp;
-                            self.s.ensure_pixel_offsets(base, px, py);
-                            let mut touched = false;
-                            for iy in iy0..=iy1 {
-                                let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
-                                for k in base + iy * sx + ix0..=base + iy * sx + ix1 {
-                                    let x = pxf + f64::from(self.s.ox[k]);
-                                    stats.sample_tests += 1;
-                                    // `covers`, keeping the edge values for the depth
-                                    // and barycentrics (the same bits as recomputed).
-                                    let [ea, eb, ec] = &setup.edges;
-                                    let e0 = ea.eval(x, y);
-                                    if !ea.inside(e0) {
-                                        continue;
-                                    }
-                                    let e1 = eb.eval(x, y);
-                                    if !eb.inside(e1) {
-                                        continue;
-                                    }
-                                    let e2 = ec.eval(x, y);
-                                    if !ec.inside(e2) {
-                                        continue;
-                                    }
-                                    let e = [e0, e1, e2];
-                                    let z = setup.depth_at(&e);
-                                    // Hither/yon clip per sample.
-                                    if z.is_nan() || z < self.near || z > self.far {
-                                        continue;
-                                    }
-                                    let cur = self.s.depth[k];
-                                    if !(z < cur || (z == cur && key < self.key[k])) {
-                                        continue;
-                                    }
-                                    let (c, o) = if smooth {
-                                        let l = setup.bary_at(&e).map(|w| w as f32);
-                                        let mix =
-                                            |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
-                                        (mix(cols), if opaque { Vec3::ONE } else { mix(ops) })
-                                    } else {
-                                        (flat, flat_o)
-                                    };
-                                    if opaque {
-                                        self.s.depth[k] = z;
-                                        self.key[k] = key;
-                                        self.s.color[k] = c;
-                                        self.s.alpha[k] = 1.0;
-                                        touched = true;
-                                    } else {
-                                        stats.transparent_fragments += 1;
-                                        self.frags.push(Frag {
-                                            sample: k as u32,
-                                            z,
-                                            key,
-                                            c,
-                                            o,
-                                        });
-                                    }
-                                }
-                            }
-                            if touched {
-                                let t = ((py - r.y0) / TILE) as usize * self.tiles_x
-                                    + ((px - r.x0) / TILE) as usize;
-                                self.dirty[t] = true;
-                            }
+                    }
+                }
+                if let [Some(a), Some(b), Some(c), Some(d)] = corners {
+                    self.sample_fixed([a, b, c, d], live, [sh(0), sh(1)], stats);
+                } else {
+                    for t in 0..2 {
+                        if live[t] {
+                            let tri = UPOLY_TRIS[t];
+                            let tx = tri.map(|k| q.xs[k]);
+                            let ty = tri.map(|k| q.ys[k]);
+                            self.sample_tri_f64(&tx, &ty, &sh(t), stats);
                         }
                     }
                 }
             }
         }
+        self.snapped = snapped;
+        self.inv_z = inv_z;
+    }
+
+    /// The live triangles (`live`) of one micropolygon with fixed-point corners `p`
+    /// (v00, v10, v11, v01), in one pass over the samples of their bound.
+    fn sample_fixed(
+        &mut self,
+        p: [(i64, i64); 4],
+        live: [bool; 2],
+        sh: [Shade; 2],
+        stats: &mut Stats,
+    ) {
+        let (mut bx0, mut by0, mut bx1, mut by1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
+        for (t, tri) in UPOLY_TRIS.iter().enumerate() {
+            if live[t] {
+                for &k in tri {
+                    bx0 = bx0.min(p[k].0);
+                    bx1 = bx1.max(p[k].0);
+                    by0 = by0.min(p[k].1);
+                    by1 = by1.max(p[k].1);
+                }
+            }
+        }
+        if fixed::fits_i64(bx1 - bx0, by1 - by0) {
+            self.sample_bound::<i64>(p, live, sh, [bx0, by0, bx1, by1], stats);
+        } else {
+            self.sample_bound::<i128>(p, live, sh, [bx0, by0, bx1, by1], stats);
+        }
+    }
+
+    /// [`sample_fixed`](Self::sample_fixed) with edge values in `T`, for the
+    /// fixed-point bound `[bx0, by0, bx1, by1]` of the live triangles.
+    #[inline(always)]
+    fn sample_bound<T: Exact>(
+        &mut self,
+        p: [(i64, i64); 4],
+        live: [bool; 2],
+        sh: [Shade; 2],
+        [bx0, by0, bx1, by1]: [i64; 4],
+        stats: &mut Stats,
+    ) {
+        let r = self.s.rect;
+        // `>>` is floor division by 2^F for negative values too.
+        let px0 = (bx0 >> fixed::FX).max(r.x0);
+        let px1 = (bx1 >> fixed::FX).min(r.x1 - 1);
+        let py0 = (by0 >> fixed::FY).max(r.y0);
+        let py1 = (by1 >> fixed::FY).min(r.y1 - 1);
+        if px0 > px1 || py0 > py1 {
+            return;
+        }
+        let (x0, y0) = (px0 << fixed::FX, py0 << fixed::FY);
+        // A dead (culled or, after snapping, zero-area) triangle gets edges that
+        // are negative everywhere, so the loop below needs no test for it.
+        let never = TriEdges {
+            a: [T::ZERO; 3],
+            b: [T::ZERO; 3],
+            c: [T::ZERO - T::ONE; 3],
+            inv_area: 0.0,
+        };
+        let edges = [0, 1].map(|t| {
+            let tri = UPOLY_TRIS[t];
+            live[t]
+                .then(|| TriEdges::<T>::new(tri.map(|k| p[k].0), tri.map(|k| p[k].1), x0, y0))
+                .flatten()
+                .unwrap_or(never)
+        });
+        if edges.iter().all(|e| e.inv_area == 0.0) {
+            return;
+        }
+        let spp = self.s.spp;
+        let sx = self.s.sx;
+        let sy = spp / sx;
+        let w = r.width();
+        let sxf = sx as f64;
+        let (bxf0, bxf1) = (fixed::to_raster_x(bx0), fixed::to_raster_x(bx1));
+        let mut tests = 0u64;
+        for py in py0..=py1 {
+            let prow = (py - r.y0) as usize;
+            // Stratum rows whose (shared) y lies in the bound: exact in fixed point.
+            let oy0 = prow * sy;
+            let ys = |s: &SampleBuffer, iy: usize| fixed::sample_y(py, s.oy[oy0 + iy]);
+            let iy0 = (0..sy).find(|&iy| ys(&self.s, iy) >= by0);
+            let iy1 = (0..sy).rev().find(|&iy| ys(&self.s, iy) <= by1);
+            let (Some(iy0), Some(iy1)) = (iy0, iy1) else {
+                continue;
+            };
+            if iy0 > iy1 {
+                continue;
+            }
+            // Edge values at each stratum row's start (dx = 0), both triangles.
+            let mut rows = [[[T::ZERO; 3]; 2]; MAX_STRATA_ROWS];
+            let nrows = (iy1 - iy0 + 1).min(MAX_STRATA_ROWS);
+            for (n, iy) in (iy0..iy0 + nrows).enumerate() {
+                let dy = T::from_i64(ys(&self.s, iy) - y0);
+                rows[n] = [edges[0].row(dy), edges[1].row(dy)];
+            }
+            for px in px0..=px1 {
+                // Stratum columns: column ix's x offsets lie in [ix/sx, (ix+1)/sx)
+                // up to rounding (the margin). (Truncation is floor here: negative
+                // values clamp to column 0 or skip the pixel either way.)
+                let pxf = px as f64;
+                let ix0 = ((bxf0 - pxf) * sxf - 1e-3).max(0.0) as usize;
+                let hi = (bxf1 - pxf) * sxf + 1e-3;
+                if hi < 0.0 {
+                    continue;
+                }
+                let ix1 = (hi as usize).min(sx - 1);
+                if ix1 < ix0 {
+                    continue;
+                }
+                let base = (prow * w + (px - r.x0) as usize) * spp;
+                self.s.ensure_pixel_offsets(base, px, py);
+                let pxx = (px << fixed::FX) - x0;
+                let mut touched = false;
+                for iy in iy0..=iy1 {
+                    let n = iy - iy0;
+                    // Past the stack rows (more than MAX_STRATA_ROWS stratum rows in
+                    // one pixel's bound) the row values are made here.
+                    let row = if n < MAX_STRATA_ROWS {
+                        rows[n]
+                    } else {
+                        let dy = T::from_i64(ys(&self.s, iy) - y0);
+                        [edges[0].row(dy), edges[1].row(dy)]
+                    };
+                    let first = base + iy * sx;
+                    tests += (ix1 - ix0 + 1) as u64;
+                    for k in first + ix0..=first + ix1 {
+                        let dx = T::from_i64(pxx + fixed::sample_x(0, self.s.ox[k]));
+                        for t in 0..2 {
+                            let e = edges[t].at(&row[t], dx);
+                            if TriEdges::inside(&e) {
+                                let l = edges[t].bary(&e);
+                                touched |= self.hit(k, l, &sh[t], stats);
+                            }
+                        }
+                    }
+                }
+                if touched {
+                    self.mark(px, py);
+                }
+            }
+        }
+        stats.sample_tests += tests;
+    }
+
+    /// The triangle (`tx`, `ty`) in f64 ([`TriSetup`]), for vertices beyond the
+    /// fixed-point range.
+    fn sample_tri_f64(&mut self, tx: &[f64; 3], ty: &[f64; 3], sh: &Shade, stats: &mut Stats) {
+        let r = self.s.rect;
+        let spp = self.s.spp;
+        let sx = self.s.sx;
+        let sy = spp / sx;
+        let w = r.width();
+        // Only the edges are used: depth comes from `sh` in `hit`.
+        let Some(setup) = TriSetup::new(tx, ty, &[1.0; 3]) else {
+            return;
+        };
+        let (bx0, bx1) = (tx[0].min(tx[1]).min(tx[2]), tx[0].max(tx[1]).max(tx[2]));
+        let (by0, by1) = (ty[0].min(ty[1]).min(ty[2]), ty[0].max(ty[1]).max(ty[2]));
+        let Some((px0, px1, py0, py1)) = self.pixels(bx0, by0, bx1, by1) else {
+            return;
+        };
+        for py in py0..=py1 {
+            let prow = (py - r.y0) as usize;
+            let pyf = py as f64;
+            for px in px0..=px1 {
+                let pxf = px as f64;
+                let base = (prow * w + (px - r.x0) as usize) * spp;
+                self.s.ensure_pixel_offsets(base, px, py);
+                let mut touched = false;
+                for iy in 0..sy {
+                    let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
+                    for k in base + iy * sx..base + iy * sx + sx {
+                        let x = pxf + f64::from(self.s.ox[k]);
+                        stats.sample_tests += 1;
+                        let e = setup.edge_values(x, y);
+                        if setup.covers_at(&e) {
+                            touched |= self.hit(k, setup.bary_at(&e), sh, stats);
+                        }
+                    }
+                }
+                if touched {
+                    self.mark(px, py);
+                }
+            }
+        }
+    }
+
+    /// A covered sample `k` at screen barycentrics `l`: depth (perspective-correct,
+    /// 1/z affine in screen space: Heckbert & Moreton 1991), the hither/yon clip and
+    /// the depth test, then the write (opaque) or a fragment (transparent). Returns
+    /// whether an opaque sample was written.
+    #[inline(always)]
+    fn hit(&mut self, k: usize, l: [f64; 3], sh: &Shade, stats: &mut Stats) -> bool {
+        let z = (1.0 / (l[0] * sh.inv_z[0] + l[1] * sh.inv_z[1] + l[2] * sh.inv_z[2])) as f32;
+        // Hither/yon clip per sample.
+        if z.is_nan() || z < self.near || z > self.far {
+            return false;
+        }
+        let cur = self.s.depth[k];
+        if !(z < cur || (z == cur && sh.key < self.key[k])) {
+            return false;
+        }
+        let (c, o) = if sh.smooth {
+            let l = l.map(|w| w as f32);
+            let mix = |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
+            (
+                mix(sh.cols),
+                if sh.opaque { Vec3::ONE } else { mix(sh.ops) },
+            )
+        } else {
+            (sh.flat, sh.flat_o)
+        };
+        if sh.opaque {
+            self.s.depth[k] = z;
+            self.key[k] = sh.key;
+            self.s.color[k] = c;
+            self.s.alpha[k] = 1.0;
+            true
+        } else {
+            stats.transparent_fragments += 1;
+            self.frags.push(Frag {
+                sample: k as u32,
+                z,
+                key: sh.key,
+                c,
+                o,
+            });
+            false
+        }
+    }
+
+    /// Marks the occlusion tile of pixel (px, py) for recomputation.
+    #[inline]
+    fn mark(&mut self, px: i64, py: i64) {
+        let r = self.s.rect;
+        let t = ((py - r.y0) / TILE) as usize * self.tiles_x + ((px - r.x0) / TILE) as usize;
+        self.dirty[t] = true;
     }
 
     /// Composites the transparent fragments (front to back, in front of the opaque
