@@ -534,6 +534,49 @@ fn hpass_pixel<const T: usize>(
     }
 }
 
+/// [`hpass_pixel::<3>`] for a support no wider than 2 pixels (radius ≤ 1, the
+/// RenderMan default Gaussian 2 × 2), with the same terms in the same order, so
+/// the same bits: a sample at `e = ox − ½ ∈ [−½, ½)` reaches its own column and
+/// at most one neighbour, the left one (`d = e + 1 < r` needs `e < 0`) or the
+/// right one (`d = e − 1 ≥ −r` needs `e ≥ 0`), so two weights per sample are
+/// computed, four samples at a time ([`Filter::weight4`]), instead of three.
+#[inline(always)]
+fn hpass_pixel_two(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(Vec4, f32)]) {
+    debug_assert!(m == 1 && filter.radius() <= 1.0);
+    let mut acc = [(Vec4::ZERO, 0f32); 3];
+    let n = src.ox.len();
+    let mut k0 = 0;
+    while k0 < n {
+        let lanes = (n - k0).min(4);
+        let mut ox = [0.5f32; 4];
+        ox[..lanes].copy_from_slice(&src.ox[k0..k0 + lanes]);
+        let e = Vec4::from_array(ox) - Vec4::splat(0.5);
+        let wc = filter.weight4(e);
+        let left = e.cmplt(Vec4::ZERO);
+        let wn = filter.weight4(Vec4::select(left, e + Vec4::ONE, e - Vec4::ONE));
+        let wl = Vec4::select(left, wn, Vec4::ZERO);
+        let wr = Vec4::select(left, Vec4::ZERO, wn);
+        for l in 0..lanes {
+            let c = src.col[k0 + l].extend(src.alpha[k0 + l]);
+            for (acc, w) in acc.iter_mut().zip([wl[l], wc[l], wr[l]]) {
+                let wv = Vec4::splat(w);
+                acc.0 += Vec4::select(wv.cmpne(Vec4::ZERO), c * wv, Vec4::ZERO);
+                acc.1 += w;
+            }
+        }
+        k0 += lanes;
+    }
+    let tw = hrow.len() as i64;
+    for (t, acc) in acc.iter().enumerate() {
+        let x = q + t as i64 - 1;
+        if (0..tw).contains(&x) {
+            let tgt = &mut hrow[x as usize];
+            tgt.0 += acc.0;
+            tgt.1 += acc.1;
+        }
+    }
+}
+
 /// [`hpass_pixel`] for margins past 3 (filters wider than 6 pixels): the terms go
 /// straight to the targets their support reaches.
 fn hpass_pixel_wide(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(Vec4, f32)]) {
@@ -597,6 +640,7 @@ fn filter_with(
     let mut own_ox = vec![0f32; spp];
     let hpass = match m {
         0 => hpass_pixel::<1>,
+        1 if filter.radius() <= 1.0 => hpass_pixel_two,
         1 => hpass_pixel::<3>,
         2 => hpass_pixel::<5>,
         3 => hpass_pixel::<7>,
@@ -849,6 +893,42 @@ mod tests {
                 {
                     if x < lo || x >= hi {
                         assert_eq!(*px, empty_pixel(&lazy), "{kind:?} ({x}, {py})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_two_tap_pass_is_the_three_tap_pass_bit_for_bit() {
+        let mut z = 3u64;
+        let mut next = || {
+            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
+            (z >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for width in [2.0, 1.6, 1.2] {
+            let f = Filter::new(FilterKind::Gaussian, width);
+            for n in [4usize, 3, 5, 8] {
+                for q in [0i64, 1, 5, 6] {
+                    let mut ox: Vec<f32> = (0..n).map(|_| next().min(0.999)).collect();
+                    ox[0] = 0.5; // e = 0 exactly
+                    let col: Vec<Vec3> = (0..n).map(|_| Vec3::new(next(), -next(), 2.0)).collect();
+                    let alpha: Vec<f32> = (0..n).map(|_| next()).collect();
+                    let src = Source {
+                        ox: &ox,
+                        col: &col,
+                        alpha: &alpha,
+                    };
+                    let mut a = vec![(Vec4::splat(0.25), 0.5f32); 6];
+                    let mut b = a.clone();
+                    hpass_pixel::<3>(&f, &src, q, 1, &mut a);
+                    hpass_pixel_two(&f, &src, q, 1, &mut b);
+                    for (x, y) in a.iter().zip(&b) {
+                        assert_eq!(
+                            x.0.to_array().map(f32::to_bits),
+                            y.0.to_array().map(f32::to_bits)
+                        );
+                        assert_eq!(x.1.to_bits(), y.1.to_bits());
                     }
                 }
             }

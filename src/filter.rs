@@ -6,6 +6,8 @@
 //! looked up in a table with linear interpolation, which is deterministic and cheap;
 //! the table error is below 1e-6 of the peak.
 
+use glam::{IVec4, Vec4};
+
 /// Filter shapes. Widths are the full support in pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FilterKind {
@@ -154,9 +156,59 @@ impl Filter {
     }
 }
 
+impl Filter {
+    /// [`weight`](Self::weight) of four distances at once: lane for lane the same
+    /// IEEE operations in the same order (the table read per lane), so the same bits.
+    #[inline]
+    pub fn weight4(&self, d: Vec4) -> Vec4 {
+        let x = (d.abs() * self.inv_radius).min(Vec4::ONE);
+        let f = x * TABLE as f32;
+        let i = f.as_ivec4().min(IVec4::splat(TABLE as i32)).to_array();
+        let t = f - Vec4::from_array(i.map(|k| k as f32));
+        let a = Vec4::from_array(i.map(|k| self.table[k as usize]));
+        let b = Vec4::from_array(i.map(|k| self.table[k as usize + 1]));
+        let v = a + (b - a) * t;
+        let inside = d.cmpge(Vec4::splat(-self.radius)) & d.cmplt(Vec4::splat(self.radius));
+        Vec4::select(inside, v, Vec4::ZERO)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn weight4_is_weight_per_lane() {
+        for (kind, width) in [
+            (FilterKind::Gaussian, 2.0),
+            (FilterKind::Mitchell, 4.0),
+            (FilterKind::Box, 1.5),
+            (FilterKind::Triangle, 3.3),
+        ] {
+            let f = Filter::new(kind, width);
+            for i in 0..10_000 {
+                let d = Vec4::from_array(std::array::from_fn(|l| {
+                    (i * 4 + l) as f32 / 10_000.0 * 2.0 * width - width
+                }));
+                let w = f.weight4(d);
+                for l in 0..4 {
+                    assert_eq!(
+                        w[l].to_bits(),
+                        f.weight(d[l]).to_bits(),
+                        "{kind:?} {}",
+                        d[l]
+                    );
+                }
+            }
+            // Exactly at the support's ends.
+            let r = f.radius();
+            let d = Vec4::new(-r, r, 0.0, -0.0);
+            let w = f.weight4(d);
+            for l in 0..4 {
+                assert_eq!(w[l].to_bits(), f.weight(d[l]).to_bits());
+            }
+        }
+    }
 
     #[test]
     fn margins() {

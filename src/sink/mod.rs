@@ -178,8 +178,37 @@ pub struct Quantizer {
     /// further apart than a bucket), so a code is two loads and a compare.
     /// (threshold, code) per bucket, side by side so a lookup is one load.
     buckets: Vec<(f32, u32)>,
+    /// For 8-bit output, brackets of the scaled encoding `encode(v)·max` over
+    /// [`DITHER_OCTAVES`] octaves below 1, each cut into 2^[`DITHER_BITS`] buckets
+    /// by the leading mantissa bits of `v`: (lower, upper) bound, widened by
+    /// [`DITHER_SLACK`]. See [`code_dithered`](Self::code_dithered).
+    dither: Vec<(f32, f32)>,
     max: u32,
     transfer: Transfer,
+}
+
+/// Octaves of linear values below 1 the dither table covers (down to 2^−24); values
+/// below fall back to the transfer function.
+const DITHER_OCTAVES: u32 = 24;
+/// Leading mantissa bits that select a dither-table bucket within an octave.
+const DITHER_BITS: u32 = 10;
+/// Codes by which a dither bucket's bounds are widened: more than the encoding can
+/// fall back by within a bucket (the sRGB curve steps down by 0.0047 codes of 255
+/// where its linear and power pieces meet; `powf` wavers by an ulp).
+const DITHER_SLACK: f32 = 0.01;
+
+/// `x.round().clamp(0, max)` for the rounding of [`Quantizer::code_dithered`], without
+/// `roundf` (a library call on baseline x86-64): truncate, then round the exact
+/// fraction half away from zero. Everything at or below 0 (and NaN) is 0.
+#[inline]
+fn round_code(x: f32, max: u32) -> u32 {
+    if !(x > 0.0) {
+        return 0;
+    }
+    let x = x.min(max as f32);
+    let t = x as u32;
+    // x − t is exact for 0 ≤ x < 2^23.
+    (t + u32::from(x - t as f32 >= 0.5)).min(max)
 }
 
 /// The quantizer of the default (sRGB) encoding.
@@ -215,9 +244,24 @@ impl Quantizer {
         let mut q = Quantizer {
             thresholds,
             buckets: Vec::new(),
+            dither: Vec::new(),
             max,
             transfer,
         };
+        if max == 255 {
+            // The encoding is monotone, so over a bucket it lies between its values
+            // at the bucket's ends (up to the slack).
+            let scaled = |bits: u32| transfer.encode(f32::from_bits(bits)) * max as f32;
+            let base = dither_base();
+            let step = 1u32 << (23 - DITHER_BITS);
+            q.dither = (0..DITHER_OCTAVES << DITHER_BITS)
+                .map(|b| {
+                    let lo = scaled(base + b * step) - DITHER_SLACK;
+                    let hi = scaled(base + (b + 1) * step) + DITHER_SLACK;
+                    (lo, hi)
+                })
+                .collect();
+        }
         // Two thresholds in one bucket would break the table; 8-bit sRGB codes are at
         // least 1/3300 apart in linear terms, 16-bit ones (and steep gammas) not.
         let spaced = q
@@ -263,10 +307,31 @@ impl Quantizer {
     }
 
     /// The code of `v` with `dither` (in codes, from −½ to ½ times the amplitude)
-    /// added before rounding (RenderMan `Quantize`'s dither): exact, by the
-    /// transfer function, not the table.
+    /// added before rounding (RenderMan `Quantize`'s dither): the rounding of
+    /// `encode(v)·max + dither`, exactly as the transfer function gives it.
+    ///
+    /// For 8-bit output most values are settled by the dither table: `v`'s bucket
+    /// brackets `encode(v)·max` (see [`Quantizer::dither`]), the sum and the
+    /// rounding are monotone, so when both ends of the bracket round to the same
+    /// code that is the code. Otherwise (a rounding boundary inside the bracket:
+    /// ≈ 3 % of values) the transfer function decides.
     #[inline]
     pub fn code_dithered(&self, v: f32, dither: f32) -> u32 {
+        if !self.dither.is_empty() && v > 0.0 {
+            let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+            if let Some(&(lo, hi)) = self.dither.get(b as usize) {
+                let c = round_code(lo + dither, self.max);
+                if c == round_code(hi + dither, self.max) {
+                    return c;
+                }
+            }
+        }
+        self.code_dithered_exact(v, dither)
+    }
+
+    /// [`code_dithered`](Self::code_dithered) by the transfer function alone.
+    #[inline]
+    pub fn code_dithered_exact(&self, v: f32, dither: f32) -> u32 {
         let e = if v > 0.0 {
             self.transfer.encode(v)
         } else {
@@ -279,6 +344,12 @@ impl Quantizer {
     pub fn max(&self) -> u32 {
         self.max
     }
+}
+
+/// The bit pattern of 2^−[`DITHER_OCTAVES`], the dither table's first value.
+#[inline]
+const fn dither_base() -> u32 {
+    (127 - DITHER_OCTAVES) << 23
 }
 
 /// Linear → sRGB transfer function (IEC 61966-2-1).
@@ -312,6 +383,75 @@ mod tests {
             }
             assert_eq!(q.code(-1.0), 0);
             assert_eq!(q.code(f32::NAN), 0);
+        }
+    }
+
+    #[test]
+    fn the_dither_table_gives_the_transfer_functions_codes() {
+        let mut z = 1u64;
+        let mut next = || {
+            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
+            z
+        };
+        for t in [
+            Transfer::Srgb,
+            Transfer::Gamma {
+                gain: 1.0,
+                gamma: 2.2,
+            },
+            Transfer::Gamma {
+                gain: 1.7,
+                gamma: 1.0,
+            },
+        ] {
+            let q = Quantizer::with_transfer(255, t);
+            assert!(!q.dither.is_empty());
+            let mut fast = 0;
+            for i in 0..400_000u32 {
+                // Values over all the table's octaves and beyond it, the sRGB
+                // pieces' meeting point, dithers over [−½, ½) at amplitude 1 and 2.
+                let h = next();
+                let v = match i % 4 {
+                    0 => (h >> 40) as f32 / (1u64 << 24) as f32,
+                    1 => f32::from_bits(((h >> 8) as u32) % 0x3f90_0000),
+                    2 => {
+                        0.003_130_8 * (1.0 + ((h >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 1e-4)
+                    }
+                    _ => (i as f32 / 400_000.0).powi(3),
+                };
+                let d = ((h & 0xff_ffff) as f32 / (1 << 24) as f32 - 0.5)
+                    * if i % 2 == 0 { 1.0 } else { 2.0 };
+                assert_eq!(
+                    q.code_dithered(v, d),
+                    q.code_dithered_exact(v, d),
+                    "{t:?} {v} {d}"
+                );
+                let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+                if let Some(&(lo, hi)) = q.dither.get(b as usize) {
+                    fast += u32::from(round_code(lo + d, 255) == round_code(hi + d, 255));
+                }
+            }
+            // Most values are settled by the table.
+            assert!(fast > 300_000, "{t:?}: {fast}");
+        }
+        for x in [
+            -1.0,
+            -0.5,
+            0.0,
+            0.49999997,
+            0.5,
+            1.5,
+            2.5,
+            254.5,
+            254.49998,
+            300.0,
+            f32::NAN,
+        ] {
+            assert_eq!(
+                round_code(x, 255),
+                x.round().clamp(0.0, 255.0) as u32,
+                "{x}"
+            );
         }
     }
 

@@ -456,7 +456,8 @@ fn raster_point(proj: &Projection, p: Vec3) -> Option<(f64, f64)> {
 /// z-buffer, so the two agree exactly.
 #[inline]
 pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], back: f64) -> bool {
-    let (tx, ty) = (tri.map(|k| xs[k]), tri.map(|k| ys[k]));
+    let [a, b, c] = tri;
+    let (tx, ty) = ([xs[a], xs[b], xs[c]], [ys[a], ys[b], ys[c]]);
     let area2 = (tx[1] - tx[0]) * (ty[2] - ty[0]) - (tx[2] - tx[0]) * (ty[1] - ty[0]);
     // Raster y points down: area2 < 0 is front-facing (as in screen.rs).
     area2 == 0.0 || !area2.is_finite() || area2 * back > 0.0

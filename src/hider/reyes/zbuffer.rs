@@ -33,9 +33,20 @@ const TILE: i64 = 4;
 
 type Key = (u32, u64, u32);
 
-/// Stratum rows of one pixel whose edge values are kept on the stack (16 × 16
-/// strata and fewer; more are recomputed per pixel).
-const MAX_STRATA_ROWS: usize = 16;
+/// The key of a sample nothing has been written to (larger than any real one).
+const CLEAR_KEY: Key = (u32::MAX, u64::MAX, u32::MAX);
+
+/// One pixel of a row of a micropolygon's bound: its first sample in the bound's
+/// stratum columns (in stratum row 0), how many columns, its x origin relative to
+/// the bound's (fixed point), and whether an opaque sample of it was written.
+#[derive(Clone, Copy, Debug)]
+struct Col {
+    px: i64,
+    first: usize,
+    n: usize,
+    dx: i64,
+    touched: bool,
+}
 
 /// What a covered sample of one micropolygon triangle needs: 1/z and the shaded
 /// colour and opacity at its vertices, its key, and the flat (micropolygon mean)
@@ -76,6 +87,14 @@ pub struct ZBuffer {
     snapped: Vec<Option<(i64, i64)>>,
     /// 1/z of the grid's vertices (scratch).
     inv_z: Vec<f64>,
+    /// Fixed-point x offset (`fixed::sample_x(0, ox)`) of every sample whose
+    /// offsets `s` holds (valid wherever `s.ox` is not the not-computed NaN).
+    oxq: Vec<i32>,
+    /// Fixed-point y of every stratum row of the buffer (`fixed::sample_y`), laid
+    /// out as `s.oy`.
+    oyq: Vec<i64>,
+    /// The pixels of one row of a bound (scratch of `sample_bound`).
+    cols: Vec<Col>,
 }
 
 impl ZBuffer {
@@ -84,9 +103,9 @@ impl ZBuffer {
         let tiles_x = (r.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (r.height() as i64 + TILE - 1) as usize / TILE as usize;
         let n = s.len();
-        ZBuffer {
+        let mut zb = ZBuffer {
             s,
-            key: vec![(u32::MAX, u64::MAX, u32::MAX); n],
+            key: vec![CLEAR_KEY; n],
             frags: Vec::new(),
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
@@ -95,7 +114,37 @@ impl ZBuffer {
             far,
             snapped: Vec::new(),
             inv_z: Vec::new(),
-        }
+            oxq: Vec::new(),
+            oyq: Vec::new(),
+            cols: Vec::new(),
+        };
+        zb.oxq =
+            zb.s.ox
+                .iter()
+                .map(|&o| {
+                    if o.is_nan() {
+                        0
+                    } else {
+                        fixed::sample_x(0, o) as i32
+                    }
+                })
+                .collect();
+        zb.fixed_rows();
+        zb
+    }
+
+    /// Fills `oyq` from the buffer's stratum rows.
+    fn fixed_rows(&mut self) {
+        let sy = self.s.spp / self.s.sx;
+        let y0 = self.s.rect.y0;
+        self.oyq.clear();
+        self.oyq.extend(
+            self.s
+                .oy
+                .iter()
+                .enumerate()
+                .map(|(i, &o)| fixed::sample_y(y0 + (i / sy) as i64, o)),
+        );
     }
 
     /// Re-targets the buffer at a new bucket `rect` (sample region), keeping its
@@ -111,14 +160,23 @@ impl ZBuffer {
         // Positions are computed, and pixels marked written, only where a
         // micropolygon's bound reaches (see `sample`): the filter then skips the
         // pixels that only clear samples reach, most of a typical bucket.
+        // Keys are written only in pixels the buffer marks as written (`hit`
+        // follows `ensure_pixel_offsets`), so only those are cleared, as the
+        // samples are: every key is then the clear one whatever the next layout.
+        let (ow, spp) = (self.s.rect.width(), self.s.spp);
+        for row in 0..self.s.rect.height() {
+            let (lo, hi) = self.s.dirty_columns(row);
+            self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_KEY);
+        }
         self.s.reset_lazy(rect, pattern, background);
         self.near = near;
         self.far = far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
-        self.key.clear();
-        self.key
-            .resize(self.s.len(), (u32::MAX, u64::MAX, u32::MAX));
+        self.key.resize(self.s.len(), CLEAR_KEY);
+        // Every offset is not-computed now; `oxq` is filled with them.
+        self.oxq.resize(self.s.len(), 0);
+        self.fixed_rows();
         self.frags.clear();
         self.tiles_x = tiles_x;
         self.tile_zmax.clear();
@@ -220,7 +278,10 @@ impl ZBuffer {
                 let v = q.v;
                 // The shader's test (`tri_culled`, in f64 on the raster positions),
                 // so that only triangles whose vertices were shaded are sampled.
-                let live = UPOLY_TRIS.map(|t| !tri_culled(&q.xs, &q.ys, t, g.back));
+                let live = [
+                    !tri_culled(&q.xs, &q.ys, UPOLY_TRIS[0], g.back),
+                    !tri_culled(&q.xs, &q.ys, UPOLY_TRIS[1], g.back),
+                ];
                 stats.reyes_upolys_culled += live.iter().filter(|&&l| !l).count() as u64;
                 if !live[0] && !live[1] {
                     continue;
@@ -234,14 +295,14 @@ impl ZBuffer {
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 let sh = |t: usize| {
-                    let tri = UPOLY_TRIS[t];
+                    let [a, b, c] = UPOLY_TRIS[t].map(|k| v[k]);
                     Shade {
-                        inv_z: tri.map(|k| inv_z[v[k]]),
-                        cols: tri.map(|k| g.c[v[k]]),
+                        inv_z: [inv_z[a], inv_z[b], inv_z[c]],
+                        cols: [g.c[a], g.c[b], g.c[c]],
                         ops: if opaque {
                             [Vec3::ONE; 3]
                         } else {
-                            tri.map(|k| g.o[v[k]])
+                            [g.o[a], g.o[b], g.o[c]]
                         },
                         key: (g.src, g.path, quad * 2 + t as u32),
                         flat,
@@ -334,14 +395,17 @@ impl ZBuffer {
             c: [T::ZERO - T::ONE; 3],
             inv_area: 0.0,
         };
-        let edges = [0, 1].map(|t| {
-            let tri = UPOLY_TRIS[t];
-            live[t]
-                .then(|| TriEdges::<T>::new(tri.map(|k| p[k].0), tri.map(|k| p[k].1), x0, y0))
-                .flatten()
+        let edge = |t: usize| {
+            // (A dead triangle's corners need not lie in the bound: not set up.)
+            if !live[t] {
+                return never;
+            }
+            let [a, b, c] = UPOLY_TRIS[t];
+            TriEdges::<T>::new([p[a].0, p[b].0, p[c].0], [p[a].1, p[b].1, p[c].1], x0, y0)
                 .unwrap_or(never)
-        });
-        if edges.iter().all(|e| e.inv_area == 0.0) {
+        };
+        let edges = [edge(0), edge(1)];
+        if edges[0].inv_area == 0.0 && edges[1].inv_area == 0.0 {
             return;
         }
         let spp = self.s.spp;
@@ -351,30 +415,28 @@ impl ZBuffer {
         let sxf = sx as f64;
         let (bxf0, bxf1) = (fixed::to_raster_x(bx0), fixed::to_raster_x(bx1));
         let mut tests = 0u64;
+        let mut cols = std::mem::take(&mut self.cols);
         for py in py0..=py1 {
             let prow = (py - r.y0) as usize;
             // Stratum rows whose (shared) y lies in the bound: exact in fixed point.
-            let oy0 = prow * sy;
-            let ys = |s: &SampleBuffer, iy: usize| fixed::sample_y(py, s.oy[oy0 + iy]);
-            let iy0 = (0..sy).find(|&iy| ys(&self.s, iy) >= by0);
-            let iy1 = (0..sy).rev().find(|&iy| ys(&self.s, iy) <= by1);
-            let (Some(iy0), Some(iy1)) = (iy0, iy1) else {
-                continue;
-            };
-            if iy0 > iy1 {
+            let ys = &self.oyq[prow * sy..prow * sy + sy];
+            let mut iy0 = 0;
+            while iy0 < sy && ys[iy0] < by0 {
+                iy0 += 1;
+            }
+            let mut iy1 = sy;
+            while iy1 > iy0 && ys[iy1 - 1] > by1 {
+                iy1 -= 1;
+            }
+            if iy0 == iy1 {
                 continue;
             }
-            // Edge values at each stratum row's start (dx = 0), both triangles.
-            let mut rows = [[[T::ZERO; 3]; 2]; MAX_STRATA_ROWS];
-            let nrows = (iy1 - iy0 + 1).min(MAX_STRATA_ROWS);
-            for (n, iy) in (iy0..iy0 + nrows).enumerate() {
-                let dy = T::from_i64(ys(&self.s, iy) - y0);
-                rows[n] = [edges[0].row(dy), edges[1].row(dy)];
-            }
+            // The pixels of the row and their stratum columns: column ix's x
+            // offsets lie in [ix/sx, (ix+1)/sx) up to rounding (the margin).
+            // (Truncation is floor here: negative values clamp to column 0 or skip
+            // the pixel either way.)
+            cols.clear();
             for px in px0..=px1 {
-                // Stratum columns: column ix's x offsets lie in [ix/sx, (ix+1)/sx)
-                // up to rounding (the margin). (Truncation is floor here: negative
-                // values clamp to column 0 or skip the pixel either way.)
                 let pxf = px as f64;
                 let ix0 = ((bxf0 - pxf) * sxf - 1e-3).max(0.0) as usize;
                 let hi = (bxf1 - pxf) * sxf + 1e-3;
@@ -386,38 +448,55 @@ impl ZBuffer {
                     continue;
                 }
                 let base = (prow * w + (px - r.x0) as usize) * spp;
-                self.s.ensure_pixel_offsets(base, px, py);
-                let pxx = (px << fixed::FX) - x0;
-                let mut touched = false;
-                for iy in iy0..=iy1 {
-                    let n = iy - iy0;
-                    // Past the stack rows (more than MAX_STRATA_ROWS stratum rows in
-                    // one pixel's bound) the row values are made here.
-                    let row = if n < MAX_STRATA_ROWS {
-                        rows[n]
-                    } else {
-                        let dy = T::from_i64(ys(&self.s, iy) - y0);
-                        [edges[0].row(dy), edges[1].row(dy)]
-                    };
-                    let first = base + iy * sx;
-                    tests += (ix1 - ix0 + 1) as u64;
-                    for k in first + ix0..=first + ix1 {
-                        let dx = T::from_i64(pxx + fixed::sample_x(0, self.s.ox[k]));
+                self.ensure_pixel(base, px, py);
+                cols.push(Col {
+                    px,
+                    first: base + ix0,
+                    n: ix1 - ix0 + 1,
+                    dx: (px << fixed::FX) - x0,
+                    touched: false,
+                });
+            }
+            for iy in iy0..iy1 {
+                // Edge values at the stratum row's start (dx = 0), both triangles.
+                let dy = T::from_i64(self.oyq[prow * sy + iy] - y0);
+                let row = [edges[0].row(dy), edges[1].row(dy)];
+                for col in cols.iter_mut() {
+                    let first = col.first + iy * sx;
+                    tests += col.n as u64;
+                    for k in first..first + col.n {
+                        let dx = T::from_i64(col.dx + i64::from(self.oxq[k]));
                         for t in 0..2 {
                             let e = edges[t].at(&row[t], dx);
                             if TriEdges::inside(&e) {
                                 let l = edges[t].bary(&e);
-                                touched |= self.hit(k, l, &sh[t], stats);
+                                col.touched |= self.hit(k, l, &sh[t], stats);
                             }
                         }
                     }
                 }
-                if touched {
-                    self.mark(px, py);
+            }
+            for col in &cols {
+                if col.touched {
+                    self.mark(col.px, py);
                 }
             }
         }
+        self.cols = cols;
         stats.sample_tests += tests;
+    }
+
+    /// Makes sure the pixel whose first sample is `base`, at (px, py), has its
+    /// offsets (and their fixed-point x) and is marked written.
+    #[inline]
+    fn ensure_pixel(&mut self, base: usize, px: i64, py: i64) {
+        let fresh = self.s.ox[base].is_nan();
+        self.s.ensure_pixel_offsets(base, px, py);
+        if fresh {
+            for k in base..base + self.s.spp {
+                self.oxq[k] = fixed::sample_x(0, self.s.ox[k]) as i32;
+            }
+        }
     }
 
     /// The triangle (`tx`, `ty`) in f64 ([`TriSetup`]), for vertices beyond the
@@ -443,7 +522,7 @@ impl ZBuffer {
             for px in px0..=px1 {
                 let pxf = px as f64;
                 let base = (prow * w + (px - r.x0) as usize) * spp;
-                self.s.ensure_pixel_offsets(base, px, py);
+                self.ensure_pixel(base, px, py);
                 let mut touched = false;
                 for iy in 0..sy {
                     let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
@@ -469,7 +548,9 @@ impl ZBuffer {
     /// whether an opaque sample was written.
     #[inline(always)]
     fn hit(&mut self, k: usize, l: [f64; 3], sh: &Shade, stats: &mut Stats) -> bool {
-        let z = (1.0 / (l[0] * sh.inv_z[0] + l[1] * sh.inv_z[1] + l[2] * sh.inv_z[2])) as f32;
+        // The reciprocal in f32 (the depth is stored in f32; half the latency of
+        // the f64 division, which every covered sample waits on).
+        let z = 1.0 / (l[0] * sh.inv_z[0] + l[1] * sh.inv_z[1] + l[2] * sh.inv_z[2]) as f32;
         // Hither/yon clip per sample.
         if z.is_nan() || z < self.near || z > self.far {
             return false;
