@@ -129,6 +129,25 @@ pub struct RenderSettings {
     pub othreshold: f32,
 }
 
+impl RenderSettings {
+    /// Rows per strip when the scene does not say, for a scene rendered by `hider`:
+    /// [`REYES_STRIP_HEIGHT`] for Reyes, 16 otherwise. The image does not depend on
+    /// it (strips are bit-identical whatever their height).
+    pub fn default_strip_height(hider: HiderKind) -> u32 {
+        match hider {
+            HiderKind::Reyes => REYES_STRIP_HEIGHT,
+            _ => RenderSettings::default().strip_height,
+        }
+    }
+}
+
+/// The default strip height of Reyes scenes. Every strip re-derives (splits and
+/// dices again) the primitives it shares with its neighbours, and Reyes grids are
+/// about 16 pixels tall (256 micropolygons of √rate pixels), so with 16-row strips
+/// most grids were diced twice; taller strips dice fewer of them again for a
+/// little memory (docs/benchmarks.md, "Against Aqsis").
+pub const REYES_STRIP_HEIGHT: u32 = 64;
+
 impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {

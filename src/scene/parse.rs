@@ -440,7 +440,7 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
             "strip_height",
             1,
             65536,
-            i64::from(d.strip_height),
+            i64::from(RenderSettings::default_strip_height(hider)),
         )? as u32,
         patch_dice: int_in(
             c,

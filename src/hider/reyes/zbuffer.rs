@@ -322,7 +322,7 @@ impl ZBuffer {
                     }
                 }
                 if let [Some(a), Some(b), Some(c), Some(d)] = corners {
-                    self.sample_fixed([a, b, c, d], live, [sh(0), sh(1)], stats);
+                    self.sample_fixed([a, b, c, d], live, &[sh(0), sh(1)], stats);
                 } else {
                     for t in 0..2 {
                         if live[t] {
@@ -345,7 +345,7 @@ impl ZBuffer {
         &mut self,
         p: [(i64, i64); 4],
         live: [bool; 2],
-        sh: [Shade; 2],
+        sh: &[Shade; 2],
         stats: &mut Stats,
     ) {
         let (mut bx0, mut by0, mut bx1, mut by1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
@@ -373,7 +373,7 @@ impl ZBuffer {
         &mut self,
         p: [(i64, i64); 4],
         live: [bool; 2],
-        sh: [Shade; 2],
+        sh: &[Shade; 2],
         [bx0, by0, bx1, by1]: [i64; 4],
         stats: &mut Stats,
     ) {
@@ -408,6 +408,11 @@ impl ZBuffer {
         if edges[0].inv_area == 0.0 && edges[1].inv_area == 0.0 {
             return;
         }
+        // 1/zk over twice the area, per triangle and vertex.
+        let wz = [0, 1].map(|t| {
+            let (iz, ia) = (sh[t].inv_z, edges[t].inv_area);
+            [iz[0] * ia, iz[1] * ia, iz[2] * ia]
+        });
         let spp = self.s.spp;
         let sx = self.s.sx;
         let sy = spp / sx;
@@ -470,7 +475,13 @@ impl ZBuffer {
                             let e = edges[t].at(&row[t], dx);
                             if TriEdges::inside(&e) {
                                 let l = edges[t].bary(&e);
-                                col.touched |= self.hit(k, l, &sh[t], stats);
+                                // Σ λk/zk with the area folded into wz: one
+                                // multiply fewer before the division.
+                                let w = &wz[t];
+                                let invd = e[1].to_f64() * w[0]
+                                    + e[2].to_f64() * w[1]
+                                    + e[0].to_f64() * w[2];
+                                col.touched |= self.hit(k, l, invd, &sh[t], stats);
                             }
                         }
                     }
@@ -531,7 +542,10 @@ impl ZBuffer {
                         stats.sample_tests += 1;
                         let e = setup.edge_values(x, y);
                         if setup.covers_at(&e) {
-                            touched |= self.hit(k, setup.bary_at(&e), sh, stats);
+                            let l = setup.bary_at(&e);
+                            let iz = sh.inv_z;
+                            let invd = l[0] * iz[0] + l[1] * iz[1] + l[2] * iz[2];
+                            touched |= self.hit(k, l, invd, sh, stats);
                         }
                     }
                 }
@@ -542,15 +556,16 @@ impl ZBuffer {
         }
     }
 
-    /// A covered sample `k` at screen barycentrics `l`: depth (perspective-correct,
-    /// 1/z affine in screen space: Heckbert & Moreton 1991), the hither/yon clip and
-    /// the depth test, then the write (opaque) or a fragment (transparent). Returns
-    /// whether an opaque sample was written.
+    /// A covered sample `k` at screen barycentrics `l`, where 1/z is `invd` (1/z is
+    /// affine in screen space, so `Σ λk/zk`: the perspective-correct depth of
+    /// Heckbert & Moreton 1991): the hither/yon clip and the depth test, then the
+    /// write (opaque) or a fragment (transparent). Returns whether an opaque sample
+    /// was written.
     #[inline(always)]
-    fn hit(&mut self, k: usize, l: [f64; 3], sh: &Shade, stats: &mut Stats) -> bool {
+    fn hit(&mut self, k: usize, l: [f64; 3], invd: f64, sh: &Shade, stats: &mut Stats) -> bool {
         // The reciprocal in f32 (the depth is stored in f32; half the latency of
         // the f64 division, which every covered sample waits on).
-        let z = 1.0 / (l[0] * sh.inv_z[0] + l[1] * sh.inv_z[1] + l[2] * sh.inv_z[2]) as f32;
+        let z = 1.0 / invd as f32;
         // Hither/yon clip per sample.
         if z.is_nan() || z < self.near || z > self.far {
             return false;

@@ -1800,6 +1800,7 @@ impl<'r> Rib<'r> {
             hider: HiderKind::Reyes,
             shading_rate: self.world_rate,
             bucket_size: o.bucket.unwrap_or(16),
+            strip_height: RenderSettings::default_strip_height(HiderKind::Reyes),
             flatness: o.flatness.unwrap_or(RenderSettings::default().flatness),
             reyes_smooth: self.attrs.smooth,
             ..RenderSettings::default()
