@@ -16,7 +16,11 @@
 #[inline]
 pub fn pixel_of(v: f64) -> i64 {
     const LIM: f64 = (1u64 << 50) as f64;
-    v.clamp(-LIM, LIM).floor() as i64
+    // floor without `f64::floor` (a library call on baseline x86-64): truncate,
+    // then step down where truncation rounded up (exact below 2^52).
+    let v = v.clamp(-LIM, LIM);
+    let t = v as i64;
+    t - i64::from((t as f64) > v)
 }
 
 /// One edge, canonicalised: `e(x, y) = s·((qx−px)(y−py) − (qy−py)(x−px))` is
@@ -176,6 +180,26 @@ impl TriSetup {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pixel_of_is_the_clamped_floor() {
+        for v in [
+            -2.5f64,
+            -2.0,
+            -1e-300,
+            -0.0,
+            0.0,
+            0.5,
+            1.0,
+            3.999_999_999,
+            1e30,
+            -1e30,
+        ] {
+            let want = v.clamp(-(2f64.powi(50)), 2f64.powi(50)).floor() as i64;
+            assert_eq!(pixel_of(v), want, "{v}");
+        }
+        assert_eq!(pixel_of(f64::NAN), 0);
+    }
 
     #[test]
     fn shared_edge_samples_belong_to_exactly_one_triangle() {

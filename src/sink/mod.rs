@@ -201,7 +201,7 @@ const DITHER_SLACK: f32 = 0.01;
 /// `roundf` (a library call on baseline x86-64): truncate, then round the exact
 /// fraction half away from zero. Everything at or below 0 (and NaN) is 0.
 #[inline]
-fn round_code(x: f32, max: u32) -> u32 {
+pub(crate) fn round_code(x: f32, max: u32) -> u32 {
     if !(x > 0.0) {
         return 0;
     }

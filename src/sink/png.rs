@@ -333,7 +333,8 @@ fn encode_dithered(
         let px = &mut out[i * channels * bytes..(i + 1) * channels * bytes];
         for c in 0..channels {
             let q = if c == 3 {
-                (p[3].clamp(0.0, 1.0) * max).round() as u32
+                // `(a·max).round()`, without the `roundf` call.
+                super::round_code(p[3].clamp(0.0, 1.0) * max, max as u32)
             } else {
                 let u = dither_unit(x + i as i64, y, c as u64);
                 quant.code_dithered(p[c], (u - 0.5) * amp)
@@ -373,7 +374,8 @@ fn encode_as<const C: usize, const B: usize>(quant: &Quantizer, rgba: &[[f32; 4]
         for c in 0..C {
             // Colour is sRGB-encoded; alpha is linear coverage.
             let q = if c == 3 {
-                (p[3].clamp(0.0, 1.0) * max).round() as u32
+                // `(a·max).round()`, without the `roundf` call.
+                super::round_code(p[3].clamp(0.0, 1.0) * max, max as u32)
             } else {
                 quant.code(p[c])
             };

@@ -205,6 +205,57 @@ impl Layout {
     }
 }
 
+/// Does a raster bound meet a bucket after (bx, by) in raster order — is
+/// `layout.range(bound)` some range with `next_from(bx + 1, by)`? — as six
+/// comparisons with thresholds made once per bucket ([`Grid::retain`] asks it of
+/// every micropolygon of every grid forwarded). With `px = pixel_of`, monotone and
+/// integer-valued, `px(v) ≥ N ⇔ v ≥ N` for an integer N: the range's last bucket
+/// column is ≥ K iff `x1 ≥ x0 − m + K·size`, its first ≤ K iff
+/// `x0 < x0 + m + (K + 1)·size` (rect origin x0), and likewise in y. NaN compares
+/// false, as `range` returns `None` for it.
+struct Later {
+    /// The bound meets the layout at all: x1 ≥ lo.0, x0 < hi.0, y1 ≥ lo.1, y0 < hi.1.
+    lo: (f64, f64),
+    hi: (f64, f64),
+    /// y1 reaching this threshold reaches the next bucket row (if there is one).
+    next_row: f64,
+    /// y1 reaching this reaches the current row, and x1 reaching `next_col` the next
+    /// bucket in it (if there is one).
+    this_row: f64,
+    next_col: f64,
+}
+
+impl Later {
+    fn new(l: &Layout, bx: i64, by: i64) -> Later {
+        let (r, m, b) = (l.rect, l.margin, l.size);
+        let f = |v: i64| v as f64;
+        Later {
+            lo: (f(r.x0 - m), f(r.y0 - m)),
+            hi: (f(r.x0 + m + l.nbx * b), f(r.y0 + m + l.nby * b)),
+            next_row: if by + 1 < l.nby {
+                f(r.y0 - m + (by + 1) * b)
+            } else {
+                f64::INFINITY
+            },
+            this_row: f(r.y0 - m + by * b),
+            next_col: if bx + 1 < l.nbx {
+                f(r.x0 - m + (bx + 1) * b)
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+
+    #[inline]
+    fn meets(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> bool {
+        x1 >= self.lo.0
+            && x0 < self.hi.0
+            && y1 >= self.lo.1
+            && y0 < self.hi.1
+            && (y1 >= self.next_row || (y1 >= self.this_row && x1 >= self.next_col))
+    }
+}
+
 /// Renders one strip bucket by bucket and filters each bucket into `out`.
 pub fn render_strip(
     h: &ReyesHider,
@@ -471,13 +522,8 @@ fn run(
                         continue;
                     }
                     // A sampled grid keeps only the micropolygons later buckets meet.
-                    let later = |x0, y0, x1, y1| {
-                        layout
-                            .range(x0, y0, x1, y1)
-                            .and_then(|rg| rg.next_from(bx + 1, by))
-                            .is_some()
-                    };
-                    if sampled && !g.retain(xs, ys, later) {
+                    let later = Later::new(layout, bx, by);
+                    if sampled && !g.retain(xs, ys, |x0, y0, x1, y1| later.meets(x0, y0, x1, y1)) {
                         continue;
                     }
                     if let Some(n) = layout
@@ -494,4 +540,65 @@ fn run(
     }
     // Every item is filed in a bucket of the strip, so the queue is empty here.
     debug_assert!(heap.is_empty());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn later_is_the_range_test() {
+        let mut z = 5u64;
+        let mut next = || {
+            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (rect, m, size) in [
+            (Rect::new(0, 32, 100, 96), 1, 16),
+            (Rect::new(-7, 0, 45, 13), 2, 8),
+            (Rect::new(3, 5, 4, 6), 0, 1),
+        ] {
+            let l = Layout::new(rect, m, size);
+            for _ in 0..20_000 {
+                let bx = (next() * l.nbx as f64) as i64;
+                let by = (next() * l.nby as f64) as i64;
+                let later = Later::new(&l, bx, by);
+                // Bounds around the layout, some on integer (bucket) edges, some NaN.
+                let v = |n: &mut dyn FnMut() -> f64, lo: i64, hi: i64| {
+                    let x = lo as f64 - 20.0 + n() * (hi - lo + 40) as f64;
+                    match (n() * 8.0) as u32 {
+                        0 => x.floor(),
+                        1 => f64::NAN,
+                        _ => x,
+                    }
+                };
+                let (a, b) = (
+                    v(&mut next, rect.x0, rect.x1),
+                    v(&mut next, rect.x0, rect.x1),
+                );
+                let (c, d) = (
+                    v(&mut next, rect.y0, rect.y1),
+                    v(&mut next, rect.y0, rect.y1),
+                );
+                // (f64::min drops a NaN: keep it.)
+                let lohi = |a: f64, b: f64| {
+                    if a.is_nan() || b.is_nan() {
+                        (f64::NAN, b)
+                    } else {
+                        (a.min(b), a.max(b))
+                    }
+                };
+                let ((x0, x1), (y0, y1)) = (lohi(a, b), lohi(c, d));
+                let want = l
+                    .range(x0, y0, x1, y1)
+                    .and_then(|rg| rg.next_from(bx + 1, by))
+                    .is_some();
+                assert_eq!(
+                    later.meets(x0, y0, x1, y1),
+                    want,
+                    "{rect:?} {bx},{by}: {x0} {y0} {x1} {y1}"
+                );
+            }
+        }
+    }
 }

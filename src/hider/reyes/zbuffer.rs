@@ -469,20 +469,30 @@ impl ZBuffer {
                 for col in cols.iter_mut() {
                     let first = col.first + iy * sx;
                     tests += col.n as u64;
-                    for k in first..first + col.n {
-                        let dx = T::from_i64(col.dx + i64::from(self.oxq[k]));
-                        for t in 0..2 {
+                    // Coverage of the column's samples as bit masks, without a
+                    // branch per sample (whether a sample of a micropolygon's
+                    // bound is covered is a coin toss the predictor loses), then
+                    // the covered ones, found by their bits.
+                    let (mut m0, mut m1) = (0u64, 0u64);
+                    for j in 0..col.n {
+                        let dx = T::from_i64(col.dx + i64::from(self.oxq[first + j]));
+                        m0 |= u64::from(TriEdges::inside(&edges[0].at(&row[0], dx))) << j;
+                        m1 |= u64::from(TriEdges::inside(&edges[1].at(&row[1], dx))) << j;
+                    }
+                    for (t, mut m) in [(0, m0), (1, m1)] {
+                        while m != 0 {
+                            let j = m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            let k = first + j;
+                            let dx = T::from_i64(col.dx + i64::from(self.oxq[k]));
                             let e = edges[t].at(&row[t], dx);
-                            if TriEdges::inside(&e) {
-                                let l = edges[t].bary(&e);
-                                // Σ λk/zk with the area folded into wz: one
-                                // multiply fewer before the division.
-                                let w = &wz[t];
-                                let invd = e[1].to_f64() * w[0]
-                                    + e[2].to_f64() * w[1]
-                                    + e[0].to_f64() * w[2];
-                                col.touched |= self.hit(k, l, invd, &sh[t], stats);
-                            }
+                            let l = edges[t].bary(&e);
+                            // Σ λk/zk with the area folded into wz: one multiply
+                            // fewer before the division.
+                            let w = &wz[t];
+                            let invd =
+                                e[1].to_f64() * w[0] + e[2].to_f64() * w[1] + e[0].to_f64() * w[2];
+                            col.touched |= self.hit(k, l, invd, &sh[t], stats);
                         }
                     }
                 }
