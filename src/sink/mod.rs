@@ -202,7 +202,8 @@ const DITHER_SLACK: f32 = 0.01;
 /// fraction half away from zero. Everything at or below 0 (and NaN) is 0.
 #[inline]
 pub(crate) fn round_code(x: f32, max: u32) -> u32 {
-    if !(x > 0.0) {
+    // NaN fails the test too.
+    if x.is_nan() || x <= 0.0 {
         return 0;
     }
     let x = x.min(max as f32);
