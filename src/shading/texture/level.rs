@@ -44,6 +44,69 @@ fn linear_to_srgb(v: f32) -> f32 {
     }
 }
 
+/// The 8-bit sRGB encoding of a linear value, `(linear_to_srgb(v) · 255)` rounded, the
+/// same byte for every f32, without its `powf`: the least linear value of each byte
+/// (found once by bisection over the f32s with the exact function, which is monotone)
+/// and a table of the byte at 4096 evenly spaced values; a value's byte is its bin's,
+/// stepped up past the thresholds inside the bin (at most two: the encoding's steepest
+/// slope, 12.92 · 255 at 0, is 0.8 bytes per bin). The MIP pyramid of an sRGB texture
+/// encodes every texel of every level.
+pub(crate) struct SrgbEncoder {
+    /// `least[k]`: the least f32 whose byte is at least k (`least[0]` unused).
+    least: [f32; 256],
+    /// The byte at k / BINS.
+    bin: [u8; SrgbEncoder::BINS + 1],
+}
+
+impl SrgbEncoder {
+    /// A power of two, so that v · BINS is exact and its floor is v's bin.
+    const BINS: usize = 4096;
+
+    /// The exact encoding (the reference the table reproduces).
+    fn exact(v: f32) -> u8 {
+        (linear_to_srgb(v) * 255.0).round() as u8
+    }
+
+    fn new() -> SrgbEncoder {
+        let mut least = [0f32; 256];
+        for (k, l) in least.iter_mut().enumerate().skip(1) {
+            // Bisection over the bit patterns of [0, 1] (ordered as the values).
+            let (mut lo, mut hi) = (0u32, 1f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if usize::from(Self::exact(f32::from_bits(mid))) >= k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            *l = f32::from_bits(lo);
+        }
+        let bin = std::array::from_fn(|i| Self::exact(i as f32 / Self::BINS as f32));
+        SrgbEncoder { least, bin }
+    }
+
+    #[inline]
+    pub(crate) fn encode(&self, v: f32) -> u8 {
+        // NaN and v ≤ 0 give 0 and v ≥ 1 gives 255, as the exact function does.
+        if v.is_nan() || v <= 0.0 {
+            return 0;
+        }
+        let v = v.min(1.0);
+        let mut b = self.bin[(v * Self::BINS as f32) as usize];
+        while b < 255 && v >= self.least[usize::from(b) + 1] {
+            b += 1;
+        }
+        b
+    }
+}
+
+/// The shared [`SrgbEncoder`].
+pub(crate) fn srgb_encoder() -> &'static SrgbEncoder {
+    static ENC: OnceLock<SrgbEncoder> = OnceLock::new();
+    ENC.get_or_init(SrgbEncoder::new)
+}
+
 /// Decoding table of 8-bit sRGB values.
 pub(crate) fn srgb_lut() -> &'static [f32; 256] {
     static LUT: OnceLock<[f32; 256]> = OnceLock::new();
@@ -181,6 +244,37 @@ pub(crate) fn decode<S: Store, const CH: usize>(v: S, k: usize) -> [f32; 4] {
     }
 }
 
+/// `CH` stored channels as RGBA, as [`decode`] expands them (grey replicated; alpha
+/// 1 when absent).
+#[inline(always)]
+pub(crate) fn expand_stored<const CH: usize>(c: [f32; CH]) -> [f32; 4] {
+    match CH {
+        1 => [c[0], c[0], c[0], 1.0],
+        2 => [c[0], c[0], c[0], c[CH - 1]],
+        3 => [c[0], c[1], c[2 % CH], 1.0],
+        _ => std::array::from_fn(|i| c[i % CH]),
+    }
+}
+
+/// Bilinear interpolation of four texels' channels: `a`, `b` the upper row, `c`, `d`
+/// the lower, `fx` across and `fy` down (the one arithmetic of every bilinear read,
+/// so that they agree to the bit).
+#[inline(always)]
+pub(crate) fn bilerp<const CH: usize>(
+    a: [f32; CH],
+    b: [f32; CH],
+    c: [f32; CH],
+    d: [f32; CH],
+    fx: f32,
+    fy: f32,
+) -> [f32; CH] {
+    std::array::from_fn(|i| {
+        let top = a[i] + (b[i] - a[i]) * fx;
+        let bot = c[i] + (d[i] - c[i]) * fx;
+        top + (bot - top) * fy
+    })
+}
+
 /// Runs `$e` with `$v` the level's texels as their [`Store`] and `$ch` the stored
 /// channel count as a constant: one match per call, so the expression is compiled
 /// per format.
@@ -206,14 +300,24 @@ macro_rules! by_format {
 pub(crate) use by_format;
 
 /// The texel coordinates `i` and `i + 1` under a wrap mode ([`wrap`] of each), with
-/// at most one reduction: periodic coordinates (a tiled texture: most lookups of a
-/// repeating pattern fall outside the first tile) reduce `i` alone, by a mask when
-/// `n` is a power of two, and step to the next texel modulo `n`.
+/// at most one reduction (see [`wrap2_in`]).
 #[inline(always)]
 fn wrap2(i: i64, n: usize, mode: Wrap) -> [Option<usize>; 2] {
+    if mode == Wrap::Black {
+        return [wrap(i, n, mode), wrap(i + 1, n, mode)];
+    }
+    wrap2_in(i, n, mode).map(Some)
+}
+
+/// [`wrap2`] for the modes that land every coordinate on a texel (periodic, clamp;
+/// `Black` is taken as clamp here). Periodic coordinates (a tiled texture: most
+/// lookups of a repeating pattern fall outside the first tile) reduce `i` alone, by
+/// a mask when `n` is a power of two, and step to the next texel modulo `n`.
+#[inline(always)]
+fn wrap2_in(i: i64, n: usize, mode: Wrap) -> [usize; 2] {
     let m = n as i64;
     if i >= 0 && i + 1 < m {
-        return [Some(i as usize), Some(i as usize + 1)];
+        return [i as usize, i as usize + 1];
     }
     if mode == Wrap::Periodic {
         let a = if n.is_power_of_two() {
@@ -222,9 +326,15 @@ fn wrap2(i: i64, n: usize, mode: Wrap) -> [Option<usize>; 2] {
             i.rem_euclid(m) as usize
         };
         let b = if a + 1 == n { 0 } else { a + 1 };
-        return [Some(a), Some(b)];
+        return [a, b];
     }
-    [wrap(i, n, mode), wrap(i + 1, n, mode)]
+    [i.clamp(0, m - 1) as usize, (i + 1).clamp(0, m - 1) as usize]
+}
+
+/// Whether stored channel `k` of `ch` is alpha (the last of 2 or 4).
+#[inline(always)]
+const fn is_alpha(k: usize, ch: usize) -> bool {
+    ch % 2 == 0 && k == ch - 1
 }
 
 impl Level {
@@ -280,10 +390,10 @@ impl Level {
         sw: Wrap,
         tw: Wrap,
     ) -> [f32; 4] {
-        let x = f64::from(s) * self.w as f64 - 0.5;
-        let y = f64::from(t) * self.h as f64 - 0.5;
-        let (x0, y0) = (floor(x), floor(y));
-        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        if sw != Wrap::Black && tw != Wrap::Black {
+            return expand_stored(self.bilinear_stored::<S, CH>(v, s, t, sw, tw));
+        }
+        let (x0, y0, fx, fy) = self.corner(s, t);
         let (xs, ys) = (wrap2(x0, self.w, sw), wrap2(y0, self.h, tw));
         let at = |x: Option<usize>, y: Option<usize>| match (x, y) {
             (Some(x), Some(y)) => decode::<S, CH>(v, (y * self.w + x) * CH),
@@ -291,19 +401,47 @@ impl Level {
         };
         let (a, b) = (at(xs[0], ys[0]), at(xs[1], ys[0]));
         let (c, d) = (at(xs[0], ys[1]), at(xs[1], ys[1]));
-        let lerp = |i: usize| {
-            let top = a[i] + (b[i] - a[i]) * fx;
-            let bot = c[i] + (d[i] - c[i]) * fx;
-            top + (bot - top) * fy
-        };
-        if CH <= 2 {
-            // Grey: the colour channels are one value (the same arithmetic on the
-            // same inputs), so one is computed.
-            let g = lerp(0);
-            [g, g, g, lerp(3)]
-        } else {
-            std::array::from_fn(lerp)
-        }
+        bilerp(a, b, c, d, fx, fy)
+    }
+
+    /// The texel whose centre is the top-left of the four around (s, t), and the
+    /// position of (s, t) between their centres. In f64: a tiled texture's
+    /// coordinates reach many times the side, where f32 would lose the fraction.
+    #[inline(always)]
+    fn corner(&self, s: f32, t: f32) -> (i64, i64, f32, f32) {
+        let x = f64::from(s) * self.w as f64 - 0.5;
+        let y = f64::from(t) * self.h as f64 - 0.5;
+        let (x0, y0) = (floor(x), floor(y));
+        (x0, y0, (x - x0 as f64) as f32, (y - y0 as f64) as f32)
+    }
+
+    /// The bilinear read of the `CH` stored channels (linear, not expanded to RGBA)
+    /// under wrap modes that land on texels (periodic or clamp; see [`wrap2_in`]):
+    /// every texel read is in range, so no texel is tested ([`Level::bilinear_in`] in
+    /// those modes).
+    #[inline(always)]
+    pub(crate) fn bilinear_stored<S: Store, const CH: usize>(
+        &self,
+        v: S,
+        s: f32,
+        t: f32,
+        sw: Wrap,
+        tw: Wrap,
+    ) -> [f32; CH] {
+        let (x0, y0, fx, fy) = self.corner(s, t);
+        let [xa, xb] = wrap2_in(x0, self.w, sw);
+        let [ya, yb] = wrap2_in(y0, self.h, tw);
+        let (ra, rb) = (ya * self.w, yb * self.w);
+        let at = |k: usize| Self::stored::<S, CH>(v, k);
+        let (a, b) = (at(ra + xa), at(ra + xb));
+        let (c, d) = (at(rb + xa), at(rb + xb));
+        bilerp(a, b, c, d, fx, fy)
+    }
+
+    /// The `CH` stored channels of texel `k` (in texels from the start), linear.
+    #[inline(always)]
+    pub(crate) fn stored<S: Store, const CH: usize>(v: S, k: usize) -> [f32; CH] {
+        std::array::from_fn(|c| v.get(k * CH + c, is_alpha(c, CH)))
     }
 
     /// The next coarser level: each texel the mean of (up to) 2 × 2 texels, averaged
@@ -319,12 +457,11 @@ impl Level {
                     .enumerate()
                     .map(|(k, &v)| {
                         let alpha = ch % 2 == 0 && k % ch == ch - 1;
-                        let e = if cs == ColorSpace::Srgb && !alpha {
-                            linear_to_srgb(v)
+                        if cs == ColorSpace::Srgb && !alpha {
+                            srgb_encoder().encode(v)
                         } else {
-                            v.clamp(0.0, 1.0)
-                        };
-                        (e * 255.0).round() as u8
+                            (v.clamp(0.0, 1.0) * 255.0).round() as u8
+                        }
                     })
                     .collect(),
             ),
@@ -336,8 +473,26 @@ impl Level {
     /// (`CH` stored channels read through `v`), `w` × `h` of them.
     fn box_2x2<S: Store, const CH: usize>(&self, v: S, w: usize, h: usize) -> Vec<f32> {
         let mut lin = vec![0f32; w * h * CH];
+        // Columns whose 2 × 2 block lies inside (all but the last of an odd width).
+        let inner = self.w / 2;
         for y in 0..h {
-            for x in 0..w {
+            if 2 * y + 1 < self.h {
+                // A row of whole blocks: the four texels read without tests, summed
+                // in the order (and from the 0) of the general case below, so the
+                // same bits.
+                let (r0, r1) = (2 * y * self.w, (2 * y + 1) * self.w);
+                let row = &mut lin[y * w * CH..][..inner * CH];
+                for (x, o) in row.chunks_exact_mut(CH).enumerate() {
+                    let at = |k: usize| Self::stored::<S, CH>(v, k);
+                    let (a, b) = (at(r0 + 2 * x), at(r0 + 2 * x + 1));
+                    let (c, d) = (at(r1 + 2 * x), at(r1 + 2 * x + 1));
+                    for i in 0..CH {
+                        o[i] = (0.0 + a[i] + b[i] + c[i] + d[i]) / 4.0;
+                    }
+                }
+            }
+            let x0 = if 2 * y + 1 < self.h { inner } else { 0 };
+            for x in x0..w {
                 let mut sum = [0f32; CH];
                 let mut n = 0.0;
                 for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
@@ -346,7 +501,7 @@ impl Level {
                         let k = (sy * self.w + sx) * CH;
                         for (i, s) in sum.iter_mut().enumerate() {
                             // Alpha: the last of 2 or 4 channels.
-                            *s += v.get(k + i, CH % 2 == 0 && i == CH - 1);
+                            *s += v.get(k + i, is_alpha(i, CH));
                         }
                         n += 1.0;
                     }
@@ -430,6 +585,33 @@ mod tests {
         for b in 0..=255u8 {
             let l = srgb_lut()[b as usize];
             assert_eq!((linear_to_srgb(l) * 255.0).round() as u8, b);
+        }
+    }
+
+    /// The table encoder gives the exact function's byte for every f32 in [0, 1]
+    /// (every 61st bit pattern: all exponents, mantissas dense around each byte's
+    /// threshold) and outside it, NaN included.
+    #[test]
+    fn srgb_encoder_is_exact() {
+        let enc = srgb_encoder();
+        let mut bits = 0u32;
+        while bits <= 1f32.to_bits() {
+            let v = f32::from_bits(bits);
+            assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v:e}");
+            bits += 61;
+        }
+        for k in 1..256 {
+            let t = enc.least[k];
+            for v in [
+                t,
+                f32::from_bits(t.to_bits() - 1),
+                f32::from_bits(t.to_bits() + 1),
+            ] {
+                assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v:e}");
+            }
+        }
+        for v in [-1.0, -0.0, 1.0, 1.5, f32::INFINITY, f32::NAN] {
+            assert_eq!(enc.encode(v), SrgbEncoder::exact(v), "{v}");
         }
     }
 
