@@ -46,6 +46,8 @@ fuzz_target!(|data: &[u8]| {
         eye: glam::Vec3::new(0.0, 0.0, 5.0),
         world_to_camera: glam::Mat4::IDENTITY,
         bump_displacement: true,
+        origin: glam::Vec3::ZERO,
+        shadows: None,
     };
     let mut b = ShadingBatch::default();
     b.begin(ctx.needs(&mat), 3);
