@@ -556,19 +556,7 @@ impl Prim {
             return Decision::Cull;
         }
         // Freeze fine edges first, so that a fine edge is never cut at a midpoint.
-        let mut rates = [u32::MAX; 4];
-        for (k, e) in self.edges.iter_mut().enumerate() {
-            if e.frozen {
-                rates[k] = e.count();
-                continue;
-            }
-            if let Some(r) = e.rate(view, side) {
-                if r <= MAX_EDGE {
-                    e.freeze(r);
-                }
-                rates[k] = r;
-            }
-        }
+        let rates = freeze_fine(&mut self.edges, |e| e.rate(view, side));
         if pts[..n].iter().any(|p| !p.is_finite()) {
             // Cannot happen with a validated scene (positions are finite in camera
             // space); nothing sensible can be diced from it.
@@ -611,23 +599,9 @@ impl Prim {
         dice_or_split(&row_len, &col_len, counts, max_grid)
     }
 
-    /// Dices as it is: every edge not yet frozen is frozen at its rate (or
-    /// [`MAX_EDGE`] where it cannot be projected), at most [`MAX_EDGE`], and the grid
-    /// takes the edges' counts, so it is at most MAX_EDGE² micropolygons and its
-    /// boundary is the frozen edges as always.
+    /// Dices as it is ([`force_edges`]).
     pub fn forced(&mut self, view: &View, side: f64, eye: bool) -> Decision {
-        for e in &mut self.edges {
-            if !e.frozen {
-                let r = e.rate(view, side).unwrap_or(MAX_EDGE);
-                e.freeze(r.clamp(1, MAX_EDGE));
-            }
-        }
-        let c = |k: usize| self.edges[k].count();
-        Decision::Forced {
-            nu: c(0).max(c(2)).max(1),
-            nv: c(1).max(c(3)).max(1),
-            eye,
-        }
+        force_edges(&mut self.edges, |e| e.rate(view, side), eye)
     }
 
     /// The two halves (de Casteljau at ½) with their edges: the cut edges split as in
@@ -674,6 +648,74 @@ impl Prim {
                 )
             }
         }
+    }
+}
+
+/// What the split/dice steps shared by patch and quadric pieces need of an edge
+/// (the crack-free edge discipline: a fine edge is frozen at its rate, and a frozen
+/// edge keeps its vertex count).
+pub trait DiceEdge {
+    fn frozen(&self) -> bool;
+    fn count(&self) -> u32;
+    fn freeze(&mut self, e: u32);
+}
+
+impl DiceEdge for Edge {
+    fn frozen(&self) -> bool {
+        self.frozen
+    }
+    fn count(&self) -> u32 {
+        Edge::count(self)
+    }
+    fn freeze(&mut self, e: u32) {
+        Edge::freeze(self, e)
+    }
+}
+
+/// The first step of a decision: each edge's rate (`rate`, `None` where it cannot be
+/// projected), freezing the edges that are fine (≤ [`MAX_EDGE`]) so that a fine edge
+/// is never cut at a midpoint; frozen edges give their count, unknown rates
+/// `u32::MAX`.
+pub fn freeze_fine<E: DiceEdge>(
+    edges: &mut [E; 4],
+    mut rate: impl FnMut(&E) -> Option<u32>,
+) -> [u32; 4] {
+    let mut rates = [u32::MAX; 4];
+    for (k, e) in edges.iter_mut().enumerate() {
+        if e.frozen() {
+            rates[k] = e.count();
+            continue;
+        }
+        if let Some(r) = rate(e) {
+            if r <= MAX_EDGE {
+                e.freeze(r);
+            }
+            rates[k] = r;
+        }
+    }
+    rates
+}
+
+/// Dices as it is: every edge not yet frozen is frozen at its rate (or
+/// [`MAX_EDGE`] where it cannot be projected), at most [`MAX_EDGE`], and the grid
+/// takes the edges' counts, so it is at most MAX_EDGE² micropolygons and its
+/// boundary is the frozen edges as always.
+pub fn force_edges<E: DiceEdge>(
+    edges: &mut [E; 4],
+    mut rate: impl FnMut(&E) -> Option<u32>,
+    eye: bool,
+) -> Decision {
+    for e in edges.iter_mut() {
+        if !e.frozen() {
+            let r = rate(e).unwrap_or(MAX_EDGE);
+            e.freeze(r.clamp(1, MAX_EDGE));
+        }
+    }
+    let c = |k: usize| edges[k].count();
+    Decision::Forced {
+        nu: c(0).max(c(2)).max(1),
+        nv: c(1).max(c(3)).max(1),
+        eye,
     }
 }
 

@@ -22,8 +22,8 @@ use std::cmp::Ordering;
 use glam::{DMat4, DVec2, Vec3};
 
 use super::prim::{
-    dice_or_split, hull_bound, Bound, Decision, Dir, Frustum, View, EYE_SPLIT_LIMIT, MAX_DEPTH,
-    MAX_EDGE,
+    dice_or_split, force_edges, freeze_fine, hull_bound, Bound, Decision, DiceEdge, Dir, Frustum,
+    View, EYE_SPLIT_LIMIT, MAX_DEPTH,
 };
 use crate::geometry::quadric::Quadric;
 
@@ -98,6 +98,18 @@ pub struct QEdge {
 
 fn cmp_uv(a: DVec2, b: DVec2) -> Ordering {
     a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+}
+
+impl DiceEdge for QEdge {
+    fn frozen(&self) -> bool {
+        self.frozen
+    }
+    fn count(&self) -> u32 {
+        QEdge::count(self)
+    }
+    fn freeze(&mut self, e: u32) {
+        QEdge::freeze(self, e)
+    }
 }
 
 impl QEdge {
@@ -293,19 +305,8 @@ impl QPrim {
         if frustum.outside(&pts[..n], grow) {
             return Decision::Cull;
         }
-        let mut rates = [u32::MAX; 4];
-        for (k, e) in self.edges.iter_mut().enumerate() {
-            if e.frozen {
-                rates[k] = e.count();
-                continue;
-            }
-            if let Some(r) = e.rate(&self.placed, view, side) {
-                if r <= MAX_EDGE {
-                    e.freeze(r);
-                }
-                rates[k] = r;
-            }
-        }
+        let placed = &self.placed;
+        let rates = freeze_fine(&mut self.edges, |e| e.rate(placed, view, side));
         if pts[..n].iter().any(|p| !p.is_finite()) {
             return Decision::Cull;
         }
@@ -352,21 +353,11 @@ impl QPrim {
         dice_or_split(&row_len, &col_len, counts, max_grid)
     }
 
-    /// Dices as it is (as [`super::prim::Prim::forced`]): every edge frozen at its
-    /// rate, at most [`MAX_EDGE`], and the grid takes the edges' counts.
+    /// Dices as it is (as [`super::prim::Prim::forced`], [`force_edges`]): every edge
+    /// frozen at its rate, at most `MAX_EDGE`, and the grid takes the edges' counts.
     pub fn forced(&mut self, view: &View, side: f64, eye: bool) -> Decision {
-        for e in &mut self.edges {
-            if !e.frozen {
-                let r = e.rate(&self.placed, view, side).unwrap_or(MAX_EDGE);
-                e.freeze(r.clamp(1, MAX_EDGE));
-            }
-        }
-        let c = |k: usize| self.edges[k].count();
-        Decision::Forced {
-            nu: c(0).max(c(2)).max(1),
-            nv: c(1).max(c(3)).max(1),
-            eye,
-        }
+        let placed = &self.placed;
+        force_edges(&mut self.edges, |e| e.rate(placed, view, side), eye)
     }
 
     pub fn split(&self, dir: Dir, eye: bool) -> (QPrim, QPrim) {
