@@ -36,29 +36,64 @@ type Key = (u32, u64, u32);
 /// The key of a sample nothing has been written to (larger than any real one).
 const CLEAR_KEY: Key = (u32::MAX, u64::MAX, u32::MAX);
 
-/// One pixel of a row of a micropolygon's bound: its first sample in the bound's
-/// stratum columns (in stratum row 0), how many columns, its x origin relative to
-/// the bound's (fixed point), and whether an opaque sample of it was written.
+/// One pixel of a row of a micropolygon's bound: its first stratum column in the
+/// bound and how many, its first sample there (in stratum row 0 of the current
+/// pixel row), its x origin relative to the bound's (fixed point), and whether an
+/// opaque sample of it was written in the current row.
 #[derive(Clone, Copy, Debug)]
 struct Col {
     px: i64,
+    ix0: usize,
     first: usize,
     n: usize,
     dx: i64,
-    touched: bool,
 }
 
-/// What a covered sample of one micropolygon triangle needs: 1/z and the shaded
-/// colour and opacity at its vertices, its key, and the flat (micropolygon mean)
-/// values for `smooth = false`.
+/// Candidate samples a batch holds (the width of its coverage masks).
+const BATCH: usize = 64;
+
+/// Candidate samples of one micropolygon, tested and waiting to be written
+/// ([`ZBuffer::flush`]): per candidate its sample, fixed-point x offset from the
+/// bound's origin and stratum row (an index into `dy`, `depth`); per stratum row
+/// its fixed-point y offset and the two triangles' 1/z at dx = 0; the coverage
+/// bits of each triangle.
+struct Batch {
+    k: [u32; BATCH],
+    dx: [i64; BATCH],
+    row: [u8; BATCH],
+    dy: [i64; BATCH],
+    depth: [[f64; 2]; BATCH],
+    m: [u64; 2],
+    n: usize,
+    rows: usize,
+}
+
+impl Default for Batch {
+    fn default() -> Batch {
+        Batch {
+            k: [0; BATCH],
+            dx: [0; BATCH],
+            row: [0; BATCH],
+            dy: [0; BATCH],
+            depth: [[0.0; 2]; BATCH],
+            m: [0; 2],
+            n: 0,
+            rows: 0,
+        }
+    }
+}
+
+/// What a covered sample of one micropolygon triangle needs: 1/z at its vertices,
+/// the grid's shaded colour and opacity and the vertex indices to read them at
+/// (the triangle's for smooth shading, the micropolygon's four for the flat
+/// mean), and its key. Colours are read only for a sample that is written.
 #[derive(Clone, Copy, Debug)]
-struct Shade {
+struct Shade<'g> {
+    g: &'g Grid,
+    quad: [usize; 4],
+    tri: [usize; 3],
     inv_z: [f64; 3],
-    cols: [Vec3; 3],
-    ops: [Vec3; 3],
     key: Key,
-    flat: Vec3,
-    flat_o: Vec3,
     smooth: bool,
     opaque: bool,
 }
@@ -81,8 +116,12 @@ pub struct ZBuffer {
     tiles_x: usize,
     tile_zmax: Vec<f32>,
     dirty: Vec<bool>,
-    near: f32,
-    far: f32,
+    /// 1/z of every sample (f32; 0 where clear): the depth test compares these
+    /// (see [`ZBuffer::hit`]), `s.depth` holds their reciprocals.
+    inv: Vec<f32>,
+    /// 1/hither and 1/yon (the clip range of `inv`).
+    inv_near: f32,
+    inv_far: f32,
     /// Fixed-point vertices of the grid being sampled (scratch).
     snapped: Vec<Option<(i64, i64)>>,
     /// 1/z of the grid's vertices (scratch).
@@ -95,6 +134,8 @@ pub struct ZBuffer {
     oyq: Vec<i64>,
     /// The pixels of one row of a bound (scratch of `sample_bound`).
     cols: Vec<Col>,
+    /// Candidate samples (scratch of `sample_bound`, taken out while in use).
+    batch: Option<Box<Batch>>,
 }
 
 impl ZBuffer {
@@ -110,13 +151,15 @@ impl ZBuffer {
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
             dirty: vec![false; tiles_x * tiles_y],
-            near,
-            far,
+            inv: Vec::new(),
+            inv_near: 1.0 / near,
+            inv_far: 1.0 / far,
             snapped: Vec::new(),
             inv_z: Vec::new(),
             oxq: Vec::new(),
             oyq: Vec::new(),
             cols: Vec::new(),
+            batch: Some(Box::default()),
         };
         zb.oxq =
             zb.s.ox
@@ -129,6 +172,7 @@ impl ZBuffer {
                     }
                 })
                 .collect();
+        zb.inv = zb.s.depth.iter().map(|&d| 1.0 / d).collect();
         zb.fixed_rows();
         zb
     }
@@ -167,13 +211,15 @@ impl ZBuffer {
         for row in 0..self.s.rect.height() {
             let (lo, hi) = self.s.dirty_columns(row);
             self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_KEY);
+            self.inv[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(0.0);
         }
         self.s.reset_lazy(rect, pattern, background);
-        self.near = near;
-        self.far = far;
+        self.inv_near = 1.0 / near;
+        self.inv_far = 1.0 / far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
         self.key.resize(self.s.len(), CLEAR_KEY);
+        self.inv.resize(self.s.len(), 0.0);
         // Every offset is not-computed now; `oxq` is filled with them.
         self.oxq.resize(self.s.len(), 0);
         self.fixed_rows();
@@ -282,31 +328,20 @@ impl ZBuffer {
                     !tri_culled(&q.xs, &q.ys, UPOLY_TRIS[0], g.back),
                     !tri_culled(&q.xs, &q.ys, UPOLY_TRIS[1], g.back),
                 ];
-                stats.reyes_upolys_culled += live.iter().filter(|&&l| !l).count() as u64;
+                stats.reyes_upolys_culled += u64::from(!live[0]) + u64::from(!live[1]);
                 if !live[0] && !live[1] {
                     continue;
                 }
-                let flat = (g.c[v[0]] + g.c[v[1]] + g.c[v[2]] + g.c[v[3]]) * 0.25;
-                let flat_o = if opaque {
-                    Vec3::ONE
-                } else {
-                    (g.o[v[0]] + g.o[v[1]] + g.o[v[2]] + g.o[v[3]]) * 0.25
-                };
                 // Keyed by its place in the whole diced grid, not in the crop.
                 let quad = ((g.j0 + j) * g.full_nu + g.i0 + i) as u32;
                 let sh = |t: usize| {
-                    let [a, b, c] = UPOLY_TRIS[t].map(|k| v[k]);
+                    let tri = UPOLY_TRIS[t].map(|k| v[k]);
                     Shade {
-                        inv_z: [inv_z[a], inv_z[b], inv_z[c]],
-                        cols: [g.c[a], g.c[b], g.c[c]],
-                        ops: if opaque {
-                            [Vec3::ONE; 3]
-                        } else {
-                            [g.o[a], g.o[b], g.o[c]]
-                        },
+                        g,
+                        quad: v,
+                        tri,
+                        inv_z: tri.map(|k| inv_z[k]),
                         key: (g.src, g.path, quad * 2 + t as u32),
-                        flat,
-                        flat_o,
                         smooth,
                         opaque,
                     }
@@ -368,6 +403,13 @@ impl ZBuffer {
 
     /// [`sample_fixed`](Self::sample_fixed) with edge values in `T`, for the
     /// fixed-point bound `[bx0, by0, bx1, by1]` of the live triangles.
+    ///
+    /// The candidate samples (those of the bound's strata) are tested in one
+    /// pass that only sets bits, up to [`BATCH`] of them; the covered ones are
+    /// then visited by their bits ([`ZBuffer::flush`]). A micropolygon's
+    /// candidates usually fit one batch, so there are two loops over set bits per
+    /// micropolygon rather than two per pixel stratum row: whether a candidate is
+    /// covered is a coin toss, and each such loop ends in a mispredicted branch.
     #[inline(always)]
     fn sample_bound<T: Exact>(
         &mut self,
@@ -408,10 +450,19 @@ impl ZBuffer {
         if edges[0].inv_area == 0.0 && edges[1].inv_area == 0.0 {
             return;
         }
-        // 1/zk over twice the area, per triangle and vertex.
-        let wz = [0, 1].map(|t| {
+        // 1/z as a plane per triangle, p0 + px·dx + py·dy in the fixed-point
+        // offsets from (x0, y0): Σ λk/zk with λk the edge values over twice the
+        // area (1/z is affine in screen space), so that a covered sample's depth
+        // is one multiply-add from its stratum row's value.
+        let planes = [0, 1].map(|t| {
             let (iz, ia) = (sh[t].inv_z, edges[t].inv_area);
-            [iz[0] * ia, iz[1] * ia, iz[2] * ia]
+            // Edge k's value is vertex k + 2's barycentric.
+            let w = [iz[1] * ia, iz[2] * ia, iz[0] * ia];
+            let e = &edges[t];
+            let dot = |v: &[T; 3]| {
+                v[0].to_f64() * w[0] + v[1].to_f64() * w[1] + v[2].to_f64() * w[2]
+            };
+            [dot(&e.c), dot(&e.a), dot(&e.b)]
         });
         let spp = self.s.spp;
         let sx = self.s.sx;
@@ -419,8 +470,37 @@ impl ZBuffer {
         let w = r.width();
         let sxf = sx as f64;
         let (bxf0, bxf1) = (fixed::to_raster_x(bx0), fixed::to_raster_x(bx1));
-        let mut tests = 0u64;
+        // The pixels of a row of the bound and their stratum columns, the same for
+        // every row: column ix's x offsets lie in [ix/sx, (ix+1)/sx) up to rounding
+        // (the margin). (Truncation is floor here: negative values clamp to column
+        // 0 or skip the pixel either way.)
         let mut cols = std::mem::take(&mut self.cols);
+        cols.clear();
+        for px in px0..=px1 {
+            let pxf = px as f64;
+            let ix0 = ((bxf0 - pxf) * sxf - 1e-3).max(0.0) as usize;
+            let hi = (bxf1 - pxf) * sxf + 1e-3;
+            if hi < 0.0 {
+                continue;
+            }
+            let ix1 = (hi as usize).min(sx - 1);
+            if ix1 < ix0 {
+                continue;
+            }
+            cols.push(Col {
+                px,
+                ix0,
+                first: 0,
+                n: ix1 - ix0 + 1,
+                dx: (px << fixed::FX) - x0,
+            });
+        }
+        let mut b = self.batch.take().unwrap_or_default();
+        b.n = 0;
+        b.rows = 0;
+        b.m = [0; 2];
+        let mut tests = 0u64;
+        let mut wrote = false;
         for py in py0..=py1 {
             let prow = (py - r.y0) as usize;
             // Stratum rows whose (shared) y lies in the bound: exact in fixed point.
@@ -436,80 +516,101 @@ impl ZBuffer {
             if iy0 == iy1 {
                 continue;
             }
-            // The pixels of the row and their stratum columns: column ix's x
-            // offsets lie in [ix/sx, (ix+1)/sx) up to rounding (the margin).
-            // (Truncation is floor here: negative values clamp to column 0 or skip
-            // the pixel either way.)
-            cols.clear();
-            for px in px0..=px1 {
-                let pxf = px as f64;
-                let ix0 = ((bxf0 - pxf) * sxf - 1e-3).max(0.0) as usize;
-                let hi = (bxf1 - pxf) * sxf + 1e-3;
-                if hi < 0.0 {
-                    continue;
-                }
-                let ix1 = (hi as usize).min(sx - 1);
-                if ix1 < ix0 {
-                    continue;
-                }
-                let base = (prow * w + (px - r.x0) as usize) * spp;
-                self.ensure_pixel(base, px, py);
-                cols.push(Col {
-                    px,
-                    first: base + ix0,
-                    n: ix1 - ix0 + 1,
-                    dx: (px << fixed::FX) - x0,
-                    touched: false,
-                });
+            for col in cols.iter_mut() {
+                let base = (prow * w + (col.px - r.x0) as usize) * spp;
+                self.ensure_pixel(base, col.px, py);
+                col.first = base + col.ix0;
             }
             for iy in iy0..iy1 {
                 // Edge values at the stratum row's start (dx = 0), both triangles.
-                let dy = T::from_i64(self.oyq[prow * sy + iy] - y0);
-                let row = [edges[0].row(dy), edges[1].row(dy)];
-                for col in cols.iter_mut() {
+                let dy = self.oyq[prow * sy + iy] - y0;
+                let dyt = T::from_i64(dy);
+                let row = [edges[0].row(dyt), edges[1].row(dyt)];
+                if b.rows == BATCH {
+                    wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
+                }
+                let mut s = b.rows;
+                b.dy[s] = dy;
+                let dyf = dy as f64;
+                b.depth[s] = [
+                    planes[0][0] + planes[0][2] * dyf,
+                    planes[1][0] + planes[1][2] * dyf,
+                ];
+                b.rows += 1;
+                for col in &cols {
                     let first = col.first + iy * sx;
                     tests += col.n as u64;
-                    // Coverage of the column's samples as bit masks, without a
-                    // branch per sample (whether a sample of a micropolygon's
-                    // bound is covered is a coin toss the predictor loses), then
-                    // the covered ones, found by their bits.
-                    let (mut m0, mut m1) = (0u64, 0u64);
-                    for j in 0..col.n {
-                        let dx = T::from_i64(col.dx + i64::from(self.oxq[first + j]));
-                        m0 |= u64::from(TriEdges::inside(&edges[0].at(&row[0], dx))) << j;
-                        m1 |= u64::from(TriEdges::inside(&edges[1].at(&row[1], dx))) << j;
-                    }
-                    for (t, mut m) in [(0, m0), (1, m1)] {
-                        while m != 0 {
-                            let j = m.trailing_zeros() as usize;
-                            m &= m - 1;
-                            let k = first + j;
-                            let dx = T::from_i64(col.dx + i64::from(self.oxq[k]));
-                            let e = edges[t].at(&row[t], dx);
-                            let l = edges[t].bary(&e);
-                            // Σ λk/zk with the area folded into wz: one multiply
-                            // fewer before the division.
-                            let w = &wz[t];
-                            let invd =
-                                e[1].to_f64() * w[0] + e[2].to_f64() * w[1] + e[0].to_f64() * w[2];
-                            col.touched |= self.hit(k, l, invd, &sh[t], stats);
+                    for k in first..first + col.n {
+                        if b.n == BATCH {
+                            // The row goes on in the next batch, as its first.
+                            let (dy, depth) = (b.dy[s], b.depth[s]);
+                            wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
+                            (b.dy[0], b.depth[0], b.rows, s) = (dy, depth, 1, 0);
                         }
+                        let dx = col.dx + i64::from(self.oxq[k]);
+                        let dxt = T::from_i64(dx);
+                        let i = b.n;
+                        // Coverage as bits, without a branch per sample.
+                        b.m[0] |= u64::from(TriEdges::inside(&edges[0].at(&row[0], dxt))) << i;
+                        b.m[1] |= u64::from(TriEdges::inside(&edges[1].at(&row[1], dxt))) << i;
+                        b.k[i] = k as u32;
+                        b.dx[i] = dx;
+                        b.row[i] = s as u8;
+                        b.n += 1;
                     }
-                }
-            }
-            for col in &cols {
-                if col.touched {
-                    self.mark(col.px, py);
                 }
             }
         }
+        wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
+        self.batch = Some(b);
         self.cols = cols;
         stats.sample_tests += tests;
+        if wrote {
+            // The occlusion tiles of the bound's pixels (a tile marked without a
+            // write only has its unchanged maximum recomputed).
+            let (tx0, tx1) = ((px0 - r.x0) / TILE, (px1 - r.x0) / TILE);
+            let (ty0, ty1) = ((py0 - r.y0) / TILE, (py1 - r.y0) / TILE);
+            for ty in ty0..=ty1 {
+                let t = ty as usize * self.tiles_x;
+                self.dirty[t + tx0 as usize..=t + tx1 as usize].fill(true);
+            }
+        }
+    }
+
+    /// The covered samples of the batch `b` (two triangles with `edges` and 1/z
+    /// `planes`), found by their bits; empties the batch. Returns whether an opaque
+    /// sample was written.
+    #[inline(always)]
+    fn flush<T: Exact>(
+        &mut self,
+        b: &mut Batch,
+        edges: &[TriEdges<T>; 2],
+        planes: &[[f64; 3]; 2],
+        sh: &[Shade; 2],
+        stats: &mut Stats,
+    ) -> bool {
+        let mut wrote = false;
+        for t in 0..2 {
+            let (e, px) = (&edges[t], planes[t][1]);
+            let mut m = b.m[t];
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let (k, dx, s) = (b.k[i] as usize, b.dx[i], b.row[i] as usize);
+                let invd = b.depth[s][t] + px * dx as f64;
+                let bary = || e.bary(&e.at(&e.row(T::from_i64(b.dy[s])), T::from_i64(dx)));
+                wrote |= self.hit(k, invd, bary, &sh[t], stats);
+            }
+        }
+        b.n = 0;
+        b.rows = 0;
+        b.m = [0; 2];
+        wrote
     }
 
     /// Makes sure the pixel whose first sample is `base`, at (px, py), has its
     /// offsets (and their fixed-point x) and is marked written.
-    #[inline]
+    #[inline(always)]
     fn ensure_pixel(&mut self, base: usize, px: i64, py: i64) {
         let fresh = self.s.ox[base].is_nan();
         self.s.ensure_pixel_offsets(base, px, py);
@@ -555,7 +656,7 @@ impl ZBuffer {
                             let l = setup.bary_at(&e);
                             let iz = sh.inv_z;
                             let invd = l[0] * iz[0] + l[1] * iz[1] + l[2] * iz[2];
-                            touched |= self.hit(k, l, invd, sh, stats);
+                            touched |= self.hit(k, invd, || l, sh, stats);
                         }
                     }
                 }
@@ -566,35 +667,52 @@ impl ZBuffer {
         }
     }
 
-    /// A covered sample `k` at screen barycentrics `l`, where 1/z is `invd` (1/z is
-    /// affine in screen space, so `Σ λk/zk`: the perspective-correct depth of
-    /// Heckbert & Moreton 1991): the hither/yon clip and the depth test, then the
-    /// write (opaque) or a fragment (transparent). Returns whether an opaque sample
-    /// was written.
+    /// A covered sample `k` where 1/z is `invd` (1/z is affine in screen space, so
+    /// `Σ λk/zk`: the perspective-correct depth of Heckbert & Moreton 1991) and
+    /// `bary` gives the screen barycentrics: the hither/yon clip and the depth
+    /// test, then the write (opaque) or a fragment (transparent). Returns whether
+    /// an opaque sample was written.
+    ///
+    /// Clip and test compare 1/z (in f32, as the depth is stored) against
+    /// [1/yon, 1/hither] and against the 1/z kept per sample (`inv`): z itself, a
+    /// division, is computed only for a sample that is written, so no branch
+    /// waits on the division's latency. (For z > 0, z ∈ [near, far] ⟺ 1/z ∈
+    /// [1/far, 1/near], and nearer is larger; a NaN fails both comparisons.)
     #[inline(always)]
-    fn hit(&mut self, k: usize, l: [f64; 3], invd: f64, sh: &Shade, stats: &mut Stats) -> bool {
-        // The reciprocal in f32 (the depth is stored in f32; half the latency of
-        // the f64 division, which every covered sample waits on).
-        let z = 1.0 / invd as f32;
-        // Hither/yon clip per sample.
-        if z.is_nan() || z < self.near || z > self.far {
+    fn hit(
+        &mut self,
+        k: usize,
+        invd: f64,
+        bary: impl FnOnce() -> [f64; 3],
+        sh: &Shade,
+        stats: &mut Stats,
+    ) -> bool {
+        let inv = invd as f32;
+        if !(inv >= self.inv_far && inv <= self.inv_near) {
             return false;
         }
-        let cur = self.s.depth[k];
-        if !(z < cur || (z == cur && sh.key < self.key[k])) {
+        let cur = self.inv[k];
+        if !(inv > cur || (inv == cur && sh.key < self.key[k])) {
             return false;
         }
+        let z = 1.0 / inv;
+        let g = sh.g;
         let (c, o) = if sh.smooth {
-            let l = l.map(|w| w as f32);
-            let mix = |v: [Vec3; 3]| v[0] * l[0] + v[1] * l[1] + v[2] * l[2];
+            let l = bary().map(|w| w as f32);
+            let [a, b, cc] = sh.tri;
+            let mix = |v: &[Vec3]| v[a] * l[0] + v[b] * l[1] + v[cc] * l[2];
             (
-                mix(sh.cols),
-                if sh.opaque { Vec3::ONE } else { mix(sh.ops) },
+                mix(&g.c),
+                if sh.opaque { Vec3::ONE } else { mix(&g.o) },
             )
         } else {
-            (sh.flat, sh.flat_o)
+            // The micropolygon's mean (flat shading).
+            let v = sh.quad;
+            let mean = |c: &[Vec3]| (c[v[0]] + c[v[1]] + c[v[2]] + c[v[3]]) * 0.25;
+            (mean(&g.c), if sh.opaque { Vec3::ONE } else { mean(&g.o) })
         };
         if sh.opaque {
+            self.inv[k] = inv;
             self.s.depth[k] = z;
             self.key[k] = sh.key;
             self.s.color[k] = c;
@@ -742,6 +860,7 @@ mod tests {
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
                     zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
+                    zb.inv.fill(0.0);
                     zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
