@@ -98,6 +98,57 @@ struct Shade<'g> {
     opaque: bool,
 }
 
+/// The micropolygons [i0, i1) × [j0, j1) of an `nu` × `nv` grid with vertices at
+/// (`gx`, `gy`) (row-major, `nu + 1` a row) that can meet `region` (x0, y0, x1,
+/// y1): rows whose two vertex rows' y span meets [y0, y1), then, over those,
+/// columns whose x span meets [x0, x1) ([`Upoly::meets`]'s test on the spans;
+/// `f64::min`/`max` skip NaN as [`Upoly::new`]'s bound does). `None` if none can.
+fn window(
+    nu: usize,
+    nv: usize,
+    gx: &[f64],
+    gy: &[f64],
+    [x0, y0, x1, y1]: [f64; 4],
+) -> Option<(usize, usize, usize, usize)> {
+    let row = nu + 1;
+    let span = |v: &[f64]| {
+        v.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| (lo.min(a), hi.max(a)))
+    };
+    let meets = |(lo, hi): (f64, f64), a: f64, b: f64| !(hi < a || lo >= b);
+    let (mut j0, mut j1) = (usize::MAX, 0);
+    let mut prev = span(&gy[..row]);
+    for j in 0..nv {
+        let cur = span(&gy[(j + 1) * row..(j + 2) * row]);
+        if meets((prev.0.min(cur.0), prev.1.max(cur.1)), y0, y1) {
+            j0 = j0.min(j);
+            j1 = j + 1;
+        }
+        prev = cur;
+    }
+    if j1 == 0 {
+        return None;
+    }
+    // Per vertex column, over the window's vertex rows.
+    let (mut i0, mut i1) = (usize::MAX, 0);
+    let col = |i: usize| {
+        (j0..=j1).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), j| {
+            let a = gx[j * row + i];
+            (lo.min(a), hi.max(a))
+        })
+    };
+    let mut prev = col(0);
+    for i in 0..nu {
+        let cur = col(i + 1);
+        if meets((prev.0.min(cur.0), prev.1.max(cur.1)), x0, x1) {
+            i0 = i0.min(i);
+            i1 = i + 1;
+        }
+        prev = cur;
+    }
+    (i1 > 0).then_some((i0, i1, j0, j1))
+}
+
 /// A partially transparent surface sample: premultiplied colour and opacity
 /// (RenderMan's Ci and Oi).
 #[derive(Clone, Copy, Debug)]
@@ -305,17 +356,29 @@ impl ZBuffer {
         let region = [r.x0 as f64, r.y0 as f64, r.x1 as f64, r.y1 as f64];
         let opaque = g.o.is_empty();
         let row = g.nu + 1;
+        // A grid usually spans several buckets: only the window of micropolygon
+        // rows and columns whose vertices' span meets this one is visited (each
+        // micropolygon's bound lies in its rows' and columns' spans, so every one
+        // that meets the bucket is in the window, and still tested itself).
+        let Some((i0, i1, j0, j1)) = window(g.nu, g.nv, gx, gy, region) else {
+            return;
+        };
         // Fixed-point vertices, once per grid (a vertex is shared by up to four
         // micropolygons); `None` beyond the fixed-point range or behind the eye.
+        // 1/z per vertex, for the perspective-correct depth. (Only the window's
+        // vertices are computed; the others are never read.)
         let mut snapped = std::mem::take(&mut self.snapped);
-        snapped.clear();
-        snapped.extend(gx.iter().zip(gy).map(|(&x, &y)| fixed::snap(x, y)));
-        // 1/z per vertex, for the perspective-correct depth.
         let mut inv_z = std::mem::take(&mut self.inv_z);
-        inv_z.clear();
-        inv_z.extend(g.p.iter().map(|p| 1.0 / f64::from(-p.z)));
-        for j in 0..g.nv {
-            for i in 0..g.nu {
+        snapped.resize(gx.len(), None);
+        inv_z.resize(gx.len(), 0.0);
+        for vj in j0..=j1 {
+            for k in vj * row + i0..=vj * row + i1 {
+                snapped[k] = fixed::snap(gx[k], gy[k]);
+                inv_z[k] = 1.0 / f64::from(-g.p[k].z);
+            }
+        }
+        for j in j0..j1 {
+            for i in i0..i1 {
                 let q = Upoly::new(i, j, row, gx, gy);
                 if !q.meets(region) {
                     continue;
