@@ -54,15 +54,13 @@ const BATCH: usize = 64;
 
 /// Candidate samples of one micropolygon, tested and waiting to be written
 /// ([`ZBuffer::flush`]): per candidate its sample, fixed-point x offset from the
-/// bound's origin and stratum row (an index into `dy`, `depth`); per stratum row
-/// its fixed-point y offset and the two triangles' 1/z at dx = 0; the coverage
-/// bits of each triangle.
+/// bound's origin and stratum row (an index into `dy`); per stratum row its
+/// fixed-point y offset; the coverage bits of each triangle.
 struct Batch {
     k: [u32; BATCH],
     dx: [i64; BATCH],
     row: [u8; BATCH],
     dy: [i64; BATCH],
-    depth: [[f64; 2]; BATCH],
     m: [u64; 2],
     n: usize,
     rows: usize,
@@ -75,7 +73,6 @@ impl Default for Batch {
             dx: [0; BATCH],
             row: [0; BATCH],
             dy: [0; BATCH],
-            depth: [[0.0; 2]; BATCH],
             m: [0; 2],
             n: 0,
             rows: 0,
@@ -113,7 +110,9 @@ fn window(
     let row = nu + 1;
     let span = |v: &[f64]| {
         v.iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| (lo.min(a), hi.max(a)))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &a| {
+                (lo.min(a), hi.max(a))
+            })
     };
     let meets = |(lo, hi): (f64, f64), a: f64, b: f64| !(hi < a || lo >= b);
     let (mut j0, mut j1) = (usize::MAX, 0);
@@ -513,19 +512,10 @@ impl ZBuffer {
         if edges[0].inv_area == 0.0 && edges[1].inv_area == 0.0 {
             return;
         }
-        // 1/z as a plane per triangle, p0 + px·dx + py·dy in the fixed-point
-        // offsets from (x0, y0): Σ λk/zk with λk the edge values over twice the
-        // area (1/z is affine in screen space), so that a covered sample's depth
-        // is one multiply-add from its stratum row's value.
-        let planes = [0, 1].map(|t| {
+        // 1/zk over twice the area, per triangle and vertex.
+        let wz = [0, 1].map(|t| {
             let (iz, ia) = (sh[t].inv_z, edges[t].inv_area);
-            // Edge k's value is vertex k + 2's barycentric.
-            let w = [iz[1] * ia, iz[2] * ia, iz[0] * ia];
-            let e = &edges[t];
-            let dot = |v: &[T; 3]| {
-                v[0].to_f64() * w[0] + v[1].to_f64() * w[1] + v[2].to_f64() * w[2]
-            };
-            [dot(&e.c), dot(&e.a), dot(&e.b)]
+            [iz[0] * ia, iz[1] * ia, iz[2] * ia]
         });
         let spp = self.s.spp;
         let sx = self.s.sx;
@@ -590,15 +580,10 @@ impl ZBuffer {
                 let dyt = T::from_i64(dy);
                 let row = [edges[0].row(dyt), edges[1].row(dyt)];
                 if b.rows == BATCH {
-                    wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
+                    wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
                 }
                 let mut s = b.rows;
                 b.dy[s] = dy;
-                let dyf = dy as f64;
-                b.depth[s] = [
-                    planes[0][0] + planes[0][2] * dyf,
-                    planes[1][0] + planes[1][2] * dyf,
-                ];
                 b.rows += 1;
                 for col in &cols {
                     let first = col.first + iy * sx;
@@ -606,9 +591,9 @@ impl ZBuffer {
                     for k in first..first + col.n {
                         if b.n == BATCH {
                             // The row goes on in the next batch, as its first.
-                            let (dy, depth) = (b.dy[s], b.depth[s]);
-                            wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
-                            (b.dy[0], b.depth[0], b.rows, s) = (dy, depth, 1, 0);
+                            let dy = b.dy[s];
+                            wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
+                            (b.dy[0], b.rows, s) = (dy, 1, 0);
                         }
                         let dx = col.dx + i64::from(self.oxq[k]);
                         let dxt = T::from_i64(dx);
@@ -624,7 +609,7 @@ impl ZBuffer {
                 }
             }
         }
-        wrote |= self.flush(&mut b, &edges, &planes, sh, stats);
+        wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
         self.batch = Some(b);
         self.cols = cols;
         stats.sample_tests += tests;
@@ -640,29 +625,31 @@ impl ZBuffer {
         }
     }
 
-    /// The covered samples of the batch `b` (two triangles with `edges` and 1/z
-    /// `planes`), found by their bits; empties the batch. Returns whether an opaque
-    /// sample was written.
+    /// The covered samples of the batch `b` (two triangles with `edges` and 1/zk
+    /// over twice the area `wz`), found by their bits; empties the batch. Returns
+    /// whether an opaque sample was written.
     #[inline(always)]
     fn flush<T: Exact>(
         &mut self,
         b: &mut Batch,
         edges: &[TriEdges<T>; 2],
-        planes: &[[f64; 3]; 2],
+        wz: &[[f64; 3]; 2],
         sh: &[Shade; 2],
         stats: &mut Stats,
     ) -> bool {
         let mut wrote = false;
         for t in 0..2 {
-            let (e, px) = (&edges[t], planes[t][1]);
+            let (e, w) = (&edges[t], &wz[t]);
             let mut m = b.m[t];
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let (k, dx, s) = (b.k[i] as usize, b.dx[i], b.row[i] as usize);
-                let invd = b.depth[s][t] + px * dx as f64;
-                let bary = || e.bary(&e.at(&e.row(T::from_i64(b.dy[s])), T::from_i64(dx)));
-                wrote |= self.hit(k, invd, bary, &sh[t], stats);
+                let (k, s) = (b.k[i] as usize, b.row[i] as usize);
+                let ev = e.at(&e.row(T::from_i64(b.dy[s])), T::from_i64(b.dx[i]));
+                // Σ λk/zk with the area folded into wz: one multiply fewer
+                // before the depth test.
+                let invd = ev[1].to_f64() * w[0] + ev[2].to_f64() * w[1] + ev[0].to_f64() * w[2];
+                wrote |= self.hit(k, invd, || e.bary(&ev), &sh[t], stats);
             }
         }
         b.n = 0;
@@ -764,10 +751,7 @@ impl ZBuffer {
             let l = bary().map(|w| w as f32);
             let [a, b, cc] = sh.tri;
             let mix = |v: &[Vec3]| v[a] * l[0] + v[b] * l[1] + v[cc] * l[2];
-            (
-                mix(&g.c),
-                if sh.opaque { Vec3::ONE } else { mix(&g.o) },
-            )
+            (mix(&g.c), if sh.opaque { Vec3::ONE } else { mix(&g.o) })
         } else {
             // The micropolygon's mean (flat shading).
             let v = sh.quad;
