@@ -9,7 +9,9 @@
 //! shared by two micropolygons (bitwise-identical vertices, which the dicer
 //! guarantees also across grids) belongs to exactly one of them. (Only the strata of
 //! the bound are visited; a micropolygon covers about one pixel, and its bound most
-//! of four.)
+//! of four.) The candidates' coverage is collected as bits first and the covered
+//! ones written afterwards (`Batch`), and the depth test compares 1/z, so that z,
+//! a division, is computed only for samples that are written.
 //!
 //! Nearest wins; equal depths go to the smaller (source, split path, micropolygon)
 //! key so the result does not depend on the order grids arrive. Partially opaque
