@@ -112,16 +112,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     } else {
         SamplePattern::new(scene.image.samples, scene.image.seed)
     };
-    let hider: Box<dyn Hider> = match scene.render.hider {
-        HiderKind::Reference => Box::new(ReferenceHider),
-        HiderKind::Reyes => {
-            let t = Instant::now();
-            let h = ReyesHider::new(scene, &projection, window.grow(filter.margin()));
-            stats.t_project += t.elapsed();
-            Box::new(h)
-        }
-        HiderKind::Scanline => Box::new(ScanlineHider),
-    };
     sink.begin(&ImageInfo {
         width: window.width() as u32,
         height: window.height() as u32,
@@ -173,6 +163,16 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         })
         .collect();
     let region = window.grow(filter.margin());
+    let hider: Box<dyn Hider> = match scene.render.hider {
+        HiderKind::Reference => Box::new(ReferenceHider),
+        HiderKind::Reyes => {
+            let t = Instant::now();
+            let h = ReyesHider::new(scene, &projection, region, &strips, filter.margin());
+            stats.t_project += t.elapsed();
+            Box::new(h)
+        }
+        HiderKind::Scanline => Box::new(ScanlineHider),
+    };
     // The mesh triangles, binned by the first of these strips that samples them.
     let t0 = Instant::now();
     // (Reyes: no meshes in `world`, so empty bins, one per strip.)
@@ -196,27 +196,28 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         pattern,
         window,
     };
-    let mut tri_activator = BinActivator::new(&bins);
+    let mut tri_activator = BinActivator::new(bins.bins());
+    // The hider's own primitives (Reyes), binned likewise.
+    let mut own_activator = hider.bins().map(BinActivator::new);
     let patch_bounds = patches
         .patches
         .iter()
         .map(|p| [f64::NEG_INFINITY, p.ymin, f64::INFINITY, p.ymax])
         .collect();
     let mut patch_activator = Activator::new(patch_bounds, region, filter.margin());
-    let mut activate = |k: usize| {
-        (
-            tri_activator.active_for(k),
-            patch_activator.active_for(strips[k]),
-        )
+    let mut activate = |k: usize| Active {
+        tris: tri_activator.active_for(k),
+        patches: patch_activator.active_for(strips[k]),
+        own: own_activator.as_mut().map(|a| a.active_for(k)),
     };
 
     if threads == 1 {
         // One thread means one: each strip is rendered and then written on the
         // calling thread, with no pool and no writer running beside it.
         for (k, &rect) in strips.iter().enumerate() {
-            let (active, active_patches) = activate(k);
+            let active = activate(k);
             let out = StripPixels::new(rect, job.encoder.cloned());
-            let (strip, st) = job.run(out, &active, &active_patches);
+            let (strip, st) = job.run(out, &active);
             let strip = strip?;
             stats.merge(&st);
             let tw = Instant::now();
@@ -236,7 +237,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             let (tx, rx) = mpsc::channel::<(usize, Result<Strip>, Stats)>();
             let job = &job;
             let mut next_spawn = 0;
-            let spawn = |k: usize, (active, active_patches): (Vec<u32>, Vec<u32>)| {
+            let spawn = |k: usize, active: Active| {
                 let tx = tx.clone();
                 let rect = strips[k];
                 // The strip's pixel storage is allocated here, on the thread that also
@@ -249,8 +250,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
                     // A panicking strip must fail the render, not hang it: the
                     // calling thread holds a sender of its own, so it would wait for
                     // this strip forever.
-                    let run =
-                        std::panic::AssertUnwindSafe(|| job.run(out, &active, &active_patches));
+                    let run = std::panic::AssertUnwindSafe(|| job.run(out, &active));
                     let (strip, st) = std::panic::catch_unwind(run).unwrap_or_else(|_| {
                         (
                             Err(Error::Render(format!(
@@ -355,6 +355,16 @@ impl Activator {
     }
 }
 
+/// What the strip scheduler found active in one strip.
+struct Active {
+    /// Mesh triangles (slots of [`StripBins`]).
+    tris: Vec<u32>,
+    /// Patches (indices into the `PatchTable`).
+    patches: Vec<u32>,
+    /// The hider's own primitives (slots of [`Hider::bins`]), if it has them.
+    own: Option<Vec<u32>>,
+}
+
 /// What every strip worker shares.
 struct StripJob<'a> {
     scene: &'a Scene,
@@ -376,12 +386,7 @@ struct StripJob<'a> {
 impl StripJob<'_> {
     /// Renders the pixels of `out.rect` (one strip) from its active triangles and
     /// patches into `out`, and runs the encoder's `finish` on it.
-    fn run(
-        &self,
-        mut out: StripPixels,
-        active: &[u32],
-        active_patches: &[u32],
-    ) -> (Result<Strip>, Stats) {
+    fn run(&self, mut out: StripPixels, active: &Active) -> (Result<Strip>, Stats) {
         let rect = out.rect;
         let mut stats = Stats {
             strips: 1,
@@ -397,9 +402,9 @@ impl StripJob<'_> {
             g.world,
             g.projection,
             g.bins,
-            active,
+            &active.tris,
             self.patches,
-            active_patches,
+            &active.patches,
             region,
         );
         stats.patch_splits += prims.patch_stats.splits;
@@ -422,8 +427,9 @@ impl StripJob<'_> {
             filter: self.filter,
             pattern: &self.pattern,
         };
+        let active = active.own.as_deref().unwrap_or(&all);
         self.hider
-            .render_strip(&ctx, &frame, &all, &mut out, &mut stats);
+            .render_strip(&ctx, &frame, active, &mut out, &mut stats);
         stats.pixels += (w * rows) as u64;
         let mut strip = Strip {
             y0: (rect.y0 - self.window.y0) as u32,

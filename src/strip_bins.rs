@@ -38,25 +38,96 @@ pub struct StripBins {
     /// `clipped.tris[i]`.
     mesh_slots: u32,
     clipped: PrimTable,
-    /// Bin k is `order[start[k]..start[k + 1]]`.
-    order: Vec<u32>,
-    start: Vec<usize>,
-    /// Per entry of `order`: the strips after its first that the triangle reaches
-    /// (its last strip less its first), [`SPAN_FAR`] for those that reach
-    /// further, whose last strip is in `far`.
-    span: Vec<u8>,
-    far: std::collections::HashMap<usize, u32>,
-    /// Per strip, the first sample row it reads (strip y0 less the filter margin).
-    sy0: Vec<f64>,
+    bins: Bins,
     /// Triangles dropped entirely (outside near/far, degenerate or back-facing).
     pub culled: u64,
     /// Triangles that went through the clipper.
     pub clipped_count: u64,
 }
 
-/// `StripBins::span` of a triangle reaching [`SPAN_FAR`] strips or more past its
-/// first (a triangle taller than ~4000 rows at 16-row strips).
+/// Slots (primitives named by a `u32`) binned by the first strip that samples
+/// them, with how far down each reaches: 5 B per slot. The scan-line hider's mesh
+/// triangles ([`StripBins`]) and the Reyes hider's source primitives
+/// (`hider::reyes`) are activated strip by strip from these ([`BinActivator`]).
+#[derive(Debug, Default)]
+pub struct Bins {
+    /// Bin k is `order[start[k]..start[k + 1]]`.
+    order: Vec<u32>,
+    start: Vec<usize>,
+    /// Per entry of `order`: the strips after its first that the slot reaches
+    /// (its last strip less its first), [`SPAN_FAR`] for those that reach
+    /// further, whose last strip is in `far`.
+    span: Vec<u8>,
+    far: std::collections::HashMap<usize, u32>,
+}
+
+/// `Bins::span` of a slot reaching [`SPAN_FAR`] strips or more past its first
+/// (a triangle taller than ~4000 rows at 16-row strips).
 const SPAN_FAR: u8 = u8::MAX;
+
+impl Bins {
+    /// Bins the slots over `strips` strips. `pass(counting, f)` must call
+    /// `f(slot, first, last)` for every slot some strip samples, with the first
+    /// and last strip it reaches (`first ≤ last < strips`), the same calls each
+    /// time: it runs twice, to count (`counting`) and to fill, rather than keep
+    /// a strip number per slot. Each bin is then ordered by `key(slot)`, which
+    /// must be unique to the slot (ties would leave the order to the sort).
+    pub fn build<K: Ord>(
+        strips: usize,
+        mut pass: impl FnMut(bool, &mut dyn FnMut(u32, usize, usize)),
+        mut key: impl FnMut(u32) -> K,
+    ) -> Bins {
+        let mut count = vec![0usize; strips + 1];
+        pass(true, &mut |_, first, _| count[first + 1] += 1);
+        for k in 1..count.len() {
+            count[k] += count[k - 1];
+        }
+        let mut fill = count.clone();
+        let n = count[strips];
+        let (mut order, mut last) = (vec![0u32; n], vec![0u32; n]);
+        pass(false, &mut |slot, first, l| {
+            order[fill[first]] = slot;
+            last[fill[first]] = l as u32;
+            fill[first] += 1;
+        });
+        let mut keyed: Vec<(K, u32, u32)> = Vec::new();
+        let mut span = vec![0u8; n];
+        let mut far = std::collections::HashMap::new();
+        for k in 0..strips {
+            let (a, b) = (count[k], count[k + 1]);
+            keyed.clear();
+            keyed.extend((a..b).map(|j| (key(order[j]), order[j], last[j])));
+            keyed.sort_unstable_by(|x, y| x.0.cmp(&y.0));
+            for (j, (_, s, l)) in (a..b).zip(keyed.drain(..)) {
+                order[j] = s;
+                let reach = l as usize - k;
+                span[j] = reach.min(usize::from(SPAN_FAR)) as u8;
+                if reach >= usize::from(SPAN_FAR) {
+                    far.insert(j, l);
+                }
+            }
+        }
+        Bins {
+            order,
+            start: count,
+            span,
+            far,
+        }
+    }
+
+    /// The last strip of entry `j` of `order` (in bin `k`).
+    fn last_of(&self, j: usize, k: usize) -> usize {
+        match self.span[j] {
+            SPAN_FAR => self.far[&j] as usize,
+            s => k + usize::from(s),
+        }
+    }
+
+    /// Bytes held (the order, spans and bin starts).
+    pub fn bytes(&self) -> usize {
+        self.order.len() * 5 + self.start.len() * std::mem::size_of::<usize>()
+    }
+}
 
 /// Per vertex of every mesh object, in scene order, while the bins are built:
 /// raster x and y (f64, what the exact edge tests read), and whether the vertex
@@ -92,10 +163,8 @@ impl StripBins {
         margin: i64,
         region: Rect,
     ) -> StripBins {
-        let mut bins = StripBins {
-            sy0: strips.iter().map(|s| (s.y0 - margin) as f64).collect(),
-            ..Default::default()
-        };
+        let mut bins = StripBins::default();
+        let sy0: Vec<f64> = strips.iter().map(|s| (s.y0 - margin) as f64).collect();
         let sy1: Vec<f64> = strips.iter().map(|s| (s.y1 + margin) as f64).collect();
         let m = proj.stored_to_camera;
         let (near, far) = (f64::from(proj.near), f64::from(proj.far));
@@ -141,7 +210,6 @@ impl StripBins {
         // reaches rows [sy0, sy1) iff y0 < sy1 and y1 >= sy0; one outside the
         // region in x, or above it, is never active.
         let (rx0, ry0, rx1) = (region.x0 as f64, region.y0 as f64, region.x1 as f64);
-        let sy0 = bins.sy0.clone();
         let first_strip = |b: [f64; 4]| -> Option<usize> {
             let [x0, y0, x1, y1] = b;
             if !(x1 >= rx0 && x0 < rx1 && y1 >= ry0) {
@@ -153,62 +221,37 @@ impl StripBins {
         };
         // The last strip whose rows the bound still reaches (y1 >= sy0).
         let last_strip = |b: [f64; 4]| sy0.partition_point(|&s0| s0 <= b[3]) - 1;
-        // Two passes over the triangles (count, then fill) rather than a stored
-        // strip number per triangle: the bound is cheap to recompute, 4 B per
-        // triangle is not small at millions of them.
-        let mut count = vec![0usize; strips.len() + 1];
         let mut culled = 0u64;
-        bins.for_each_bound(scene, world, proj, &pv, |_, b| match b {
-            Ok(b) => {
-                if let Some(k) = first_strip(b) {
-                    count[k + 1] += 1;
-                }
-            }
-            Err(NoBound::Culled) => culled += 1,
-            Err(NoBound::Clipped) => {}
-        });
+        let built = &bins;
+        let b = Bins::build(
+            strips.len(),
+            |counting, f| {
+                built.for_each_bound(scene, world, proj, &pv, |slot, b| match b {
+                    Ok(b) => {
+                        if let Some(k) = first_strip(b) {
+                            f(slot, k, last_strip(b));
+                        }
+                    }
+                    Err(NoBound::Culled) => culled += u64::from(counting),
+                    Err(NoBound::Clipped) => {}
+                })
+            },
+            // Each bin by (y-min, key, slot): keys are unique to a source
+            // triangle, and a clipped triangle's pieces follow each other in slot
+            // order.
+            |s| {
+                let (y0, key) = built.y_min_and_key(&pv, world, s);
+                (y_order_key(y0), key, s)
+            },
+        );
         bins.culled += culled;
-        for k in 1..count.len() {
-            count[k] += count[k - 1];
-        }
-        let mut fill = count.clone();
-        let n = count[strips.len()];
-        let (mut order, mut last) = (vec![0u32; n], vec![0u32; n]);
-        bins.for_each_bound(scene, world, proj, &pv, |slot, b| {
-            if let Ok(b) = b {
-                if let Some(k) = first_strip(b) {
-                    order[fill[k]] = slot;
-                    last[fill[k]] = last_strip(b) as u32;
-                    fill[k] += 1;
-                }
-            }
-        });
-        // Each bin by (y-min, key, slot): keys are unique to a source triangle,
-        // and a clipped triangle's pieces follow each other in slot order.
-        let mut keyed: Vec<(i64, u64, u32, u32)> = Vec::new();
-        let mut span = vec![0u8; n];
-        for k in 0..strips.len() {
-            let (a, b) = (count[k], count[k + 1]);
-            keyed.clear();
-            keyed.extend((a..b).map(|j| {
-                let s = order[j];
-                let (y0, key) = bins.y_min_and_key(&pv, world, s);
-                (y_order_key(y0), key, s, last[j])
-            }));
-            keyed.sort_unstable();
-            for (j, &(_, _, s, l)) in (a..b).zip(&keyed) {
-                order[j] = s;
-                let reach = l as usize - k;
-                span[j] = reach.min(usize::from(SPAN_FAR)) as u8;
-                if reach >= usize::from(SPAN_FAR) {
-                    bins.far.insert(j, l);
-                }
-            }
-        }
-        bins.order = order;
-        bins.span = span;
-        bins.start = count;
+        bins.bins = b;
         bins
+    }
+
+    /// The bins the triangle slots are activated from.
+    pub fn bins(&self) -> &Bins {
+        &self.bins
     }
 
     /// The y-min and tie key of the triangle in `slot`, while building.
@@ -229,14 +272,6 @@ impl StripBins {
     fn object_of(&self, slot: u32) -> (usize, u32) {
         let o = self.tri_base.partition_point(|&b| b <= slot) - 1;
         (o, slot - self.tri_base[o])
-    }
-
-    /// The last strip of entry `j` of `order` (in bin `k`).
-    fn last_of(&self, j: usize, k: usize) -> usize {
-        match self.span[j] {
-            SPAN_FAR => self.far[&j] as usize,
-            s => k + usize::from(s),
-        }
     }
 
     /// Calls `f(slot, bound)` for every triangle slot, in slot order: mesh
@@ -318,17 +353,17 @@ fn fast_bound(pv: &Projected, v: [usize; 3], back: f64) -> Result<[f64; 4], NoBo
     Ok([x0, y0, x1, y1])
 }
 
-/// The active triangles strip by strip: a strip's bin joins the triangles kept
-/// from the strip above, which leave once the strip's rows have passed their y-max.
+/// The active slots strip by strip: a strip's bin joins the slots kept from the
+/// strip above, which leave once the strip's rows have passed their last strip.
 pub struct BinActivator<'a> {
-    bins: &'a StripBins,
+    bins: &'a Bins,
     next: usize,
     /// Active slots with their last strip.
     active: Vec<(u32, usize)>,
 }
 
 impl<'a> BinActivator<'a> {
-    pub fn new(bins: &'a StripBins) -> Self {
+    pub fn new(bins: &'a Bins) -> Self {
         BinActivator {
             bins,
             next: 0,
@@ -428,10 +463,10 @@ mod tests {
             let bins = StripBins::build(&s, &world, &proj, &strips, margin, region);
             // Triangles reaching more than 255 strips past their first (the
             // floor, in 1-row strips of a 600-row image) are kept aside.
-            assert_eq!(!bins.far.is_empty(), far && strip_h == 1, "{w}×{h}");
+            assert_eq!(!bins.bins.far.is_empty(), far && strip_h == 1, "{w}×{h}");
             assert_eq!(bins.culled, table.culled);
             assert_eq!(bins.clipped_count, table.clipped);
-            let mut act = BinActivator::new(&bins);
+            let mut act = BinActivator::new(bins.bins());
             for (k, st) in strips.iter().enumerate() {
                 let (sy0, sy1) = ((st.y0 - margin) as f64, (st.y1 + margin) as f64);
                 let want: Vec<ScreenTri> = (table.tris.iter())

@@ -81,8 +81,16 @@ pub trait Hider: Sync {
         false
     }
 
+    /// Primitives of the hider's own, binned by strip: then `render_strip` gets the
+    /// ones active in its strip (slots of these bins) instead of table indices.
+    /// The Reyes hider names its source primitives so (`reyes::ReyesHider`).
+    fn bins(&self) -> Option<&crate::strip_bins::Bins> {
+        None
+    }
+
     /// Renders one strip: fills every pixel of `out.rect` from the primitives the
-    /// strip scheduler found active (indices into `ctx.table.tris`, in table order).
+    /// strip scheduler found active (indices into `ctx.table.tris`, in table order;
+    /// or the active slots of [`Hider::bins`], for a hider that has them).
     ///
     /// The default cuts the strip into tiles of [`Hider::tile_width`] columns, bins
     /// the primitives into them, resolves each tile (plus the filter margin) with

@@ -33,6 +33,10 @@ use crate::stats::Stats;
 use super::zbuffer::ZBuffer;
 
 enum Item {
+    /// A top-level piece not yet split: only its name ([`ReyesHider::top`]
+    /// rebuilds it when popped), so a strip's queue holds 48 B, not the piece
+    /// (~500 B), for each of its source primitives still waiting.
+    Top(u32),
     Prim(Box<Piece>),
     Grid(Box<Grid>),
 }
@@ -53,6 +57,15 @@ struct Queued {
 }
 
 impl Queued {
+    /// Top-level piece `p`, item `item`: ordered exactly as the piece would be.
+    fn top(p: &Piece, item: u32, bucket: u32, z: f32) -> Queued {
+        Queued {
+            bucket,
+            z,
+            tie: (p.src(), p.path(), 0),
+            item: Item::Top(item),
+        }
+    }
     fn prim(p: Box<Piece>, bucket: u32, z: f32) -> Queued {
         Queued {
             bucket,
@@ -256,11 +269,13 @@ impl Later {
     }
 }
 
-/// Renders one strip bucket by bucket and filters each bucket into `out`.
+/// Renders one strip, from the items the strip scheduler found active in it
+/// ([`ReyesHider::bins`]), bucket by bucket and filters each bucket into `out`.
 pub fn render_strip(
     h: &ReyesHider,
     ctx: &HiderContext,
     frame: &Frame,
+    items: &[u32],
     out: &mut StripPixels,
     stats: &mut Stats,
 ) {
@@ -285,12 +300,22 @@ pub fn render_strip(
         stats.t_filter += tf.elapsed();
     };
     SCRATCH.with(|cell| match cell.try_borrow_mut() {
-        Ok(mut sc) => run(h, ctx, &layout, &mut sc, &mut begin, &mut finish, stats),
+        Ok(mut sc) => run(
+            h,
+            ctx,
+            &layout,
+            items,
+            &mut sc,
+            &mut begin,
+            &mut finish,
+            stats,
+        ),
         // Not reentrant in practice; a fresh scratch keeps it correct regardless.
         Err(_) => run(
             h,
             ctx,
             &layout,
+            items,
             &mut Scratch::default(),
             &mut begin,
             &mut finish,
@@ -299,7 +324,8 @@ pub fn render_strip(
     });
 }
 
-/// Resolves exactly the samples of `samples` as one bucket.
+/// Resolves exactly the samples of `samples` as one bucket (from every item:
+/// those that miss it are dropped as they are filed).
 pub fn render_samples(
     h: &ReyesHider,
     ctx: &HiderContext,
@@ -312,10 +338,12 @@ pub fn render_samples(
     let (near, far) = (ctx.projection.near, ctx.projection.far);
     let template = samples.clone();
     let mut result = None;
+    let items: Vec<u32> = (0..h.items()).collect();
     run(
         h,
         ctx,
         &layout,
+        &items,
         &mut Scratch::default(),
         |_, zb| *zb = Some(ZBuffer::new(template.clone(), near, far)),
         |_, zb, _| result = Some(std::mem::replace(&mut zb.s, template.clone())),
@@ -326,10 +354,12 @@ pub fn render_samples(
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run(
     h: &ReyesHider,
     ctx: &HiderContext,
     layout: &Layout,
+    items: &[u32],
     sc: &mut Scratch,
     mut begin: impl FnMut(Rect, &mut Option<ZBuffer>),
     mut finish: impl FnMut(Rect, &mut ZBuffer, &mut Stats),
@@ -388,10 +418,11 @@ fn run(
     let caps = Caps::for_region(region);
     let mut strip_splits = 0u64;
     let t0 = Instant::now();
-    for p in h.prims_for(sy0, sy1) {
+    for &item in items {
+        let p = h.top(scene, proj, item);
         if let Some((rg, z, _)) = prim_range(&p) {
             stats.reyes_prims += 1;
-            heap.push(Queued::prim(Box::new(p), idx((rg.bx0, rg.by0)), z));
+            heap.push(Queued::top(&p, item, idx((rg.bx0, rg.by0)), z));
         }
     }
     stats.t_reyes_split += t0.elapsed();
@@ -404,91 +435,9 @@ fn run(
             continue;
         };
         while let Some(q) = pop_for(heap, b) {
-            match q.item {
-                Item::Prim(mut p) => {
-                    let ts = Instant::now();
-                    let mut dice_t = std::time::Duration::ZERO;
-                    let Some((rg, _, bound)) = prim_range(&p) else {
-                        continue;
-                    };
-                    if culling {
-                        if let Some(bd) = bound {
-                            if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
-                                stats.reyes_prims_occluded += 1;
-                                if let Some(n) = rg.next_from(bx + 1, by) {
-                                    heap.push(Queued::prim(p, idx(n), bd.zmin));
-                                }
-                                stats.t_reyes_split += ts.elapsed();
-                                continue;
-                            }
-                        }
-                    }
-                    let side = h.side(p.src());
-                    let mut decision = p.decide(&view, side, h.grow(p.src()), &frustum, MAX_GRID);
-                    if let Decision::Split { .. } = decision {
-                        // Work bounded by the image (crate::caps): past a bound the
-                        // piece is diced as it is.
-                        let n = splits_of.entry(p.src()).or_insert(0);
-                        if strip_splits >= caps.per_strip
-                            || *n >= caps.per_prim
-                            || heap.len() >= caps.pending
-                        {
-                            decision = if bound.is_some() {
-                                p.forced(&view, side, false)
-                            } else {
-                                // Still spanning the eye plane: dicing it would
-                                // make a grid of mostly culled micropolygons (an
-                                // object scaled by 1e30 around the eye made 800 000
-                                // of them); past a bound it is left out.
-                                Decision::Cull
-                            };
-                            stats.reyes_capped += u64::from(bound.is_none());
-                        } else {
-                            *n += 1;
-                            strip_splits += 1;
-                        }
-                    }
-                    if let Decision::Forced { eye, .. } = decision {
-                        if eye {
-                            stats.reyes_eye_diced += 1;
-                        } else {
-                            stats.reyes_capped += 1;
-                        }
-                    }
-                    match decision {
-                        Decision::Cull => stats.reyes_culled += 1,
-                        Decision::Split { dir, eye } => {
-                            stats.reyes_split += 1;
-                            stats.reyes_eye_split += u64::from(eye);
-                            let (c0, c1) = p.split(dir, eye);
-                            for c in [c0, c1] {
-                                let Some((crg, z, _)) = prim_range(&c) else {
-                                    continue;
-                                };
-                                // Children go to the first bucket, at or after this
-                                // one, that they meet.
-                                if let Some(n) = crg.next_from(bx, by) {
-                                    heap.push(Queued::prim(Box::new(c), idx(n), z));
-                                }
-                            }
-                        }
-                        Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
-                            let td = Instant::now();
-                            let g = Box::new(Grid::dice(p, nu, nv, &dcx, shade, stats));
-                            stats.reyes_grids += 1;
-                            stats.reyes_upolys += g.micropolygons();
-                            if let Some(n) = layout
-                                .range(g.x0, g.y0, g.x1, g.y1)
-                                .and_then(|grg| grg.next_from(bx, by))
-                            {
-                                heap.push(Queued::grid(g, idx(n)));
-                            }
-                            dice_t = td.elapsed();
-                            stats.t_reyes_dice += dice_t;
-                        }
-                    }
-                    stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
-                }
+            let (mut p, top) = match q.item {
+                Item::Top(item) => (Box::new(h.top(scene, proj, item)), Some(item)),
+                Item::Prim(p) => (p, None),
                 Item::Grid(mut g) => {
                     let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
                         continue;
@@ -532,8 +481,94 @@ fn run(
                     {
                         heap.push(Queued::grid(g, idx(n)));
                     }
+                    continue;
+                }
+            };
+            let ts = Instant::now();
+            let mut dice_t = std::time::Duration::ZERO;
+            let Some((rg, _, bound)) = prim_range(&p) else {
+                continue;
+            };
+            if culling {
+                if let Some(bd) = bound {
+                    if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
+                        stats.reyes_prims_occluded += 1;
+                        if let Some(n) = rg.next_from(bx + 1, by) {
+                            heap.push(match top {
+                                Some(item) => Queued::top(&p, item, idx(n), bd.zmin),
+                                None => Queued::prim(p, idx(n), bd.zmin),
+                            });
+                        }
+                        stats.t_reyes_split += ts.elapsed();
+                        continue;
+                    }
                 }
             }
+            let side = h.side(p.src());
+            let mut decision = p.decide(&view, side, h.grow(p.src()), &frustum, MAX_GRID);
+            if let Decision::Split { .. } = decision {
+                // Work bounded by the image (crate::caps): past a bound the
+                // piece is diced as it is.
+                let n = splits_of.entry(p.src()).or_insert(0);
+                if strip_splits >= caps.per_strip
+                    || *n >= caps.per_prim
+                    || heap.len() >= caps.pending
+                {
+                    decision = if bound.is_some() {
+                        p.forced(&view, side, false)
+                    } else {
+                        // Still spanning the eye plane: dicing it would
+                        // make a grid of mostly culled micropolygons (an
+                        // object scaled by 1e30 around the eye made 800 000
+                        // of them); past a bound it is left out.
+                        Decision::Cull
+                    };
+                    stats.reyes_capped += u64::from(bound.is_none());
+                } else {
+                    *n += 1;
+                    strip_splits += 1;
+                }
+            }
+            if let Decision::Forced { eye, .. } = decision {
+                if eye {
+                    stats.reyes_eye_diced += 1;
+                } else {
+                    stats.reyes_capped += 1;
+                }
+            }
+            match decision {
+                Decision::Cull => stats.reyes_culled += 1,
+                Decision::Split { dir, eye } => {
+                    stats.reyes_split += 1;
+                    stats.reyes_eye_split += u64::from(eye);
+                    let (c0, c1) = p.split(dir, eye);
+                    for c in [c0, c1] {
+                        let Some((crg, z, _)) = prim_range(&c) else {
+                            continue;
+                        };
+                        // Children go to the first bucket, at or after this
+                        // one, that they meet.
+                        if let Some(n) = crg.next_from(bx, by) {
+                            heap.push(Queued::prim(Box::new(c), idx(n), z));
+                        }
+                    }
+                }
+                Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
+                    let td = Instant::now();
+                    let g = Box::new(Grid::dice(p, nu, nv, &dcx, shade, stats));
+                    stats.reyes_grids += 1;
+                    stats.reyes_upolys += g.micropolygons();
+                    if let Some(n) = layout
+                        .range(g.x0, g.y0, g.x1, g.y1)
+                        .and_then(|grg| grg.next_from(bx, by))
+                    {
+                        heap.push(Queued::grid(g, idx(n)));
+                    }
+                    dice_t = td.elapsed();
+                    stats.t_reyes_dice += dice_t;
+                }
+            }
+            stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
         }
         zb.resolve(stats, ctx.scene.render.othreshold);
         finish(tile, zb, stats);

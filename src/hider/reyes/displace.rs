@@ -548,7 +548,7 @@ mod tests {
         let (w, h) = (scene.image.width, scene.image.height);
         let proj = scene.projection(w, h);
         let region = Rect::new(0, 0, i64::from(w), i64::from(h));
-        let hider = ReyesHider::new(scene, &proj, region);
+        let hider = ReyesHider::new(scene, &proj, region, &[region], 0);
         let view = View {
             proj: &proj,
             eye_d: 0.5 * proj.near,
@@ -573,8 +573,8 @@ mod tests {
         let (mut sc, mut stats) = (ShadeScratch::default(), Stats::default());
         let mut out = Vec::new();
         // The test scenes are patches only.
-        let mut stack: Vec<Prim> = hider
-            .prims_for(f64::MIN, f64::MAX)
+        let mut stack: Vec<Prim> = (0..hider.items())
+            .map(|item| hider.top(scene, &proj, item))
             .filter_map(|p| match p {
                 super::super::piece::Piece::Patch(p) => Some(p),
                 super::super::piece::Piece::Quadric(_) => None,

@@ -58,6 +58,7 @@ use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
+use crate::strip_bins::Bins;
 
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
@@ -69,24 +70,31 @@ pub const MAX_GRID: u32 = 256;
 /// pixel.
 pub const MIN_SHADING_RATE: f32 = 1.0 / 64.0;
 
-/// A source primitive, in camera space, with its screen bound.
-pub(crate) struct TopPrim {
-    pub piece: Top,
-    pub src: u32,
-    /// `None` when the hull reaches the eye plane (then it meets every strip).
-    pub bound: Option<Bound>,
-}
-
-/// A top-level piece: a whole patch (or mesh face), or a top-level piece of a
-/// quadric (at most 90° each way, see [`qprim`]).
-pub(crate) enum Top {
-    Patch(BezierPatch),
-    Quadric(Box<QPrim>),
-}
-
+/// The scene's primitives for the whole render, as the Reyes hider keeps them.
+///
+/// Nothing of a primitive's geometry is copied: the scene (its meshes and patches)
+/// stays the only copy. A top-level piece — a whole patch, a mesh triangle, or two
+/// mesh triangles diced as one bilinear quad — is named by its source index alone
+/// and rebuilt in camera space ([`ReyesHider::top`]) when a strip files it and
+/// again when its bucket pops it, then dropped with its split children and grids.
+/// A table of the pieces themselves (a 192-byte Bézier patch, its bound and
+/// source, ~240 B) held 1.6 GB for a 5.6 M-triangle mesh (docs/benchmarks.md,
+/// "Scaling"). What is kept per piece is its [`Source`] (12 B, which shading reads)
+/// and its place in the strip bins ([`Bins`], 5 B), as the scan-line hider keeps
+/// its triangles ([`crate::strip_bins`]). The few exceptions are kept whole: a
+/// triangle cut at the near plane ([`clip`]) and the top pieces of quadrics
+/// ([`qprim`]).
 pub struct ReyesHider {
-    pub(crate) prims: Vec<TopPrim>,
+    /// Per source index (the items below `flat` are the sources of that index).
     pub(crate) sources: Vec<Source>,
+    /// Items `flat..` are `quadrics[item − flat]` (each with its own source).
+    flat: u32,
+    quadrics: Vec<QPrim>,
+    /// The patches of clipped triangle pieces ([`Source::Clipped`]), by source
+    /// index, ascending.
+    clipped: Vec<(u32, BezierPatch)>,
+    /// The items, by the first strip that samples their bound.
+    bins: Bins,
     /// Per object: √shading_rate, the micropolygon side in pixels.
     pub(crate) sides: Vec<f64>,
     /// Per object: how far its displacement may move its surface (world units, the
@@ -151,13 +159,21 @@ pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
     quad_patch(a, b, c, c)
 }
 
-/// How many triangles of `mesh` use each (undirected) edge, by vertex index.
-fn edge_uses(mesh: &TriangleMesh) -> HashMap<(u32, u32), u32> {
-    let mut uses = HashMap::with_capacity(mesh.indices.len() * 3 / 2);
+/// How many triangles of `mesh` use each of the (undirected) edges `edges`, by
+/// vertex index. Only the diagonals of candidate quads are counted: a map of every
+/// edge of a 5.6 M-triangle mesh (8.4 M entries) held ~200 MB while the hider was
+/// built.
+fn edge_uses(mesh: &TriangleMesh, edges: Vec<(u32, u32)>) -> HashMap<(u32, u32), u32> {
+    let mut uses: HashMap<(u32, u32), u32> = edges.into_iter().map(|e| (e, 0)).collect();
+    if uses.is_empty() {
+        return uses;
+    }
     for t in &mesh.indices {
         for k in 0..3 {
             let (i, j) = (t[k], t[(k + 1) % 3]);
-            *uses.entry((i.min(j), i.max(j))).or_insert(0u32) += 1;
+            if let Some(n) = uses.get_mut(&(i.min(j), i.max(j))) {
+                *n += 1;
+            }
         }
     }
     uses
@@ -185,11 +201,16 @@ fn quad_of(
     t2: [u32; 3],
     uses: &HashMap<(u32, u32), u32>,
 ) -> Option<[u32; 4]> {
+    let q = quad_shape(mesh, t1, t2)?;
+    let (a, c) = (q[0], q[2]);
+    (uses.get(&(a.min(c), a.max(c))) == Some(&2)).then_some(q)
+}
+
+/// [`quad_of`] but for the diagonal's uses: the corners of a planar, strictly
+/// convex quad that `t1`, `t2` form across a shared edge a–c.
+fn quad_shape(mesh: &TriangleMesh, t1: [u32; 3], t2: [u32; 3]) -> Option<[u32; 4]> {
     let [a, b, c, d] = quad_corners(t1, t2)?;
     if b == d || b == a || b == c || d == a || d == c || a == c {
-        return None;
-    }
-    if uses.get(&(a.min(c), a.max(c))) != Some(&2) {
         return None;
     }
     let [pa, pb, pc, pd] = [a, b, c, d].map(|i| mesh.positions[i as usize]);
@@ -209,10 +230,32 @@ fn quad_of(
     turns.iter().all(|t| t.dot(n) > 0.0).then_some([a, b, c, d])
 }
 
+/// A top-level piece as [`ReyesHider::top_ref`] finds it.
+enum TopRef<'a> {
+    Patch(BezierPatch),
+    Quadric(&'a QPrim),
+}
+
+/// The mesh of object `object`, which a mesh source names.
+fn mesh_of(scene: &Scene, object: u32) -> &TriangleMesh {
+    match &scene.objects[object as usize].shape {
+        Shape::Mesh(mesh) => mesh,
+        _ => unreachable!("mesh sources name mesh objects"),
+    }
+}
+
 impl ReyesHider {
-    /// Builds the camera-space primitive table, sorted by screen bound (top first),
-    /// dropping what lies outside `region` (the render window plus filter margin).
-    pub fn new(scene: &Scene, proj: &Projection, region: Rect) -> ReyesHider {
+    /// Names the scene's top-level pieces, drops what lies outside `region` (the
+    /// render window plus filter margin) and bins the rest by the first of
+    /// `strips` (top to bottom, read with `margin` rows either side) that samples
+    /// their bound.
+    pub fn new(
+        scene: &Scene,
+        proj: &Projection,
+        region: Rect,
+        strips: &[Rect],
+        margin: i64,
+    ) -> ReyesHider {
         let view = View {
             proj,
             eye_d: prim::eye_depth(proj),
@@ -243,11 +286,12 @@ impl ReyesHider {
         );
         let m = proj.stored_to_camera;
         let near = proj.near;
-        let mut prims = Vec::new();
         let mut sources = Vec::new();
+        let mut clipped = Vec::new();
         let mut culled = 0;
         let mut adjacency = Adjacency::default();
-        let mut add = |patch: BezierPatch, src: Source| {
+        // Keeps the source unless its piece lies outside the region: its index.
+        let mut add = |patch: &BezierPatch, src: Source| {
             let object = src.object() as usize;
             if scene.materials[scene.objects[object].material]
                 .displacement
@@ -255,20 +299,14 @@ impl ReyesHider {
             {
                 // Every source of a displaced object, culled or not: a neighbour's
                 // normal along a shared side counts (super::displace).
-                adjacency.add(&patch, src);
+                adjacency.add(patch, src);
             }
-            let grow = grows[object];
-            if frustum.outside(&patch.cp, grow) {
+            if frustum.outside(&patch.cp, grows[object]) {
                 culled += 1;
-                return;
+                return None;
             }
-            let bound = hull_bound(&view, &patch.cp, grow);
-            prims.push(TopPrim {
-                piece: Top::Patch(patch),
-                src: sources.len() as u32,
-                bound,
-            });
             sources.push(src);
+            Some(sources.len() as u32 - 1)
         };
         let mut quadric_pieces = Vec::new();
         for (oi, obj) in scene.objects.iter().enumerate() {
@@ -278,7 +316,7 @@ impl ReyesHider {
                     for (patch, p) in ps.iter().enumerate() {
                         let patch = patch as u32;
                         add(
-                            p.transform_about(&m, glam::DVec3::ZERO),
+                            &p.transform_about(&m, glam::DVec3::ZERO),
                             Source::Patch { object, patch },
                         );
                     }
@@ -291,18 +329,30 @@ impl ReyesHider {
                     quadric_pieces.push((placed, object));
                 }
                 Shape::Mesh(mesh) => {
+                    // (Camera-space points while this mesh is named, 12 B a vertex;
+                    // `top` recomputes them by the same arithmetic.)
                     let cam: Vec<Vec3> =
                         mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
                     // Displacement works in each source's own parameters, so a
                     // displaced object's triangles are not cut (they eye-split).
                     let clips = scene.materials[obj.material].displacement.is_none();
-                    let uses = edge_uses(mesh);
                     let tris = &mesh.indices;
+                    let too_near =
+                        |t: [u32; 3]| clips && t.iter().any(|&i| -cam[i as usize].z < near);
+                    // The pairs that may be quads, as `quad_of` tests them below.
+                    let pair = |ti: usize| {
+                        tris.get(ti + 1)
+                            .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
+                            .and_then(|&t2| quad_shape(mesh, tris[ti], t2))
+                    };
+                    let diagonals = (0..tris.len())
+                        .filter_map(pair)
+                        .map(|[a, _, c, _]| (a.min(c), a.max(c)))
+                        .collect();
+                    let uses = edge_uses(mesh, diagonals);
                     let mut ti = 0;
                     while ti < tris.len() {
                         let tri = ti as u32;
-                        let too_near =
-                            |t: [u32; 3]| clips && t.iter().any(|&i| -cam[i as usize].z < near);
                         let quad = tris
                             .get(ti + 1)
                             .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
@@ -311,25 +361,27 @@ impl ReyesHider {
                             let v = tris[ti];
                             let poly = clip_near(v, v.map(|i| cam[i as usize]), near);
                             for k in 1..poly.len().saturating_sub(1) {
-                                add(
-                                    triangle_patch(poly[0], poly[k], poly[k + 1]),
-                                    Source::Clipped { object, tri },
-                                );
+                                let patch = triangle_patch(poly[0], poly[k], poly[k + 1]);
+                                if let Some(src) = add(&patch, Source::Clipped { object, tri }) {
+                                    clipped.push((src, patch));
+                                }
                             }
                             ti += 1;
                         } else if let Some(q) = quad {
                             let [a, b, c, d] = q.map(|i| cam[i as usize]);
-                            add(quad_patch(a, b, c, d), Source::Quad { object, tri });
+                            add(&quad_patch(a, b, c, d), Source::Quad { object, tri });
                             ti += 2;
                         } else {
                             let [a, b, c] = tris[ti].map(|i| cam[i as usize]);
-                            add(triangle_patch(a, b, c), Source::Tri { object, tri });
+                            add(&triangle_patch(a, b, c), Source::Tri { object, tri });
                             ti += 1;
                         }
                     }
                 }
             }
         }
+        let flat = sources.len() as u32;
+        let mut quadrics = Vec::new();
         for (placed, object) in quadric_pieces {
             let src = sources.len() as u32;
             let cells = crate::quadric_mesh::start_cells(&placed.q);
@@ -340,11 +392,7 @@ impl ReyesHider {
                     continue;
                 }
                 any = true;
-                prims.push(TopPrim {
-                    bound: piece.bound(&view, grows[object as usize]),
-                    piece: Top::Quadric(Box::new(piece)),
-                    src,
-                });
+                quadrics.push(piece);
             }
             if any {
                 sources.push(Source::Quadric { object });
@@ -353,17 +401,116 @@ impl ReyesHider {
             }
         }
         adjacency.finish(scene);
-        let key = |p: &TopPrim| p.bound.map_or(f64::NEG_INFINITY, |b| b.y0);
-        prims.sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.src.cmp(&b.src)));
-        ReyesHider {
-            prims,
+        let mut h = ReyesHider {
             sources,
+            flat,
+            quadrics,
+            clipped,
+            bins: Bins::default(),
             sides,
             grows,
             adjacency,
             cam_to_world: proj.camera_to_stored_matrix().as_mat4(),
             culled,
+        };
+        h.bins = h.bin(scene, proj, &view, strips, margin);
+        h
+    }
+
+    /// Bins the items by strip. A strip reads sample rows [sy0, sy1] (its rows
+    /// less and plus the margin, both ends included, as `bucket` files pieces);
+    /// a piece whose hull reaches the eye plane (no bound) meets every strip.
+    fn bin(
+        &self,
+        scene: &Scene,
+        proj: &Projection,
+        view: &View,
+        strips: &[Rect],
+        margin: i64,
+    ) -> Bins {
+        let sy0: Vec<f64> = strips.iter().map(|s| (s.y0 - margin) as f64).collect();
+        let sy1: Vec<f64> = strips.iter().map(|s| (s.y1 + margin) as f64).collect();
+        let n = strips.len();
+        // The strips whose rows a bound meets (y0 ≤ sy1 and y1 ≥ sy0: both grow
+        // down the strips, so they are consecutive). NaN meets none.
+        let reach = |b: Option<Bound>| -> Option<(usize, usize)> {
+            let Some(b) = b else {
+                return (n > 0).then(|| (0, n - 1));
+            };
+            let first = sy1.partition_point(|&s1| b.y0 > s1 || b.y0.is_nan());
+            (first < n && b.y1 >= sy0[first])
+                .then(|| (first, sy0.partition_point(|&s0| s0 <= b.y1) - 1))
+        };
+        let items = self.items();
+        Bins::build(
+            n,
+            |_, f| {
+                for item in 0..items {
+                    let bound = match self.top_ref(scene, proj, item) {
+                        TopRef::Patch(p) => hull_bound(view, &p.cp, self.grow(item)),
+                        TopRef::Quadric(q) => q.bound(view, self.grow(q.src)),
+                    };
+                    if let Some((first, last)) = reach(bound) {
+                        f(item, first, last);
+                    }
+                }
+            },
+            |item| item,
+        )
+    }
+
+    /// How many items there are: top-level pieces, named `0..items()`.
+    pub(crate) fn items(&self) -> u32 {
+        self.flat + self.quadrics.len() as u32
+    }
+
+    /// The bins the strips activate items from.
+    pub fn bins(&self) -> &Bins {
+        &self.bins
+    }
+
+    /// The top-level piece `item`, in camera space: rebuilt from the scene by the
+    /// arithmetic that named it (so bit for bit the piece a table would hold).
+    pub(crate) fn top(&self, scene: &Scene, proj: &Projection, item: u32) -> Piece {
+        match self.top_ref(scene, proj, item) {
+            TopRef::Patch(patch) => Piece::Patch(Prim::new(patch, item)),
+            TopRef::Quadric(q) => Piece::Quadric(q.clone()),
         }
+    }
+
+    /// [`ReyesHider::top`] before it is made a piece: the patch (of source `item`)
+    /// or the quadric piece.
+    fn top_ref(&self, scene: &Scene, proj: &Projection, item: u32) -> TopRef<'_> {
+        if item >= self.flat {
+            return TopRef::Quadric(&self.quadrics[(item - self.flat) as usize]);
+        }
+        let cam = |mesh: &TriangleMesh, i: u32| proj.to_camera(mesh.positions[i as usize]);
+        let patch = match self.sources[item as usize] {
+            Source::Patch { object, patch } => match &scene.objects[object as usize].shape {
+                Shape::Patches(ps) => {
+                    ps[patch as usize].transform_about(&proj.stored_to_camera, glam::DVec3::ZERO)
+                }
+                _ => unreachable!("patch sources name patch objects"),
+            },
+            Source::Tri { object, tri } => {
+                let mesh = mesh_of(scene, object);
+                let [a, b, c] = mesh.indices[tri as usize].map(|i| cam(mesh, i));
+                triangle_patch(a, b, c)
+            }
+            Source::Quad { object, tri } => {
+                let mesh = mesh_of(scene, object);
+                let (t1, t2) = (mesh.indices[tri as usize], mesh.indices[tri as usize + 1]);
+                let q = quad_corners(t1, t2).expect("quad sources share a diagonal");
+                let [a, b, c, d] = q.map(|i| cam(mesh, i));
+                quad_patch(a, b, c, d)
+            }
+            Source::Clipped { .. } => {
+                let k = self.clipped.partition_point(|&(s, _)| s < item);
+                self.clipped[k].1
+            }
+            Source::Quadric { .. } => unreachable!("quadric sources have items of their own"),
+        };
+        TopRef::Patch(patch)
     }
 
     /// How far displacement may move primitives of source `src`.
@@ -378,30 +525,22 @@ impl ReyesHider {
     pub(crate) fn side(&self, src: u32) -> f64 {
         self.sides[self.sources[src as usize].object() as usize]
     }
-
-    /// Fresh primitives for the strip whose sample rows are [y0, y1].
-    pub(crate) fn prims_for(&self, y0: f64, y1: f64) -> impl Iterator<Item = Piece> + '_ {
-        self.prims
-            .iter()
-            .take_while(move |p| p.bound.map_or(true, |b| b.y0 <= y1))
-            .filter(move |p| p.bound.map_or(true, |b| b.y1 >= y0))
-            .map(|p| match &p.piece {
-                Top::Patch(patch) => Piece::Patch(Prim::new(*patch, p.src)),
-                Top::Quadric(q) => Piece::Quadric((**q).clone()),
-            })
-    }
 }
 
 impl Hider for ReyesHider {
+    fn bins(&self) -> Option<&Bins> {
+        Some(&self.bins)
+    }
+
     fn render_strip(
         &self,
         ctx: &HiderContext,
         frame: &Frame,
-        _active: &[u32],
+        active: &[u32],
         out: &mut StripPixels,
         stats: &mut Stats,
     ) {
-        bucket::render_strip(self, ctx, frame, out, stats);
+        bucket::render_strip(self, ctx, frame, active, out, stats);
     }
 
     /// One bucket covering exactly `samples.rect` (used by callers that drive tiles
@@ -441,8 +580,10 @@ mod tests {
     #[test]
     fn fan_quads_pair_and_others_do_not() {
         let quad = |m: &TriangleMesh| {
-            let uses = edge_uses(m);
-            quad_of(m, m.indices[0], m.indices[1], &uses)
+            let (t1, t2) = (m.indices[0], m.indices[1]);
+            let diagonal = quad_shape(m, t1, t2).map(|[a, _, c, _]| (a.min(c), a.max(c)));
+            let uses = edge_uses(m, diagonal.into_iter().collect());
+            quad_of(m, t1, t2, &uses)
         };
         // A fan (a, b, c), (a, c, d) of a planar convex quad, in any rotation.
         let d = Vec3::new(-0.2, 1.3, 0.0);
