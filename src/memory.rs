@@ -6,11 +6,12 @@
 //!
 //! * the scene's geometry (already loaded), and the screen tables built from it:
 //!   the strip bins of the triangles and the vertices projected to build them
-//!   ([`crate::strip_bins`], triangle hiders) or the camera-space primitive table
-//!   (Reyes), and the camera-space patch table;
+//!   ([`crate::strip_bins`], triangle hiders) or the source of each primitive and
+//!   its strip bin (Reyes), and the camera-space patch table;
 //! * per strip in flight (`threads + 1` of them, see [`crate::render`]): the
 //!   strip's pixels — encoded bytes when the sink encodes, else RGBA + Z floats —
-//!   and (triangle hiders) the records of the strip's active triangles;
+//!   and the records of the strip's active triangles (triangle hiders) or the
+//!   queue entries of its active primitives (Reyes);
 //! * per worker: the sample buffer of one tile plus its filter margin (colour,
 //!   alpha, depth, offsets; Reyes adds a tie key per sample), and the strip's
 //!   sample row storage;
@@ -42,9 +43,16 @@ const VERTEX_BYTES: u64 = 17;
 const TRIANGLE_BYTES: u64 = 5;
 /// A strip's record of one active triangle (`screen::ScreenTri`).
 const STRIP_TRIANGLE_BYTES: u64 = 112;
-/// A Reyes top-level primitive (`TopPrim`: a Bézier patch and its bound, ~240 B);
-/// one per triangle (pairs forming quads share one, counted as two here).
-const REYES_PRIM_BYTES: u64 = 240;
+/// A Reyes source primitive for the whole render (`hider::reyes::ReyesHider`: its
+/// `Source`, 12 B, and its strip-bin slot and span, 5 B) plus what binning holds
+/// for a moment (its slot and last strip, 8 B); one per triangle (pairs forming
+/// quads share one, counted as two here).
+const REYES_PRIM_BYTES: u64 = 25;
+/// A mesh vertex in camera space while the Reyes hider names a mesh's pieces.
+const REYES_VERTEX_BYTES: u64 = 12;
+/// A strip's queue entry of one Reyes source primitive (`bucket::Queued`, the
+/// piece itself rebuilt when popped) and its slot in the strip's active list.
+const REYES_STRIP_PRIM_BYTES: u64 = 52;
 /// A camera-space patch-table entry (`screen::TablePatch`: 16 f64 points + bounds).
 const PATCH_BYTES: u64 = 408;
 /// The sinks' write buffers (PNG 256 KiB, EXR 1 MiB) and per-row scratch.
@@ -91,7 +99,10 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
     // The triangles one strip sees, as if spread evenly down the image.
     let strip_triangles = triangles * (strip_h + 2 * margin + 1).min(h.max(1)) / h.max(1);
     let (tables, per_strip_tables) = if reyes {
-        ((triangles + patches) * REYES_PRIM_BYTES, 0)
+        (
+            (triangles + patches) * REYES_PRIM_BYTES + vertices * REYES_VERTEX_BYTES,
+            strip_triangles * REYES_STRIP_PRIM_BYTES,
+        )
     } else {
         (
             vertices * VERTEX_BYTES + triangles * TRIANGLE_BYTES + patches * PATCH_BYTES,

@@ -23,6 +23,9 @@
 //! slots are in (y-min, key, slot) order, so a strip's active list — the triangles
 //! kept from the strip above followed by its own bin — is in exactly the order a
 //! sorted table of all triangles would give (see [`BinActivator::active_for`]).
+//!
+//! The bins themselves ([`Bins`]) name slots of any kind: the Reyes hider bins
+//! its source primitives in them too (`hider::reyes`), by its own strip test.
 
 use crate::camera::Projection;
 use crate::film::Rect;
@@ -121,11 +124,6 @@ impl Bins {
             SPAN_FAR => self.far[&j] as usize,
             s => k + usize::from(s),
         }
-    }
-
-    /// Bytes held (the order, spans and bin starts).
-    pub fn bytes(&self) -> usize {
-        self.order.len() * 5 + self.start.len() * std::mem::size_of::<usize>()
     }
 }
 

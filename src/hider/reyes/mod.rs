@@ -2,9 +2,10 @@
 //! Rendering Architecture", SIGGRAPH 1987; summarised in Foley et al. §16.14.3.
 //!
 //! ```text
-//!  scene ─▶ camera-space primitive table (patches; mesh quads and triangles as
-//!             bilinear patches)
-//!             │ per strip: the primitives whose bound meets the strip
+//!  scene ─▶ source primitives named (patches; mesh quads and triangles as
+//!             bilinear patches), binned by the first strip their bound meets
+//!             │ per strip: the active ones (strip_bins::BinActivator), each
+//!             │ rebuilt in camera space to be filed and again when popped
 //!             ▼
 //!  bucket ─▶ bound ─▶ cull? ─▶ split ─▶ children to the buckets they start in
 //!                              dice ─▶ grid ─▶ shade (the strip's part, SoA) ─▶ sample
@@ -40,8 +41,6 @@ pub mod piece;
 pub mod prim;
 pub mod qprim;
 pub mod zbuffer;
-
-use std::collections::HashMap;
 
 use glam::{Mat4, Vec3};
 
@@ -159,24 +158,93 @@ pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
     quad_patch(a, b, c, c)
 }
 
-/// How many triangles of `mesh` use each of the (undirected) edges `edges`, by
-/// vertex index. Only the diagonals of candidate quads are counted: a map of every
-/// edge of a 5.6 M-triangle mesh (8.4 M entries) held ~200 MB while the hider was
-/// built.
-fn edge_uses(mesh: &TriangleMesh, edges: Vec<(u32, u32)>) -> HashMap<(u32, u32), u32> {
-    let mut uses: HashMap<(u32, u32), u32> = edges.into_iter().map(|e| (e, 0)).collect();
-    if uses.is_empty() {
-        return uses;
-    }
-    for t in &mesh.indices {
-        for k in 0..3 {
-            let (i, j) = (t[k], t[(k + 1) % 3]);
-            if let Some(n) = uses.get_mut(&(i.min(j), i.max(j))) {
-                *n += 1;
+/// The diagonals of the quads that a mesh's consecutive triangle pairs may form
+/// ([`quad_shape`]), with how many triangles of the mesh use each: a pair is one
+/// quad only if no third triangle shares its diagonal.
+///
+/// Kept by lower vertex (a CSR table: 4 B a vertex, 8 B a candidate), not in a
+/// map of every edge: that held 8.4 M entries, ~200 MB, for a 5.6 M-triangle mesh
+/// while the hider was built, and a map of the candidates alone still ~50 MB and
+/// a hash probe per edge.
+struct Diagonals {
+    /// The candidates (a, c), a < c, of vertex a are `far[start[a]..start[a + 1]]`
+    /// (none at all when `start` is empty), with their uses in `uses`.
+    start: Vec<u32>,
+    far: Vec<u32>,
+    uses: Vec<u32>,
+}
+
+impl Diagonals {
+    /// The diagonals of `pair(ti)` (the quad triangles ti and ti + 1 may form) for
+    /// every triangle, counted over all of `mesh`'s triangles.
+    fn new(mesh: &TriangleMesh, pair: impl Fn(usize) -> Option<[u32; 4]>) -> Diagonals {
+        let lo_hi = |[a, _, c, _]: [u32; 4]| (a.min(c), a.max(c));
+        let mut start = vec![0u32; mesh.positions.len() + 1];
+        let mut any = false;
+        for ti in 0..mesh.indices.len() {
+            if let Some(q) = pair(ti) {
+                start[lo_hi(q).0 as usize + 1] += 1;
+                any = true;
             }
         }
+        if !any {
+            return Diagonals {
+                start: Vec::new(),
+                far: Vec::new(),
+                uses: Vec::new(),
+            };
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        // Filled with start[a] as vertex a's cursor, which leaves it at a + 1's
+        // start; shifted back after.
+        let mut far = vec![0u32; *start.last().unwrap_or(&0) as usize];
+        for ti in 0..mesh.indices.len() {
+            if let Some(q) = pair(ti) {
+                let (a, c) = lo_hi(q);
+                far[start[a as usize] as usize] = c;
+                start[a as usize] += 1;
+            }
+        }
+        for k in (1..start.len()).rev() {
+            start[k] = start[k - 1];
+        }
+        start[0] = 0;
+        let mut d = Diagonals {
+            uses: vec![0; far.len()],
+            start,
+            far,
+        };
+        for t in &mesh.indices {
+            for k in 0..3 {
+                let (i, j) = (t[k], t[(k + 1) % 3]);
+                // (A diagonal two pairs share is listed twice: both count.)
+                for e in d.range(i.min(j)) {
+                    if d.far[e] == i.max(j) {
+                        d.uses[e] += 1;
+                    }
+                }
+            }
+        }
+        d
     }
-    uses
+
+    /// Entries of `far` for lower vertex `a`.
+    fn range(&self, a: u32) -> std::ops::Range<usize> {
+        match self.start.get(a as usize..a as usize + 2) {
+            Some(&[s, e]) => s as usize..e as usize,
+            _ => 0..0,
+        }
+    }
+
+    /// How many triangles use edge a–c, if it is a candidate diagonal.
+    fn uses(&self, a: u32, c: u32) -> Option<u32> {
+        let (a, c) = (a.min(c), a.max(c));
+        self.range(a)
+            .find(|&e| self.far[e] == c)
+            .map(|e| self.uses[e])
+    }
 }
 
 /// Relative tolerance for the fourth corner of a paired quad to lie in the plane of
@@ -199,11 +267,10 @@ fn quad_of(
     mesh: &TriangleMesh,
     t1: [u32; 3],
     t2: [u32; 3],
-    uses: &HashMap<(u32, u32), u32>,
+    diagonals: &Diagonals,
 ) -> Option<[u32; 4]> {
     let q = quad_shape(mesh, t1, t2)?;
-    let (a, c) = (q[0], q[2]);
-    (uses.get(&(a.min(c), a.max(c))) == Some(&2)).then_some(q)
+    (diagonals.uses(q[0], q[2]) == Some(2)).then_some(q)
 }
 
 /// [`quad_of`] but for the diagonal's uses: the corners of a planar, strictly
@@ -286,7 +353,20 @@ impl ReyesHider {
         );
         let m = proj.stored_to_camera;
         let near = proj.near;
-        let mut sources = Vec::new();
+        // At most one source a patch or triangle (quads, two triangles, take one;
+        // a clipped triangle's pieces are the exception): reserved, so that the
+        // table is not copied as it grows (pages never written stay unmapped).
+        let mut sources = Vec::with_capacity(
+            scene
+                .objects
+                .iter()
+                .map(|o| match &o.shape {
+                    Shape::Patches(ps) => ps.len(),
+                    Shape::Mesh(m) => m.indices.len(),
+                    Shape::Quadric(_) => 1,
+                })
+                .sum(),
+        );
         let mut clipped = Vec::new();
         let mut culled = 0;
         let mut adjacency = Adjacency::default();
@@ -329,27 +409,29 @@ impl ReyesHider {
                     quadric_pieces.push((placed, object));
                 }
                 Shape::Mesh(mesh) => {
-                    // (Camera-space points while this mesh is named, 12 B a vertex;
-                    // `top` recomputes them by the same arithmetic.)
-                    let cam: Vec<Vec3> =
-                        mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
+                    // Camera-space points are computed where they are used (as
+                    // `top` computes them again): a copy of them all held 12 B a
+                    // vertex while the mesh was named.
+                    let cam = |i: u32| proj.to_camera(mesh.positions[i as usize]);
                     // Displacement works in each source's own parameters, so a
                     // displaced object's triangles are not cut (they eye-split).
                     let clips = scene.materials[obj.material].displacement.is_none();
+                    let near_v: Vec<bool> = if clips {
+                        (0..mesh.positions.len() as u32)
+                            .map(|i| -cam(i).z < near)
+                            .collect()
+                    } else {
+                        Vec::new()
+                    };
                     let tris = &mesh.indices;
-                    let too_near =
-                        |t: [u32; 3]| clips && t.iter().any(|&i| -cam[i as usize].z < near);
+                    let too_near = |t: [u32; 3]| clips && t.iter().any(|&i| near_v[i as usize]);
                     // The pairs that may be quads, as `quad_of` tests them below.
                     let pair = |ti: usize| {
                         tris.get(ti + 1)
                             .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
                             .and_then(|&t2| quad_shape(mesh, tris[ti], t2))
                     };
-                    let diagonals = (0..tris.len())
-                        .filter_map(pair)
-                        .map(|[a, _, c, _]| (a.min(c), a.max(c)))
-                        .collect();
-                    let uses = edge_uses(mesh, diagonals);
+                    let uses = Diagonals::new(mesh, pair);
                     let mut ti = 0;
                     while ti < tris.len() {
                         let tri = ti as u32;
@@ -359,7 +441,7 @@ impl ReyesHider {
                             .and_then(|&t2| quad_of(mesh, tris[ti], t2, &uses));
                         if too_near(tris[ti]) {
                             let v = tris[ti];
-                            let poly = clip_near(v, v.map(|i| cam[i as usize]), near);
+                            let poly = clip_near(v, v.map(cam), near);
                             for k in 1..poly.len().saturating_sub(1) {
                                 let patch = triangle_patch(poly[0], poly[k], poly[k + 1]);
                                 if let Some(src) = add(&patch, Source::Clipped { object, tri }) {
@@ -368,11 +450,11 @@ impl ReyesHider {
                             }
                             ti += 1;
                         } else if let Some(q) = quad {
-                            let [a, b, c, d] = q.map(|i| cam[i as usize]);
+                            let [a, b, c, d] = q.map(cam);
                             add(&quad_patch(a, b, c, d), Source::Quad { object, tri });
                             ti += 2;
                         } else {
-                            let [a, b, c] = tris[ti].map(|i| cam[i as usize]);
+                            let [a, b, c] = tris[ti].map(cam);
                             add(&triangle_patch(a, b, c), Source::Tri { object, tri });
                             ti += 1;
                         }
@@ -581,8 +663,7 @@ mod tests {
     fn fan_quads_pair_and_others_do_not() {
         let quad = |m: &TriangleMesh| {
             let (t1, t2) = (m.indices[0], m.indices[1]);
-            let diagonal = quad_shape(m, t1, t2).map(|[a, _, c, _]| (a.min(c), a.max(c)));
-            let uses = edge_uses(m, diagonal.into_iter().collect());
+            let uses = Diagonals::new(m, |ti| (ti == 0).then(|| quad_shape(m, t1, t2))?);
             quad_of(m, t1, t2, &uses)
         };
         // A fan (a, b, c), (a, c, d) of a planar convex quad, in any rotation.
