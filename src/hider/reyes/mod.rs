@@ -686,6 +686,80 @@ mod tests {
         assert_eq!(quad(&m), None);
     }
 
+    /// Every strip activates exactly the items whose bound (as the table of all
+    /// pieces held it) meets its sample rows, for several strip heights: the bunny
+    /// cut by the near plane (clipped pieces), a floor through it (a quad) and the
+    /// teapot's patches.
+    #[test]
+    fn strips_activate_the_items_whose_bound_meets_them() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/data");
+        let text = format!(
+            r#"
+            [image]
+            width = 90
+            height = 70
+            [render]
+            hider = "reyes"
+            [camera]
+            eye = [-0.0168405, 0.110154, 0.06]
+            look_at = [-0.0168405, 0.110154, -0.001537]
+            fov_y = 80.0
+            near = 0.03
+            [[light]]
+            type = "ambient"
+            [[object]]
+            type = "mesh"
+            file = "{bunny}"
+            [[object]]
+            type = "polygon"
+            vertices = [[-1.0, 0.05, -1.0], [1.0, 0.05, -1.0], [1.0, 0.05, 1.0], [-1.0, 0.05, 1.0]]
+            [[object]]
+            type = "patches"
+            file = "{teapot}"
+            transform = [{{ translate = [0.0, 0.1, -0.3] }}, {{ scale = [0.03, 0.03, 0.03] }}]
+            "#,
+            bunny = dir.join("stanford-bunny.obj").display(),
+            teapot = dir.join("teapot").display(),
+        );
+        let scene = Scene::from_toml_str(std::path::Path::new("t.toml"), &text).unwrap();
+        let proj = scene.projection(90, 70);
+        let margin = 2;
+        let full = Rect::new(0, 0, 90, 70);
+        let mut checked = 0;
+        for (strip_h, skip) in [(64, 0), (7, 0), (1, 0), (5, 3)] {
+            let strips: Vec<Rect> = (0..70)
+                .step_by(strip_h)
+                .map(|y| Rect::new(0, y, 90, (y + strip_h as i64).min(70)))
+                .skip(skip)
+                .collect();
+            let h = ReyesHider::new(&scene, &proj, full.grow(margin), &strips, margin);
+            assert!(!h.clipped.is_empty());
+            assert!(h.sources.iter().any(|s| matches!(s, Source::Quad { .. })));
+            let view = View {
+                proj: &proj,
+                eye_d: prim::eye_depth(&proj),
+            };
+            let bounds: Vec<Option<Bound>> = (0..h.items())
+                .map(|i| match h.top(&scene, &proj, i) {
+                    Piece::Patch(p) => hull_bound(&view, &p.patch.cp, h.grow(i)),
+                    Piece::Quadric(q) => q.bound(&view, h.grow(q.src)),
+                })
+                .collect();
+            let mut act = crate::strip_bins::BinActivator::new(h.bins());
+            for (k, st) in strips.iter().enumerate() {
+                let (y0, y1) = ((st.y0 - margin) as f64, (st.y1 + margin) as f64);
+                let mut got = act.active_for(k);
+                got.sort_unstable();
+                let want: Vec<u32> = (0..h.items())
+                    .filter(|&i| bounds[i as usize].map_or(true, |b| b.y0 <= y1 && b.y1 >= y0))
+                    .collect();
+                assert_eq!(got, want, "strip {st:?} of {strip_h} rows");
+                checked += got.len();
+            }
+        }
+        assert!(checked > 50_000, "{checked}");
+    }
+
     #[test]
     fn quad_patch_is_the_bilinear_map_and_shares_edges_with_triangles() {
         let [a, b, c, d] = [
