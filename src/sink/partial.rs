@@ -17,13 +17,22 @@
 //!   partial output to survive a kill — a resumable render, which continues from
 //!   the strips already on disk — opens it with [`PartialFile::open_resumable`],
 //!   which is not registered and not removed on drop.
+//! * **Writeback while rendering**: the page cache holds what a render writes until
+//!   the commit's `fsync`, which for a large EXR (376 MB at 8192²) then waits
+//!   ~0.2 s for the disk with every core idle. A sink reports how far it has
+//!   written ([`PartialFile::written`]); every [`WRITEBACK_STEP`] bytes a
+//!   background thread syncs the data written so far (`fdatasync` on a second
+//!   handle), so the disk works while the render does and the commit's sync only
+//!   has the tail to wait for. It changes when bytes reach the disk, never which.
 
 use std::ffi::CString;
 use std::fs;
 use std::io::{self, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicPtr, Ordering};
+use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 
 use crate::error::{Error, Result};
 
@@ -44,6 +53,67 @@ pub struct PartialFile {
     /// A resumable render's partial file outlives a failure: it is the state the
     /// next `--resume` run continues from.
     keep: bool,
+    writeback: Writeback,
+}
+
+/// Bytes written between two background syncs: large enough that a sync has
+/// real work and few threads wake, small enough that the commit's final sync
+/// waits for little (at the ~1–2 GB/s this VM's disk takes, 64 MiB is ~50 ms).
+pub const WRITEBACK_STEP: u64 = 64 << 20;
+
+/// The background syncing of a [`PartialFile`]: a thread that runs `sync_data`
+/// on its own handle whenever asked, started on the first request.
+#[derive(Default)]
+struct Writeback {
+    /// The offset up to which a sync was last requested.
+    requested: u64,
+    worker: Option<(mpsc::Sender<()>, JoinHandle<io::Result<()>>)>,
+}
+
+impl Writeback {
+    /// Asks for a sync of what is written, once `end` is a step past the last
+    /// request. A failure to start the thread only loses the overlap: the
+    /// commit syncs everything anyway.
+    fn request(&mut self, file: &fs::File, end: u64, step: u64) {
+        if end < self.requested + step {
+            return;
+        }
+        self.requested = end;
+        if self.worker.is_none() {
+            let Ok(f) = file.try_clone() else { return };
+            let (tx, rx) = mpsc::channel::<()>();
+            let spawned = std::thread::Builder::new()
+                .name("writeback".into())
+                .spawn(move || {
+                    while rx.recv().is_ok() {
+                        // Requests that queued during a sync are covered by the next.
+                        while rx.try_recv().is_ok() {}
+                        f.sync_data()?;
+                    }
+                    Ok(())
+                });
+            match spawned {
+                Ok(h) => self.worker = Some((tx, h)),
+                Err(_) => return,
+            }
+        }
+        if let Some((tx, _)) = &self.worker {
+            // A send fails only if the thread ended on an error, which `finish` reports.
+            let _ = tx.send(());
+        }
+    }
+
+    /// Stops the thread after its last sync and returns the first error it met.
+    fn finish(&mut self) -> io::Result<()> {
+        match self.worker.take() {
+            None => Ok(()),
+            Some((tx, h)) => {
+                drop(tx);
+                h.join()
+                    .unwrap_or_else(|_| Err(io::Error::other("writeback thread panicked")))
+            }
+        }
+    }
 }
 
 /// The writing end of a [`PartialFile`]: a file that remembers its first error.
@@ -99,6 +169,7 @@ impl PartialFile {
             error: FirstError::default(),
             committed: false,
             keep,
+            writeback: Writeback::default(),
         };
         if !keep {
             p.slot = register(&p.temp_path);
@@ -150,14 +221,27 @@ impl PartialFile {
         &self.temp_path
     }
 
+    /// Tells how far the file has been written (the end of what the sink has
+    /// handed to the kernel); every [`WRITEBACK_STEP`] bytes this starts a
+    /// background sync of it (see the module notes).
+    pub fn written(&mut self, end: u64) {
+        self.written_step(end, WRITEBACK_STEP);
+    }
+
+    fn written_step(&mut self, end: u64, step: u64) {
+        self.writeback.request(&self.file, end, step);
+    }
+
     /// Checks that every write succeeded, syncs the file to disk and renames it
     /// into place. Any failure is an I/O error naming the output path, and the
     /// partial file is removed.
     pub fn commit(mut self) -> Result<()> {
+        let background = self.writeback.finish();
         let recorded = self.error.lock().unwrap_or_else(|p| p.into_inner()).take();
         if let Some((kind, msg)) = recorded {
             return Err(Error::io(&self.final_path, io::Error::new(kind, msg)));
         }
+        background.map_err(|e| Error::io(&self.final_path, e))?;
         self.file
             .sync_all()
             .map_err(|e| Error::io(&self.final_path, e))?;
@@ -170,6 +254,9 @@ impl PartialFile {
 
 impl Drop for PartialFile {
     fn drop(&mut self) {
+        // Not left running against a file about to be removed; its error, if any,
+        // no longer matters.
+        let _ = self.writeback.finish();
         if let Some(slot) = self.slot.take() {
             unregister(slot);
         }
@@ -297,5 +384,30 @@ mod tests {
         drop(f);
         p.commit().unwrap();
         assert_eq!(fs::read(&out).unwrap(), b"ok");
+    }
+
+    /// Background syncs run as the file grows, and the committed bytes are the
+    /// bytes written, whatever the syncs overlapped.
+    #[test]
+    fn background_writeback_syncs_as_the_file_grows_and_changes_no_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("a.exr");
+        let (mut p, mut f) = PartialFile::create_checked(&out).unwrap();
+        let mut expect = Vec::new();
+        for k in 0..40u32 {
+            let chunk: Vec<u8> = (0..4096u32).map(|i| (i * 7 + k) as u8).collect();
+            f.write_all(&chunk).unwrap();
+            expect.extend_from_slice(&chunk);
+            p.written_step(expect.len() as u64, 16 << 10);
+            assert_eq!(p.writeback.worker.is_some(), expect.len() >= 16 << 10);
+        }
+        assert_eq!(p.writeback.requested, 40 * 4096);
+        drop(f);
+        p.commit().unwrap();
+        assert_eq!(fs::read(&out).unwrap(), expect);
+        // Below one step no thread starts.
+        let (mut p, _f) = PartialFile::create_checked(&out).unwrap();
+        p.written(1 << 20);
+        assert!(p.writeback.worker.is_none());
     }
 }

@@ -358,6 +358,7 @@ impl Sink for ExrSink {
         if before && !chunks.is_empty() {
             w.write_chunks(chunks)?;
         }
+        w.partial.written(w.pos);
         // A resumable render checkpoints whenever the file ends on a strip boundary.
         if let (Some(j), None) = (&mut w.journal, &w.pending) {
             w.file.flush().map_err(io)?;
