@@ -22,10 +22,15 @@ median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a
 R="render scenes/bunny.toml --width $SIZE --height $SIZE --samples 1 --threads 2 --quiet"
 : >"$OUT/png.t"; : >"$OUT/png.c"
 for c in $COMPRESSIONS; do : >"$OUT/$c.t"; : >"$OUT/$c.c"; : >"$OUT/$c.r"; done
+# Each run writes a new file: the previous round's output is removed before the
+# clock starts, since freeing a 376 MB file (its blocks and cached pages, ~0.08 s
+# here, paid by the rename that replaces it) is not the render's work.
 for _ in $(seq "$RUNS"); do
+  rm -f "$OUT/b.png"
   read -r p pc < <(t $BIN $R -o "$OUT/b.png")
   echo "$p" >>"$OUT/png.t"; echo "$pc" >>"$OUT/png.c"
   for c in $COMPRESSIONS; do
+    rm -f "$OUT/b-$c.exr"
     read -r e ec < <(t $BIN $R --exr-compression "$c" -o "$OUT/b-$c.exr")
     echo "$e" >>"$OUT/$c.t"; echo "$ec" >>"$OUT/$c.c"
     echo "$e / $p" | bc -l >>"$OUT/$c.r"
