@@ -8,9 +8,9 @@
 //! 1/z with a near/far range), so its precision is relative (2^-24) and the ratio of
 //! far to near does not enter it: 0.1 % apart is 16 000 ulps apart at any ratio.
 //!
-//! The tie rule (docs/architecture.md, "Visibility"): exactly equal depths go to the
-//! surface listed first in the scene file (the smaller stable key: object, then
-//! primitive), in every hider.
+//! The tie rule (docs/architecture.md, "Visibility"; `hider::depth`): depths within
+//! a relative 2^-20 of each other go to the surface listed first in the scene file
+//! (the smaller stable key: object, then primitive), in every hider.
 
 mod common;
 
@@ -108,15 +108,15 @@ fn coplanar_overlap_goes_to_the_surface_listed_first_in_every_hider() {
 }
 
 /// Coplanar overlapping squares in a tilted plane: the two squares' triangles
-/// interpolate depth from different vertices and round differently, so which one
-/// is seen at a sample is decided by rounding (z-fighting: the tie rule covers
-/// exact ties only, and each hider rounds its own way — the scan-line hider's span
-/// depths, the reference hider's per-sample planes and Reyes's micropolygons). What
-/// is required here: no NaN, no panic, both surfaces in the overlap in every hider,
-/// and the images within the PSNR floor of each other (printed).
+/// interpolate depth from different vertices (rounded to f32) and each hider
+/// rounds its own way — the scan-line hider's f64 planes, the reference hider's
+/// per-sample depths and Reyes's micropolygons — so an exact-equality tie would
+/// z-fight, in a different pattern per hider. The tie band (`hider::depth`) makes
+/// the square listed first win the whole overlap in every hider, whichever colour
+/// it has; the overlap is where each square alone covers a pixel fully.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "release only: cargo test --release")]
-fn tilted_coplanar_overlap_z_fights_without_nan() {
+fn tilted_coplanar_overlap_goes_to_the_surface_listed_first_in_every_hider() {
     let tilt = |p: [f64; 3]| [p[0], p[1] * 0.6, p[1] * 0.8];
     let a = [
         [-1.0, -1.0, 0.0],
@@ -132,15 +132,35 @@ fn tilted_coplanar_overlap_z_fights_without_nan() {
         [-0.6, 1.0, 0.0],
     ]
     .map(tilt);
-    let s = scene(
-        "width = 48\nheight = 48\nsamples = 4\nfilter = \"box\"\nfilter_width = 1.0",
-        "eye = [0.3, 0.2, 5.0]\nlook_at = [0.0, 0.0, 0.0]\nfov_y = 30.0",
-        &(polygon("red", &a) + &polygon("green", &b)),
-    );
-    let outs = all_hiders("tilted coplanar", &s, 28.0);
-    for o in &outs {
-        let f = red_fraction(o);
-        eprintln!("tilted coplanar, {:?}: red fraction {f:.3}", o.hider);
-        assert!((0.3..0.8).contains(&f), "{:?}: red fraction {f}", o.hider);
+    let image = "width = 48\nheight = 48\nsamples = 4\nfilter = \"box\"\nfilter_width = 1.0";
+    let camera = "eye = [0.3, 0.2, 5.0]\nlook_at = [0.0, 0.0, 0.0]\nfov_y = 30.0";
+    let alone = |q: &[[f64; 3]; 4]| {
+        render_with(
+            &scene(image, camera, &polygon("red", q)),
+            scanrender::scene::HiderKind::Reference,
+        )
+    };
+    let (ma, mb) = (alone(&a), alone(&b));
+    let overlap: Vec<usize> = (0..48 * 48)
+        .filter(|&i| ma.rgba[i][3] >= 1.0 && mb.rgba[i][3] >= 1.0)
+        .collect();
+    assert!(overlap.len() > 200, "overlap of {} pixels", overlap.len());
+    for (first, second, qa, qb) in [("red", "green", &a, &b), ("green", "red", &b, &a)] {
+        let s = scene(image, camera, &(polygon(first, qa) + &polygon(second, qb)));
+        let what = format!("tilted coplanar, {first} first");
+        let outs = all_hiders(&what, &s, 40.0);
+        for o in &outs {
+            let wrong = overlap
+                .iter()
+                .filter(|&&i| (o.rgba[i][0] > o.rgba[i][1]) != (first == "red"))
+                .count();
+            eprintln!(
+                "{what}, {:?}: {wrong} of {} overlap pixels not the first's colour; red fraction {:.3}",
+                o.hider,
+                overlap.len(),
+                red_fraction(o)
+            );
+            assert_eq!(wrong, 0, "{what}, {:?}", o.hider);
+        }
     }
 }

@@ -5,6 +5,7 @@
 //! colour, alpha and depth of each sample. Hiders resolve visibility first and shade
 //! only what is visible, through [`crate::shading::shade`], in batches.
 
+pub mod depth;
 pub mod reference;
 pub mod reyes;
 pub mod scanline;

@@ -2,10 +2,12 @@
 //!
 //! For each triangle, every sample inside its bounding box is tested with the exact
 //! edge functions of [`crate::raster`] (top-left rule on edges), its depth computed by
-//! perspective-correct interpolation, and the nearest kept. Ties in depth go to the
-//! lower primitive index, so the result does not depend on the order triangles are
-//! visited. No coherence of any kind: this is the oracle the other hiders are tested
-//! against, and it stays obviously correct rather than fast.
+//! perspective-correct interpolation, and the nearest kept. Depths within the tie
+//! band go to the smaller stable key (the surface listed first; [`super::depth`]),
+//! so the result does not depend on the order triangles are visited (short of three
+//! surfaces within two bands of each other). No coherence of any kind: this is the
+//! oracle the other hiders are tested against, and it stays obviously correct
+//! rather than fast.
 //!
 //! Semi-transparent surfaces take no part in that z-buffer: every sample of theirs
 //! nearer than the opaque depth becomes a layer, shaded at the sample and
@@ -13,6 +15,7 @@
 
 use std::time::Instant;
 
+use super::depth::depth_wins;
 use super::transparency::{composite, Layer};
 use super::{shade_hits, shade_points, Hider, HiderContext, Hit};
 use crate::film::SampleBuffer;
@@ -120,12 +123,13 @@ pub fn visible_ids(
         stats.triangle_tiles += 1;
         for_covered(&setup, tri, samples, stats, &mut cov);
         for &(s, z) in &cov {
-            let cur = samples.depth[s];
-            // Exact ties go to the smaller stable key, whatever order the
-            // triangles come in.
-            if z < cur
-                || (z == cur && id[s] != u32::MAX && tri.key < table.tris[id[s] as usize].key)
-            {
+            // The tie rule (`depth`): depths within the tie band go to the
+            // smaller stable key, whatever order the triangles come in.
+            let cur_key = match id[s] {
+                u32::MAX => u64::MAX,
+                i => table.tris[i as usize].key,
+            };
+            if depth_wins(z, tri.key, samples.depth[s], cur_key) {
                 samples.depth[s] = z;
                 id[s] = pi;
             }

@@ -24,6 +24,7 @@ use glam::Vec3;
 use super::fixed::{self, Exact, TriEdges};
 use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
+use crate::hider::depth::{depth_wins, TIE_EPS};
 use crate::hider::transparency::{composite, Layer};
 use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
@@ -215,7 +216,8 @@ impl ZBuffer {
                     self.tile_zmax[t] = self.tile_max(tx, ty);
                     self.dirty[t] = false;
                 }
-                if self.tile_zmax[t] >= zmin {
+                // Behind by more than the tie band: within it a smaller key wins.
+                if self.tile_zmax[t] >= zmin * (1.0 - TIE_EPS) {
                     return false;
                 }
             }
@@ -580,8 +582,7 @@ impl ZBuffer {
         if z.is_nan() || z < self.near || z > self.far {
             return false;
         }
-        let cur = self.s.depth[k];
-        if !(z < cur || (z == cur && sh.key < self.key[k])) {
+        if !depth_wins(z, sh.key, self.s.depth[k], self.key[k]) {
             return false;
         }
         let (c, o) = if sh.smooth {

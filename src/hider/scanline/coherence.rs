@@ -16,6 +16,7 @@
 use super::span::{Seg, EXACT, NONE};
 use super::tables::PolyTable;
 use crate::film::Rect;
+use crate::hider::depth::TIE_EPS;
 
 /// Pixels per profile block.
 pub(crate) const BLOCK: usize = 8;
@@ -102,7 +103,8 @@ pub(crate) fn hidden(pt: &PolyTable, p: u32, prof: &[f32], rect: Rect) -> bool {
         return false;
     }
     let (b0, b1) = (xl as usize / BLOCK, xr as usize / BLOCK);
-    // Depths are positive; the test is "nearest depth behind every block's farthest".
-    let near = pt.zmin[pi] * (1.0 - MARGIN);
+    // Depths are positive; the test is "nearest depth behind every block's farthest"
+    // by more than the tie band (within it, a smaller key would win).
+    let near = pt.zmin[pi] * (1.0 - MARGIN) * (1.0 - TIE_EPS);
     near > 0.0 && prof[b0..=b1].iter().all(|&far| near > far)
 }

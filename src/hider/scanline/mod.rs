@@ -37,6 +37,7 @@ mod transparent;
 use std::cell::RefCell;
 use std::time::Instant;
 
+use super::depth::depth_wins;
 use super::{opaque_color, Hider, HiderContext};
 use crate::film::SampleBuffer;
 use crate::filter::Filter;
@@ -565,7 +566,7 @@ struct Mode {
 }
 
 /// An exact window: the oracle's own rule over the candidates (coverage by the edge
-/// functions, nearest f32 depth, smaller tie key).
+/// functions, f32 depths and the tie rule of [`crate::hider::depth`]).
 #[inline(never)]
 fn exact(walk: &SpanWalk, pt: &PolyTable, kind: u32, x: f64, y: f64) -> (u32, f32) {
     let (c0, c1) = walk.windows[(kind & !EXACT) as usize];
@@ -576,7 +577,12 @@ fn exact(walk: &SpanWalk, pt: &PolyTable, kind: u32, x: f64, y: f64) -> (u32, f3
             continue;
         }
         let z = setup.depth(x, y);
-        if z < bz || (z == bz && pt.tie[c as usize] < pt.tie[best as usize]) {
+        let cur_key = if best == NONE {
+            u64::MAX
+        } else {
+            pt.tie[best as usize]
+        };
+        if depth_wins(z, pt.tie[c as usize], bz, cur_key) {
             best = c;
             bz = z;
         }

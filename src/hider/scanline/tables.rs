@@ -6,6 +6,7 @@
 //! (`x0 + (y − y0)·dx/dy`, never by repeated addition), so two strips that share a
 //! sub-scanline compute the same bits for it.
 
+use crate::hider::depth::{scales, TIE_EPS};
 use crate::raster::TriSetup;
 use crate::screen::ScreenTri;
 
@@ -135,35 +136,41 @@ impl PolyTable {
         self.c[p] + self.a[p] * x + self.b[p] * y
     }
 
-    /// Is `p` in front of `q` just to the right of x on line y? Nearer (larger 1/z)
-    /// first, then the one approaching faster to the right, then the oracle's
-    /// tie-break (smaller stable key).
+    /// Is `p` in front of `q` just to the right of x on line y, by the tie rule
+    /// ([`crate::hider::depth`])? The planes are compared scaled by
+    /// [`scales`] (the larger key's by 1 − ε, so depths within the tie band go to
+    /// the smaller key); then the one approaching faster to the right; then the
+    /// smaller stable key.
     #[inline]
     pub fn nearer(&self, p: u32, wp: f64, q: u32, wq: f64) -> bool {
-        // Values within rounding of each other are ties: coplanar polygons (shared
-        // or duplicated faces) then go to the oracle's tie-break instead of to
-        // whichever plane rounded nearer.
+        let (kp, kq) = (self.tie[p as usize], self.tie[q as usize]);
+        let (sp, sq) = scales(kp, kq);
+        let (wp, wq) = (sp * wp, sq * wq);
+        // Values within rounding of each other are exact ties of the scaled
+        // planes (they meet at x): the one nearer just right of x wins.
         if (wp - wq).abs() > 1e-12 * wp.abs().max(wq.abs()) {
             return wp > wq;
         }
-        let (ap, aq) = (self.a[p as usize], self.a[q as usize]);
+        let (ap, aq) = (sp * self.a[p as usize], sq * self.a[q as usize]);
         if (ap - aq).abs() > 1e-9 * ap.abs().max(aq.abs()) {
             return ap > aq;
         }
-        self.tie[p as usize] < self.tie[q as usize]
+        kp < kq
     }
 
-    /// Where `q` overtakes the visible `v` to the right of `x` on line `y`, or +∞.
-    /// Computed from the planes alone (not from the walk's history), so the split
-    /// point of a penetration is a pure function of the pair and the line.
+    /// Where `q` overtakes the visible `v` to the right of `x` on line `y`, or +∞:
+    /// where the scaled planes of [`nearer`](Self::nearer) cross. Computed from the
+    /// planes alone (not from the walk's history), so the split point of a
+    /// penetration is a pure function of the pair and the line.
     #[inline]
     pub fn crossing(&self, v: u32, q: u32, x: f64, y: f64) -> f64 {
         let (vi, qi) = (v as usize, q as usize);
-        let da = self.a[qi] - self.a[vi];
+        let (sq, sv) = scales(self.tie[qi], self.tie[vi]);
+        let da = sq * self.a[qi] - sv * self.a[vi];
         if da <= 0.0 {
             return f64::INFINITY;
         }
-        let d0 = (self.c[vi] - self.c[qi]) + (self.b[vi] - self.b[qi]) * y;
+        let d0 = (sv * self.c[vi] - sq * self.c[qi]) + (sv * self.b[vi] - sq * self.b[qi]) * y;
         let xc = d0 / da;
         // q approaches faster, so it overtakes v at xc. A crossing at or before x
         // means q is nearer already — only possible when v was chosen by a rounding
@@ -177,7 +184,8 @@ impl PolyTable {
     /// samples there are resolved exactly.
     #[inline]
     pub fn split_slack(&self, v: u32, q: u32, xc: f64, y: f64) -> f64 {
-        let da = (self.a[q as usize] - self.a[v as usize]).abs();
+        let (sq, sv) = scales(self.tie[q as usize], self.tie[v as usize]);
+        let da = (sq * self.a[q as usize] - sv * self.a[v as usize]).abs();
         let wv = self.w(v, xc, y).abs();
         (1e-6 * wv / da.max(1e-300)).min(1e6) + EDGE_SLACK * (1.0 + xc.abs())
     }
@@ -196,8 +204,11 @@ impl PolyTable {
         let (hx, hy) = ((0.5 * (x1 - x0)).max(0.0), (0.5 * (y1 - y0)).max(0.0));
         let (vi, qi) = (v as usize, q as usize);
         let (wv, wq) = (self.w(v, cx, cy), self.w(q, cx, cy));
-        let dmin =
-            (wv - wq) - (self.a[vi] - self.a[qi]).abs() * hx - (self.b[vi] - self.b[qi]).abs() * hy;
+        // v is scaled as if it had the larger key: then it wins whatever the keys.
+        let s = 1.0 - f64::from(TIE_EPS);
+        let dmin = (s * wv - wq)
+            - (s * self.a[vi] - self.a[qi]).abs() * hx
+            - (s * self.b[vi] - self.b[qi]).abs() * hy;
         // 1e-6 relative is far above both f64 rounding and the f32 rounding of the
         // oracle's depths, so the order is the oracle's too.
         dmin > 1e-6 * (wv.abs() + wq.abs())
