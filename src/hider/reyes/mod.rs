@@ -2,9 +2,10 @@
 //! Rendering Architecture", SIGGRAPH 1987; summarised in Foley et al. §16.14.3.
 //!
 //! ```text
-//!  scene ─▶ camera-space primitive table (patches; mesh quads and triangles as
-//!             bilinear patches)
-//!             │ per strip: the primitives whose bound meets the strip
+//!  scene ─▶ source primitives named (patches; mesh quads and triangles as
+//!             bilinear patches), binned by the first strip their bound meets
+//!             │ per strip: the active ones (strip_bins::BinActivator), each
+//!             │ rebuilt in camera space to be filed and again when popped
 //!             ▼
 //!  bucket ─▶ bound ─▶ cull? ─▶ split ─▶ children to the buckets they start in
 //!                              dice ─▶ grid ─▶ shade (the strip's part, SoA) ─▶ sample
@@ -41,8 +42,6 @@ pub mod prim;
 pub mod qprim;
 pub mod zbuffer;
 
-use std::collections::HashMap;
-
 use glam::{Mat4, Vec3};
 
 use self::clip::clip_near;
@@ -58,6 +57,7 @@ use crate::geometry::bicubic::BezierPatch;
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
+use crate::strip_bins::Bins;
 
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
@@ -69,24 +69,31 @@ pub const MAX_GRID: u32 = 256;
 /// pixel.
 pub const MIN_SHADING_RATE: f32 = 1.0 / 64.0;
 
-/// A source primitive, in camera space, with its screen bound.
-pub(crate) struct TopPrim {
-    pub piece: Top,
-    pub src: u32,
-    /// `None` when the hull reaches the eye plane (then it meets every strip).
-    pub bound: Option<Bound>,
-}
-
-/// A top-level piece: a whole patch (or mesh face), or a top-level piece of a
-/// quadric (at most 90° each way, see [`qprim`]).
-pub(crate) enum Top {
-    Patch(BezierPatch),
-    Quadric(Box<QPrim>),
-}
-
+/// The scene's primitives for the whole render, as the Reyes hider keeps them.
+///
+/// Nothing of a primitive's geometry is copied: the scene (its meshes and patches)
+/// stays the only copy. A top-level piece — a whole patch, a mesh triangle, or two
+/// mesh triangles diced as one bilinear quad — is named by its source index alone
+/// and rebuilt in camera space ([`ReyesHider::top`]) when a strip files it and
+/// again when its bucket pops it, then dropped with its split children and grids.
+/// A table of the pieces themselves (a 192-byte Bézier patch, its bound and
+/// source, ~240 B) held 1.6 GB for a 5.6 M-triangle mesh (docs/benchmarks.md,
+/// "Scaling"). What is kept per piece is its [`Source`] (12 B, which shading reads)
+/// and its place in the strip bins ([`Bins`], 5 B), as the scan-line hider keeps
+/// its triangles ([`crate::strip_bins`]). The few exceptions are kept whole: a
+/// triangle cut at the near plane ([`clip`]) and the top pieces of quadrics
+/// ([`qprim`]).
 pub struct ReyesHider {
-    pub(crate) prims: Vec<TopPrim>,
+    /// Per source index (the items below `flat` are the sources of that index).
     pub(crate) sources: Vec<Source>,
+    /// Items `flat..` are `quadrics[item − flat]` (each with its own source).
+    flat: u32,
+    quadrics: Vec<QPrim>,
+    /// The patches of clipped triangle pieces ([`Source::Clipped`]), by source
+    /// index, ascending.
+    clipped: Vec<(u32, BezierPatch)>,
+    /// The items, by the first strip that samples their bound.
+    bins: Bins,
     /// Per object: √shading_rate, the micropolygon side in pixels.
     pub(crate) sides: Vec<f64>,
     /// Per object: how far its displacement may move its surface (world units, the
@@ -151,16 +158,93 @@ pub fn triangle_patch(a: Vec3, b: Vec3, c: Vec3) -> BezierPatch {
     quad_patch(a, b, c, c)
 }
 
-/// How many triangles of `mesh` use each (undirected) edge, by vertex index.
-fn edge_uses(mesh: &TriangleMesh) -> HashMap<(u32, u32), u32> {
-    let mut uses = HashMap::with_capacity(mesh.indices.len() * 3 / 2);
-    for t in &mesh.indices {
-        for k in 0..3 {
-            let (i, j) = (t[k], t[(k + 1) % 3]);
-            *uses.entry((i.min(j), i.max(j))).or_insert(0u32) += 1;
+/// The diagonals of the quads that a mesh's consecutive triangle pairs may form
+/// ([`quad_shape`]), with how many triangles of the mesh use each: a pair is one
+/// quad only if no third triangle shares its diagonal.
+///
+/// Kept by lower vertex (a CSR table: 4 B a vertex, 8 B a candidate), not in a
+/// map of every edge: that held 8.4 M entries, ~200 MB, for a 5.6 M-triangle mesh
+/// while the hider was built, and a map of the candidates alone still ~50 MB and
+/// a hash probe per edge.
+struct Diagonals {
+    /// The candidates (a, c), a < c, of vertex a are `far[start[a]..start[a + 1]]`
+    /// (none at all when `start` is empty), with their uses in `uses`.
+    start: Vec<u32>,
+    far: Vec<u32>,
+    uses: Vec<u32>,
+}
+
+impl Diagonals {
+    /// The diagonals of `pair(ti)` (the quad triangles ti and ti + 1 may form) for
+    /// every triangle, counted over all of `mesh`'s triangles.
+    fn new(mesh: &TriangleMesh, pair: impl Fn(usize) -> Option<[u32; 4]>) -> Diagonals {
+        let lo_hi = |[a, _, c, _]: [u32; 4]| (a.min(c), a.max(c));
+        let mut start = vec![0u32; mesh.positions.len() + 1];
+        let mut any = false;
+        for ti in 0..mesh.indices.len() {
+            if let Some(q) = pair(ti) {
+                start[lo_hi(q).0 as usize + 1] += 1;
+                any = true;
+            }
+        }
+        if !any {
+            return Diagonals {
+                start: Vec::new(),
+                far: Vec::new(),
+                uses: Vec::new(),
+            };
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        // Filled with start[a] as vertex a's cursor, which leaves it at a + 1's
+        // start; shifted back after.
+        let mut far = vec![0u32; *start.last().unwrap_or(&0) as usize];
+        for ti in 0..mesh.indices.len() {
+            if let Some(q) = pair(ti) {
+                let (a, c) = lo_hi(q);
+                far[start[a as usize] as usize] = c;
+                start[a as usize] += 1;
+            }
+        }
+        for k in (1..start.len()).rev() {
+            start[k] = start[k - 1];
+        }
+        start[0] = 0;
+        let mut d = Diagonals {
+            uses: vec![0; far.len()],
+            start,
+            far,
+        };
+        for t in &mesh.indices {
+            for k in 0..3 {
+                let (i, j) = (t[k], t[(k + 1) % 3]);
+                // (A diagonal two pairs share is listed twice: both count.)
+                for e in d.range(i.min(j)) {
+                    if d.far[e] == i.max(j) {
+                        d.uses[e] += 1;
+                    }
+                }
+            }
+        }
+        d
+    }
+
+    /// Entries of `far` for lower vertex `a`.
+    fn range(&self, a: u32) -> std::ops::Range<usize> {
+        match self.start.get(a as usize..a as usize + 2) {
+            Some(&[s, e]) => s as usize..e as usize,
+            _ => 0..0,
         }
     }
-    uses
+
+    /// How many triangles use edge a–c, if it is a candidate diagonal.
+    fn uses(&self, a: u32, c: u32) -> Option<u32> {
+        let (a, c) = (a.min(c), a.max(c));
+        self.range(a)
+            .find(|&e| self.far[e] == c)
+            .map(|e| self.uses[e])
+    }
 }
 
 /// Relative tolerance for the fourth corner of a paired quad to lie in the plane of
@@ -183,13 +267,17 @@ fn quad_of(
     mesh: &TriangleMesh,
     t1: [u32; 3],
     t2: [u32; 3],
-    uses: &HashMap<(u32, u32), u32>,
+    diagonals: &Diagonals,
 ) -> Option<[u32; 4]> {
+    let q = quad_shape(mesh, t1, t2)?;
+    (diagonals.uses(q[0], q[2]) == Some(2)).then_some(q)
+}
+
+/// [`quad_of`] but for the diagonal's uses: the corners of a planar, strictly
+/// convex quad that `t1`, `t2` form across a shared edge a–c.
+fn quad_shape(mesh: &TriangleMesh, t1: [u32; 3], t2: [u32; 3]) -> Option<[u32; 4]> {
     let [a, b, c, d] = quad_corners(t1, t2)?;
     if b == d || b == a || b == c || d == a || d == c || a == c {
-        return None;
-    }
-    if uses.get(&(a.min(c), a.max(c))) != Some(&2) {
         return None;
     }
     let [pa, pb, pc, pd] = [a, b, c, d].map(|i| mesh.positions[i as usize]);
@@ -209,10 +297,32 @@ fn quad_of(
     turns.iter().all(|t| t.dot(n) > 0.0).then_some([a, b, c, d])
 }
 
+/// A top-level piece as [`ReyesHider::top_ref`] finds it.
+enum TopRef<'a> {
+    Patch(BezierPatch),
+    Quadric(&'a QPrim),
+}
+
+/// The mesh of object `object`, which a mesh source names.
+fn mesh_of(scene: &Scene, object: u32) -> &TriangleMesh {
+    match &scene.objects[object as usize].shape {
+        Shape::Mesh(mesh) => mesh,
+        _ => unreachable!("mesh sources name mesh objects"),
+    }
+}
+
 impl ReyesHider {
-    /// Builds the camera-space primitive table, sorted by screen bound (top first),
-    /// dropping what lies outside `region` (the render window plus filter margin).
-    pub fn new(scene: &Scene, proj: &Projection, region: Rect) -> ReyesHider {
+    /// Names the scene's top-level pieces, drops what lies outside `region` (the
+    /// render window plus filter margin) and bins the rest by the first of
+    /// `strips` (top to bottom, read with `margin` rows either side) that samples
+    /// their bound.
+    pub fn new(
+        scene: &Scene,
+        proj: &Projection,
+        region: Rect,
+        strips: &[Rect],
+        margin: i64,
+    ) -> ReyesHider {
         let view = View {
             proj,
             eye_d: prim::eye_depth(proj),
@@ -243,11 +353,25 @@ impl ReyesHider {
         );
         let m = proj.stored_to_camera;
         let near = proj.near;
-        let mut prims = Vec::new();
-        let mut sources = Vec::new();
+        // At most one source a patch or triangle (quads, two triangles, take one;
+        // a clipped triangle's pieces are the exception): reserved, so that the
+        // table is not copied as it grows (pages never written stay unmapped).
+        let mut sources = Vec::with_capacity(
+            scene
+                .objects
+                .iter()
+                .map(|o| match &o.shape {
+                    Shape::Patches(ps) => ps.len(),
+                    Shape::Mesh(m) => m.indices.len(),
+                    Shape::Quadric(_) => 1,
+                })
+                .sum(),
+        );
+        let mut clipped = Vec::new();
         let mut culled = 0;
         let mut adjacency = Adjacency::default();
-        let mut add = |patch: BezierPatch, src: Source| {
+        // Keeps the source unless its piece lies outside the region: its index.
+        let mut add = |patch: &BezierPatch, src: Source| {
             let object = src.object() as usize;
             if scene.materials[scene.objects[object].material]
                 .displacement
@@ -255,20 +379,14 @@ impl ReyesHider {
             {
                 // Every source of a displaced object, culled or not: a neighbour's
                 // normal along a shared side counts (super::displace).
-                adjacency.add(&patch, src);
+                adjacency.add(patch, src);
             }
-            let grow = grows[object];
-            if frustum.outside(&patch.cp, grow) {
+            if frustum.outside(&patch.cp, grows[object]) {
                 culled += 1;
-                return;
+                return None;
             }
-            let bound = hull_bound(&view, &patch.cp, grow);
-            prims.push(TopPrim {
-                piece: Top::Patch(patch),
-                src: sources.len() as u32,
-                bound,
-            });
             sources.push(src);
+            Some(sources.len() as u32 - 1)
         };
         let mut quadric_pieces = Vec::new();
         for (oi, obj) in scene.objects.iter().enumerate() {
@@ -278,7 +396,7 @@ impl ReyesHider {
                     for (patch, p) in ps.iter().enumerate() {
                         let patch = patch as u32;
                         add(
-                            p.transform_about(&m, glam::DVec3::ZERO),
+                            &p.transform_about(&m, glam::DVec3::ZERO),
                             Source::Patch { object, patch },
                         );
                     }
@@ -291,45 +409,61 @@ impl ReyesHider {
                     quadric_pieces.push((placed, object));
                 }
                 Shape::Mesh(mesh) => {
-                    let cam: Vec<Vec3> =
-                        mesh.positions.iter().map(|&p| proj.to_camera(p)).collect();
+                    // Camera-space points are computed where they are used (as
+                    // `top` computes them again): a copy of them all held 12 B a
+                    // vertex while the mesh was named.
+                    let cam = |i: u32| proj.to_camera(mesh.positions[i as usize]);
                     // Displacement works in each source's own parameters, so a
                     // displaced object's triangles are not cut (they eye-split).
                     let clips = scene.materials[obj.material].displacement.is_none();
-                    let uses = edge_uses(mesh);
+                    let near_v: Vec<bool> = if clips {
+                        (0..mesh.positions.len() as u32)
+                            .map(|i| -cam(i).z < near)
+                            .collect()
+                    } else {
+                        Vec::new()
+                    };
                     let tris = &mesh.indices;
+                    let too_near = |t: [u32; 3]| clips && t.iter().any(|&i| near_v[i as usize]);
+                    // The pairs that may be quads, as `quad_of` tests them below.
+                    let pair = |ti: usize| {
+                        tris.get(ti + 1)
+                            .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
+                            .and_then(|&t2| quad_shape(mesh, tris[ti], t2))
+                    };
+                    let uses = Diagonals::new(mesh, pair);
                     let mut ti = 0;
                     while ti < tris.len() {
                         let tri = ti as u32;
-                        let too_near =
-                            |t: [u32; 3]| clips && t.iter().any(|&i| -cam[i as usize].z < near);
                         let quad = tris
                             .get(ti + 1)
                             .filter(|&&t2| !too_near(tris[ti]) && !too_near(t2))
                             .and_then(|&t2| quad_of(mesh, tris[ti], t2, &uses));
                         if too_near(tris[ti]) {
                             let v = tris[ti];
-                            let poly = clip_near(v, v.map(|i| cam[i as usize]), near);
+                            let poly = clip_near(v, v.map(cam), near);
                             for k in 1..poly.len().saturating_sub(1) {
-                                add(
-                                    triangle_patch(poly[0], poly[k], poly[k + 1]),
-                                    Source::Clipped { object, tri },
-                                );
+                                let patch = triangle_patch(poly[0], poly[k], poly[k + 1]);
+                                if let Some(src) = add(&patch, Source::Clipped { object, tri }) {
+                                    clipped.push((src, patch));
+                                }
                             }
                             ti += 1;
                         } else if let Some(q) = quad {
-                            let [a, b, c, d] = q.map(|i| cam[i as usize]);
-                            add(quad_patch(a, b, c, d), Source::Quad { object, tri });
+                            let [a, b, c, d] = q.map(cam);
+                            add(&quad_patch(a, b, c, d), Source::Quad { object, tri });
                             ti += 2;
                         } else {
-                            let [a, b, c] = tris[ti].map(|i| cam[i as usize]);
-                            add(triangle_patch(a, b, c), Source::Tri { object, tri });
+                            let [a, b, c] = tris[ti].map(cam);
+                            add(&triangle_patch(a, b, c), Source::Tri { object, tri });
                             ti += 1;
                         }
                     }
                 }
             }
         }
+        let flat = sources.len() as u32;
+        let mut quadrics = Vec::new();
         for (placed, object) in quadric_pieces {
             let src = sources.len() as u32;
             let cells = crate::quadric_mesh::start_cells(&placed.q);
@@ -340,11 +474,7 @@ impl ReyesHider {
                     continue;
                 }
                 any = true;
-                prims.push(TopPrim {
-                    bound: piece.bound(&view, grows[object as usize]),
-                    piece: Top::Quadric(Box::new(piece)),
-                    src,
-                });
+                quadrics.push(piece);
             }
             if any {
                 sources.push(Source::Quadric { object });
@@ -353,17 +483,116 @@ impl ReyesHider {
             }
         }
         adjacency.finish(scene);
-        let key = |p: &TopPrim| p.bound.map_or(f64::NEG_INFINITY, |b| b.y0);
-        prims.sort_by(|a, b| key(a).total_cmp(&key(b)).then(a.src.cmp(&b.src)));
-        ReyesHider {
-            prims,
+        let mut h = ReyesHider {
             sources,
+            flat,
+            quadrics,
+            clipped,
+            bins: Bins::default(),
             sides,
             grows,
             adjacency,
             cam_to_world: proj.camera_to_stored_matrix().as_mat4(),
             culled,
+        };
+        h.bins = h.bin(scene, proj, &view, strips, margin);
+        h
+    }
+
+    /// Bins the items by strip. A strip reads sample rows [sy0, sy1] (its rows
+    /// less and plus the margin, both ends included, as `bucket` files pieces);
+    /// a piece whose hull reaches the eye plane (no bound) meets every strip.
+    fn bin(
+        &self,
+        scene: &Scene,
+        proj: &Projection,
+        view: &View,
+        strips: &[Rect],
+        margin: i64,
+    ) -> Bins {
+        let sy0: Vec<f64> = strips.iter().map(|s| (s.y0 - margin) as f64).collect();
+        let sy1: Vec<f64> = strips.iter().map(|s| (s.y1 + margin) as f64).collect();
+        let n = strips.len();
+        // The strips whose rows a bound meets (y0 ≤ sy1 and y1 ≥ sy0: both grow
+        // down the strips, so they are consecutive). NaN meets none.
+        let reach = |b: Option<Bound>| -> Option<(usize, usize)> {
+            let Some(b) = b else {
+                return (n > 0).then(|| (0, n - 1));
+            };
+            let first = sy1.partition_point(|&s1| b.y0 > s1 || b.y0.is_nan());
+            (first < n && b.y1 >= sy0[first])
+                .then(|| (first, sy0.partition_point(|&s0| s0 <= b.y1) - 1))
+        };
+        let items = self.items();
+        Bins::build(
+            n,
+            |_, f| {
+                for item in 0..items {
+                    let bound = match self.top_ref(scene, proj, item) {
+                        TopRef::Patch(p) => hull_bound(view, &p.cp, self.grow(item)),
+                        TopRef::Quadric(q) => q.bound(view, self.grow(q.src)),
+                    };
+                    if let Some((first, last)) = reach(bound) {
+                        f(item, first, last);
+                    }
+                }
+            },
+            |item| item,
+        )
+    }
+
+    /// How many items there are: top-level pieces, named `0..items()`.
+    pub(crate) fn items(&self) -> u32 {
+        self.flat + self.quadrics.len() as u32
+    }
+
+    /// The bins the strips activate items from.
+    pub fn bins(&self) -> &Bins {
+        &self.bins
+    }
+
+    /// The top-level piece `item`, in camera space: rebuilt from the scene by the
+    /// arithmetic that named it (so bit for bit the piece a table would hold).
+    pub(crate) fn top(&self, scene: &Scene, proj: &Projection, item: u32) -> Piece {
+        match self.top_ref(scene, proj, item) {
+            TopRef::Patch(patch) => Piece::Patch(Prim::new(patch, item)),
+            TopRef::Quadric(q) => Piece::Quadric(q.clone()),
         }
+    }
+
+    /// [`ReyesHider::top`] before it is made a piece: the patch (of source `item`)
+    /// or the quadric piece.
+    fn top_ref(&self, scene: &Scene, proj: &Projection, item: u32) -> TopRef<'_> {
+        if item >= self.flat {
+            return TopRef::Quadric(&self.quadrics[(item - self.flat) as usize]);
+        }
+        let cam = |mesh: &TriangleMesh, i: u32| proj.to_camera(mesh.positions[i as usize]);
+        let patch = match self.sources[item as usize] {
+            Source::Patch { object, patch } => match &scene.objects[object as usize].shape {
+                Shape::Patches(ps) => {
+                    ps[patch as usize].transform_about(&proj.stored_to_camera, glam::DVec3::ZERO)
+                }
+                _ => unreachable!("patch sources name patch objects"),
+            },
+            Source::Tri { object, tri } => {
+                let mesh = mesh_of(scene, object);
+                let [a, b, c] = mesh.indices[tri as usize].map(|i| cam(mesh, i));
+                triangle_patch(a, b, c)
+            }
+            Source::Quad { object, tri } => {
+                let mesh = mesh_of(scene, object);
+                let (t1, t2) = (mesh.indices[tri as usize], mesh.indices[tri as usize + 1]);
+                let q = quad_corners(t1, t2).expect("quad sources share a diagonal");
+                let [a, b, c, d] = q.map(|i| cam(mesh, i));
+                quad_patch(a, b, c, d)
+            }
+            Source::Clipped { .. } => {
+                let k = self.clipped.partition_point(|&(s, _)| s < item);
+                self.clipped[k].1
+            }
+            Source::Quadric { .. } => unreachable!("quadric sources have items of their own"),
+        };
+        TopRef::Patch(patch)
     }
 
     /// How far displacement may move primitives of source `src`.
@@ -378,30 +607,22 @@ impl ReyesHider {
     pub(crate) fn side(&self, src: u32) -> f64 {
         self.sides[self.sources[src as usize].object() as usize]
     }
-
-    /// Fresh primitives for the strip whose sample rows are [y0, y1].
-    pub(crate) fn prims_for(&self, y0: f64, y1: f64) -> impl Iterator<Item = Piece> + '_ {
-        self.prims
-            .iter()
-            .take_while(move |p| p.bound.map_or(true, |b| b.y0 <= y1))
-            .filter(move |p| p.bound.map_or(true, |b| b.y1 >= y0))
-            .map(|p| match &p.piece {
-                Top::Patch(patch) => Piece::Patch(Prim::new(*patch, p.src)),
-                Top::Quadric(q) => Piece::Quadric((**q).clone()),
-            })
-    }
 }
 
 impl Hider for ReyesHider {
+    fn bins(&self) -> Option<&Bins> {
+        Some(&self.bins)
+    }
+
     fn render_strip(
         &self,
         ctx: &HiderContext,
         frame: &Frame,
-        _active: &[u32],
+        active: &[u32],
         out: &mut StripPixels,
         stats: &mut Stats,
     ) {
-        bucket::render_strip(self, ctx, frame, out, stats);
+        bucket::render_strip(self, ctx, frame, active, out, stats);
     }
 
     /// One bucket covering exactly `samples.rect` (used by callers that drive tiles
@@ -441,8 +662,9 @@ mod tests {
     #[test]
     fn fan_quads_pair_and_others_do_not() {
         let quad = |m: &TriangleMesh| {
-            let uses = edge_uses(m);
-            quad_of(m, m.indices[0], m.indices[1], &uses)
+            let (t1, t2) = (m.indices[0], m.indices[1]);
+            let uses = Diagonals::new(m, |ti| (ti == 0).then(|| quad_shape(m, t1, t2))?);
+            quad_of(m, t1, t2, &uses)
         };
         // A fan (a, b, c), (a, c, d) of a planar convex quad, in any rotation.
         let d = Vec3::new(-0.2, 1.3, 0.0);
@@ -462,6 +684,80 @@ mod tests {
         p.push(Vec3::new(0.5, 0.5, 1.0));
         let m = mesh(p, vec![[0, 1, 2], [0, 2, 3], [2, 0, 4]]);
         assert_eq!(quad(&m), None);
+    }
+
+    /// Every strip activates exactly the items whose bound (as the table of all
+    /// pieces held it) meets its sample rows, for several strip heights: the bunny
+    /// cut by the near plane (clipped pieces), a floor through it (a quad) and the
+    /// teapot's patches.
+    #[test]
+    fn strips_activate_the_items_whose_bound_meets_them() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/data");
+        let text = format!(
+            r#"
+            [image]
+            width = 90
+            height = 70
+            [render]
+            hider = "reyes"
+            [camera]
+            eye = [-0.0168405, 0.110154, 0.06]
+            look_at = [-0.0168405, 0.110154, -0.001537]
+            fov_y = 80.0
+            near = 0.03
+            [[light]]
+            type = "ambient"
+            [[object]]
+            type = "mesh"
+            file = "{bunny}"
+            [[object]]
+            type = "polygon"
+            vertices = [[-1.0, 0.05, -1.0], [1.0, 0.05, -1.0], [1.0, 0.05, 1.0], [-1.0, 0.05, 1.0]]
+            [[object]]
+            type = "patches"
+            file = "{teapot}"
+            transform = [{{ translate = [0.0, 0.1, -0.3] }}, {{ scale = [0.03, 0.03, 0.03] }}]
+            "#,
+            bunny = dir.join("stanford-bunny.obj").display(),
+            teapot = dir.join("teapot").display(),
+        );
+        let scene = Scene::from_toml_str(std::path::Path::new("t.toml"), &text).unwrap();
+        let proj = scene.projection(90, 70);
+        let margin = 2;
+        let full = Rect::new(0, 0, 90, 70);
+        let mut checked = 0;
+        for (strip_h, skip) in [(64, 0), (7, 0), (1, 0), (5, 3)] {
+            let strips: Vec<Rect> = (0..70)
+                .step_by(strip_h)
+                .map(|y| Rect::new(0, y, 90, (y + strip_h as i64).min(70)))
+                .skip(skip)
+                .collect();
+            let h = ReyesHider::new(&scene, &proj, full.grow(margin), &strips, margin);
+            assert!(!h.clipped.is_empty());
+            assert!(h.sources.iter().any(|s| matches!(s, Source::Quad { .. })));
+            let view = View {
+                proj: &proj,
+                eye_d: prim::eye_depth(&proj),
+            };
+            let bounds: Vec<Option<Bound>> = (0..h.items())
+                .map(|i| match h.top(&scene, &proj, i) {
+                    Piece::Patch(p) => hull_bound(&view, &p.patch.cp, h.grow(i)),
+                    Piece::Quadric(q) => q.bound(&view, h.grow(q.src)),
+                })
+                .collect();
+            let mut act = crate::strip_bins::BinActivator::new(h.bins());
+            for (k, st) in strips.iter().enumerate() {
+                let (y0, y1) = ((st.y0 - margin) as f64, (st.y1 + margin) as f64);
+                let mut got = act.active_for(k);
+                got.sort_unstable();
+                let want: Vec<u32> = (0..h.items())
+                    .filter(|&i| bounds[i as usize].map_or(true, |b| b.y0 <= y1 && b.y1 >= y0))
+                    .collect();
+                assert_eq!(got, want, "strip {st:?} of {strip_h} rows");
+                checked += got.len();
+            }
+        }
+        assert!(checked > 50_000, "{checked}");
     }
 
     #[test]

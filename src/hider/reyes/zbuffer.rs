@@ -10,8 +10,7 @@
 //! guarantees also across grids) belongs to exactly one of them. (Only the strata of
 //! the bound are visited; a micropolygon covers about one pixel, and its bound most
 //! of four.) The candidates' coverage is collected as bits first and the covered
-//! ones written afterwards (`Batch`), and the depth test compares 1/z, so that z,
-//! a division, is computed only for samples that are written.
+//! ones written afterwards (`Batch`): two loops over set bits per micropolygon.
 //!
 //! Nearest wins; equal depths go to the smaller (source, split path, micropolygon)
 //! key so the result does not depend on the order grids arrive. Partially opaque
@@ -26,6 +25,7 @@ use glam::Vec3;
 use super::fixed::{self, Exact, TriEdges};
 use super::grid::{tri_culled, Grid, Upoly, UPOLY_TRIS};
 use crate::film::{Rect, SampleBuffer};
+use crate::hider::depth::{depth_wins, TIE_EPS};
 use crate::hider::transparency::{composite, Layer};
 use crate::raster::TriSetup;
 use crate::sampler::SamplePattern;
@@ -168,12 +168,8 @@ pub struct ZBuffer {
     tiles_x: usize,
     tile_zmax: Vec<f32>,
     dirty: Vec<bool>,
-    /// 1/z of every sample (f32; 0 where clear): the depth test compares these
-    /// (see [`ZBuffer::hit`]), `s.depth` holds their reciprocals.
-    inv: Vec<f32>,
-    /// 1/hither and 1/yon (the clip range of `inv`).
-    inv_near: f32,
-    inv_far: f32,
+    near: f32,
+    far: f32,
     /// Fixed-point vertices of the grid being sampled (scratch).
     snapped: Vec<Option<(i64, i64)>>,
     /// 1/z of the grid's vertices (scratch).
@@ -203,9 +199,8 @@ impl ZBuffer {
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
             dirty: vec![false; tiles_x * tiles_y],
-            inv: Vec::new(),
-            inv_near: 1.0 / near,
-            inv_far: 1.0 / far,
+            near,
+            far,
             snapped: Vec::new(),
             inv_z: Vec::new(),
             oxq: Vec::new(),
@@ -224,7 +219,6 @@ impl ZBuffer {
                     }
                 })
                 .collect();
-        zb.inv = zb.s.depth.iter().map(|&d| 1.0 / d).collect();
         zb.fixed_rows();
         zb
     }
@@ -263,15 +257,13 @@ impl ZBuffer {
         for row in 0..self.s.rect.height() {
             let (lo, hi) = self.s.dirty_columns(row);
             self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_KEY);
-            self.inv[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(0.0);
         }
         self.s.reset_lazy(rect, pattern, background);
-        self.inv_near = 1.0 / near;
-        self.inv_far = 1.0 / far;
+        self.near = near;
+        self.far = far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
         self.key.resize(self.s.len(), CLEAR_KEY);
-        self.inv.resize(self.s.len(), 0.0);
         // Every offset is not-computed now; `oxq` is filled with them.
         self.oxq.resize(self.s.len(), 0);
         self.fixed_rows();
@@ -313,7 +305,8 @@ impl ZBuffer {
                     self.tile_zmax[t] = self.tile_max(tx, ty);
                     self.dirty[t] = false;
                 }
-                if self.tile_zmax[t] >= zmin {
+                // Behind by more than the tie band: within it a smaller key wins.
+                if self.tile_zmax[t] >= zmin * (1.0 - TIE_EPS) {
                     return false;
                 }
             }
@@ -721,15 +714,10 @@ impl ZBuffer {
 
     /// A covered sample `k` where 1/z is `invd` (1/z is affine in screen space, so
     /// `Σ λk/zk`: the perspective-correct depth of Heckbert & Moreton 1991) and
-    /// `bary` gives the screen barycentrics: the hither/yon clip and the depth
-    /// test, then the write (opaque) or a fragment (transparent). Returns whether
-    /// an opaque sample was written.
-    ///
-    /// Clip and test compare 1/z (in f32, as the depth is stored) against
-    /// [1/yon, 1/hither] and against the 1/z kept per sample (`inv`): z itself, a
-    /// division, is computed only for a sample that is written, so no branch
-    /// waits on the division's latency. (For z > 0, z ∈ [near, far] ⟺ 1/z ∈
-    /// [1/far, 1/near], and nearer is larger; a NaN fails both comparisons.)
+    /// `bary` gives the screen barycentrics (called only for a sample that is
+    /// written): the hither/yon clip and the depth test with the tie band
+    /// ([`depth_wins`]), then the write (opaque) or a fragment (transparent).
+    /// Returns whether an opaque sample was written.
     #[inline(always)]
     fn hit(
         &mut self,
@@ -739,15 +727,16 @@ impl ZBuffer {
         sh: &Shade,
         stats: &mut Stats,
     ) -> bool {
-        let inv = invd as f32;
-        if !(inv >= self.inv_far && inv <= self.inv_near) {
+        // The reciprocal in f32 (the depth is stored in f32; half the latency of
+        // the f64 division, which every covered sample waits on).
+        let z = 1.0 / invd as f32;
+        // Hither/yon clip per sample.
+        if z.is_nan() || z < self.near || z > self.far {
             return false;
         }
-        let cur = self.inv[k];
-        if !(inv > cur || (inv == cur && sh.key < self.key[k])) {
+        if !depth_wins(z, sh.key, self.s.depth[k], self.key[k]) {
             return false;
         }
-        let z = 1.0 / inv;
         let g = sh.g;
         let (c, o) = if sh.smooth {
             let l = bary().map(|w| w as f32);
@@ -761,7 +750,6 @@ impl ZBuffer {
             (mean(&g.c), if sh.opaque { Vec3::ONE } else { mean(&g.o) })
         };
         if sh.opaque {
-            self.inv[k] = inv;
             self.s.depth[k] = z;
             self.key[k] = sh.key;
             self.s.color[k] = c;
@@ -909,7 +897,6 @@ mod tests {
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
                     zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
-                    zb.inv.fill(0.0);
                     zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
