@@ -45,8 +45,8 @@ const STRIP_TRIANGLE_BYTES: u64 = 112;
 /// A Reyes top-level primitive (`TopPrim`: a Bézier patch and its bound, ~240 B);
 /// one per triangle (pairs forming quads share one, counted as two here).
 const REYES_PRIM_BYTES: u64 = 240;
-/// A camera-space patch-table entry (`screen::TablePatch`: 16 f64 points + bounds).
-const PATCH_BYTES: u64 = 408;
+/// A patch-table entry (`screen::TablePatch`: ids and the y range).
+const PATCH_BYTES: u64 = 24;
 /// The sinks' write buffers (PNG 256 KiB, EXR 1 MiB) and per-row scratch.
 const SINK_BYTES: u64 = 1 << 20;
 /// The process before any scene: code, sRGB tables, thread stacks, allocator.

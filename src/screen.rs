@@ -291,16 +291,37 @@ pub(crate) fn back_sign(proj: &Projection, two_sided: bool) -> f64 {
     }
 }
 
-/// One bicubic patch waiting for the scan: camera-space control net, source object
-/// and patch, and the raster y range of its control hull.
-#[derive(Clone, Debug)]
+/// One bicubic patch waiting for the scan: its source object and patch, and the
+/// raster y range of its control hull. The camera-space control net is not kept
+/// ([`TablePatch::camera`] makes it again, the same bits, for each strip that
+/// subdivides the patch): at 32 768 patches the nets were 13 MB, written once and
+/// read by one or two strips each, and faulting that memory in cost more than
+/// transforming 16 points again (docs/benchmarks.md, "Scaling").
+#[derive(Clone, Copy, Debug)]
 pub struct TablePatch {
-    pub cp: DPatch,
     pub object: u32,
     /// Index of the patch within its object.
     pub index: u32,
     pub ymin: f64,
     pub ymax: f64,
+}
+
+impl TablePatch {
+    /// The patch's control net in camera space (f64).
+    pub fn camera(&self, scene: &Scene, proj: &Projection) -> DPatch {
+        to_camera(
+            &scene_patches(scene, self.object)[self.index as usize],
+            proj,
+        )
+    }
+}
+
+/// The patches of patch object `object`.
+fn scene_patches(scene: &Scene, object: u32) -> &[crate::geometry::bicubic::BezierPatch] {
+    match &scene.objects[object as usize].shape {
+        Shape::Patches(ps) => ps,
+        _ => unreachable!("the patch table holds patch objects only"),
+    }
 }
 
 /// All patches of the scene, sorted by the y-min of their projected control hull
@@ -313,7 +334,13 @@ pub struct PatchTable {
 impl PatchTable {
     pub fn build(scene: &Scene, proj: &Projection) -> PatchTable {
         let near = f64::from(proj.near);
-        let mut patches = Vec::new();
+        let count = (scene.objects.iter())
+            .map(|o| match &o.shape {
+                Shape::Patches(ps) => ps.len(),
+                _ => 0,
+            })
+            .sum();
+        let mut patches = Vec::with_capacity(count);
         for (oi, o) in scene.objects.iter().enumerate() {
             let Shape::Patches(ps) = &o.shape else {
                 continue;
@@ -331,7 +358,6 @@ impl PatchTable {
                     }
                 }
                 patches.push(TablePatch {
-                    cp,
                     object: oi as u32,
                     index: pi as u32,
                     ymin,
@@ -339,17 +365,8 @@ impl PatchTable {
                 });
             }
         }
-        // By y-min, ties in scene order. The order is found on (key, index) pairs
-        // and the 400-byte records moved once: sorting the records themselves was
-        // a third of the table's build at 32 768 patches.
-        let mut order: Vec<(i64, u32)> = (patches.iter().enumerate())
-            .map(|(i, p)| (y_order_key(p.ymin), i as u32))
-            .collect();
-        order.sort_unstable();
-        let mut slots: Vec<Option<TablePatch>> = patches.into_iter().map(Some).collect();
-        let patches = (order.iter())
-            .filter_map(|&(_, i)| slots[i as usize].take())
-            .collect();
+        // By y-min, ties in scene order (object, then patch: the order pushed).
+        patches.sort_unstable_by_key(|p| (y_order_key(p.ymin), p.object, p.index));
         PatchTable { patches }
     }
 
@@ -404,7 +421,7 @@ impl<'a> StripPrims<'a> {
             ];
             let mut scan = PatchScan::new(proj, f64::from(scene.render.flatness), bounds);
             for &i in active_patches {
-                scan.add(patches.patches[i as usize].cp, i);
+                scan.add(patches.patches[i as usize].camera(scene, proj), i);
             }
             let mut quads = Vec::new();
             scan.finish(&mut quads);
@@ -412,9 +429,7 @@ impl<'a> StripPrims<'a> {
             for q in &quads {
                 let tp = &patches.patches[q.patch as usize];
                 let obj = &scene.objects[tp.object as usize];
-                let Shape::Patches(src) = &obj.shape else {
-                    unreachable!("patch objects only")
-                };
+                let src = scene_patches(scene, tp.object);
                 let mesh = world.meshes[tp.object as usize].to_mut();
                 add_quad(
                     &mut table,

@@ -33,10 +33,8 @@ pub fn open_regular(path: &Path) -> Result<(File, u64)> {
     Ok((file, meta.len()))
 }
 
-/// Reads a regular file of at most [`MAX_TEXT_BYTES`] as UTF-8 text. Invalid UTF-8
-/// is an input error at the line holding the first bad byte.
-pub fn read_text(path: &Path) -> Result<String> {
-    let (file, len) = open_regular(path)?;
+/// Refuses a file of `len` bytes if it is over [`MAX_TEXT_BYTES`].
+pub fn check_text_size(path: &Path, len: u64) -> Result<()> {
     if len > MAX_TEXT_BYTES {
         return Err(Error::io(
             path,
@@ -46,16 +44,30 @@ pub fn read_text(path: &Path) -> Result<String> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// The error for a file that turned out longer than [`MAX_TEXT_BYTES`] while it
+/// was read (its size was checked first).
+pub fn grew_error(path: &Path) -> Error {
+    Error::io(
+        path,
+        std::io::Error::new(std::io::ErrorKind::InvalidInput, "grew while being read"),
+    )
+}
+
+/// Reads a regular file of at most [`MAX_TEXT_BYTES`] as UTF-8 text. Invalid UTF-8
+/// is an input error at the line holding the first bad byte.
+pub fn read_text(path: &Path) -> Result<String> {
+    let (file, len) = open_regular(path)?;
+    check_text_size(path, len)?;
     let mut bytes = Vec::with_capacity(len as usize);
     // Bounded even if the file grows while it is read.
     file.take(MAX_TEXT_BYTES + 1)
         .read_to_end(&mut bytes)
         .map_err(|e| Error::io(path, e))?;
     if bytes.len() as u64 > MAX_TEXT_BYTES {
-        return Err(Error::io(
-            path,
-            std::io::Error::new(std::io::ErrorKind::InvalidInput, "grew while being read"),
-        ));
+        return Err(grew_error(path));
     }
     text_of(path, bytes)
 }

@@ -711,7 +711,10 @@ fn parse_object(
         "patches" => {
             let (path, span) = file("patches")?;
             let patches = super::teaset::load_teaset(&path).map_err(|e| open_err(e, span))?;
-            let patches = patches.iter().map(patch_xf).collect();
+            // In place (a `Vec` collected from its own `into_iter().map()` keeps
+            // its buffer): a 32 768-patch file's second 6 MB copy was page
+            // faults the patch-count scaling curve paid for.
+            let patches = patches.into_iter().map(|p| patch_xf(&p)).collect();
             push_patches(objects, materials, patches);
         }
         "bicubic" => {
