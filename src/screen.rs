@@ -468,9 +468,10 @@ fn add_quad(
     let uvs = mesh.uvs.get_or_insert_with(Vec::new);
     // A reversed surface's front is the other side: normals and winding turn.
     let reversed = obj.parametric.reversed;
+    let frame = patch.normal_frame();
     for k in 0..4 {
         let st = q.st[k];
-        let n = patch.normal(st.x as f32, st.y as f32);
+        let n = frame.normal(st.x as f32, st.y as f32);
         normals.push(if reversed { -n } else { n });
         uvs.push(obj.parametric.st_at(st.x as f32, st.y as f32));
         mesh.positions.push(proj.camera_to_stored(q.p[k]).as_vec3());
@@ -481,17 +482,19 @@ fn add_quad(
         [[0u32, 1, 2], [0, 2, 3]]
     };
     let two_sided = obj.two_sided;
+    // The corners projected once for both triangles (the table projects a
+    // triangle that lies wholly in depth range; the same bits either way).
+    let raster = q.p.map(|p| proj.camera_to_raster_f64(p));
     for (half, tri) in halves.into_iter().enumerate() {
         let ti = mesh.indices.len() as u32;
         mesh.indices.push(tri.map(|i| base + i));
         let key = PATCH_KEY | (q.key << 1) | half as u64;
-        table.add(
+        table.add_with(
             proj,
             two_sided,
-            object,
-            ti,
-            key,
+            (object, ti, key),
             tri.map(|i| q.p[i as usize]),
+            Some(tri.map(|i| raster[i as usize])),
         );
     }
 }

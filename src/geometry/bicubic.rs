@@ -235,6 +235,93 @@ pub fn split_curve(p: [Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
     ([p[0], p01, p012, m], [m, p123, p23, p[3]])
 }
 
+/// [`BezierPatch::try_normal`] for one patch at many points: the control points
+/// in f64 and the tangent-length floor, found once.
+pub struct NormalFrame<'a> {
+    patch: &'a BezierPatch,
+    c: [DVec3; 16],
+    floor: f64,
+    degenerate: bool,
+}
+
+impl NormalFrame<'_> {
+    /// [`BezierPatch::try_normal`] at `(s, t)`: the same steps and bits. The
+    /// first step needs only the two tangents, so the second derivatives are
+    /// computed only when it fails (at degenerate points: a collapsed row).
+    pub fn try_normal(&self, s: f32, t: f32) -> Option<Vec3> {
+        let (s, t) = (s as f64, t as f64);
+        if self.degenerate {
+            return None;
+        }
+        let floor = self.floor;
+        const REL: f64 = 1e-9;
+
+        let (ps, pt) = tangents_f64(&self.c, s, t);
+        let (ls, lt) = (ps.length(), pt.length());
+        if ls > floor && lt > floor {
+            if let Some(n) = accept(ps.cross(pt), ls * lt, REL) {
+                return Some(n);
+            }
+        }
+
+        // `derivs_f64` makes the same `ps` and `pt` (the same sums in the same
+        // order), so `ls` and `lt` stand.
+        let d = self.patch.derivs_f64(s, t);
+        // Direction into the patch. At the exact centre there is no boundary
+        // to step away from; any direction is "inside", pick the diagonal.
+        let mut dir = (0.5 - s, 0.5 - t);
+        if dir.0.abs() + dir.1.abs() < 1e-9 {
+            dir = (0.5, 0.5);
+        }
+        let ns = d.pss.cross(d.pt) + d.ps.cross(d.pst);
+        let nt = d.pst.cross(d.pt) + d.ps.cross(d.ptt);
+        let g = ns * dir.0 + nt * dir.1;
+        let mag = (d.pss.length() * lt + ls * d.pst.length()) * dir.0.abs()
+            + (d.pst.length() * lt + ls * d.ptt.length()) * dir.1.abs();
+        if mag > floor * floor {
+            if let Some(n) = accept(g, mag, 1e-6) {
+                return Some(n);
+            }
+        }
+
+        for h in [1e-4, 1e-3, 1e-2, 0.1, 0.5] {
+            let (s2, t2) = (s + h * dir.0, t + h * dir.1);
+            let d2 = self.patch.derivs_f64(s2, t2);
+            let (l2s, l2t) = (d2.ps.length(), d2.pt.length());
+            if l2s > floor && l2t > floor {
+                if let Some(n) = accept(d2.ps.cross(d2.pt), l2s * l2t, 1e-6) {
+                    return Some(n);
+                }
+            }
+        }
+        None
+    }
+
+    /// [`BezierPatch::normal`] at `(s, t)`.
+    pub fn normal(&self, s: f32, t: f32) -> Vec3 {
+        self.try_normal(s, t).unwrap_or(Vec3::Z)
+    }
+}
+
+/// ∂P/∂s and ∂P/∂t of the net `c` (row-major, f64): the sums of
+/// [`BezierPatch::derivs_f64`]'s first two, term for term in the same order, so
+/// the same bits.
+fn tangents_f64(c: &[DVec3; 16], s: f64, t: f64) -> (DVec3, DVec3) {
+    let at = |i: usize, j: usize| c[4 * j + i];
+    let (b3s, b3t) = (bern3_d(s), bern3_d(t));
+    let (b2s, b2t) = (bern2_d(s), bern2_d(t));
+    let (mut ps, mut pt) = (DVec3::ZERO, DVec3::ZERO);
+    for j in 0..4 {
+        for i in 0..3 {
+            let ds = at(i + 1, j) - at(i, j);
+            ps += ds * (b2s[i] * b3t[j]);
+            let dt = at(j, i + 1) - at(j, i);
+            pt += dt * (b3s[j] * b2t[i]);
+        }
+    }
+    (ps * 3.0, pt * 3.0)
+}
+
 /// Derivatives of the surface in f64, used by [`BezierPatch::normal`].
 struct Derivs {
     ps: DVec3,
@@ -429,55 +516,24 @@ impl BezierPatch {
     /// Computed in f64 because near a degenerate edge both tangents are tiny
     /// and f32 cancellation would dominate the direction.
     pub fn try_normal(&self, s: f32, t: f32) -> Option<Vec3> {
-        let (s, t) = (s as f64, t as f64);
+        self.normal_frame().try_normal(s, t)
+    }
+
+    /// The per-patch part of [`try_normal`](Self::try_normal), for evaluating
+    /// normals at several points of one patch (a flat piece's four corners).
+    pub fn normal_frame(&self) -> NormalFrame<'_> {
         // Tangent lengths below this are indistinguishable from f32 rounding
         // of the control points (relative to the patch size and its distance
         // from the origin), so their direction is meaningless.
         let (lo, hi) = self.bound();
         let diag = (hi - lo).as_dvec3().length();
         let far = lo.abs().max(hi.abs()).max_element() as f64;
-        let floor = 1e-6 * (diag + far);
-        if !diag.is_finite() || diag <= 0.0 {
-            return None;
+        NormalFrame {
+            patch: self,
+            c: self.cp.map(|p| p.as_dvec3()),
+            floor: 1e-6 * (diag + far),
+            degenerate: !diag.is_finite() || diag <= 0.0,
         }
-        const REL: f64 = 1e-9;
-
-        let d = self.derivs_f64(s, t);
-        let (ls, lt) = (d.ps.length(), d.pt.length());
-        if ls > floor && lt > floor {
-            if let Some(n) = accept(d.ps.cross(d.pt), ls * lt, REL) {
-                return Some(n);
-            }
-        }
-
-        // Direction into the patch. At the exact centre there is no boundary
-        // to step away from; any direction is "inside", pick the diagonal.
-        let mut dir = (0.5 - s, 0.5 - t);
-        if dir.0.abs() + dir.1.abs() < 1e-9 {
-            dir = (0.5, 0.5);
-        }
-        let ns = d.pss.cross(d.pt) + d.ps.cross(d.pst);
-        let nt = d.pst.cross(d.pt) + d.ps.cross(d.ptt);
-        let g = ns * dir.0 + nt * dir.1;
-        let mag = (d.pss.length() * lt + ls * d.pst.length()) * dir.0.abs()
-            + (d.pst.length() * lt + ls * d.ptt.length()) * dir.1.abs();
-        if mag > floor * floor {
-            if let Some(n) = accept(g, mag, 1e-6) {
-                return Some(n);
-            }
-        }
-
-        for h in [1e-4, 1e-3, 1e-2, 0.1, 0.5] {
-            let (s2, t2) = (s + h * dir.0, t + h * dir.1);
-            let d2 = self.derivs_f64(s2, t2);
-            let (l2s, l2t) = (d2.ps.length(), d2.pt.length());
-            if l2s > floor && l2t > floor {
-                if let Some(n) = accept(d2.ps.cross(d2.pt), l2s * l2t, 1e-6) {
-                    return Some(n);
-                }
-            }
-        }
-        None
     }
 
     /// Unit surface normal `normalize(∂P/∂s × ∂P/∂t)` with the limit-normal
