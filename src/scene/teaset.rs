@@ -4,15 +4,18 @@
 //!
 //! A pre-split teapot is 20 MB of text (32 768 patches, 524 288 vertices), and
 //! reading it is whole-process time that the patch-count scaling curve counts
-//! (docs/benchmarks.md, "Scaling"). So the file is streamed a line at a time
-//! (no 20 MB buffer to fault in), and each line is read in one pass over its bytes
-//! with `fast_float2`'s partial parser (Lemire, "Number parsing at a gigabyte per
-//! second", 2021), which finds where a number ends as it converts it: no split
-//! into fields first. That fast path takes the usual line (ASCII numbers, commas,
-//! spaces or tabs); any other line goes through the field-by-field reading, which
-//! accepts what `str::parse` accepts and words the errors.
+//! (docs/benchmarks.md, "Scaling"). So the file is read 64 KiB at a time (no
+//! 20 MB buffer to fault in) and each line is parsed where it lies in that
+//! buffer, in one pass over its bytes: `fast_float2`'s partial parser (Lemire,
+//! "Number parsing at a gigabyte per second", 2021) finds where a number ends as
+//! it converts it, so there is no search for the line's end, no split into
+//! fields and no UTF-8 check first (what it takes is ASCII). That fast path
+//! takes the usual line (ASCII numbers, commas, spaces or tabs); any other line
+//! — blank, other white space, a malformed one — is cut out, checked as UTF-8,
+//! trimmed and read field by field, which accepts what `str::parse` accepts and
+//! words the errors.
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::path::Path;
 
 use glam::Vec3;
@@ -25,10 +28,9 @@ pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
     let (file, len) = super::input::open_regular(path)?;
     super::input::check_text_size(path, len)?;
     // Bounded even if the file grows while it is read (checked at the end).
-    let limit = super::input::MAX_TEXT_BYTES + 1;
-    let mut lines = Lines::new(BufReader::with_capacity(1 << 16, file.take(limit)));
+    let mut lines = Lines::new(file.take(super::input::MAX_TEXT_BYTES + 1));
     let patches = parse_lines(path, &mut lines, len as usize)?;
-    if lines.bytes > super::input::MAX_TEXT_BYTES {
+    if lines.bytes_read() > super::input::MAX_TEXT_BYTES {
         return Err(super::input::grew_error(path));
     }
     Ok(patches)
@@ -39,122 +41,197 @@ pub fn parse_teaset(path: &Path, text: &str) -> Result<Vec<BezierPatch>> {
     parse_lines(path, &mut Lines::new(text.as_bytes()), text.len())
 }
 
-/// The non-blank lines of a stream, trimmed, with their 1-based line numbers.
+/// Bytes read at a time.
+const CHUNK: usize = 1 << 16;
+
+/// A stream's lines, parsed where they lie in its buffer.
 struct Lines<R> {
     r: R,
     buf: Vec<u8>,
-    /// Lines read so far (the number of the current one).
+    /// Unread bytes are `buf[pos..filled]`, of which `buf[pos..end]` are whole
+    /// lines (`end` is just past a newline, or `filled` at the end of the input).
+    pos: usize,
+    end: usize,
+    filled: usize,
+    eof: bool,
+    /// File offset of `buf[0]`.
+    base: u64,
+    /// Lines taken so far.
     line: usize,
-    /// Bytes read so far.
-    bytes: u64,
-    /// The current line's trimmed range in `buf`.
-    cur: (usize, usize),
 }
 
-impl<R: BufRead> Lines<R> {
+impl<R: Read> Lines<R> {
     fn new(r: R) -> Self {
         Lines {
             r,
-            buf: Vec::with_capacity(256),
+            buf: Vec::new(),
+            pos: 0,
+            end: 0,
+            filled: 0,
+            eof: false,
+            base: 0,
             line: 0,
-            bytes: 0,
-            cur: (0, 0),
         }
     }
 
-    /// Reads the next non-blank line (UTF-8, checked); `false` at the end of
-    /// the input.
-    fn advance(&mut self, path: &Path) -> Result<bool> {
+    fn bytes_read(&self) -> u64 {
+        self.base + self.filled as u64
+    }
+
+    /// Makes sure a whole line is waiting at `pos`; `false` at the end of the
+    /// input.
+    fn fill(&mut self, path: &Path) -> Result<bool> {
+        if self.pos < self.end {
+            return Ok(true);
+        }
+        // The partial line left over goes to the front.
+        self.buf.copy_within(self.pos..self.filled, 0);
+        self.base += self.pos as u64;
+        self.filled -= self.pos;
+        (self.pos, self.end) = (0, 0);
+        let mut searched = 0;
         loop {
-            self.buf.clear();
-            let n = (self.r.read_until(b'\n', &mut self.buf)).map_err(|e| Error::io(path, e))?;
-            if n == 0 {
-                return Ok(false);
+            let new = &self.buf[searched..self.filled];
+            if let Some(i) = new.iter().rposition(|&b| b == b'\n') {
+                self.end = searched + i + 1;
+                return Ok(true);
             }
-            let start = self.bytes;
-            self.bytes += n as u64;
-            self.line += 1;
-            let text = std::str::from_utf8(&self.buf).map_err(|e| {
-                let at = start + e.valid_up_to() as u64;
+            if self.eof {
+                self.end = self.filled;
+                return Ok(self.filled > 0);
+            }
+            // A line longer than the buffer grows it.
+            if self.buf.len() - self.filled < CHUNK {
+                self.buf.resize(self.filled + CHUNK, 0);
+            }
+            searched = self.filled;
+            match self.r.read(&mut self.buf[self.filled..]) {
+                Ok(0) => self.eof = true,
+                Ok(n) => self.filled += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(Error::io(path, e)),
+            }
+        }
+    }
+
+    /// The whole lines waiting (after [`fill`](Self::fill)).
+    fn rest(&self) -> &[u8] {
+        &self.buf[self.pos..self.end]
+    }
+
+    /// Takes the line of `n` bytes (its newline included) at `pos`.
+    fn take(&mut self, n: usize) {
+        self.pos += n;
+        self.line += 1;
+    }
+
+    /// The next non-blank line, trimmed, through `f` (which gets its number);
+    /// `None` at the end of the input.
+    fn next_text<T>(
+        &mut self,
+        path: &Path,
+        f: impl FnOnce(usize, &str) -> Result<T>,
+    ) -> Result<Option<T>> {
+        loop {
+            if !self.fill(path)? {
+                return Ok(None);
+            }
+            let rest = self.rest();
+            let n = rest
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(rest.len(), |i| i + 1);
+            let line = self.line + 1;
+            let text = std::str::from_utf8(&rest[..n]).map_err(|e| {
+                let at = self.base + (self.pos + e.valid_up_to()) as u64;
                 Error::input(
                     path,
-                    self.line,
+                    line,
                     format!("invalid UTF-8 (byte {at} of the file); text files must be UTF-8"),
                 )
             })?;
-            // `str::trim` (Unicode white space), as a byte range of the line.
-            let t = text.trim_start();
-            let a = text.len() - t.len();
-            let b = a + t.trim_end().len();
-            if b > a {
-                self.cur = (a, b);
-                return Ok(true);
+            let text = text.trim();
+            if text.is_empty() {
+                self.take(n);
+                continue;
             }
+            let v = f(line, text)?;
+            self.take(n);
+            return Ok(Some(v));
         }
     }
 
-    /// The line [`advance`](Self::advance) read, trimmed, and its number.
-    fn current(&self) -> (usize, &[u8]) {
-        (self.line, &self.buf[self.cur.0..self.cur.1])
+    /// The next non-blank line through `fast` (the usual line: its value and
+    /// length, newline included) or else `slow` (any line, trimmed, with its
+    /// number), and the line's number. At the end of the input, an error at
+    /// the last line saying `what` was expected.
+    fn next_data<T>(
+        &mut self,
+        path: &Path,
+        what: &str,
+        fast: impl Fn(&[u8]) -> Option<(T, usize)>,
+        slow: impl FnOnce(usize, &str) -> Result<T>,
+    ) -> Result<(usize, T)> {
+        if self.fill(path)? {
+            if let Some((v, n)) = fast(self.rest()) {
+                self.take(n);
+                return Ok((self.line, v));
+            }
+        }
+        let got = self.next_text(path, |line, s| Ok((line, slow(line, s)?)))?;
+        got.ok_or_else(|| {
+            Error::input(
+                path,
+                self.line.max(1),
+                format!("unexpected end of file: expected {what}"),
+            )
+        })
     }
-}
-
-/// A line [`Lines::current`] returned, as text.
-fn text(s: &[u8]) -> &str {
-    std::str::from_utf8(s).expect("Lines::advance checks UTF-8 and cuts at char boundaries")
 }
 
 /// Parses the lines of a teaset file (`len`: its size in bytes, which bounds
 /// what a count may reserve).
-fn parse_lines<R: BufRead>(
-    path: &Path,
-    lines: &mut Lines<R>,
-    len: usize,
-) -> Result<Vec<BezierPatch>> {
-    let count = |(line, s): (usize, &[u8]), what: &str| -> Result<usize> {
-        let s = text(s);
-        s.parse::<usize>()
-            .ok()
-            .filter(|&n| n > 0 && n < 1 << 24)
-            .ok_or_else(|| {
-                Error::input(
-                    path,
-                    line,
-                    format!("expected the {what} count, got \"{s}\""),
-                )
-            })
+fn parse_lines<R: Read>(path: &Path, lines: &mut Lines<R>, len: usize) -> Result<Vec<BezierPatch>> {
+    let count = |what: &'static str| {
+        move |line: usize, s: &str| -> Result<usize> {
+            s.parse::<usize>()
+                .ok()
+                .filter(|&n| n > 0 && n < 1 << 24)
+                .ok_or_else(|| {
+                    Error::input(
+                        path,
+                        line,
+                        format!("expected the {what} count, got \"{s}\""),
+                    )
+                })
+        }
     };
-    let n = count(next(path, lines, "the patch count")?, "patch")?;
+    let no_fast = |_: &[u8]| None;
+    let (_, n) = lines.next_data(path, "the patch count", no_fast, count("patch"))?;
     // Never trust a count: reserve no more than the text can hold (a patch line has
     // at least 31 bytes, a vertex line 6), so a 2-line file saying 16 777 215
     // reserves nothing like 2 GB.
     let mut nets = Vec::with_capacity(n.min(len / 31 + 1));
     for _ in 0..n {
-        let (line, s) = next(path, lines, "a patch line of 16 indices")?;
-        let net = match fast_indices(s) {
-            Some(net) => net,
-            None => slow_indices(path, line, text(s))?,
-        };
-        nets.push((line, net));
+        let slow = |line, s: &str| slow_indices(path, line, s);
+        let got = lines.next_data(path, "a patch line of 16 indices", fast_indices, slow)?;
+        nets.push(got);
     }
-    let m = count(next(path, lines, "the vertex count")?, "vertex")?;
+    let (_, m) = lines.next_data(path, "the vertex count", no_fast, count("vertex"))?;
     let mut verts = Vec::with_capacity(m.min(len / 6 + 1));
     for _ in 0..m {
-        let (line, s) = next(path, lines, "a vertex line x,y,z")?;
-        let c = match fast_vertex(s) {
-            Some(c) => c,
-            None => slow_vertex(path, line, text(s))?,
-        };
+        let slow = |line, s: &str| slow_vertex(path, line, s);
+        let (_, c) = lines.next_data(path, "a vertex line x,y,z", fast_vertex, slow)?;
         verts.push(Vec3::from_array(c));
     }
-    if lines.advance(path)? {
-        let (line, s) = lines.current();
-        return Err(Error::input(
+    let after = |line, s: &str| -> Result<()> {
+        Err(Error::input(
             path,
             line,
-            format!("unexpected text after the last vertex: \"{}\"", text(s)),
-        ));
-    }
+            format!("unexpected text after the last vertex: \"{s}\""),
+        ))
+    };
+    lines.next_text(path, after)?;
     nets.iter()
         .map(|(line, net)| {
             let mut cp = [Vec3::ZERO; 16];
@@ -172,22 +249,6 @@ fn parse_lines<R: BufRead>(
         .collect()
 }
 
-/// The next non-blank line, or an error at the last line saying what was expected.
-fn next<'a, R: BufRead>(
-    path: &Path,
-    lines: &'a mut Lines<R>,
-    what: &str,
-) -> Result<(usize, &'a [u8])> {
-    if !lines.advance(path)? {
-        return Err(Error::input(
-            path,
-            lines.line.max(1),
-            format!("unexpected end of file: expected {what}"),
-        ));
-    }
-    Ok(lines.current())
-}
-
 /// Spaces and tabs from `i` on: where the next field starts.
 #[inline]
 fn skip_blanks(b: &[u8], mut i: usize) -> usize {
@@ -198,20 +259,26 @@ fn skip_blanks(b: &[u8], mut i: usize) -> usize {
 }
 
 /// After field `k` of `n` ending at `i`: the start of the next field (past its
-/// comma), or the end of the line after the last. `None` when neither follows.
+/// comma), or, after the last, the start of the next line (past this one's
+/// newline or CR LF; the input may also just end). `None` when neither follows.
 #[inline]
 fn after_field(b: &[u8], i: usize, k: usize, n: usize) -> Option<usize> {
     let i = skip_blanks(b, i);
     if k + 1 < n {
-        (b.get(i) == Some(&b',')).then_some(i + 1)
-    } else {
-        (i == b.len()).then_some(i)
+        return (b.get(i) == Some(&b',')).then_some(i + 1);
+    }
+    match (b.get(i), b.get(i + 1)) {
+        (None, _) => Some(i),
+        (Some(b'\n'), _) => Some(i + 1),
+        (Some(b'\r'), Some(b'\n')) => Some(i + 2),
+        _ => None,
     }
 }
 
-/// The usual patch line: 16 decimal indices ≥ 1, commas, spaces or tabs.
-/// `None` for anything else (left to [`slow_indices`]).
-fn fast_indices(b: &[u8]) -> Option<[usize; 16]> {
+/// The usual patch line at the start of `b`: 16 decimal indices ≥ 1, commas,
+/// spaces or tabs; the indices and the line's length. `None` for anything else
+/// (left to [`slow_indices`]).
+fn fast_indices(b: &[u8]) -> Option<([usize; 16], usize)> {
     let mut net = [0usize; 16];
     let mut i = 0;
     for (k, v) in net.iter_mut().enumerate() {
@@ -226,13 +293,14 @@ fn fast_indices(b: &[u8]) -> Option<[usize; 16]> {
         }
         i = after_field(b, i, k, 16)?;
     }
-    Some(net)
+    Some((net, i))
 }
 
-/// The usual vertex line: three finite decimal numbers, commas, spaces or tabs.
-/// `None` for anything else (left to [`slow_vertex`]). `fast_float2` rounds
-/// correctly, as `str::parse` does, so the values are the same bits.
-fn fast_vertex(b: &[u8]) -> Option<[f32; 3]> {
+/// The usual vertex line at the start of `b`: three finite decimal numbers,
+/// commas, spaces or tabs; the numbers and the line's length. `None` for
+/// anything else (left to [`slow_vertex`]). `fast_float2` rounds correctly, as
+/// `str::parse` does, so the values are the same bits.
+fn fast_vertex(b: &[u8]) -> Option<([f32; 3], usize)> {
     let mut c = [0f32; 3];
     let mut i = 0;
     for (k, v) in c.iter_mut().enumerate() {
@@ -244,7 +312,7 @@ fn fast_vertex(b: &[u8]) -> Option<[f32; 3]> {
         *v = x;
         i = after_field(b, i + used, k, 3)?;
     }
-    Some(c)
+    Some((c, i))
 }
 
 /// A patch line field by field (`str::parse`, fields trimmed), with the error.
@@ -386,7 +454,8 @@ mod tests {
             "00000000000000000000000000000000001.25,2,3",
         ] {
             let slow = slow_vertex(p, 1, line).ok();
-            if let Some(fast) = fast_vertex(line.as_bytes()) {
+            if let Some((fast, n)) = fast_vertex(line.as_bytes()) {
+                assert_eq!(n, line.len(), "{line}");
                 assert_eq!(
                     Some(fast.map(f32::to_bits)),
                     slow.map(|c| c.map(f32::to_bits)),
@@ -406,13 +475,19 @@ mod tests {
             idx(",").replacen(",2,", ",,", 1),
         ] {
             let slow = slow_indices(p, 1, &line).ok();
-            if let Some(fast) = fast_indices(line.as_bytes()) {
+            if let Some((fast, n)) = fast_indices(line.as_bytes()) {
+                assert_eq!(n, line.len(), "{line}");
                 assert_eq!(Some(fast), slow, "{line}");
             }
         }
         // The fast paths do take the usual lines.
         assert!(fast_vertex(b"1.3993983,-0.048835933,2.4").is_some());
         assert!(fast_indices(idx(",").as_bytes()).is_some());
+        // A line is taken with its newline, and only that line.
+        assert_eq!(fast_vertex(b"1,2,3\r\n4,5,6\n"), Some(([1.0, 2.0, 3.0], 7)));
+        assert_eq!(fast_vertex(b"1,2,3 \n"), Some(([1.0, 2.0, 3.0], 7)));
+        assert_eq!(fast_vertex(b"1,2,3\r4\n"), None);
+        assert_eq!(fast_vertex(b"1,2\n3\n"), None);
     }
 
     /// A file is read as its text is: blank lines, CR LF endings and white
@@ -437,5 +512,94 @@ mod tests {
             e.contains(&format!(":{line}: invalid UTF-8 (byte {at} ")),
             "{e}"
         );
+    }
+
+    /// A reader that hands out a few bytes at a time, so lines straddle refills.
+    struct Trickle<'a>(&'a [u8], usize);
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = self.1.min(buf.len()).min(self.0.len());
+            buf[..n].copy_from_slice(&self.0[..n]);
+            self.0 = &self.0[n..];
+            Ok(n)
+        }
+    }
+
+    /// The format read the plain way: `str::lines`, `trim`, `split(',')`, `parse`.
+    fn reference(text: &str) -> Vec<BezierPatch> {
+        let mut l = text.lines().map(str::trim).filter(|l| !l.is_empty());
+        let mut fields = |n: usize| -> Vec<String> {
+            let f: Vec<String> = l
+                .next()
+                .unwrap()
+                .split(',')
+                .map(|f| f.trim().into())
+                .collect();
+            assert_eq!(f.len(), n);
+            f
+        };
+        let n: usize = fields(1)[0].parse().unwrap();
+        let nets: Vec<Vec<usize>> = (0..n)
+            .map(|_| fields(16).iter().map(|f| f.parse().unwrap()).collect())
+            .collect();
+        let m: usize = fields(1)[0].parse().unwrap();
+        let v: Vec<Vec3> = (0..m)
+            .map(|_| {
+                let f: Vec<f32> = fields(3).iter().map(|f| f.parse().unwrap()).collect();
+                Vec3::from_slice(&f)
+            })
+            .collect();
+        let cp = |net: &Vec<usize>| std::array::from_fn(|k| v[net[k] - 1]);
+        nets.iter().map(|net| BezierPatch { cp: cp(net) }).collect()
+    }
+
+    /// Several buffers' worth of lines in every layout the format allows (blank
+    /// lines, CR LF, tabs, spaces and other white space, signs, exponents, a line
+    /// longer than the buffer, no final newline) read as the plain way reads them,
+    /// whatever size the reads come in.
+    #[test]
+    fn long_files_read_as_plain_text_does() {
+        let mut rng = 0x9e3779b97f4a7c15u64;
+        let mut next = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let (n, m) = (700, 1200);
+        let mut t = format!("{n}\r\n\n");
+        let seps = [",", " , ", ",\t", "\t,  "];
+        for _ in 0..n {
+            let idx: Vec<String> = (0..16).map(|_| (1 + next() % m).to_string()).collect();
+            t += &idx.join(seps[(next() % 4) as usize]);
+            t += ["\n", "\r\n", " \n\n", "\u{a0}\n"][(next() % 4) as usize];
+        }
+        t += &format!("  {m}\n");
+        for k in 0..m {
+            let x = (next() % 2_000_001) as f32 / 1000.0 - 1000.0;
+            let c = [
+                format!("{x}"),
+                format!("{:e}", x * 1e-3),
+                format!("+{}", (next() % 100) as f32 / 7.0),
+            ];
+            t += &c.join(seps[(next() % 4) as usize]);
+            if k == m / 2 {
+                t += &" ".repeat(3 * CHUNK);
+            }
+            if k + 1 < m {
+                t += ["\n", "\r\n", "\n \t\n"][(next() % 3) as usize];
+            }
+        }
+        assert!(t.len() > 4 * CHUNK);
+        let want = reference(&t);
+        assert_eq!(parse_teaset(Path::new("t"), &t).unwrap(), want);
+        for step in [1, 7, 4096, CHUNK + 3] {
+            let mut lines = Lines::new(Trickle(t.as_bytes(), step));
+            assert_eq!(
+                parse_lines(Path::new("t"), &mut lines, t.len()).unwrap(),
+                want
+            );
+        }
     }
 }
