@@ -524,21 +524,16 @@ fn check_positions(
     origin: DVec3,
     stored_to_camera: &DMat4,
 ) -> Result<()> {
-    // Positions are stored relative to `origin` (f32); world and camera points are
-    // formed from them in f64 and must fit f32 too.
-    let fits = |q: DVec3| q.abs().max_element() <= f64::from(f32::MAX);
-    let bad = |p: &Vec3| {
-        let q = p.as_dvec3();
-        !p.is_finite() || !fits(q + origin) || !fits(stored_to_camera.transform_point3(q))
-    };
     for obj in objects {
-        let overflow = match &obj.shape {
-            Shape::Mesh(m) => m.positions.iter().any(bad),
-            Shape::Patches(ps) => ps.iter().any(|p| p.cp.iter().any(bad)),
+        let fit = match &obj.shape {
+            Shape::Mesh(m) => positions_fit(m.positions.iter(), origin, stored_to_camera),
+            Shape::Patches(ps) => {
+                positions_fit(ps.iter().flat_map(|p| &p.cp), origin, stored_to_camera)
+            }
             // Not made by scene files (RIB only, which checks its own).
-            Shape::Quadric(_) => false,
+            Shape::Quadric(_) => true,
         };
-        if overflow {
+        if !fit {
             return Err(c.err(
                 o.get_ref().kind.span(),
                 "object positions overflow single precision once transformed to world or camera space",
@@ -546,6 +541,41 @@ fn check_positions(
         }
     }
     Ok(())
+}
+
+/// Are `points` (stored relative to `origin`, f32) finite, and do the world
+/// points (`p + origin`) and camera points (`stored_to_camera · p`), formed in
+/// f64, fit f32?
+///
+/// Usually decided on the points' bound: every point of a box maps into the
+/// convex hull of its corners' images (both maps are affine), so if the corners
+/// land well inside the range (half of it: a margin far beyond f64 rounding) so
+/// do the points. Otherwise point by point. (At 32 768 teapot patches
+/// transforming every point was a tenth of the load.)
+fn positions_fit<'a>(
+    points: impl Iterator<Item = &'a Vec3> + Clone,
+    origin: DVec3,
+    stored_to_camera: &DMat4,
+) -> bool {
+    let within = |q: DVec3, lim: f64| q.abs().max_element() <= lim;
+    let images_within = |q: DVec3, lim: f64| {
+        within(q + origin, lim) && within(stored_to_camera.transform_point3(q), lim)
+    };
+    let max = f64::from(f32::MAX);
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    let mut finite = true;
+    for p in points.clone() {
+        finite &= p.is_finite();
+        (lo, hi) = (lo.min(*p), hi.max(*p));
+    }
+    if !finite {
+        return false;
+    }
+    let corners_safe = (0..8).all(|k| {
+        let corner = glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0);
+        images_within(Vec3::select(corner, hi, lo).as_dvec3(), 0.5 * max)
+    });
+    corners_safe || points.into_iter().all(|p| images_within(p.as_dvec3(), max))
 }
 
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
@@ -838,5 +868,33 @@ fn parse_basis(c: &Ctx, v: Option<&Spanned<toml::Value>>) -> Result<(Basis, Basi
             let b = one(other)?;
             Ok((b, b))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn positions_fit_by_bound_or_else_point_by_point() {
+        let rot = DMat4::from_rotation_z(std::f64::consts::FRAC_PI_4);
+        let fit = |pts: &[Vec3], m: &DMat4| positions_fit(pts.iter(), DVec3::ZERO, m);
+        let small = [Vec3::ZERO, Vec3::ONE];
+        assert!(fit(&small, &rot));
+        // The bound's corner (2.5e38, 2.5e38) turns onto the y axis at 3.5e38,
+        // past f32::MAX; the points themselves only reach 1.8e38.
+        let wide = [Vec3::new(2.5e38, 0.0, 0.0), Vec3::new(0.0, 2.5e38, 0.0)];
+        assert!(fit(&wide, &rot));
+        let far = [Vec3::new(2.5e38, 2.5e38, 0.0)];
+        assert!(!fit(&far, &rot));
+        assert!(fit(&far, &DMat4::IDENTITY));
+        assert!(!fit(&[Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0)], &rot));
+        assert!(!fit(
+            &[Vec3::new(f32::INFINITY, 0.0, 0.0)],
+            &DMat4::IDENTITY
+        ));
+        // World points too: a far origin.
+        let at = |o: f64| positions_fit(far.iter(), DVec3::splat(o), &DMat4::IDENTITY);
+        assert!(at(1e37) && !at(1e38));
     }
 }
