@@ -275,6 +275,17 @@ pub struct PatchScan<'a> {
     /// Raster region that matters: pieces entirely outside are dropped.
     region: [f64; 4],
     heap: BinaryHeap<Entry>,
+    /// Whole patches found flat when added, as (y-min, seq, quad): they are
+    /// emitted in the same (y-min, seq) order as the heap's pieces, as if they
+    /// had been filed there, without building a piece (control net, chords and
+    /// raster points: ~1 KB) for each. Most patches are such once a model has
+    /// many small ones: at 32 768 teapot patches, boxing and moving those pieces
+    /// was a twentieth of the whole render (docs/benchmarks.md, "Scaling").
+    ready: Vec<(f64, u64, Quad)>,
+    /// `ready[..ready_next]` has been emitted; `ready` is in order when
+    /// `ready_sorted`.
+    ready_next: usize,
+    ready_sorted: bool,
     seq: u64,
     caps: Caps,
     /// Raster area charged by unflat pieces so far (see [`Caps::forced_area`]).
@@ -294,6 +305,9 @@ impl<'a> PatchScan<'a> {
             tol: tol.max(f64::from(MIN_FLATNESS)),
             region,
             heap: BinaryHeap::new(),
+            ready: Vec::new(),
+            ready_next: 0,
+            ready_sorted: true,
             seq: 0,
             caps: Caps::for_region(region),
             unflat_area: 0.0,
@@ -311,7 +325,7 @@ impl<'a> PatchScan<'a> {
     /// Has a work bound been reached for splitting a piece of `patch`?
     fn capped(&self, patch: u32) -> bool {
         self.stats.splits >= self.caps.per_strip
-            || self.heap.len() >= self.caps.pending
+            || self.pending() >= self.caps.pending
             || self.splits_of.get(&patch).copied().unwrap_or(0) >= self.caps.per_prim
     }
 
@@ -319,6 +333,20 @@ impl<'a> PatchScan<'a> {
     pub fn add(&mut self, cp: DPatch, patch: u32) {
         let c = &cp.cp;
         let corner = [c[0], c[3], c[15], c[12]];
+        let Some(place) = self.place(&cp, &corner) else {
+            self.stats.culled += 1;
+            return;
+        };
+        if let Some(r) = &place.raster {
+            if piece_flatness(r, self.tol) == (true, true) {
+                // What `process` would emit for it at once.
+                self.seq += 1;
+                let quad = whole_quad(corner, patch);
+                self.ready.push((place.ymin, self.seq, quad));
+                self.ready_sorted = false;
+                return;
+            }
+        }
         let piece = Piece {
             cp,
             s: [0.0, 1.0],
@@ -327,16 +355,16 @@ impl<'a> PatchScan<'a> {
             chord: [None; 4],
             patch,
             depth: [0, 0],
-            ymin: 0.0,
-            ymax: 0.0,
-            raster: None,
+            ymin: place.ymin,
+            ymax: place.ymax,
+            raster: place.raster,
         };
-        self.push(piece);
+        self.file(piece);
     }
 
     /// Pieces still waiting.
     pub fn pending(&self) -> usize {
-        self.heap.len()
+        self.heap.len() + self.ready.len() - self.ready_next
     }
 
     /// Projects a camera-space point to raster, if it is at least half the near
@@ -366,14 +394,24 @@ impl<'a> PatchScan<'a> {
     /// snapped vertices on chords between these corners). Bounding the hull alone
     /// culled pieces whose drawn quad still reached into the region, leaving holes.
     fn push(&mut self, mut piece: Piece) {
+        let Some(place) = self.place(&piece.cp, &piece.corner) else {
+            self.stats.culled += 1;
+            return;
+        };
+        (piece.ymin, piece.ymax, piece.raster) = (place.ymin, place.ymax, place.raster);
+        self.file(piece);
+    }
+
+    /// Where a piece with net `cp` and drawn corners `corner` goes: `None` if it
+    /// cannot be visible in the region (see [`push`](Self::push)).
+    fn place(&self, cp: &DPatch, corner: &[DVec3; 4]) -> Option<Place> {
         let near = f64::from(self.proj.near);
         let far = f64::from(self.proj.far);
         let mut pts = [DVec3::ZERO; 20];
-        pts[..16].copy_from_slice(&piece.cp.cp);
-        pts[16..].copy_from_slice(&piece.corner);
+        pts[..16].copy_from_slice(&cp.cp);
+        pts[16..].copy_from_slice(corner);
         if pts.iter().all(|p| -p.z < near) || pts.iter().all(|p| -p.z > far) {
-            self.stats.culled += 1;
-            return;
+            return None;
         }
         let mut r = [DVec2::ZERO; 20];
         let mut projected = true;
@@ -401,24 +439,31 @@ impl<'a> PatchScan<'a> {
             }
             let [rx0, ry0, rx1, ry1] = self.region;
             if x1 < rx0 || x0 >= rx1 || y1 < ry0 || y0 >= ry1 {
-                self.stats.culled += 1;
-                return;
+                return None;
             }
-            piece.ymin = y0;
-            piece.ymax = y1;
-            let mut cp = [DVec2::ZERO; 16];
-            cp.copy_from_slice(&r[..16]);
-            piece.raster = Some(cp);
+            let mut raster = [DVec2::ZERO; 16];
+            raster.copy_from_slice(&r[..16]);
+            Some(Place {
+                ymin: y0,
+                ymax: y1,
+                raster: Some(raster),
+            })
         } else {
             // Crosses the near plane: cull against the side planes of the view
             // in camera space, else keep it at the top of the table.
             if self.outside_sides(&pts) {
-                self.stats.culled += 1;
-                return;
+                return None;
             }
-            piece.ymin = f64::NEG_INFINITY;
-            piece.ymax = f64::INFINITY;
+            Some(Place {
+                ymin: f64::NEG_INFINITY,
+                ymax: f64::INFINITY,
+                raster: None,
+            })
         }
+    }
+
+    /// Puts a placed piece in the heap.
+    fn file(&mut self, piece: Piece) {
         self.seq += 1;
         self.heap.push(Entry {
             ymin: piece.ymin,
@@ -451,9 +496,40 @@ impl<'a> PatchScan<'a> {
     /// Moves the scan line to raster `y`: processes every piece whose y-min is at or
     /// above `y`, emitting flat ones into `out`.
     pub fn advance(&mut self, y: f64, out: &mut Vec<Quad>) {
-        while self.heap.peek().is_some_and(|e| e.ymin <= y) {
-            let piece = *self.heap.pop().expect("peeked").piece;
-            self.process(piece, out);
+        if !self.ready_sorted {
+            self.ready.drain(..self.ready_next);
+            self.ready_next = 0;
+            // Stable and fast on runs: patches mostly come in y order.
+            (self.ready).sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            self.ready_sorted = true;
+        }
+        loop {
+            // The next in (y-min, seq) order of the heap's top and the ready list.
+            let heap = self.heap.peek().map(|e| (e.ymin, e.seq));
+            let ready = self.ready.get(self.ready_next).map(|r| (r.0, r.1));
+            let from_ready = match (heap, ready) {
+                (_, Some(r)) if r.0 > y => match heap {
+                    Some(h) if h.0 <= y => false,
+                    _ => break,
+                },
+                (Some(h), Some(r)) => h.0.total_cmp(&r.0).then(h.1.cmp(&r.1)).is_gt(),
+                (None, Some(_)) => true,
+                (Some(h), None) if h.0 <= y => false,
+                _ => break,
+            };
+            if from_ready {
+                let quad = self.ready[self.ready_next].2;
+                self.ready_next += 1;
+                self.stats.quads += 1;
+                out.push(quad);
+            } else {
+                let piece = *self.heap.pop().expect("peeked").piece;
+                self.process(piece, out);
+            }
+        }
+        if self.ready_next == self.ready.len() {
+            self.ready.clear();
+            self.ready_next = 0;
         }
     }
 
@@ -602,21 +678,38 @@ impl<'a> PatchScan<'a> {
 
     fn emit(&mut self, p: &Piece, out: &mut Vec<Quad>) {
         self.stats.quads += 1;
-        let st = [
-            DVec2::new(p.s[0], p.t[0]),
-            DVec2::new(p.s[1], p.t[0]),
-            DVec2::new(p.s[1], p.t[1]),
-            DVec2::new(p.s[0], p.t[1]),
-        ];
-        let q = |v: f64| (v * f64::from(1u32 << MAX_DEPTH)) as u64;
-        let key = (u64::from(p.patch) << 42) | (q(p.s[0]) << 21) | q(p.t[0]);
-        out.push(Quad {
-            p: p.corner,
-            st,
-            patch: p.patch,
-            key,
-        });
+        out.push(quad(p.corner, p.s, p.t, p.patch));
     }
+}
+
+/// Where [`PatchScan::place`] files a piece.
+struct Place {
+    ymin: f64,
+    ymax: f64,
+    raster: Option<[DVec2; 16]>,
+}
+
+/// The quad of a flat piece: corners `corner`, parameter rectangle `s` × `t`.
+fn quad(corner: [DVec3; 4], s: [f64; 2], t: [f64; 2], patch: u32) -> Quad {
+    let st = [
+        DVec2::new(s[0], t[0]),
+        DVec2::new(s[1], t[0]),
+        DVec2::new(s[1], t[1]),
+        DVec2::new(s[0], t[1]),
+    ];
+    let q = |v: f64| (v * f64::from(1u32 << MAX_DEPTH)) as u64;
+    let key = (u64::from(patch) << 42) | (q(s[0]) << 21) | q(t[0]);
+    Quad {
+        p: corner,
+        st,
+        patch,
+        key,
+    }
+}
+
+/// The quad of a whole patch.
+fn whole_quad(corner: [DVec3; 4], patch: u32) -> Quad {
+    quad(corner, [0.0, 1.0], [0.0, 1.0], patch)
 }
 
 /// Largest squared deviation of a cubic's interior control points from the
@@ -1010,5 +1103,61 @@ mod tests {
             // them) but are never wholly behind it.
             assert!(q.p.iter().any(|p| -p.z >= 0.01), "{:?}", q.p);
         }
+    }
+
+    /// Whole patches flat when added skip the heap but come out as the heap's
+    /// pieces do: at the advance that first reaches their y-min, in (y-min,
+    /// insertion) order among everything else taken out, and counted as pending
+    /// until then.
+    #[test]
+    fn flat_patches_come_out_when_the_scan_reaches_them() {
+        let proj = cam(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO);
+        // Small planar squares down the view (their hull's y-min is their top
+        // corner's), added bottom first, and one curved patch among them that
+        // has to be split.
+        let square = |x: f32, y: f32| {
+            let cp = std::array::from_fn(|k| {
+                Vec3::new(x + 0.01 * (k % 4) as f32, y - 0.01 * (k / 4) as f32, 0.0)
+            });
+            BezierPatch { cp }
+        };
+        let mut patches: Vec<BezierPatch> = (0..40)
+            .map(|k| square(-1.0 + 0.05 * k as f32, -1.0 + 0.05 * k as f32))
+            .collect();
+        patches.insert(20, pair(2.0)[1]);
+        let mut scan = PatchScan::new(&proj, 0.5, [0.0, 0.0, 320.0, 240.0]);
+        for (i, p) in patches.iter().enumerate() {
+            scan.add(to_camera(p, &proj), i as u32);
+        }
+        assert_eq!(scan.pending(), patches.len());
+        let top = |q: &Quad| {
+            (q.p.iter())
+                .map(|&p| raster(&proj, p).y)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut out = Vec::new();
+        let mut y = 0.0;
+        let mut seen = vec![false; patches.len()];
+        while scan.pending() > 0 {
+            let from = out.len();
+            scan.advance(y, &mut out);
+            for q in &out[from..] {
+                if q.patch != 20 {
+                    assert!(top(q) <= y, "{} emitted at {y}", top(q));
+                    assert!(top(q) > y - 10.0, "{} emitted late, at {y}", top(q));
+                    assert!(!std::mem::replace(&mut seen[q.patch as usize], true));
+                }
+            }
+            let flat: Vec<f64> = out[from..]
+                .iter()
+                .filter(|q| q.patch != 20)
+                .map(top)
+                .collect();
+            assert!(flat.windows(2).all(|w| w[0] <= w[1]), "{flat:?}");
+            y += 10.0;
+        }
+        assert_eq!(scan.stats.quads as usize, out.len());
+        assert!(seen.iter().enumerate().all(|(i, &s)| s || i == 20));
+        assert!(out.iter().filter(|q| q.patch == 20).count() > 4);
     }
 }
