@@ -86,7 +86,12 @@ mod tests {
     /// edge (the two forms are one inequality).
     #[test]
     fn the_scaled_plane_form_is_the_same_rule() {
-        for &(zp, zq) in &[(10.0f32, 10.00001f32), (10.0, 10.001), (7.0, 6.99999), (3.0, 3.0)] {
+        for &(zp, zq) in &[
+            (10.0f32, 10.00001f32),
+            (10.0, 10.001),
+            (7.0, 6.99999),
+            (3.0, 3.0),
+        ] {
             for (kp, kq) in [(0u32, 1u32), (1, 0)] {
                 let (sp, sq) = scales(kp, kq);
                 let (wp, wq) = (1.0 / f64::from(zp), 1.0 / f64::from(zq));
