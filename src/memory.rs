@@ -53,8 +53,8 @@ const REYES_VERTEX_BYTES: u64 = 12;
 /// A strip's queue entry of one Reyes source primitive (`bucket::Queued`, the
 /// piece itself rebuilt when popped) and its slot in the strip's active list.
 const REYES_STRIP_PRIM_BYTES: u64 = 52;
-/// A camera-space patch-table entry (`screen::TablePatch`: 16 f64 points + bounds).
-const PATCH_BYTES: u64 = 408;
+/// A patch-table entry (`screen::TablePatch`: ids and the y range).
+const PATCH_BYTES: u64 = 24;
 /// The sinks' write buffers (PNG 256 KiB, EXR 1 MiB) and per-row scratch.
 const SINK_BYTES: u64 = 1 << 20;
 /// The process before any scene: code, sRGB tables, thread stacks, allocator.
