@@ -114,7 +114,7 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
     let in_flight = threads + 1 + if bytes_per_pixel.is_none() { 2 } else { 0 };
     let strips = in_flight * w * strip_h * pixel_bytes + (threads + 1) * per_strip_tables;
     let spp = u64::from(scene.image.samples);
-    let tile_side = u64::from(scene.render.bucket_size) + 2 * margin;
+    let tile_side = u64::from(scene.render.bucket()) + 2 * margin;
     let per_sample = SAMPLE_BYTES + if reyes { REYES_KEY_BYTES } else { 0 };
     let tile = tile_side * (strip_h + 2 * margin).max(tile_side) * spp * per_sample;
     BASE_BYTES + scene.geometry_bytes() as u64 + tables + strips + threads * tile + SINK_BYTES

@@ -108,7 +108,7 @@ impl Overrides {
             if b == 0 || b > 4096 {
                 return Err(usage(format!("--bucket-size must be in 1..=4096, got {b}")));
             }
-            scene.render.bucket_size = b;
+            scene.render.bucket_size = Some(b);
         }
         if self.no_depth_coherence {
             scene.render.depth_coherence = false;

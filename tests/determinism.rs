@@ -38,7 +38,7 @@ fn threads_strips_and_tiles_do_not_change_a_bit() {
     for (threads, strip, bucket) in [(2, 16, 16), (2, 1, 16), (1, 7, 5), (2, 64, 64), (3, 13, 1)] {
         let mut s = base.clone();
         s.render.strip_height = strip;
-        s.render.bucket_size = bucket;
+        s.render.bucket_size = Some(bucket);
         let got = run(&s, threads, None);
         assert_eq!(
             bits(&got),

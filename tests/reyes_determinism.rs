@@ -74,7 +74,7 @@ fn same_bits_for(base: &Scene, runs: &[(usize, u32, u32)]) {
     for &(threads, strip, bucket) in runs {
         let mut s = base.clone();
         s.render.strip_height = strip;
-        s.render.bucket_size = bucket;
+        s.render.bucket_size = Some(bucket);
         assert!(
             bits(&s, threads) == want,
             "threads {threads}, strip {strip}, bucket {bucket} changed the image"

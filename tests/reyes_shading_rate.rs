@@ -157,7 +157,7 @@ fn per_object_rates_do_not_depend_on_threads_strips_or_buckets() {
     for (threads, strip, bucket) in [(2, 16, 16), (1, 5, 3), (2, 64, 8)] {
         let mut s = base.clone();
         s.render.strip_height = strip;
-        s.render.bucket_size = bucket;
+        s.render.bucket_size = Some(bucket);
         let mut sink = MemorySink::default();
         render(
             &s,

@@ -67,7 +67,7 @@ pub trait Hider: Sync {
     /// Width of the tiles a strip is cut into for this hider. Tiles bound the
     /// per-sample memory; the result does not depend on it.
     fn tile_width(&self, scene: &Scene) -> u32 {
-        scene.render.bucket_size
+        scene.render.bucket()
     }
 
     /// Whether the hider finds its samples' positions itself, through

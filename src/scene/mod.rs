@@ -106,8 +106,10 @@ pub struct RenderSettings {
     pub shading_rate: f32,
     /// Patch flatness tolerance, pixels.
     pub flatness: f32,
-    /// Bucket (tile) side in pixels.
-    pub bucket_size: u32,
+    /// Bucket (tile) side in pixels as the scene (TOML `bucket_size`, RIB
+    /// `Option "limits" "bucketsize"`, `--bucket-size`) sets it; `None` for the
+    /// hider's own default. Read it with [`RenderSettings::bucket`].
+    pub bucket_size: Option<u32>,
     /// Rows per output strip.
     pub strip_height: u32,
     /// Uniform tessellation of each bicubic patch (per side) used by the triangle hiders.
@@ -131,6 +133,23 @@ pub struct RenderSettings {
 }
 
 impl RenderSettings {
+    /// The bucket side of this render: the scene's, else
+    /// [`RenderSettings::default_bucket_size`] of its hider (resolved here, not
+    /// when the scene is read, so that `--hider` picks its own default too).
+    pub fn bucket(&self) -> u32 {
+        self.bucket_size
+            .unwrap_or_else(|| RenderSettings::default_bucket_size(self.hider))
+    }
+
+    /// The bucket side when the scene does not set one: [`REYES_BUCKET_SIZE`] for
+    /// Reyes, 16 for the triangle hiders. The image does not depend on it.
+    pub fn default_bucket_size(hider: HiderKind) -> u32 {
+        match hider {
+            HiderKind::Reyes => REYES_BUCKET_SIZE,
+            _ => 16,
+        }
+    }
+
     /// Rows per strip when the scene does not say, for a scene rendered by `hider`:
     /// [`REYES_STRIP_HEIGHT`] for Reyes, 16 otherwise. The image does not depend on
     /// it (strips are bit-identical whatever their height).
@@ -141,6 +160,14 @@ impl RenderSettings {
         }
     }
 }
+
+/// The default bucket side of the Reyes hider. Each bucket re-tests the
+/// micropolygons that reach into its filter margin and re-visits every grid that
+/// overlaps it, and a Reyes grid is about 16 pixels across, so 16-pixel buckets
+/// sampled most grids four times; larger buckets cost z-buffer memory (about
+/// 70 B per sample: 64² pixels at 16 spp are 5 MB a thread) and, past 64, cache
+/// misses (docs/benchmarks.md, "Reyes bucket size").
+pub const REYES_BUCKET_SIZE: u32 = 64;
 
 /// The default strip height of Reyes scenes. Every strip re-derives (splits and
 /// dices again) the primitives it shares with its neighbours, and Reyes grids are
@@ -155,7 +182,7 @@ impl Default for RenderSettings {
             hider: HiderKind::Scanline,
             shading_rate: 1.0,
             flatness: 0.5,
-            bucket_size: 16,
+            bucket_size: None,
             strip_height: 16,
             patch_dice: 16,
             reyes_smooth: true,

@@ -426,14 +426,11 @@ fn parse_render(c: &Ctx, raw: Option<&RawRender>) -> Result<RenderSettings> {
         hider,
         shading_rate: parse_shading_rate(c, &r.shading_rate)?.unwrap_or(d.shading_rate),
         flatness: positive(c, &r.flatness, "flatness", d.flatness, false)?,
-        bucket_size: int_in(
-            c,
-            &r.bucket_size,
-            "bucket_size",
-            1,
-            4096,
-            i64::from(d.bucket_size),
-        )? as u32,
+        // Unset stays unset: the hider rendering the scene picks its default.
+        bucket_size: match &r.bucket_size {
+            None => None,
+            v => Some(int_in(c, v, "bucket_size", 1, 4096, 0)? as u32),
+        },
         strip_height: int_in(
             c,
             &r.strip_height,

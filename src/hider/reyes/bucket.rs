@@ -283,7 +283,7 @@ pub fn render_strip(
     let m = frame.filter.margin();
     let bg = ctx.scene.image.background;
     let (near, far) = (ctx.projection.near, ctx.projection.far);
-    let layout = Layout::new(rect, m, i64::from(ctx.scene.render.bucket_size));
+    let layout = Layout::new(rect, m, i64::from(ctx.scene.render.bucket()));
     let mut begin = |r: Rect, zb: &mut Option<ZBuffer>| match zb {
         Some(z) => z.reset(r, frame.pattern, bg, near, far),
         None => {

@@ -33,10 +33,19 @@ use crate::stats::Stats;
 
 const TILE: i64 = 4;
 
-type Key = (u32, u64, u32);
+/// A surface's (source, split path, micropolygon triangle) packed into one integer
+/// ([`key`]): ordered as the triple, but compared without a branch per field (the
+/// depth test of every covered sample compares two).
+type Key = u128;
+
+/// The key of (source `src`, split path `path`, micropolygon triangle `tri`).
+#[inline]
+fn key(src: u32, path: u64, tri: u32) -> Key {
+    (u128::from(src) << 96) | (u128::from(path) << 32) | u128::from(tri)
+}
 
 /// The key of a sample nothing has been written to (larger than any real one).
-const CLEAR_KEY: Key = (u32::MAX, u64::MAX, u32::MAX);
+const CLEAR_KEY: Key = u128::MAX;
 
 /// One pixel of a row of a micropolygon's bound: its first stratum column in the
 /// bound and how many, its first sample there (in stratum row 0 of the current
@@ -174,9 +183,6 @@ pub struct ZBuffer {
     snapped: Vec<Option<(i64, i64)>>,
     /// 1/z of the grid's vertices (scratch).
     inv_z: Vec<f64>,
-    /// Fixed-point x offset (`fixed::sample_x(0, ox)`) of every sample whose
-    /// offsets `s` holds (valid wherever `s.ox` is not the not-computed NaN).
-    oxq: Vec<i32>,
     /// Fixed-point y of every stratum row of the buffer (`fixed::sample_y`), laid
     /// out as `s.oy`.
     oyq: Vec<i64>,
@@ -203,22 +209,10 @@ impl ZBuffer {
             far,
             snapped: Vec::new(),
             inv_z: Vec::new(),
-            oxq: Vec::new(),
             oyq: Vec::new(),
             cols: Vec::new(),
             batch: Some(Box::default()),
         };
-        zb.oxq =
-            zb.s.ox
-                .iter()
-                .map(|&o| {
-                    if o.is_nan() {
-                        0
-                    } else {
-                        fixed::sample_x(0, o) as i32
-                    }
-                })
-                .collect();
         zb.fixed_rows();
         zb
     }
@@ -264,8 +258,6 @@ impl ZBuffer {
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
         self.key.resize(self.s.len(), CLEAR_KEY);
-        // Every offset is not-computed now; `oxq` is filled with them.
-        self.oxq.resize(self.s.len(), 0);
         self.fixed_rows();
         self.frags.clear();
         self.tiles_x = tiles_x;
@@ -317,18 +309,28 @@ impl ZBuffer {
     fn tile_max(&self, tx: i64, ty: i64) -> f32 {
         let r = self.s.rect;
         let spp = self.s.spp;
-        let mut m = f32::NEG_INFINITY;
+        // Eight running maxima, as a compare and select each, so that the loop
+        // vectorises (`f32::max`'s NaN rule keeps it scalar). Depths are never NaN
+        // (`hit` drops a NaN depth), so the maximum is the same.
+        const LANES: usize = 8;
+        let mut m = [f32::NEG_INFINITY; LANES];
         for py in (r.y0 + ty * TILE)..(r.y0 + (ty + 1) * TILE).min(r.y1) {
             let a = self.s.pixel_index(r.x0 + tx * TILE, py);
             let b = self
                 .s
                 .pixel_index((r.x0 + (tx + 1) * TILE).min(r.x1) - 1, py)
                 + spp;
-            for &d in &self.s.depth[a..b] {
-                m = m.max(d);
+            let mut chunks = self.s.depth[a..b].chunks_exact(LANES);
+            for c in &mut chunks {
+                for l in 0..LANES {
+                    m[l] = if c[l] > m[l] { c[l] } else { m[l] };
+                }
+            }
+            for &d in chunks.remainder() {
+                m[0] = if d > m[0] { d } else { m[0] };
             }
         }
-        m
+        m.into_iter().fold(f32::NEG_INFINITY, f32::max)
     }
 
     /// Samples the micropolygons of `g` (shaded), whose vertices are at raster
@@ -398,7 +400,7 @@ impl ZBuffer {
                         quad: v,
                         tri,
                         inv_z: tri.map(|k| inv_z[k]),
-                        key: (g.src, g.path, quad * 2 + t as u32),
+                        key: key(g.src, g.path, quad * 2 + t as u32),
                         smooth,
                         opaque,
                     }
@@ -566,7 +568,7 @@ impl ZBuffer {
             }
             for col in cols.iter_mut() {
                 let base = (prow * w + (col.px - r.x0) as usize) * spp;
-                self.ensure_pixel(base, col.px, py);
+                self.s.ensure_pixel_offsets(base, col.px, py);
                 col.first = base + col.ix0;
             }
             for iy in iy0..iy1 {
@@ -590,7 +592,10 @@ impl ZBuffer {
                             wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
                             (b.dy[0], b.rows, s) = (dy, 1, 0);
                         }
-                        let dx = col.dx + i64::from(self.oxq[k]);
+                        // Snapped here rather than kept beside `s.ox`: a multiply
+                        // and a conversion cost less than the cache misses of one
+                        // more array of the bucket's samples.
+                        let dx = col.dx + fixed::sample_x(0, self.s.ox[k]);
                         let dxt = T::from_i64(dx);
                         let i = b.n;
                         // Coverage as bits, without a branch per sample.
@@ -653,19 +658,6 @@ impl ZBuffer {
         wrote
     }
 
-    /// Makes sure the pixel whose first sample is `base`, at (px, py), has its
-    /// offsets (and their fixed-point x) and is marked written.
-    #[inline(always)]
-    fn ensure_pixel(&mut self, base: usize, px: i64, py: i64) {
-        let fresh = self.s.ox[base].is_nan();
-        self.s.ensure_pixel_offsets(base, px, py);
-        if fresh {
-            for k in base..base + self.s.spp {
-                self.oxq[k] = fixed::sample_x(0, self.s.ox[k]) as i32;
-            }
-        }
-    }
-
     /// The triangle (`tx`, `ty`) in f64 ([`TriSetup`]), for vertices beyond the
     /// fixed-point range.
     fn sample_tri_f64(&mut self, tx: &[f64; 3], ty: &[f64; 3], sh: &Shade, stats: &mut Stats) {
@@ -689,7 +681,7 @@ impl ZBuffer {
             for px in px0..=px1 {
                 let pxf = px as f64;
                 let base = (prow * w + (px - r.x0) as usize) * spp;
-                self.ensure_pixel(base, px, py);
+                self.s.ensure_pixel_offsets(base, px, py);
                 let mut touched = false;
                 for iy in 0..sy {
                     let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
@@ -734,7 +726,7 @@ impl ZBuffer {
         if z.is_nan() || z < self.near || z > self.far {
             return false;
         }
-        if !depth_wins(z, sh.key, self.s.depth[k], self.key[k]) {
+        if !self.wins(k, z, sh.key) {
             return false;
         }
         let g = sh.g;
@@ -768,6 +760,24 @@ impl ZBuffer {
         }
     }
 
+    /// [`depth_wins`] for sample `k`, reading its key only when `z` lies in the tie
+    /// band around its depth `cur` (the key array is four times the depth array,
+    /// and its cache misses were most of the depth test). Outside the band the
+    /// keys cannot matter: for z, cur ≥ 0, rounding being monotone, with
+    /// s = 1 − ε, `z < fl(cur·s)` gives `fl(z·s) ≤ z < cur`, a win either way,
+    /// and `fl(z·s) > cur` rules out `z < fl(cur·s) ≤ cur`, a loss either way.
+    #[inline(always)]
+    fn wins(&self, k: usize, z: f32, key: Key) -> bool {
+        let cur = self.s.depth[k];
+        if z < cur * (1.0 - TIE_EPS) {
+            true
+        } else if z * (1.0 - TIE_EPS) > cur {
+            false
+        } else {
+            depth_wins(z, key, cur, self.key[k])
+        }
+    }
+
     /// Marks the occlusion tile of pixel (px, py) for recomputation.
     #[inline]
     fn mark(&mut self, px: i64, py: i64) {
@@ -791,9 +801,7 @@ impl ZBuffer {
             .map(|f| Layer {
                 sample: f.sample,
                 z: f.z,
-                key: (u128::from(f.key.0) << 96)
-                    | (u128::from(f.key.1) << 32)
-                    | u128::from(f.key.2),
+                key: f.key,
                 c: f.c,
                 o: f.o,
             })
@@ -896,7 +904,7 @@ mod tests {
                     one.path = (j * g.nu + i) as u64;
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
-                    zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
+                    zb.key.fill(CLEAR_KEY);
                     zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {

@@ -1799,7 +1799,7 @@ impl<'r> Rib<'r> {
         let render = RenderSettings {
             hider: HiderKind::Reyes,
             shading_rate: self.world_rate,
-            bucket_size: o.bucket.unwrap_or(16),
+            bucket_size: o.bucket,
             strip_height: RenderSettings::default_strip_height(HiderKind::Reyes),
             flatness: o.flatness.unwrap_or(RenderSettings::default().flatness),
             reyes_smooth: self.attrs.smooth,
