@@ -33,9 +33,9 @@ use crate::render::RenderOptions;
 use crate::scene::{HiderKind, Scene, Shape};
 
 /// Bytes per sample of a tile's sample buffer: colour (12), alpha (4), depth (4),
-/// x and y offsets (8); the Reyes z-buffer adds a 16-byte tie key.
+/// x and y offsets (8); the Reyes z-buffer adds an 8-byte tie key (`zbuffer::Stored`).
 const SAMPLE_BYTES: u64 = 28;
-const REYES_KEY_BYTES: u64 = 16;
+const REYES_KEY_BYTES: u64 = 8;
 /// A vertex projected while `strip_bins` builds the bins (raster x, y in f64 and
 /// a flag; freed before the first strip).
 const VERTEX_BYTES: u64 = 17;

@@ -47,6 +47,16 @@ fn key(src: u32, path: u64, tri: u32) -> Key {
 /// The key of a sample nothing has been written to (larger than any real one).
 const CLEAR_KEY: Key = u128::MAX;
 
+/// A key as a sample stores it: the index of its grid's (source, split path) in
+/// the bucket's [`ZBuffer::surfaces`], shifted up 32 bits, and the triangle. Half
+/// the bytes of a [`Key`] for every sample of the bucket (whose arrays outgrow
+/// the L2 cache at 64-pixel buckets); the full key is rebuilt only for a depth
+/// tie ([`ZBuffer::wins`]).
+type Stored = u64;
+
+/// The stored key of a sample nothing has been written to.
+const CLEAR_STORED: Stored = u64::MAX;
+
 /// One pixel of a row of a micropolygon's bound: its first stratum column in the
 /// bound and how many, its first sample there (in stratum row 0 of the current
 /// pixel row), its x origin relative to the bound's (fixed point), and whether an
@@ -102,6 +112,8 @@ struct Shade<'g> {
     tri: [usize; 3],
     inv_z: [f64; 3],
     key: Key,
+    /// `key` as a sample stores it ([`Stored`]).
+    stored: Stored,
     smooth: bool,
     opaque: bool,
 }
@@ -172,7 +184,10 @@ struct Frag {
 
 pub struct ZBuffer {
     pub s: SampleBuffer,
-    key: Vec<Key>,
+    key: Vec<Stored>,
+    /// The (source, split path) of each grid sampled since the last reset, named by
+    /// the samples' [`Stored`] keys.
+    surfaces: Vec<(u32, u64)>,
     frags: Vec<Frag>,
     tiles_x: usize,
     tile_zmax: Vec<f32>,
@@ -200,7 +215,8 @@ impl ZBuffer {
         let n = s.len();
         let mut zb = ZBuffer {
             s,
-            key: vec![CLEAR_KEY; n],
+            key: vec![CLEAR_STORED; n],
+            surfaces: Vec::new(),
             frags: Vec::new(),
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
@@ -250,14 +266,15 @@ impl ZBuffer {
         let (ow, spp) = (self.s.rect.width(), self.s.spp);
         for row in 0..self.s.rect.height() {
             let (lo, hi) = self.s.dirty_columns(row);
-            self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_KEY);
+            self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_STORED);
         }
+        self.surfaces.clear();
         self.s.reset_lazy(rect, pattern, background);
         self.near = near;
         self.far = far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
-        self.key.resize(self.s.len(), CLEAR_KEY);
+        self.key.resize(self.s.len(), CLEAR_STORED);
         self.fixed_rows();
         self.frags.clear();
         self.tiles_x = tiles_x;
@@ -359,6 +376,8 @@ impl ZBuffer {
         let Some((i0, i1, j0, j1)) = window(g.nu, g.nv, gx, gy, region) else {
             return;
         };
+        let surface = (self.surfaces.len() as u64) << 32;
+        self.surfaces.push((g.src, g.path));
         // Fixed-point vertices, once per grid (a vertex is shared by up to four
         // micropolygons); `None` beyond the fixed-point range or behind the eye.
         // 1/z per vertex, for the perspective-correct depth. (Only the window's
@@ -401,6 +420,7 @@ impl ZBuffer {
                         tri,
                         inv_z: tri.map(|k| inv_z[k]),
                         key: key(g.src, g.path, quad * 2 + t as u32),
+                        stored: surface | u64::from(quad * 2 + t as u32),
                         smooth,
                         opaque,
                     }
@@ -743,7 +763,7 @@ impl ZBuffer {
         };
         if sh.opaque {
             self.s.depth[k] = z;
-            self.key[k] = sh.key;
+            self.key[k] = sh.stored;
             self.s.color[k] = c;
             self.s.alpha[k] = 1.0;
             true
@@ -774,8 +794,18 @@ impl ZBuffer {
         } else if z * (1.0 - TIE_EPS) > cur {
             false
         } else {
-            depth_wins(z, key, cur, self.key[k])
+            depth_wins(z, key, cur, self.full_key(self.key[k]))
         }
+    }
+
+    /// The full key of a stored one.
+    #[inline]
+    fn full_key(&self, s: Stored) -> Key {
+        if s == CLEAR_STORED {
+            return CLEAR_KEY;
+        }
+        let (src, path) = self.surfaces[(s >> 32) as usize];
+        key(src, path, s as u32)
     }
 
     /// Marks the occlusion tile of pixel (px, py) for recomputation.
@@ -904,7 +934,7 @@ mod tests {
                     one.path = (j * g.nu + i) as u64;
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
-                    zb.key.fill(CLEAR_KEY);
+                    zb.key.fill(CLEAR_STORED);
                     zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
