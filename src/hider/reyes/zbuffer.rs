@@ -44,13 +44,6 @@ fn key(src: u32, path: u64, tri: u32) -> Key {
     (u128::from(src) << 96) | (u128::from(path) << 32) | u128::from(tri)
 }
 
-/// The depth of a sample where 1/z is `invd`: the reciprocal in f32 (the depth
-/// is stored in f32; half the latency of the f64 division).
-#[inline(always)]
-fn depth_of(invd: f64) -> f32 {
-    1.0 / invd as f32
-}
-
 /// The key of a sample nothing has been written to (larger than any real one).
 const CLEAR_KEY: Key = u128::MAX;
 
@@ -88,8 +81,6 @@ struct Batch {
     k: [u32; BATCH],
     dx: [i64; BATCH],
     row: [u8; BATCH],
-    /// Depth of each covered candidate (scratch of `flush`).
-    z: [f32; BATCH],
     dy: [i64; BATCH],
     m: [u64; 2],
     n: usize,
@@ -102,7 +93,6 @@ impl Default for Batch {
             k: [0; BATCH],
             dx: [0; BATCH],
             row: [0; BATCH],
-            z: [0.0; BATCH],
             dy: [0; BATCH],
             m: [0; 2],
             n: 0,
@@ -658,14 +648,6 @@ impl ZBuffer {
     /// The covered samples of the batch `b` (two triangles with `edges` and 1/zk
     /// over twice the area `wz`), found by their bits; empties the batch. Returns
     /// whether an opaque sample was written.
-    ///
-    /// Per triangle in three passes over its bits: the depths, then the depth test
-    /// as a mask of winners, then the writes. A covered sample is as likely to win
-    /// as to lose, so testing and writing it in one step ended in a mispredicted
-    /// branch that waited on its division; here the divisions of a batch overlap
-    /// and only the loops' ends mispredict. (The order of the writes is the same,
-    /// and a triangle meets each sample of a batch once, so it reads no depth it
-    /// writes; the second triangle sees the first one's writes.)
     #[inline(always)]
     fn flush<T: Exact>(
         &mut self,
@@ -676,52 +658,18 @@ impl ZBuffer {
         stats: &mut Stats,
     ) -> bool {
         let mut wrote = false;
-        let at = |b: &Batch, e: &TriEdges<T>, i: usize| {
-            e.at(
-                &e.row(T::from_i64(b.dy[b.row[i] as usize])),
-                T::from_i64(b.dx[i]),
-            )
-        };
-        let (near, far) = (self.near, self.far);
         for t in 0..2 {
-            let (e, w, sh) = (&edges[t], &wz[t], &sh[t]);
+            let (e, w) = (&edges[t], &wz[t]);
             let mut m = b.m[t];
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let ev = at(b, e, i);
+                let (k, s) = (b.k[i] as usize, b.row[i] as usize);
+                let ev = e.at(&e.row(T::from_i64(b.dy[s])), T::from_i64(b.dx[i]));
                 // Σ λk/zk with the area folded into wz: one multiply fewer
                 // before the depth test.
                 let invd = ev[1].to_f64() * w[0] + ev[2].to_f64() * w[1] + ev[0].to_f64() * w[2];
-                b.z[i] = depth_of(invd);
-            }
-            // Winners outright, and the depths in a tie band ([`ZBuffer::wins`]).
-            let (mut win, mut tie) = (0u64, 0u64);
-            let mut m = b.m[t];
-            while m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let (z, cur) = (b.z[i], self.s.depth[b.k[i] as usize]);
-                // Hither/yon clip per sample (false for a NaN depth).
-                let live = z >= near && z <= far;
-                let sure = z < cur * (1.0 - TIE_EPS);
-                let band = !sure & !(z * (1.0 - TIE_EPS) > cur);
-                win |= u64::from(live & sure) << i;
-                tie |= u64::from(live & band) << i;
-            }
-            while tie != 0 {
-                let i = tie.trailing_zeros() as usize;
-                tie &= tie - 1;
-                let k = b.k[i] as usize;
-                let cur = self.s.depth[k];
-                if depth_wins(b.z[i], sh.key, cur, self.full_key(self.key[k])) {
-                    win |= 1 << i;
-                }
-            }
-            while win != 0 {
-                let i = win.trailing_zeros() as usize;
-                win &= win - 1;
-                wrote |= self.write(b.k[i] as usize, b.z[i], || e.bary(&at(b, e, i)), sh, stats);
+                wrote |= self.hit(k, invd, || e.bary(&ev), &sh[t], stats);
             }
         }
         b.n = 0;
@@ -791,7 +739,9 @@ impl ZBuffer {
         sh: &Shade,
         stats: &mut Stats,
     ) -> bool {
-        let z = depth_of(invd);
+        // The reciprocal in f32 (the depth is stored in f32; half the latency of
+        // the f64 division, which every covered sample waits on).
+        let z = 1.0 / invd as f32;
         // Hither/yon clip per sample.
         if z.is_nan() || z < self.near || z > self.far {
             return false;
@@ -799,21 +749,6 @@ impl ZBuffer {
         if !self.wins(k, z, sh.key) {
             return false;
         }
-        self.write(k, z, bary, sh, stats)
-    }
-
-    /// Writes the sample `k` at depth `z` that won its depth test: the colour (with
-    /// the barycentrics `bary`) and depth of an opaque surface, or a fragment.
-    /// Returns whether an opaque sample was written.
-    #[inline(always)]
-    fn write(
-        &mut self,
-        k: usize,
-        z: f32,
-        bary: impl FnOnce() -> [f64; 3],
-        sh: &Shade,
-        stats: &mut Stats,
-    ) -> bool {
         let g = sh.g;
         let (c, o) = if sh.smooth {
             let l = bary().map(|w| w as f32);
@@ -846,8 +781,8 @@ impl ZBuffer {
     }
 
     /// [`depth_wins`] for sample `k`, reading its key only when `z` lies in the tie
-    /// band around its depth `cur` (the key array is twice the depth array, and
-    /// its cache misses were most of the depth test). Outside the band the
+    /// band around its depth `cur` (the key array is four times the depth array,
+    /// and its cache misses were most of the depth test). Outside the band the
     /// keys cannot matter: for z, cur ≥ 0, rounding being monotone, with
     /// s = 1 − ε, `z < fl(cur·s)` gives `fl(z·s) ≤ z < cur`, a win either way,
     /// and `fl(z·s) > cur` rules out `z < fl(cur·s) ≤ cur`, a loss either way.
