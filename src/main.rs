@@ -189,7 +189,8 @@ struct RenderArgs {
     /// Override [render] flatness (patch flatness tolerance in pixels).
     #[arg(long)]
     flatness: Option<f32>,
-    /// Override [render] bucket_size.
+    /// Override [render] bucket_size (tile side in pixels; default 64 for the Reyes
+    /// hider, 16 for the others; the image is the same for any size).
     #[arg(long)]
     bucket_size: Option<u32>,
     /// Scan-line hider: disable depth coherence (for measurement; same image).

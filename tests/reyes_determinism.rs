@@ -91,6 +91,18 @@ fn bucket_size_strips_and_threads_do_not_change_a_bit() {
 }
 
 #[test]
+fn the_reyes_default_bucket_size_changes_no_bit() {
+    // Unset in the scene: the Reyes hider's own default, which must render the
+    // same bits as explicit buckets (one covering the image, and small ones).
+    let mut base = scene();
+    base.image.width = 150;
+    base.image.height = 90;
+    assert_eq!(base.render.bucket_size, None);
+    assert_eq!(base.render.bucket(), scanrender::scene::REYES_BUCKET_SIZE);
+    same_bits_for(&base, &[(2, 64, 16), (1, 90, 150), (2, 16, 7)]);
+}
+
+#[test]
 fn occlusion_culling_does_not_change_a_bit() {
     let base = scene();
     let want = bits(&base, 2);
