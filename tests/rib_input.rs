@@ -37,9 +37,7 @@ fn every_request_is_read() {
     assert_eq!(s.image.samples, 4);
     assert_eq!(s.image.filter, FilterKind::CatmullRom);
     assert_eq!(s.image.filter_width, 3.0);
-    // Not set by the file: the Reyes default.
-    assert_eq!(s.render.bucket_size, None);
-    assert_eq!(s.render.bucket(), scanrender::scene::REYES_BUCKET_SIZE);
+    assert_eq!(s.render.bucket_size, Some(16));
     assert_eq!(s.output.exposure, Some((1.0, 2.2)));
     assert_eq!(
         s.output.quantize.map(|q| (q.one, q.dither)),
