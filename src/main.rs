@@ -526,9 +526,23 @@ fn run_envmap(a: EnvmapArgs) -> Result<()> {
     Ok(())
 }
 
+/// Loads the scene on a pool of the render's `threads` (0: one per core), so
+/// that a large patch file is parsed by all of them (`load_teaset`); with one
+/// thread, on this one.
+fn load_scene(path: &std::path::Path, threads: usize) -> Result<Scene> {
+    if threads == 1 {
+        return Scene::load(path);
+    }
+    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(pool) => pool.install(|| Scene::load(path)),
+        // No workers to be had: the render will say so; loading needs none.
+        Err(_) => Scene::load(path),
+    }
+}
+
 fn run_render(a: RenderArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
-    let mut scene = Scene::load(&a.scene)?;
+    let mut scene = load_scene(&a.scene, a.threads)?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }

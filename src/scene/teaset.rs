@@ -24,11 +24,35 @@ use crate::error::{Error, Result};
 use crate::geometry::bicubic::BezierPatch;
 
 /// Reads a teaset patch file into Bézier patches (object space).
+///
+/// Called on a rayon pool of more than one thread (the CLI loads the scene on
+/// a pool of `--threads` workers), a file of [`PARALLEL_MIN`] bytes or more is
+/// read whole and parsed by all of them ([`parse_parallel`]); otherwise, and
+/// whenever that parse meets a line it does not take, it is read on the calling
+/// thread as a stream.
 pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
     let (file, len) = super::input::open_regular(path)?;
     super::input::check_text_size(path, len)?;
     // Bounded even if the file grows while it is read (checked at the end).
-    let mut lines = Lines::new(file.take(super::input::MAX_TEXT_BYTES + 1));
+    let mut file = file.take(super::input::MAX_TEXT_BYTES + 1);
+    if len >= PARALLEL_MIN
+        && rayon::current_thread_index().is_some()
+        && rayon::current_num_threads() > 1
+    {
+        // One byte more than the size, so that a file grown meanwhile is read to
+        // its end (and refused if it grew too far) without reallocating.
+        let mut bytes = Vec::with_capacity(len as usize + 1);
+        file.read_to_end(&mut bytes)
+            .map_err(|e| Error::io(path, e))?;
+        if bytes.len() as u64 > super::input::MAX_TEXT_BYTES {
+            return Err(super::input::grew_error(path));
+        }
+        if let Some(patches) = parse_parallel(&bytes) {
+            return Ok(patches);
+        }
+        return parse_lines(path, &mut Lines::new(&bytes[..]), bytes.len());
+    }
+    let mut lines = Lines::new(file);
     let patches = parse_lines(path, &mut lines, len as usize)?;
     if lines.bytes_read() > super::input::MAX_TEXT_BYTES {
         return Err(super::input::grew_error(path));
@@ -247,6 +271,99 @@ fn parse_lines<R: Read>(path: &Path, lines: &mut Lines<R>, len: usize) -> Result
             Ok(BezierPatch { cp })
         })
         .collect()
+}
+
+/// Files at least this large are parsed in parallel (when on a pool): below
+/// it, reading the file whole and starting the parse on every thread gains
+/// nothing measurable.
+const PARALLEL_MIN: u64 = 1 << 20;
+
+/// The usual file — a count line, N fast patch lines, a count line, M fast
+/// vertex lines, nothing after them (a final newline or not) — parsed on the
+/// current rayon pool: the sections are cut at line starts into pieces of about
+/// equal size, each piece is parsed by [`fast_indices`] / [`fast_vertex`], and
+/// the pieces are joined in order, so the patches are those [`parse_lines`]
+/// reads. `None` for any other file (a blank or unusual line, a count that
+/// does not match, an index beyond the vertices), which [`parse_lines`] then
+/// reads line by line and words the error for.
+fn parse_parallel(b: &[u8]) -> Option<Vec<BezierPatch>> {
+    use rayon::prelude::*;
+    let (n, patch_start) = fast_count(b)?;
+    // The patch section ends after its n-th newline (a patch line is never
+    // the last line of a valid file).
+    let patch_end = patch_start + memchr::memchr_iter(b'\n', &b[patch_start..]).nth(n - 1)? + 1;
+    let (m, vert_start) = fast_count(&b[patch_end..])?;
+    let vert_start = patch_end + vert_start;
+    let pieces = rayon::current_num_threads() * 4;
+    let nets: Vec<[usize; 16]> = parse_pieces(&b[patch_start..patch_end], pieces, fast_indices)?;
+    let verts: Vec<[f32; 3]> = parse_pieces(&b[vert_start..], pieces, fast_vertex)?;
+    if nets.len() != n || verts.len() != m {
+        return None;
+    }
+    nets.par_iter()
+        .map(|net| {
+            let mut cp = [Vec3::ZERO; 16];
+            for (c, &i) in cp.iter_mut().zip(net) {
+                *c = Vec3::from_array(*verts.get(i - 1)?);
+            }
+            Some(BezierPatch { cp })
+        })
+        .collect()
+}
+
+/// A count line at the start of `b` — decimal digits, then a newline or CR LF —
+/// whose count is in 1 .. 2^24 ([`parse_lines`]'s range), and where the next
+/// line starts. `None` for anything else.
+fn fast_count(b: &[u8]) -> Option<(usize, usize)> {
+    let digits = b.iter().take_while(|d| d.is_ascii_digit()).count();
+    if digits == 0 || digits > 8 {
+        return None;
+    }
+    let n = b[..digits]
+        .iter()
+        .fold(0usize, |n, &d| n * 10 + usize::from(d - b'0'));
+    let next = match (b.get(digits), b.get(digits + 1)) {
+        (Some(b'\n'), _) => digits + 1,
+        (Some(b'\r'), Some(b'\n')) => digits + 2,
+        _ => return None,
+    };
+    (n > 0 && n < 1 << 24).then_some((n, next))
+}
+
+/// Every line of `b` through `line` (a fast path: a value and the line's
+/// length), `b` cut at line starts into about `pieces` pieces parsed in
+/// parallel, the values in order. `None` if any line is not taken.
+fn parse_pieces<T: Send>(
+    b: &[u8],
+    pieces: usize,
+    line: fn(&[u8]) -> Option<(T, usize)>,
+) -> Option<Vec<T>> {
+    use rayon::prelude::*;
+    let mut cuts = vec![0];
+    for k in 1..pieces {
+        let at = (b.len() * k / pieces).max(*cuts.last()?);
+        let cut = memchr::memchr(b'\n', &b[at..]).map_or(b.len(), |i| at + i + 1);
+        cuts.push(cut);
+    }
+    cuts.push(b.len());
+    let parts: Vec<Vec<T>> = cuts
+        .par_windows(2)
+        .map(|w| {
+            let (mut i, end) = (w[0], w[1]);
+            let mut out = Vec::with_capacity((end - i) / 8);
+            while i < end {
+                let (v, used) = line(&b[i..end])?;
+                out.push(v);
+                i += used;
+            }
+            Some(out)
+        })
+        .collect::<Option<_>>()?;
+    let mut all = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+    for p in parts {
+        all.extend(p);
+    }
+    Some(all)
 }
 
 /// Spaces and tabs from `i` on: where the next field starts.
@@ -512,6 +629,75 @@ mod tests {
             e.contains(&format!(":{line}: invalid UTF-8 (byte {at} ")),
             "{e}"
         );
+    }
+
+    /// The parallel parse reads the usual file as the line reader does, and
+    /// leaves every other file to it; `load_teaset` on a pool takes it for a
+    /// large file and falls back for an unusual one, with the same result.
+    #[test]
+    fn the_parallel_parse_is_the_line_reading() {
+        let mut rng = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let (n, m) = (6000, 18000);
+        let mut t = format!("{n}\n");
+        for _ in 0..n {
+            let idx: Vec<String> = (0..16).map(|_| (1 + next() % m).to_string()).collect();
+            t += &idx.join(",");
+            t += "\n";
+        }
+        t += &format!("{m}\r\n");
+        for _ in 0..m {
+            let c: Vec<String> = (0..3)
+                .map(|_| format!("{}", (next() % 2_000_001) as f32 / 997.0 - 1000.0))
+                .collect();
+            t += &c.join(",");
+            t += "\n";
+        }
+        let p = Path::new("t");
+        let want = parse_teaset(p, &t).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            assert_eq!(parse_parallel(t.as_bytes()).as_ref(), Some(&want));
+            // No final newline is still the usual file.
+            assert_eq!(
+                parse_parallel(t.trim_end().as_bytes()).as_ref(),
+                Some(&want)
+            );
+            // Anything else is left to the line reader.
+            let first_vertex = t.find("\r\n").unwrap() + 2;
+            for bad in [
+                format!("{t}\n"),
+                t.replacen('\n', "\n\n", 1),
+                t.replacen(&format!("{m}\r\n"), &format!("{}\r\n", m + 1), 1),
+                t.replacen(&format!("{n}\n"), &format!("{}\n", n - 1), 1),
+                format!("{}{}x", &t[..first_vertex], &t[first_vertex..]),
+                t.replacen(",", &format!(",{}", m + 1), 1),
+                format!(" {t}"),
+            ] {
+                assert_eq!(parse_parallel(bad.as_bytes()), None);
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let f = dir.path().join("t");
+            let big = t.replace(',', " ,");
+            assert!(big.len() as u64 >= PARALLEL_MIN, "{}", big.len());
+            std::fs::write(&f, &big).unwrap();
+            assert_eq!(load_teaset(&f).unwrap(), want);
+            let bad = big.replacen('\n', "\n\n", 2);
+            std::fs::write(&f, &bad).unwrap();
+            assert_eq!(load_teaset(&f).unwrap(), want);
+            let bad = big.replacen(" ,", " ,x", 1);
+            std::fs::write(&f, &bad).unwrap();
+            let e = load_teaset(&f).unwrap_err().to_string();
+            assert!(e.contains(":2: bad vertex index"), "{e}");
+        });
     }
 
     /// A reader that hands out a few bytes at a time, so lines straddle refills.
