@@ -27,31 +27,23 @@ use crate::geometry::bicubic::BezierPatch;
 ///
 /// Called on a rayon pool of more than one thread (the CLI loads the scene on
 /// a pool of `--threads` workers), a file of [`PARALLEL_MIN`] bytes or more is
-/// read whole and parsed by all of them ([`parse_parallel`]); otherwise, and
-/// whenever that parse meets a line it does not take, it is read on the calling
-/// thread as a stream.
+/// read and parsed by all of them at once ([`parse_parallel`]); otherwise, and
+/// whenever that meets a line it does not take, it is read on the calling
+/// thread as one stream, which words any error.
 pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
     let (file, len) = super::input::open_regular(path)?;
     super::input::check_text_size(path, len)?;
-    // Bounded even if the file grows while it is read (checked at the end).
-    let mut file = file.take(super::input::MAX_TEXT_BYTES + 1);
+    #[cfg(unix)]
     if len >= PARALLEL_MIN
         && rayon::current_thread_index().is_some()
         && rayon::current_num_threads() > 1
     {
-        // One byte more than the size, so that a file grown meanwhile is read to
-        // its end (and refused if it grew too far) without reallocating.
-        let mut bytes = Vec::with_capacity(len as usize + 1);
-        file.read_to_end(&mut bytes)
-            .map_err(|e| Error::io(path, e))?;
-        if bytes.len() as u64 > super::input::MAX_TEXT_BYTES {
-            return Err(super::input::grew_error(path));
-        }
-        if let Some(patches) = parse_parallel(&bytes) {
+        if let Some(patches) = parse_parallel(&file, len) {
             return Ok(patches);
         }
-        return parse_lines(path, &mut Lines::new(&bytes[..]), bytes.len());
     }
+    // Bounded even if the file grows while it is read (checked at the end).
+    let file = file.take(super::input::MAX_TEXT_BYTES + 1);
     let mut lines = Lines::new(file);
     let patches = parse_lines(path, &mut lines, len as usize)?;
     if lines.bytes_read() > super::input::MAX_TEXT_BYTES {
@@ -273,34 +265,59 @@ fn parse_lines<R: Read>(path: &Path, lines: &mut Lines<R>, len: usize) -> Result
         .collect()
 }
 
-/// Files at least this large are parsed in parallel (when on a pool): below
-/// it, reading the file whole and starting the parse on every thread gains
-/// nothing measurable.
-const PARALLEL_MIN: u64 = 1 << 20;
-
 /// The usual file — a count line, N fast patch lines, a count line, M fast
-/// vertex lines, nothing after them (a final newline or not) — parsed on the
-/// current rayon pool: the sections are cut at line starts into pieces of about
-/// equal size, each piece is parsed by [`fast_indices`] / [`fast_vertex`], and
-/// the pieces are joined in order, so the patches are those [`parse_lines`]
-/// reads. `None` for any other file (a blank or unusual line, a count that
-/// does not match, an index beyond the vertices), which [`parse_lines`] then
-/// reads line by line and words the error for.
-fn parse_parallel(b: &[u8]) -> Option<Vec<BezierPatch>> {
+/// vertex lines, nothing after them (a final newline or not) — read and parsed
+/// on the current rayon pool (Unix: positioned reads of one open file). The
+/// file is cut into byte ranges, one piece each; a piece streams its range
+/// (64 KiB at a time, as [`Lines`] does) and parses the lines that *start* in
+/// it (the first line of a later piece starts after the first newline at or
+/// past its range's first byte less one), each by [`fast_indices`],
+/// [`fast_count`] or [`fast_vertex`]. The pieces are joined in order and the
+/// whole must be that sequence with matching counts, so the patches are those
+/// [`parse_lines`] reads. `None` for any other file (a blank or unusual line, a
+/// count that does not match, an index beyond the vertices, a read error, a
+/// file that grew past [`super::input::MAX_TEXT_BYTES`]), which [`parse_lines`]
+/// then reads, and words the error for.
+#[cfg(unix)]
+fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
     use rayon::prelude::*;
-    let (n, patch_start) = fast_count(b)?;
-    // The patch section ends after its n-th newline (a patch line is never
-    // the last line of a valid file).
-    let patch_end = patch_start + memchr::memchr_iter(b'\n', &b[patch_start..]).nth(n - 1)? + 1;
-    let (m, vert_start) = fast_count(&b[patch_end..])?;
-    let vert_start = patch_end + vert_start;
-    let pieces = rayon::current_num_threads() * 4;
-    let nets: Vec<[usize; 16]> = parse_pieces(&b[patch_start..patch_end], pieces, fast_indices)?;
-    let verts: Vec<[f32; 3]> = parse_pieces(&b[vert_start..], pieces, fast_vertex)?;
-    if nets.len() != n || verts.len() != m {
+    let pieces = rayon::current_num_threads() as u64 * 2;
+    let cuts: Vec<u64> = (0..=pieces).map(|k| len * k / pieces).collect();
+    let parts: Vec<Piece> = cuts
+        .par_windows(2)
+        .enumerate()
+        .map(|(k, w)| {
+            // The last piece reads to the end of the file, however long it is now.
+            let end = if k as u64 + 1 == pieces {
+                u64::MAX
+            } else {
+                w[1]
+            };
+            parse_piece(file, w[0], end)
+        })
+        .collect::<Option<_>>()?;
+    // The pieces' line kinds, joined: C N^n C V^m.
+    let mut runs: Vec<(Kind, usize)> = Vec::with_capacity(4);
+    for (kind, n) in parts.iter().flat_map(|p| p.runs.iter().copied()) {
+        match runs.last_mut() {
+            Some((k, m)) if *k == kind && kind != Kind::Count => *m += n,
+            _ => runs.push((kind, n)),
+        }
+    }
+    let counts: Vec<usize> = parts
+        .iter()
+        .flat_map(|p| p.counts.iter().copied())
+        .collect();
+    let [(Kind::Count, 1), (Kind::Net, n), (Kind::Count, 1), (Kind::Vertex, m)] = runs[..] else {
+        return None;
+    };
+    if counts != [n, m] {
         return None;
     }
-    nets.par_iter()
+    let verts: Vec<[f32; 3]> = parts.iter().flat_map(|p| p.verts.iter().copied()).collect();
+    parts
+        .par_iter()
+        .flat_map_iter(|p| p.nets.iter())
         .map(|net| {
             let mut cp = [Vec3::ZERO; 16];
             for (c, &i) in cp.iter_mut().zip(net) {
@@ -311,9 +328,105 @@ fn parse_parallel(b: &[u8]) -> Option<Vec<BezierPatch>> {
         .collect()
 }
 
+/// Files at least this large are parsed in parallel (when on a pool): below
+/// it, starting the parse on every thread gains nothing measurable.
+const PARALLEL_MIN: u64 = 1 << 20;
+
+/// What a line of the usual file is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Count,
+    Net,
+    Vertex,
+}
+
+/// The lines that start in one byte range of the file: the run lengths of
+/// their kinds in order, and the values of each kind.
+#[derive(Default)]
+struct Piece {
+    runs: Vec<(Kind, usize)>,
+    counts: Vec<usize>,
+    nets: Vec<[usize; 16]>,
+    verts: Vec<[f32; 3]>,
+}
+
+/// [`std::io::Read`] of a file from an offset by positioned reads, so that
+/// several pieces read one open file at once.
+#[cfg(unix)]
+struct ReadAt<'a> {
+    file: &'a std::fs::File,
+    at: u64,
+}
+
+#[cfg(unix)]
+impl Read for ReadAt<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        use std::os::unix::fs::FileExt;
+        let n = self.file.read_at(buf, self.at)?;
+        self.at += n as u64;
+        Ok(n)
+    }
+}
+
+/// The lines of `file` that start in [`start`, `end`) (see [`parse_parallel`]);
+/// `None` if one is not a fast line, at a read error, or past the size limit.
+#[cfg(unix)]
+fn parse_piece(file: &std::fs::File, start: u64, end: u64) -> Option<Piece> {
+    let from = start.saturating_sub(1);
+    let mut lines = Lines::new(ReadAt { file, at: from });
+    let path = Path::new("");
+    if start > 0 {
+        // Through the first newline at or after `start − 1`: the line there
+        // belongs to the piece before (it started before `start`).
+        if !lines.fill(path).ok()? {
+            return Some(Piece::default());
+        }
+        let n = memchr::memchr(b'\n', lines.rest())? + 1;
+        lines.take(n);
+    }
+    let mut p = Piece::default();
+    let mut last = Kind::Count;
+    while from + lines.base + (lines.pos as u64) < end {
+        if !lines.fill(path).ok()? {
+            break;
+        }
+        if from + lines.bytes_read() > super::input::MAX_TEXT_BYTES {
+            return None;
+        }
+        let rest = lines.rest();
+        // The likely kind first: the one of the line before.
+        let (kind, used) = match last {
+            Kind::Vertex => None,
+            _ => fast_indices(rest).map(|(net, n)| {
+                p.nets.push(net);
+                (Kind::Net, n)
+            }),
+        }
+        .or_else(|| {
+            fast_vertex(rest).map(|(v, n)| {
+                p.verts.push(v);
+                (Kind::Vertex, n)
+            })
+        })
+        .or_else(|| {
+            fast_count(rest).map(|(c, n)| {
+                p.counts.push(c);
+                (Kind::Count, n)
+            })
+        })?;
+        lines.take(used);
+        match p.runs.last_mut() {
+            Some((k, m)) if *k == kind && kind != Kind::Count => *m += 1,
+            _ => p.runs.push((kind, 1)),
+        }
+        last = kind;
+    }
+    Some(p)
+}
+
 /// A count line at the start of `b` — decimal digits, then a newline or CR LF —
-/// whose count is in 1 .. 2^24 ([`parse_lines`]'s range), and where the next
-/// line starts. `None` for anything else.
+/// whose count is in 1 .. 2^24 ([`parse_lines`]'s range), and its length.
+/// `None` for anything else.
 fn fast_count(b: &[u8]) -> Option<(usize, usize)> {
     let digits = b.iter().take_while(|d| d.is_ascii_digit()).count();
     if digits == 0 || digits > 8 {
@@ -328,42 +441,6 @@ fn fast_count(b: &[u8]) -> Option<(usize, usize)> {
         _ => return None,
     };
     (n > 0 && n < 1 << 24).then_some((n, next))
-}
-
-/// Every line of `b` through `line` (a fast path: a value and the line's
-/// length), `b` cut at line starts into about `pieces` pieces parsed in
-/// parallel, the values in order. `None` if any line is not taken.
-fn parse_pieces<T: Send>(
-    b: &[u8],
-    pieces: usize,
-    line: fn(&[u8]) -> Option<(T, usize)>,
-) -> Option<Vec<T>> {
-    use rayon::prelude::*;
-    let mut cuts = vec![0];
-    for k in 1..pieces {
-        let at = (b.len() * k / pieces).max(*cuts.last()?);
-        let cut = memchr::memchr(b'\n', &b[at..]).map_or(b.len(), |i| at + i + 1);
-        cuts.push(cut);
-    }
-    cuts.push(b.len());
-    let parts: Vec<Vec<T>> = cuts
-        .par_windows(2)
-        .map(|w| {
-            let (mut i, end) = (w[0], w[1]);
-            let mut out = Vec::with_capacity((end - i) / 8);
-            while i < end {
-                let (v, used) = line(&b[i..end])?;
-                out.push(v);
-                i += used;
-            }
-            Some(out)
-        })
-        .collect::<Option<_>>()?;
-    let mut all = Vec::with_capacity(parts.iter().map(Vec::len).sum());
-    for p in parts {
-        all.extend(p);
-    }
-    Some(all)
 }
 
 /// Spaces and tabs from `i` on: where the next field starts.
@@ -664,40 +741,48 @@ mod tests {
             .num_threads(2)
             .build()
             .unwrap();
-        pool.install(|| {
-            assert_eq!(parse_parallel(t.as_bytes()).as_ref(), Some(&want));
-            // No final newline is still the usual file.
-            assert_eq!(
-                parse_parallel(t.trim_end().as_bytes()).as_ref(),
-                Some(&want)
-            );
-            // Anything else is left to the line reader.
-            let first_vertex = t.find("\r\n").unwrap() + 2;
-            for bad in [
-                format!("{t}\n"),
-                t.replacen('\n', "\n\n", 1),
-                t.replacen(&format!("{m}\r\n"), &format!("{}\r\n", m + 1), 1),
-                t.replacen(&format!("{n}\n"), &format!("{}\n", n - 1), 1),
-                format!("{}{}x", &t[..first_vertex], &t[first_vertex..]),
-                t.replacen(",", &format!(",{}", m + 1), 1),
-                format!(" {t}"),
-            ] {
-                assert_eq!(parse_parallel(bad.as_bytes()), None);
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("t");
+        let parallel = |text: &str| {
+            std::fs::write(&f, text).unwrap();
+            let file = std::fs::File::open(&f).unwrap();
+            pool.install(|| parse_parallel(&file, text.len() as u64))
+        };
+        assert_eq!(parallel(&t).as_ref(), Some(&want));
+        // No final newline is still the usual file; so are other separators.
+        assert_eq!(parallel(t.trim_end()).as_ref(), Some(&want));
+        assert_eq!(parallel(&t.replace(',', " ,\t")).as_ref(), Some(&want));
+        // Anything else is left to the line reader.
+        let first_vertex = t.find("\r\n").unwrap() + 2;
+        for bad in [
+            format!("{t}\n"),
+            t.replacen('\n', "\n\n", 1),
+            t.replacen(&format!("{m}\r\n"), &format!("{}\r\n", m + 1), 1),
+            t.replacen(&format!("{n}\n"), &format!("{}\n", n - 1), 1),
+            format!("{}{}x", &t[..first_vertex], &t[first_vertex..]),
+            t.replacen(',', &format!(",{}", m + 1), 1),
+            format!(" {t}"),
+            format!("{t}1\n"),
+        ] {
+            assert_eq!(parallel(&bad), None);
+        }
+        // On a pool, `load_teaset` takes the parallel parse for a large file
+        // and the line reader for an unusual one, with the same patches and
+        // the same errors.
+        let big = t.replace(',', " ,");
+        assert!(big.len() as u64 >= PARALLEL_MIN, "{}", big.len());
+        for (text, want) in [
+            (big.clone(), Ok(want.clone())),
+            (big.replacen('\n', "\n\n", 2), Ok(want.clone())),
+            (big.replacen(" ,", " ,x", 1), Err(":2: bad vertex index")),
+        ] {
+            std::fs::write(&f, &text).unwrap();
+            match (pool.install(|| load_teaset(&f)), want) {
+                (Ok(got), Ok(want)) => assert_eq!(got, want),
+                (Err(e), Err(w)) => assert!(e.to_string().contains(w), "{e}"),
+                (got, want) => panic!("{got:?} {want:?}"),
             }
-            let dir = tempfile::tempdir().unwrap();
-            let f = dir.path().join("t");
-            let big = t.replace(',', " ,");
-            assert!(big.len() as u64 >= PARALLEL_MIN, "{}", big.len());
-            std::fs::write(&f, &big).unwrap();
-            assert_eq!(load_teaset(&f).unwrap(), want);
-            let bad = big.replacen('\n', "\n\n", 2);
-            std::fs::write(&f, &bad).unwrap();
-            assert_eq!(load_teaset(&f).unwrap(), want);
-            let bad = big.replacen(" ,", " ,x", 1);
-            std::fs::write(&f, &bad).unwrap();
-            let e = load_teaset(&f).unwrap_err().to_string();
-            assert!(e.contains(":2: bad vertex index"), "{e}");
-        });
+        }
     }
 
     /// A reader that hands out a few bytes at a time, so lines straddle refills.
