@@ -785,6 +785,58 @@ mod tests {
         }
     }
 
+    /// Whatever a small file is mutated into, the parallel parse either gives
+    /// the line reader's patches or leaves the file to it (on pools of 2 and 3
+    /// threads, so pieces are cut everywhere).
+    #[test]
+    fn the_parallel_parse_never_disagrees_with_the_line_reader() {
+        let mut rng = 0x853c49e6748fea9bu64;
+        let mut next = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        let base = one_patch("").replace("\n16\n", "\n16\r\n");
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("t");
+        let pools = [2, 3].map(|n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        });
+        let alphabet = b"0123456789,.-+e \t\r\nx";
+        let (mut taken, mut left) = (0, 0);
+        for round in 0..600 {
+            let mut b = base.clone().into_bytes();
+            for _ in 0..1 + round % 3 {
+                let at = (next() % b.len() as u64) as usize;
+                let c = alphabet[(next() % alphabet.len() as u64) as usize];
+                match next() % 3 {
+                    0 => b[at] = c,
+                    1 => b.insert(at, c),
+                    _ => drop(b.remove(at)),
+                }
+            }
+            let text = String::from_utf8(b).unwrap();
+            let want = parse_teaset(Path::new("t"), &text).ok();
+            std::fs::write(&f, &text).unwrap();
+            let file = std::fs::File::open(&f).unwrap();
+            for pool in &pools {
+                match pool.install(|| parse_parallel(&file, text.len() as u64)) {
+                    Some(got) => {
+                        assert_eq!(Some(&got), want.as_ref(), "{text:?}");
+                        taken += 1;
+                    }
+                    None => left += 1,
+                }
+            }
+        }
+        // Both happen (a mutation often leaves a valid file).
+        assert!(taken > 50 && left > 50, "{taken} {left}");
+    }
+
     /// A reader that hands out a few bytes at a time, so lines straddle refills.
     struct Trickle<'a>(&'a [u8], usize);
 
