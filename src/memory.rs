@@ -33,9 +33,10 @@ use crate::render::RenderOptions;
 use crate::scene::{HiderKind, Scene, Shape};
 
 /// Bytes per sample of a tile's sample buffer: colour (12), alpha (4), depth (4),
-/// x and y offsets (8); the Reyes z-buffer adds an 8-byte tie key (`zbuffer::Stored`).
+/// x and y offsets (8); the Reyes z-buffer adds an 8-byte tie key (`zbuffer::Stored`)
+/// and the 4-byte fixed-point x.
 const SAMPLE_BYTES: u64 = 28;
-const REYES_KEY_BYTES: u64 = 8;
+const REYES_SAMPLE_BYTES: u64 = 12;
 /// A vertex projected while `strip_bins` builds the bins (raster x, y in f64 and
 /// a flag; freed before the first strip).
 const VERTEX_BYTES: u64 = 17;
@@ -115,7 +116,7 @@ pub fn estimate(scene: &Scene, opts: &RenderOptions, bytes_per_pixel: Option<usi
     let strips = in_flight * w * strip_h * pixel_bytes + (threads + 1) * per_strip_tables;
     let spp = u64::from(scene.image.samples);
     let tile_side = u64::from(scene.render.bucket()) + 2 * margin;
-    let per_sample = SAMPLE_BYTES + if reyes { REYES_KEY_BYTES } else { 0 };
+    let per_sample = SAMPLE_BYTES + if reyes { REYES_SAMPLE_BYTES } else { 0 };
     let tile = tile_side * (strip_h + 2 * margin).max(tile_side) * spp * per_sample;
     BASE_BYTES + scene.geometry_bytes() as u64 + tables + strips + threads * tile + SINK_BYTES
 }

@@ -164,8 +164,8 @@ impl RenderSettings {
 /// The default bucket side of the Reyes hider. Each bucket re-tests the
 /// micropolygons that reach into its filter margin and re-visits every grid that
 /// overlaps it, and a Reyes grid is about 16 pixels across, so 16-pixel buckets
-/// sampled most grids several times; larger buckets cost z-buffer memory (32 B a
-/// sample: 64 pixels and a 2-pixel margin at 16 samples are 2.4 MB a thread) and
+/// sampled most grids several times; larger buckets cost z-buffer memory (36 B a
+/// sample: 64 pixels and a 2-pixel margin at 16 samples are 2.7 MB a thread) and
 /// outgrow the L2 cache (docs/benchmarks.md, "Against Aqsis": 32 to 128 measured
 /// alike, 16 and 256 slower).
 pub const REYES_BUCKET_SIZE: u32 = 64;

@@ -198,6 +198,11 @@ pub struct ZBuffer {
     snapped: Vec<Option<(i64, i64)>>,
     /// 1/z of the grid's vertices (scratch).
     inv_z: Vec<f64>,
+    /// Fixed-point x offset (`fixed::sample_x(0, ox)`) of every sample whose
+    /// offsets `s` holds (valid wherever `s.ox` is not the not-computed NaN).
+    /// (Snapping `s.ox` where it is used instead, to save the array's cache
+    /// misses, measured 1 % slower.)
+    oxq: Vec<i32>,
     /// Fixed-point y of every stratum row of the buffer (`fixed::sample_y`), laid
     /// out as `s.oy`.
     oyq: Vec<i64>,
@@ -217,6 +222,7 @@ impl ZBuffer {
             s,
             key: vec![CLEAR_STORED; n],
             surfaces: Vec::new(),
+            oxq: Vec::new(),
             frags: Vec::new(),
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
@@ -229,6 +235,17 @@ impl ZBuffer {
             cols: Vec::new(),
             batch: Some(Box::default()),
         };
+        zb.oxq =
+            zb.s.ox
+                .iter()
+                .map(|&o| {
+                    if o.is_nan() {
+                        0
+                    } else {
+                        fixed::sample_x(0, o) as i32
+                    }
+                })
+                .collect();
         zb.fixed_rows();
         zb
     }
@@ -275,6 +292,8 @@ impl ZBuffer {
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
         self.key.resize(self.s.len(), CLEAR_STORED);
+        // Every offset is not-computed now; `oxq` is filled with them.
+        self.oxq.resize(self.s.len(), 0);
         self.fixed_rows();
         self.frags.clear();
         self.tiles_x = tiles_x;
@@ -588,7 +607,7 @@ impl ZBuffer {
             }
             for col in cols.iter_mut() {
                 let base = (prow * w + (col.px - r.x0) as usize) * spp;
-                self.s.ensure_pixel_offsets(base, col.px, py);
+                self.ensure_pixel(base, col.px, py);
                 col.first = base + col.ix0;
             }
             for iy in iy0..iy1 {
@@ -615,7 +634,7 @@ impl ZBuffer {
                         // Snapped here rather than kept beside `s.ox`: a multiply
                         // and a conversion cost less than the cache misses of one
                         // more array of the bucket's samples.
-                        let dx = col.dx + fixed::sample_x(0, self.s.ox[k]);
+                        let dx = col.dx + i64::from(self.oxq[k]);
                         let dxt = T::from_i64(dx);
                         let i = b.n;
                         // Coverage as bits, without a branch per sample.
@@ -676,6 +695,19 @@ impl ZBuffer {
         b.rows = 0;
         b.m = [0; 2];
         wrote
+    }
+
+    /// Makes sure the pixel whose first sample is `base`, at (px, py), has its
+    /// offsets (and their fixed-point x) and is marked written.
+    #[inline(always)]
+    fn ensure_pixel(&mut self, base: usize, px: i64, py: i64) {
+        let fresh = self.s.ox[base].is_nan();
+        self.s.ensure_pixel_offsets(base, px, py);
+        if fresh {
+            for k in base..base + self.s.spp {
+                self.oxq[k] = fixed::sample_x(0, self.s.ox[k]) as i32;
+            }
+        }
     }
 
     /// The triangle (`tx`, `ty`) in f64 ([`TriSetup`]), for vertices beyond the
