@@ -295,13 +295,15 @@ pub fn filter_tile(
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
 ) {
-    let dest = Dest::new(out_origin, out_stride, rgba, z, true);
+    let dest = Dest::new(out_origin, out_stride, rgba, z, true, true);
     filter_tile_into(filter, samples, tile, dest)
 }
 
 /// [`filter_tile`], except that the pixels outside each row's
 /// [`live_columns`] are left untouched (they are [`empty_pixel`]s, depth +∞): for
-/// a caller that encodes those runs itself.
+/// a caller that encodes those runs itself. Without `depth`, `z` is left
+/// untouched too (for a sink that does not read it).
+#[allow(clippy::too_many_arguments)]
 pub fn filter_tile_live(
     filter: &Filter,
     samples: &SampleBuffer,
@@ -310,8 +312,9 @@ pub fn filter_tile_live(
     out_stride: usize,
     rgba: &mut [[f32; 4]],
     z: &mut [f32],
+    depth: bool,
 ) {
-    let dest = Dest::new(out_origin, out_stride, rgba, z, false);
+    let dest = Dest::new(out_origin, out_stride, rgba, z, false, depth);
     filter_tile_into(filter, samples, tile, dest)
 }
 
@@ -362,6 +365,8 @@ struct Dest<'a> {
     rgba: &'a mut [[f32; 4]],
     z: &'a mut [f32],
     fill_empty: bool,
+    /// Whether `z` is wanted; without, it is left untouched.
+    depth: bool,
 }
 
 impl<'a> Dest<'a> {
@@ -371,6 +376,7 @@ impl<'a> Dest<'a> {
         rgba: &'a mut [[f32; 4]],
         z: &'a mut [f32],
         fill_empty: bool,
+        depth: bool,
     ) -> Self {
         Dest {
             origin,
@@ -378,6 +384,7 @@ impl<'a> Dest<'a> {
             rgba,
             z,
             fill_empty,
+            depth,
         }
     }
 }
@@ -388,7 +395,7 @@ fn filter_tile_into(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: D
         return;
     }
     thread_local! {
-        static SCRATCH: std::cell::RefCell<Vec<(Vec4, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
+        static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
     }
     SCRATCH.with(|h| filter_with(filter, samples, tile, dest, &mut h.borrow_mut()))
 }
@@ -402,6 +409,8 @@ fn box1(filter: &Filter, samples: &SampleBuffer, tile: Rect, dest: Dest) {
         rgba,
         z,
         fill_empty,
+        // The mean's loop finds the depth alongside at no extra cost.
+        depth: _,
     } = dest;
     let spp = samples.spp;
     let n = spp as f32;
@@ -495,18 +504,46 @@ struct Source<'a> {
     alpha: &'a [f32],
 }
 
+/// One stratum row of a run of source pixels: pixel `p` of the run has its samples
+/// at `p·spp + iy·sx ..` (`sx` of them) in `ox`, `col` and `alpha`.
+struct RowSource<'a> {
+    ox: &'a [f32],
+    col: &'a [Vec3],
+    alpha: &'a [f32],
+    spp: usize,
+    sx: usize,
+    iy: usize,
+}
+
+impl<'a> RowSource<'a> {
+    fn pixels(&self) -> usize {
+        self.col.len() / self.spp
+    }
+
+    #[inline(always)]
+    fn pixel(&self, p: usize) -> Source<'a> {
+        let k = p * self.spp + self.iy * self.sx;
+        Source {
+            ox: &self.ox[k..k + self.sx],
+            col: &self.col[k..k + self.sx],
+            alpha: &self.alpha[k..k + self.sx],
+        }
+    }
+}
+
+/// Horizontal sums of one stratum row, structure-of-arrays: `rgba[x]` and `w[x]`
+/// are Σ w·(r, g, b, a) and Σ w over the samples reaching tile column x.
+struct HRow<'a> {
+    rgba: &'a mut [Vec4],
+    w: &'a mut [f32],
+}
+
 /// The horizontal pass for one stratum row of the source pixel at tile column `q`
 /// (may lie in the margin), whose samples reach the `T = 2m + 1` columns
 /// `q − m ..= q + m`: their weighted sums are formed in registers, then added to
 /// the targets inside the tile.
 #[inline(always)]
-fn hpass_pixel<const T: usize>(
-    filter: &Filter,
-    src: &Source,
-    q: i64,
-    m: i64,
-    hrow: &mut [(Vec4, f32)],
-) {
+fn hpass_pixel<const T: usize>(filter: &Filter, src: &Source, q: i64, m: i64, h: &mut HRow) {
     let mut acc = [(Vec4::ZERO, 0f32); T];
     for ((&ox, c), &a) in src.ox.iter().zip(src.col).zip(src.alpha) {
         // (r, g, b, a) as one SIMD vector: four lanes of the scalar arithmetic.
@@ -523,27 +560,42 @@ fn hpass_pixel<const T: usize>(
             acc.1 += w;
         }
     }
-    let tw = hrow.len() as i64;
+    let tw = h.w.len() as i64;
     for (t, acc) in acc.iter().enumerate() {
         let x = q + t as i64 - m;
         if (0..tw).contains(&x) {
-            let tgt = &mut hrow[x as usize];
-            tgt.0 += acc.0;
-            tgt.1 += acc.1;
+            h.rgba[x as usize] += acc.0;
+            h.w[x as usize] += acc.1;
         }
     }
 }
 
-/// [`hpass_pixel::<3>`] for a support no wider than 2 pixels (radius ≤ 1, the
-/// RenderMan default Gaussian 2 × 2), with the same terms in the same order, so
-/// the same bits: a sample at `e = ox − ½ ∈ [−½, ½)` reaches its own column and
-/// at most one neighbour, the left one (`d = e + 1 < r` needs `e < 0`) or the
-/// right one (`d = e − 1 ≥ −r` needs `e ≥ 0`), so two weights per sample are
-/// computed, four samples at a time ([`Filter::weight4`]), instead of three.
+/// `c·w`, or exactly 0 where `w` is 0 (so that an infinite colour reaches only
+/// the pixels inside its support; see [`hpass_pixel`]).
 #[inline(always)]
-fn hpass_pixel_two(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(Vec4, f32)]) {
-    debug_assert!(m == 1 && filter.radius() <= 1.0);
-    let mut acc = [(Vec4::ZERO, 0f32); 3];
+fn term(c: Vec4, w: f32) -> Vec4 {
+    let wv = Vec4::splat(w);
+    Vec4::select(wv.cmpne(Vec4::ZERO), c * wv, Vec4::ZERO)
+}
+
+/// The sums [`hpass_pixel::<3>`] forms for one source pixel's stratum row when
+/// the support is no wider than 2 pixels (radius ≤ 1, the RenderMan default
+/// Gaussian 2 × 2): (Σ w·c, Σ w) for the left neighbour, the pixel itself and the
+/// right neighbour. A sample at `e = ox − ½ ∈ [−½, ½)` reaches its own column and
+/// at most one neighbour, the left one (`d = e + 1 < r` needs `e < 0`) or the right
+/// one (`d = e − 1 ≥ −r` needs `e ≥ 0`), so two weights per sample are computed,
+/// four samples at a time ([`Filter::weight4`]), instead of three, and the term
+/// for the third (exactly 0) is not added.
+///
+/// The same nonzero terms in the same order as [`hpass_pixel::<3>`], so the same
+/// sums: a dropped term is a zero, and adding ±0 to a nonzero sum leaves it alone,
+/// while a zero sum's sign is lost when the vertical pass adds it to its
+/// accumulator (which starts at +0, and so is never −0).
+#[inline(always)]
+fn two_tap_sums(filter: &Filter, src: &Source) -> ([Vec4; 3], Vec4) {
+    let mut acc = [Vec4::ZERO; 3];
+    // Σ w for (left, own, right, -).
+    let mut wsum = Vec4::ZERO;
     let n = src.ox.len();
     let mut k0 = 0;
     while k0 < n {
@@ -554,35 +606,102 @@ fn hpass_pixel_two(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(V
         let wc = filter.weight4(e);
         let left = e.cmplt(Vec4::ZERO);
         let wn = filter.weight4(Vec4::select(left, e + Vec4::ONE, e - Vec4::ONE));
-        let wl = Vec4::select(left, wn, Vec4::ZERO);
-        let wr = Vec4::select(left, Vec4::ZERO, wn);
-        for l in 0..lanes {
-            let c = src.col[k0 + l].extend(src.alpha[k0 + l]);
-            for (acc, w) in acc.iter_mut().zip([wl[l], wc[l], wr[l]]) {
-                let wv = Vec4::splat(w);
-                acc.0 += Vec4::select(wv.cmpne(Vec4::ZERO), c * wv, Vec4::ZERO);
-                acc.1 += w;
+        let c = |l: usize| src.col[k0 + l].extend(src.alpha[k0 + l]);
+        if lanes == 4 && left.bitmask() == 0b0011 {
+            // Stratified samples of four columns: the first two always lie left of
+            // the centre, the others right of it, so which neighbour each sample
+            // feeds is known without a per-lane select.
+            let (c0, c1, c2, c3) = (c(0), c(1), c(2), c(3));
+            acc[0] = acc[0] + term(c0, wn.x) + term(c1, wn.y);
+            acc[1] = acc[1] + term(c0, wc.x) + term(c1, wc.y) + term(c2, wc.z) + term(c3, wc.w);
+            acc[2] = acc[2] + term(c2, wn.z) + term(c3, wn.w);
+            wsum = wsum
+                + Vec4::new(wn.x, wc.x, 0.0, 0.0)
+                + Vec4::new(wn.y, wc.y, 0.0, 0.0)
+                + Vec4::new(0.0, wc.z, wn.z, 0.0)
+                + Vec4::new(0.0, wc.w, wn.w, 0.0);
+        } else {
+            let lm = left.bitmask();
+            for l in 0..lanes {
+                let c = c(l);
+                let (t, side) = if lm & (1 << l) != 0 {
+                    (0, 0.0)
+                } else {
+                    (2, 1.0)
+                };
+                acc[1] += term(c, wc[l]);
+                acc[t] += term(c, wn[l]);
+                // (wn, wc, 0) for a left sample, (0, wc, wn) for a right one.
+                wsum += Vec4::new(wn[l] * (1.0 - side), wc[l], wn[l] * side, 0.0);
             }
         }
         k0 += lanes;
     }
-    let tw = hrow.len() as i64;
-    for (t, acc) in acc.iter().enumerate() {
-        let x = q + t as i64 - 1;
-        if (0..tw).contains(&x) {
-            let tgt = &mut hrow[x as usize];
-            tgt.0 += acc.0;
-            tgt.1 += acc.1;
+    (acc, wsum)
+}
+
+/// The horizontal pass of one stratum row of the source pixels `q0 + p`
+/// (tile columns; `p` over the run in `src`) for a support no wider than 2 pixels:
+/// [`two_tap_sums`] per source pixel, and each target column's three sums added
+/// in source order (left neighbour's, own, right neighbour's) as
+/// [`hpass_pixel::<3>`] adds them, into `h` — which it *writes*: a target column
+/// any source of the run reaches gets the sum of their terms (the others are left
+/// alone), so the row needs no clearing first.
+fn hpass_row_two(filter: &Filter, src: &RowSource, q0: i64, h: &mut HRow) {
+    let tw = h.w.len() as i64;
+    // Target x − 1 has all but the term of source x; target x only that of x − 1.
+    let (mut pend0, mut pend0w) = (Vec4::ZERO, 0f32);
+    let (mut pend1, mut pend1w) = (Vec4::ZERO, 0f32);
+    let mut x = q0;
+    for p in 0..src.pixels() {
+        let ([l, c, r], w) = two_tap_sums(filter, &src.pixel(p));
+        if (1..=tw).contains(&x) {
+            h.rgba[x as usize - 1] = pend0 + l;
+            h.w[x as usize - 1] = pend0w + w.x;
         }
+        (pend0, pend0w) = (pend1 + c, pend1w + w.y);
+        (pend1, pend1w) = (r, w.z);
+        x += 1;
+    }
+    // The last source's own column and its right neighbour.
+    for (x, (v, w)) in [(x - 1, (pend0, pend0w)), (x, (pend1, pend1w))] {
+        if (0..tw).contains(&x) {
+            h.rgba[x as usize] = v;
+            h.w[x as usize] = w;
+        }
+    }
+}
+
+/// The horizontal pass of one stratum row of a run of source pixels (as
+/// [`hpass_row_two`]) by `pass`, which adds each pixel's terms to `h`: the target
+/// columns the run reaches are cleared first.
+fn hpass_row_adding(
+    filter: &Filter,
+    src: &RowSource,
+    q0: i64,
+    m: i64,
+    h: &mut HRow,
+    pass: fn(&Filter, &Source, i64, i64, &mut HRow),
+) {
+    let tw = h.w.len() as i64;
+    let n = src.pixels() as i64;
+    let (a, b) = (
+        (q0 - m).clamp(0, tw) as usize,
+        (q0 + n + m).clamp(0, tw) as usize,
+    );
+    h.rgba[a..b].fill(Vec4::ZERO);
+    h.w[a..b].fill(0.0);
+    for p in 0..src.pixels() {
+        pass(filter, &src.pixel(p), q0 + p as i64, m, h);
     }
 }
 
 /// [`hpass_pixel`] for margins past 3 (filters wider than 6 pixels): the terms go
 /// straight to the targets their support reaches.
-fn hpass_pixel_wide(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(Vec4, f32)]) {
+fn hpass_pixel_wide(filter: &Filter, src: &Source, q: i64, m: i64, h: &mut HRow) {
     let _ = m;
     let radius = filter.radius();
-    let tw = hrow.len() as i64;
+    let tw = h.w.len() as i64;
     for ((&ox, c), &a) in src.ox.iter().zip(src.col).zip(src.alpha) {
         let c = c.extend(a);
         // The support [−r, r) holds dj ∈ (ox − ½ − r, ox − ½ + r].
@@ -591,11 +710,25 @@ fn hpass_pixel_wide(filter: &Filter, src: &Source, q: i64, m: i64, hrow: &mut [(
         let hi = floor_i(e + radius).min(tw - 1 - q);
         for dj in lo..=hi {
             let w = filter.weight(e - dj as f32);
-            let tgt = &mut hrow[(q + dj) as usize];
-            tgt.0 += c * w;
-            tgt.1 += w;
+            let x = (q + dj) as usize;
+            h.rgba[x] += c * w;
+            h.w[x] += w;
         }
     }
+}
+
+/// Per-thread buffers of [`filter_with`], kept across tiles.
+#[derive(Default)]
+struct Scratch {
+    /// Horizontal sums of the 2m + 1 source rows the current output row reads, a
+    /// ring: source row qy's stratum row iy is row `slot(qy)·sy + iy`, `tw` long.
+    h_rgba: Vec<Vec4>,
+    h_w: Vec<f32>,
+    /// The vertical pass's accumulator of one output row.
+    acc_rgba: Vec<Vec4>,
+    acc_w: Vec<f32>,
+    /// The x offsets of one source row where some were never computed.
+    row_ox: Vec<f32>,
 }
 
 fn filter_with(
@@ -603,7 +736,7 @@ fn filter_with(
     samples: &SampleBuffer,
     tile: Rect,
     dest: Dest,
-    h: &mut Vec<(Vec4, f32)>,
+    scratch: &mut Scratch,
 ) {
     let Dest {
         origin: out_origin,
@@ -611,6 +744,7 @@ fn filter_with(
         rgba,
         z,
         fill_empty,
+        depth,
     } = dest;
     let m = filter.margin();
     let r = samples.rect;
@@ -627,26 +761,39 @@ fn filter_with(
     let live: Vec<(usize, usize)> = (tile.y0..tile.y1)
         .map(|py| live_columns(filter, samples, tile, py))
         .collect();
-    // Horizontal pass: every sample of a stratum row adds w·(r, g, b, a, 1) to the
-    // target columns within the filter's radius. The 2m + 1 targets a source pixel
-    // can reach are summed in registers over its samples (in sample order), then
-    // added to the targets (in increasing source column): the same order whatever
-    // the tile, and whatever part of the row is live. (Adding straight into the
-    // targets made every sample's terms wait on the previous sample's store to the
-    // same target.)
-    let hrows = (tile.height() + 2 * m as usize) * sy;
-    h.clear();
-    h.resize(hrows * tw, (Vec4::ZERO, 0.0));
-    let mut own_ox = vec![0f32; spp];
-    let hpass = match m {
-        0 => hpass_pixel::<1>,
-        1 if filter.radius() <= 1.0 => hpass_pixel_two,
-        1 => hpass_pixel::<3>,
-        2 => hpass_pixel::<5>,
-        3 => hpass_pixel::<7>,
-        _ => hpass_pixel_wide,
+    // Horizontal pass, a source row at a time as the vertical pass needs it: every
+    // sample of a stratum row adds w·(r, g, b, a, 1) to the target columns within
+    // the filter's radius. The 2m + 1 targets a source pixel can reach are summed
+    // in registers over its samples (in sample order), then added to the targets
+    // (in increasing source column): the same order whatever the tile, and
+    // whatever part of the row is live. (Adding straight into the targets made
+    // every sample's terms wait on the previous sample's store to the same
+    // target.) Only the 2m + 1 source rows an output row reads are kept, so the
+    // sums stay in the first-level cache.
+    let ring = 2 * m as usize + 1;
+    let Scratch {
+        h_rgba,
+        h_w,
+        acc_rgba,
+        acc_w,
+        row_ox,
+    } = scratch;
+    h_rgba.resize(ring * sy * tw, Vec4::ZERO);
+    h_w.resize(ring * sy * tw, 0.0);
+    enum Pass {
+        Two,
+        Adding(fn(&Filter, &Source, i64, i64, &mut HRow)),
+    }
+    let pass = match m {
+        0 => Pass::Adding(hpass_pixel::<1>),
+        1 if filter.radius() <= 1.0 => Pass::Two,
+        1 => Pass::Adding(hpass_pixel::<3>),
+        2 => Pass::Adding(hpass_pixel::<5>),
+        3 => Pass::Adding(hpass_pixel::<7>),
+        _ => Pass::Adding(hpass_pixel_wide),
     };
-    for (ri, qy) in (tile.y0 - m..tile.y1 + m).enumerate() {
+    let slot = |qy: i64| (qy - (tile.y0 - m)) as usize % ring;
+    let horizontal = |qy: i64, h_rgba: &mut [Vec4], h_w: &mut [f32], row_ox: &mut Vec<f32>| {
         // The targets this row feeds: the live columns of the output rows within
         // the margin, and so the sources within the margin of those.
         let (mut tlo, mut thi) = (usize::MAX, 0);
@@ -658,39 +805,57 @@ fn filter_with(
             }
         }
         if tlo >= thi {
-            continue;
+            return;
         }
         let q0 = (tile.x0 + tlo as i64 - m).max(tile.x0 - m);
         let q1 = (tile.x0 + thi as i64 + m).min(tile.x1 + m);
-        let row_start = ((qy - r.y0) as usize) * rw * spp;
-        for qx in q0..q1 {
-            let pixel = row_start + (qx - r.x0) as usize * spp;
-            // A pixel the hider never visited is clear, and its offsets were never
-            // computed: its samples add weight only, at the positions they would have.
-            let ox_all = &samples.ox[pixel..pixel + spp];
-            let ox_all = if ox_all[0].is_nan() {
-                samples.pattern.pixel_offsets(qx, qy, &mut own_ox);
-                &own_ox[..]
-            } else {
-                ox_all
+        let first = ((qy - r.y0) as usize * rw + (q0 - r.x0) as usize) * spp;
+        let run = first..first + (q1 - q0) as usize * spp;
+        // A pixel the hider never visited is clear, and its offsets were never
+        // computed: its samples add weight only, at the positions they would have.
+        let mut ox = &samples.ox[run.clone()];
+        if ox.iter().step_by(spp).any(|o| o.is_nan()) {
+            row_ox.clear();
+            row_ox.extend_from_slice(ox);
+            for (qx, pix) in (q0..).zip(row_ox.chunks_exact_mut(spp)) {
+                if pix[0].is_nan() {
+                    samples.pattern.pixel_offsets(qx, qy, pix);
+                }
+            }
+            ox = &row_ox[..];
+        }
+        let s = slot(qy) * sy;
+        for iy in 0..sy {
+            let src = RowSource {
+                ox,
+                col: &samples.color[run.clone()],
+                alpha: &samples.alpha[run.clone()],
+                spp,
+                sx,
+                iy,
             };
-            for iy in 0..sy {
-                let hrow = &mut h[(ri * sy + iy) * tw..(ri * sy + iy + 1) * tw];
-                let first = pixel + iy * sx;
-                let src = Source {
-                    ox: &ox_all[iy * sx..iy * sx + sx],
-                    col: &samples.color[first..first + sx],
-                    alpha: &samples.alpha[first..first + sx],
-                };
-                hpass(filter, &src, qx - tile.x0, m, hrow);
+            let rows = (s + iy) * tw..(s + iy + 1) * tw;
+            let mut h = HRow {
+                rgba: &mut h_rgba[rows.clone()],
+                w: &mut h_w[rows],
+            };
+            match pass {
+                Pass::Two => hpass_row_two(filter, &src, q0 - tile.x0, &mut h),
+                Pass::Adding(f) => hpass_row_adding(filter, &src, q0 - tile.x0, m, &mut h, f),
             }
         }
-    }
+    };
     // Vertical pass, a row at a time: for each contributing stratum row (in source
     // order), add w_y times its horizontal sums to the row accumulator.
     let empty = empty_pixel(samples);
-    let mut acc_row: Vec<(Vec4, f32)> = vec![(Vec4::ZERO, 0.0); tw];
+    acc_rgba.resize(tw, Vec4::ZERO);
+    acc_w.resize(tw, 0.0);
+    let mut next_source = tile.y0 - m;
     for py in tile.y0..tile.y1 {
+        while next_source <= py + m {
+            horizontal(next_source, h_rgba, h_w, row_ox);
+            next_source += 1;
+        }
         let orow = (py - out_origin.1) as usize * out_stride;
         let (lo, hi) = live[(py - tile.y0) as usize];
         if fill_empty {
@@ -703,23 +868,26 @@ fn filter_with(
         if lo >= hi {
             continue;
         }
-        let acc_row = &mut acc_row[lo..hi];
-        acc_row.fill((Vec4::ZERO, 0.0));
+        let (arow, awrow) = (&mut acc_rgba[lo..hi], &mut acc_w[lo..hi]);
+        arow.fill(Vec4::ZERO);
+        awrow.fill(0.0);
         for qy in py - m..=py + m {
-            let ri = (qy - (tile.y0 - m)) as usize;
+            let s = slot(qy) * sy;
             let oy = &samples.oy[(qy - r.y0) as usize * sy..(qy - r.y0) as usize * sy + sy];
             for iy in 0..sy {
                 let w = filter.weight(oy[iy] - 0.5 - (py - qy) as f32);
                 if w != 0.0 {
-                    let hrow = &h[(ri * sy + iy) * tw + lo..(ri * sy + iy) * tw + hi];
-                    for (a, hv) in acc_row.iter_mut().zip(hrow) {
-                        a.0 += hv.0 * w;
-                        a.1 += hv.1 * w;
+                    let row = (s + iy) * tw;
+                    for (a, hv) in arow.iter_mut().zip(&h_rgba[row + lo..row + hi]) {
+                        *a += *hv * w;
+                    }
+                    for (a, hv) in awrow.iter_mut().zip(&h_w[row + lo..row + hi]) {
+                        *a += *hv * w;
                     }
                 }
             }
         }
-        for (&(a4, aw), px) in acc_row.iter().zip(tile.x0 + lo as i64..) {
+        for ((&a4, &aw), px) in arow.iter().zip(awrow.iter()).zip(tile.x0 + lo as i64..) {
             let mut acc = [a4.x, a4.y, a4.z, a4.w, aw];
             let own = samples.pixel_index(px, py);
             let mut wsum = acc[4];
@@ -736,16 +904,17 @@ fn filter_with(
                 }
                 wsum = spp as f32;
             }
-            let zmin = samples.depth[own..own + spp]
-                .iter()
-                .copied()
-                .fold(f32::INFINITY, f32::min);
             let o = orow + (px - out_origin.0) as usize;
+            if depth {
+                z[o] = samples.depth[own..own + spp]
+                    .iter()
+                    .copied()
+                    .fold(f32::INFINITY, f32::min);
+            }
             // Divide (not multiply by a reciprocal) so that a constant colour comes
             // out bit-exact: x / x == 1 but x · (1/x) need not be.
             let mean = Vec4::new(acc[0] / wsum, acc[1] / wsum, acc[2] / wsum, acc[3] / wsum);
             rgba[o] = over_background(mean, samples.background);
-            z[o] = zmin;
         }
     }
 }
@@ -906,29 +1075,59 @@ mod tests {
             z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
             (z >> 40) as f32 / (1u64 << 24) as f32
         };
+        let tw = 6usize;
         for width in [2.0, 1.6, 1.2] {
             let f = Filter::new(FilterKind::Gaussian, width);
-            for n in [4usize, 3, 5, 8] {
-                for q in [0i64, 1, 5, 6] {
-                    let mut ox: Vec<f32> = (0..n).map(|_| next().min(0.999)).collect();
-                    ox[0] = 0.5; // e = 0 exactly
+            // Stratum rows of 4 (the stratified fast path), 3, 5 and 8 samples;
+            // runs of source pixels starting left of the row, inside it and
+            // ending past it.
+            for (sx, sy) in [(4usize, 2usize), (3, 1), (5, 2), (8, 1), (4, 1)] {
+                for (q0, pixels) in [(-1i64, 8usize), (0, 3), (2, 1), (4, 3), (-1, 1)] {
+                    let spp = sx * sy;
+                    let n = pixels * spp;
+                    let ox: Vec<f32> = (0..n)
+                        .map(|k| {
+                            let ix = (k % sx) as f32;
+                            // Stratified as the sampler does, and sometimes exactly
+                            // at a pixel centre (e = 0) or anywhere in the pixel.
+                            match k % 11 {
+                                0 => 0.5,
+                                1 => next().min(0.999),
+                                _ => ((ix + next()) / sx as f32).min(0.999),
+                            }
+                        })
+                        .collect();
                     let col: Vec<Vec3> = (0..n).map(|_| Vec3::new(next(), -next(), 2.0)).collect();
                     let alpha: Vec<f32> = (0..n).map(|_| next()).collect();
-                    let src = Source {
-                        ox: &ox,
-                        col: &col,
-                        alpha: &alpha,
-                    };
-                    let mut a = vec![(Vec4::splat(0.25), 0.5f32); 6];
-                    let mut b = a.clone();
-                    hpass_pixel::<3>(&f, &src, q, 1, &mut a);
-                    hpass_pixel_two(&f, &src, q, 1, &mut b);
-                    for (x, y) in a.iter().zip(&b) {
-                        assert_eq!(
-                            x.0.to_array().map(f32::to_bits),
-                            y.0.to_array().map(f32::to_bits)
-                        );
-                        assert_eq!(x.1.to_bits(), y.1.to_bits());
+                    for iy in 0..sy {
+                        let src = RowSource {
+                            ox: &ox,
+                            col: &col,
+                            alpha: &alpha,
+                            spp,
+                            sx,
+                            iy,
+                        };
+                        let (mut ra, mut wa) = (vec![Vec4::splat(0.25); tw], vec![0.5f32; tw]);
+                        let (mut rb, mut wb) = (ra.clone(), wa.clone());
+                        let mut a = HRow {
+                            rgba: &mut ra,
+                            w: &mut wa,
+                        };
+                        hpass_row_adding(&f, &src, q0, 1, &mut a, hpass_pixel::<3>);
+                        let mut b = HRow {
+                            rgba: &mut rb,
+                            w: &mut wb,
+                        };
+                        hpass_row_two(&f, &src, q0, &mut b);
+                        for x in 0..tw {
+                            assert_eq!(
+                                ra[x].to_array().map(f32::to_bits),
+                                rb[x].to_array().map(f32::to_bits),
+                                "{width} {sx} {q0} {pixels} column {x}"
+                            );
+                            assert_eq!(wa[x].to_bits(), wb[x].to_bits());
+                        }
                     }
                 }
             }

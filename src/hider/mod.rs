@@ -237,6 +237,7 @@ impl StripPixels {
             tw,
             &mut self.rgba,
             &mut self.z,
+            enc.uses_depth,
         );
         let bpp = enc.bytes_per_pixel;
         let w = rect.width();

@@ -330,6 +330,29 @@ impl Quantizer {
         self.code_dithered_exact(v, dither)
     }
 
+    /// The code [`code_dithered`](Self::code_dithered) gives `v` for *every*
+    /// dither in `[dlo, dhi]`, if it is one and the same: most of an 8-bit image's
+    /// values lie far enough from a rounding boundary that a dither of amplitude
+    /// ≤ 1 cannot move them (all of a black background does), and then the
+    /// per-pixel dither hash need not be computed. `None` when the dither can
+    /// decide, or the table does not cover `v`.
+    ///
+    /// Exact: `code_dithered` rounds `lo + d` and `hi + d` (table) or `0 + d` (for
+    /// v ≤ 0), and addition and rounding are monotone, so equal codes at both ends
+    /// of the range are the code of every dither inside it.
+    #[inline]
+    pub fn code_undithered(&self, v: f32, dlo: f32, dhi: f32) -> Option<u32> {
+        let (lo, hi) = if v > 0.0 {
+            let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+            *self.dither.get(b as usize)?
+        } else {
+            // NaN too: `code_dithered_exact` encodes it (and v ≤ 0) as 0 + d.
+            (0.0, 0.0)
+        };
+        let c = round_code(lo + dlo, self.max);
+        (c == round_code(hi + dhi, self.max)).then_some(c)
+    }
+
     /// [`code_dithered`](Self::code_dithered) by the transfer function alone.
     #[inline]
     pub fn code_dithered_exact(&self, v: f32, dither: f32) -> u32 {
@@ -338,8 +361,8 @@ impl Quantizer {
         } else {
             0.0
         };
-        let c = (e * self.max as f32 + dither).round();
-        c.clamp(0.0, self.max as f32) as u32
+        // `(x).round().clamp(0, max)`, without the `roundf` call.
+        round_code(e * self.max as f32 + dither, self.max)
     }
 
     pub fn max(&self) -> u32 {

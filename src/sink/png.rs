@@ -315,6 +315,12 @@ fn encode_pixels(quant: &Quantizer, bit_depth: u8, alpha: bool, rgba: &[[f32; 4]
 /// The PNG bytes of a run of one row's pixels starting at (x, y), with dither of
 /// amplitude `amp` codes: u = hash(x, y, channel) uniform in [0, 1), added as
 /// (u − ½)·amp before rounding.
+///
+/// Most values' codes cannot be moved by the dither (see
+/// [`Quantizer::code_undithered`]): for those no hash is computed, and a pixel
+/// whose every channel is such is repeated, bytes copied, over the run of equal
+/// pixels that follows it (the background around a covered region: most of a
+/// typical row). The bytes are those of dithering every pixel.
 #[allow(clippy::too_many_arguments)]
 fn encode_dithered(
     quant: &Quantizer,
@@ -328,14 +334,25 @@ fn encode_dithered(
 ) {
     let channels = if alpha { 4 } else { 3 };
     let bytes = usize::from(bit_depth / 8);
+    let size = channels * bytes;
     let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
-    for (i, p) in rgba.iter().enumerate() {
-        let px = &mut out[i * channels * bytes..(i + 1) * channels * bytes];
+    // The dither's whole range, as `(u − ½)·amp` computes its ends (multiplying by
+    // amp ≥ 0 is monotone, so every dither lies between them).
+    let (dlo, dhi) = ((0.0 - 0.5) * amp, (DITHER_UNIT_MAX - 0.5) * amp);
+    let n = rgba.len().min(out.len() / size);
+    let mut i = 0;
+    while i < n {
+        let p = &rgba[i];
+        let px = &mut out[i * size..(i + 1) * size];
+        let mut fixed = true;
         for c in 0..channels {
             let q = if c == 3 {
                 // `(a·max).round()`, without the `roundf` call.
                 super::round_code(p[3].clamp(0.0, 1.0) * max, max as u32)
+            } else if let Some(q) = quant.code_undithered(p[c], dlo, dhi) {
+                q
             } else {
+                fixed = false;
                 let u = dither_unit(x + i as i64, y, c as u64);
                 quant.code_dithered(p[c], (u - 0.5) * amp)
             };
@@ -345,8 +362,20 @@ fn encode_dithered(
                 px[c] = q as u8;
             }
         }
+        let mut j = i + 1;
+        if fixed {
+            let bits = p.map(f32::to_bits);
+            while j < n && rgba[j].map(f32::to_bits) == bits {
+                j += 1;
+            }
+            super::repeat_head(&mut out[i * size..j * size], size);
+        }
+        i = j;
     }
 }
+
+/// The largest value of [`dither_unit`].
+const DITHER_UNIT_MAX: f32 = ((1u32 << 24) - 1) as f32 / (1u32 << 24) as f32;
 
 /// A uniform value in [0, 1) from a pixel position and channel (splitmix64).
 #[inline]
@@ -394,5 +423,86 @@ fn encode_as<const C: usize, const B: usize>(quant: &Quantizer, rgba: &[[f32; 4]
         }
         super::repeat_head(&mut out[i * size..j * size], size);
         i = j;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every pixel dithered by its hash, channel by channel: what
+    /// [`encode_dithered`] must equal byte for byte.
+    fn dithered_reference(
+        quant: &Quantizer,
+        bit_depth: u8,
+        alpha: bool,
+        amp: f32,
+        rgba: &[[f32; 4]],
+        x: i64,
+        y: i64,
+    ) -> Vec<u8> {
+        let channels = if alpha { 4 } else { 3 };
+        let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
+        let mut out = Vec::new();
+        for (i, p) in rgba.iter().enumerate() {
+            for c in 0..channels {
+                let q = if c == 3 {
+                    (p[3].clamp(0.0, 1.0) * max).round() as u32
+                } else {
+                    let u = dither_unit(x + i as i64, y, c as u64);
+                    quant.code_dithered_exact(p[c], (u - 0.5) * amp)
+                };
+                if bit_depth == 16 {
+                    out.extend_from_slice(&(q as u16).to_be_bytes());
+                } else {
+                    out.push(q as u8);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn dithering_skips_no_code_the_dither_could_change() {
+        let mut z = 7u64;
+        let mut next = || {
+            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
+            (z >> 40) as f32 / (1u64 << 24) as f32
+        };
+        // Runs of equal pixels (backgrounds of 0 and of a grey), values near code
+        // boundaries, beyond [0, 1], NaN and tiny ones.
+        let mut row: Vec<[f32; 4]> = Vec::new();
+        for k in 0..3000 {
+            let p = match k % 7 {
+                0 => [0.0; 4],
+                1 => [0.2, 0.2, 0.2, 0.0],
+                2 => [next(), next(), next(), next()],
+                3 => [(k as f32 / 3000.0).powi(3), 1.5, -0.25, 1.0],
+                4 => [f32::NAN, 1e-30, 0.003_130_8, 0.5],
+                _ => [next() * 1e-3, next(), 2.0 * next(), 1.0],
+            };
+            let run = 1 + (next() * 9.0) as usize;
+            row.extend(std::iter::repeat(p).take(run));
+        }
+        let transfers = [
+            Transfer::Srgb,
+            Transfer::Gamma {
+                gain: 1.0,
+                gamma: 2.2,
+            },
+        ];
+        for t in transfers {
+            for (bits, alpha) in [(8u8, true), (8, false), (16, true)] {
+                let max = if bits == 16 { 65535 } else { 255 };
+                let q = Quantizer::with_transfer(max, t);
+                for amp in [0.5f32, 1.0, 2.0, 0.01] {
+                    let size = (if alpha { 4 } else { 3 }) * usize::from(bits / 8);
+                    let mut out = vec![0u8; row.len() * size];
+                    encode_dithered(&q, bits, alpha, amp, &row, &mut out, -3, 17);
+                    let want = dithered_reference(&q, bits, alpha, amp, &row, -3, 17);
+                    assert!(out == want, "{t:?} {bits} {alpha} {amp}");
+                }
+            }
+        }
     }
 }
