@@ -202,11 +202,9 @@ const DITHER_SLACK: f32 = 0.01;
 /// fraction half away from zero. Everything at or below 0 (and NaN) is 0.
 #[inline]
 pub(crate) fn round_code(x: f32, max: u32) -> u32 {
-    // NaN fails the test too.
-    if x.is_nan() || x <= 0.0 {
-        return 0;
-    }
-    let x = x.min(max as f32);
+    // Clamped without a branch (`f32::max` takes NaN to 0 too): below a dark value
+    // whether a dither takes it under 0 is a coin toss.
+    let x = x.max(0.0).min(max as f32);
     let t = x as u32;
     // x − t is exact for 0 ≤ x < 2^23.
     (t + u32::from(x - t as f32 >= 0.5)).min(max)

@@ -316,11 +316,11 @@ fn encode_pixels(quant: &Quantizer, bit_depth: u8, alpha: bool, rgba: &[[f32; 4]
 /// amplitude `amp` codes: u = hash(x, y, channel) uniform in [0, 1), added as
 /// (u − ½)·amp before rounding.
 ///
-/// Most values' codes cannot be moved by the dither (see
-/// [`Quantizer::code_undithered`]): for those no hash is computed, and a pixel
-/// whose every channel is such is repeated, bytes copied, over the run of equal
-/// pixels that follows it (the background around a covered region: most of a
-/// typical row). The bytes are those of dithering every pixel.
+/// A run of equal pixels (the background around a covered region: most of a
+/// typical row) whose codes the dither cannot move (see
+/// [`Quantizer::code_undithered`]; all of a black background's) is encoded once,
+/// without a hash, and its bytes repeated. The bytes are those of dithering every
+/// pixel.
 #[allow(clippy::too_many_arguments)]
 fn encode_dithered(
     quant: &Quantizer,
@@ -332,43 +332,80 @@ fn encode_dithered(
     x: i64,
     y: i64,
 ) {
-    let channels = if alpha { 4 } else { 3 };
-    let bytes = usize::from(bit_depth / 8);
-    let size = channels * bytes;
-    let max = if bit_depth == 16 { 65535.0 } else { 255.0 };
+    match (bit_depth, alpha) {
+        (8, false) => dithered_as::<3, 1>(quant, amp, rgba, out, x, y),
+        (8, true) => dithered_as::<4, 1>(quant, amp, rgba, out, x, y),
+        (_, false) => dithered_as::<3, 2>(quant, amp, rgba, out, x, y),
+        (_, true) => dithered_as::<4, 2>(quant, amp, rgba, out, x, y),
+    }
+}
+
+/// [`encode_dithered`] for `C` channels of `B` bytes each.
+fn dithered_as<const C: usize, const B: usize>(
+    quant: &Quantizer,
+    amp: f32,
+    rgba: &[[f32; 4]],
+    out: &mut [u8],
+    x: i64,
+    y: i64,
+) {
+    let size = C * B;
+    let max = if B == 2 { 65535.0 } else { 255.0 };
     // The dither's whole range, as `(u − ½)·amp` computes its ends (multiplying by
     // amp ≥ 0 is monotone, so every dither lies between them).
     let (dlo, dhi) = ((0.0 - 0.5) * amp, (DITHER_UNIT_MAX - 0.5) * amp);
+    let put = |px: &mut [u8], c: usize, q: u32| {
+        if B == 2 {
+            px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
+        } else {
+            px[c] = q as u8;
+        }
+    };
+    // `(a·max).round()`, without the `roundf` call.
+    let alpha_code = |a: f32| super::round_code(a.clamp(0.0, 1.0) * max, max as u32);
     let n = rgba.len().min(out.len() / size);
     let mut i = 0;
     while i < n {
         let p = &rgba[i];
-        let px = &mut out[i * size..(i + 1) * size];
-        let mut fixed = true;
-        for c in 0..channels {
-            let q = if c == 3 {
-                // `(a·max).round()`, without the `roundf` call.
-                super::round_code(p[3].clamp(0.0, 1.0) * max, max as u32)
-            } else if let Some(q) = quant.code_undithered(p[c], dlo, dhi) {
-                q
-            } else {
-                fixed = false;
-                let u = dither_unit(x + i as i64, y, c as u64);
-                quant.code_dithered(p[c], (u - 0.5) * amp)
-            };
-            if bytes == 2 {
-                px[2 * c..2 * c + 2].copy_from_slice(&(q as u16).to_be_bytes());
-            } else {
-                px[c] = q as u8;
+        let bits = p.map(f32::to_bits);
+        let mut j = i + 1;
+        while j < n && rgba[j].map(f32::to_bits) == bits {
+            j += 1;
+        }
+        if j > i + 1 {
+            let codes: [Option<u32>; C] = std::array::from_fn(|c| {
+                if c == 3 {
+                    Some(alpha_code(p[3]))
+                } else {
+                    quant.code_undithered(p[c], dlo, dhi)
+                }
+            });
+            if codes.iter().all(Option::is_some) {
+                let px = &mut out[i * size..(i + 1) * size];
+                for (c, q) in codes.iter().enumerate() {
+                    put(px, c, q.unwrap_or(0));
+                }
+                super::repeat_head(&mut out[i * size..j * size], size);
+                i = j;
+                continue;
             }
         }
-        let mut j = i + 1;
-        if fixed {
-            let bits = p.map(f32::to_bits);
-            while j < n && rgba[j].map(f32::to_bits) == bits {
-                j += 1;
+        // Pixels that vary (or a run the dither can move): each by its hash. (Not
+        // checked channel by channel whether the dither matters: for varying
+        // values that is a coin toss the branch predictor loses, and costs more
+        // than the hash it would save.)
+        for k in i..j {
+            let p = &rgba[k];
+            let px = &mut out[k * size..(k + 1) * size];
+            for c in 0..C {
+                let q = if c == 3 {
+                    alpha_code(p[3])
+                } else {
+                    let u = dither_unit(x + k as i64, y, c as u64);
+                    quant.code_dithered(p[c], (u - 0.5) * amp)
+                };
+                put(px, c, q);
             }
-            super::repeat_head(&mut out[i * size..j * size], size);
         }
         i = j;
     }
