@@ -611,7 +611,13 @@ fn two_tap_sums(filter: &Filter, src: &Source) -> ([Vec4; 3], Vec4) {
             // Stratified samples of four columns: the first two always lie left of
             // the centre, the others right of it, so which neighbour each sample
             // feeds is known without a per-lane select.
-            let (c0, c1, c2, c3) = (c(0), c(1), c(2), c(3));
+            let col: &[Vec3; 4] = src.col[k0..k0 + 4].try_into().expect("4 lanes");
+            let f: &[f32; 12] = bytemuck::cast_ref(col);
+            let a: &[f32; 4] = src.alpha[k0..k0 + 4].try_into().expect("4 lanes");
+            let c0 = Vec4::new(f[0], f[1], f[2], a[0]);
+            let c1 = Vec4::new(f[3], f[4], f[5], a[1]);
+            let c2 = Vec4::new(f[6], f[7], f[8], a[2]);
+            let c3 = Vec4::new(f[9], f[10], f[11], a[3]);
             acc[0] = acc[0] + term(c0, wn.x) + term(c1, wn.y);
             acc[1] = acc[1] + term(c0, wc.x) + term(c1, wc.y) + term(c2, wc.z) + term(c3, wc.w);
             acc[2] = acc[2] + term(c2, wn.z) + term(c3, wn.w);

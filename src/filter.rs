@@ -6,7 +6,7 @@
 //! looked up in a table with linear interpolation, which is deterministic and cheap;
 //! the table error is below 1e-6 of the peak.
 
-use glam::{IVec4, Vec4};
+use glam::Vec4;
 
 /// Filter shapes. Widths are the full support in pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -81,6 +81,10 @@ fn cubic(x: f64, b: f64, c: f64) -> f64 {
 }
 
 const TABLE: usize = 1024;
+/// Entries stored: a power of two above TABLE + 1, so that an index masked by
+/// `LEN − 1` is in bounds without a check (the entries past TABLE + 1 are never
+/// read: indices are at most TABLE, and TABLE + 1 for the interpolation's right end).
+const LEN: usize = 2 * TABLE;
 
 /// A filter of a given width with its lookup table.
 #[derive(Clone, Debug)]
@@ -89,14 +93,14 @@ pub struct Filter {
     pub width: f32,
     radius: f32,
     inv_radius: f32,
-    table: Box<[f32; TABLE + 2]>,
+    table: Box<[f32; LEN]>,
 }
 
 impl Filter {
     /// `width` > 0 pixels.
     pub fn new(kind: FilterKind, width: f32) -> Self {
         assert!(width > 0.0 && width.is_finite());
-        let mut table = Box::new([0f32; TABLE + 2]);
+        let mut table = Box::new([0f32; LEN]);
         for (i, t) in table.iter_mut().enumerate().take(TABLE + 1) {
             *t = kind.profile(i as f64 / TABLE as f64) as f32;
         }
@@ -146,7 +150,8 @@ impl Filter {
         let f = x * TABLE as f32;
         let i = (f as usize).min(TABLE);
         let t = f - i as f32;
-        let v = self.table[i] + (self.table[i + 1] - self.table[i]) * t;
+        let (a, b) = (self.table[i & (LEN - 1)], self.table[(i + 1) & (LEN - 1)]);
+        let v = a + (b - a) * t;
         let inside = (d >= -self.radius) & (d < self.radius);
         if inside {
             v
@@ -161,15 +166,43 @@ impl Filter {
     /// IEEE operations in the same order (the table read per lane), so the same bits.
     #[inline]
     pub fn weight4(&self, d: Vec4) -> Vec4 {
+        // 0 ≤ x ≤ 1 (a NaN distance gives 1: `min` takes its second operand then),
+        // so f ∈ [0, TABLE] and truncation needs neither saturation nor the clamp
+        // to TABLE: packed conversions, not glam's lane-by-lane `as` casts.
         let x = (d.abs() * self.inv_radius).min(Vec4::ONE);
         let f = x * TABLE as f32;
-        let i = f.as_ivec4().min(IVec4::splat(TABLE as i32)).to_array();
-        let t = f - Vec4::from_array(i.map(|k| k as f32));
-        let a = Vec4::from_array(i.map(|k| self.table[k as usize]));
-        let b = Vec4::from_array(i.map(|k| self.table[k as usize + 1]));
+        let (i, fi) = trunc4(f);
+        let t = f - fi;
+        let a = Vec4::from_array(i.map(|k| self.table[k as usize & (LEN - 1)]));
+        let b = Vec4::from_array(i.map(|k| self.table[(k as usize + 1) & (LEN - 1)]));
         let v = a + (b - a) * t;
         let inside = d.cmpge(Vec4::splat(-self.radius)) & d.cmplt(Vec4::splat(self.radius));
         Vec4::select(inside, v, Vec4::ZERO)
+    }
+}
+
+/// The lanes of `f` (each in [0, 2^31)) truncated to integers, and those
+/// integers as floats: `(f as i32, f as i32 as f32)` lane by lane.
+#[inline(always)]
+fn trunc4(f: Vec4) -> ([i32; 4], Vec4) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvtepi32_ps, _mm_cvttps_epi32};
+        // SAFETY: SSE2 is part of x86-64; the casts are between same-size plain
+        // data. (The intrinsics are safe to call from Rust 1.87 on.)
+        #[allow(unused_unsafe)]
+        unsafe {
+            let i = _mm_cvttps_epi32(f.into());
+            (
+                std::mem::transmute::<_, [i32; 4]>(i),
+                _mm_cvtepi32_ps(i).into(),
+            )
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let i = f.as_ivec4();
+        (i.to_array(), i.as_vec4())
     }
 }
 
