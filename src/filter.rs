@@ -184,7 +184,7 @@ impl Filter {
 /// The lanes of `f` (each in [0, 2^31)) truncated to integers, and those
 /// integers as floats: `(f as i32, f as i32 as f32)` lane by lane.
 #[inline(always)]
-fn trunc4(f: Vec4) -> ([i32; 4], Vec4) {
+pub(crate) fn trunc4(f: Vec4) -> ([i32; 4], Vec4) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_cvtepi32_ps, _mm_cvttps_epi32};

@@ -15,6 +15,8 @@ pub use partial::{install_signal_cleanup, partial_path, OutputFile, PartialFile}
 
 use std::sync::Arc;
 
+use glam::Vec4;
+
 use crate::error::Result;
 use crate::film::Strip;
 
@@ -210,6 +212,16 @@ pub(crate) fn round_code(x: f32, max: u32) -> u32 {
     (t + u32::from(x - t as f32 >= 0.5)).min(max)
 }
 
+/// [`round_code`] of four lanes.
+#[inline(always)]
+fn round_codes(x: Vec4, max: u32) -> [u32; 4] {
+    // `max(0)` first: glam's (SSE) max returns its second operand, 0, for NaN.
+    let x = x.max(Vec4::ZERO).min(Vec4::splat(max as f32));
+    let (t, tf) = crate::filter::trunc4(x);
+    let up = (x - tf).cmpge(Vec4::splat(0.5)).bitmask();
+    std::array::from_fn(|k| t[k] as u32 + ((up >> k) & 1))
+}
+
 /// The quantizer of the default (sRGB) encoding.
 pub type SrgbQuantizer = Quantizer;
 
@@ -326,6 +338,51 @@ impl Quantizer {
             }
         }
         self.code_dithered_exact(v, dither)
+    }
+
+    /// A bracket `(lo, hi)` of `encode(v)·max` such that [`code_dithered`]
+    /// (Self::code_dithered) gives `round(lo + d)` whenever that equals
+    /// `round(hi + d)`: the dither table's for `v > 0` inside it, (0, 0) for v ≤ 0
+    /// and NaN (encoded as 0 + d exactly). `None`: the transfer function decides.
+    #[inline(always)]
+    fn dither_bracket(&self, v: f32) -> Option<(f32, f32)> {
+        if v > 0.0 {
+            let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+            self.dither.get(b as usize).copied()
+        } else {
+            Some((0.0, 0.0))
+        }
+    }
+
+    /// [`code_dithered`](Self::code_dithered) of three channels at once, and
+    /// `round_code(a, max)` of a fourth value `a` ≥ 0 (the alpha code): the
+    /// brackets' ends rounded as two 4-lane vectors, the same IEEE operations
+    /// as [`round_code`] lane by lane, so the same codes.
+    #[inline(always)]
+    pub fn codes_dithered(&self, v: [f32; 3], d: [f32; 3], a: f32) -> [u32; 4] {
+        let (b0, b1, b2) = (
+            self.dither_bracket(v[0]),
+            self.dither_bracket(v[1]),
+            self.dither_bracket(v[2]),
+        );
+        let (lo, hi) = match (b0, b1, b2) {
+            (Some(b0), Some(b1), Some(b2)) => (
+                Vec4::new(b0.0 + d[0], b1.0 + d[1], b2.0 + d[2], a),
+                Vec4::new(b0.1 + d[0], b1.1 + d[1], b2.1 + d[2], a),
+            ),
+            _ => {
+                let c = |k: usize| self.code_dithered(v[k], d[k]);
+                return [c(0), c(1), c(2), round_code(a, self.max)];
+            }
+        };
+        let (cl, ch) = (round_codes(lo, self.max), round_codes(hi, self.max));
+        let mut out = cl;
+        for k in 0..3 {
+            if cl[k] != ch[k] {
+                out[k] = self.code_dithered_exact(v[k], d[k]);
+            }
+        }
+        out
     }
 
     /// The code [`code_dithered`](Self::code_dithered) gives `v` for *every*

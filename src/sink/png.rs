@@ -397,13 +397,10 @@ fn dithered_as<const C: usize, const B: usize>(
         for k in i..j {
             let p = &rgba[k];
             let px = &mut out[k * size..(k + 1) * size];
-            for c in 0..C {
-                let q = if c == 3 {
-                    alpha_code(p[3])
-                } else {
-                    let u = dither_unit(x + k as i64, y, c as u64);
-                    quant.code_dithered(p[c], (u - 0.5) * amp)
-                };
+            let d = |c: u64| (dither_unit(x + k as i64, y, c) - 0.5) * amp;
+            let a = p[3].clamp(0.0, 1.0) * max;
+            let q = quant.codes_dithered([p[0], p[1], p[2]], [d(0), d(1), d(2)], a);
+            for (c, &q) in q.iter().enumerate().take(C) {
                 put(px, c, q);
             }
         }
