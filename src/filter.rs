@@ -187,14 +187,14 @@ impl Filter {
 pub(crate) fn trunc4(f: Vec4) -> ([i32; 4], Vec4) {
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::{_mm_cvtepi32_ps, _mm_cvttps_epi32};
+        use std::arch::x86_64::{__m128i, _mm_cvtepi32_ps, _mm_cvttps_epi32};
         // SAFETY: SSE2 is part of x86-64; the casts are between same-size plain
         // data. (The intrinsics are safe to call from Rust 1.87 on.)
         #[allow(unused_unsafe)]
         unsafe {
             let i = _mm_cvttps_epi32(f.into());
             (
-                std::mem::transmute::<_, [i32; 4]>(i),
+                std::mem::transmute::<__m128i, [i32; 4]>(i),
                 _mm_cvtepi32_ps(i).into(),
             )
         }
