@@ -15,6 +15,8 @@ pub use partial::{install_signal_cleanup, partial_path, OutputFile, PartialFile}
 
 use std::sync::Arc;
 
+use glam::Vec4;
+
 use crate::error::Result;
 use crate::film::Strip;
 
@@ -202,14 +204,22 @@ const DITHER_SLACK: f32 = 0.01;
 /// fraction half away from zero. Everything at or below 0 (and NaN) is 0.
 #[inline]
 pub(crate) fn round_code(x: f32, max: u32) -> u32 {
-    // NaN fails the test too.
-    if x.is_nan() || x <= 0.0 {
-        return 0;
-    }
-    let x = x.min(max as f32);
+    // Clamped without a branch (`f32::max` takes NaN to 0 too): below a dark value
+    // whether a dither takes it under 0 is a coin toss.
+    let x = x.max(0.0).min(max as f32);
     let t = x as u32;
     // x − t is exact for 0 ≤ x < 2^23.
     (t + u32::from(x - t as f32 >= 0.5)).min(max)
+}
+
+/// [`round_code`] of four lanes.
+#[inline(always)]
+fn round_codes(x: Vec4, max: u32) -> [u32; 4] {
+    // `max(0)` first: glam's (SSE) max returns its second operand, 0, for NaN.
+    let x = x.max(Vec4::ZERO).min(Vec4::splat(max as f32));
+    let (t, tf) = crate::filter::trunc4(x);
+    let up = (x - tf).cmpge(Vec4::splat(0.5)).bitmask();
+    std::array::from_fn(|k| t[k] as u32 + ((up >> k) & 1))
 }
 
 /// The quantizer of the default (sRGB) encoding.
@@ -330,6 +340,74 @@ impl Quantizer {
         self.code_dithered_exact(v, dither)
     }
 
+    /// A bracket `(lo, hi)` of `encode(v)·max` such that [`code_dithered`]
+    /// (Self::code_dithered) gives `round(lo + d)` whenever that equals
+    /// `round(hi + d)`: the dither table's for `v > 0` inside it, (0, 0) for v ≤ 0
+    /// and NaN (encoded as 0 + d exactly). `None`: the transfer function decides.
+    #[inline(always)]
+    fn dither_bracket(&self, v: f32) -> Option<(f32, f32)> {
+        if v > 0.0 {
+            let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+            self.dither.get(b as usize).copied()
+        } else {
+            Some((0.0, 0.0))
+        }
+    }
+
+    /// [`code_dithered`](Self::code_dithered) of three channels at once, and
+    /// `round_code(a, max)` of a fourth value `a` ≥ 0 (the alpha code): the
+    /// brackets' ends rounded as two 4-lane vectors, the same IEEE operations
+    /// as [`round_code`] lane by lane, so the same codes.
+    #[inline(always)]
+    pub fn codes_dithered(&self, v: [f32; 3], d: [f32; 3], a: f32) -> [u32; 4] {
+        let (b0, b1, b2) = (
+            self.dither_bracket(v[0]),
+            self.dither_bracket(v[1]),
+            self.dither_bracket(v[2]),
+        );
+        let (lo, hi) = match (b0, b1, b2) {
+            (Some(b0), Some(b1), Some(b2)) => (
+                Vec4::new(b0.0 + d[0], b1.0 + d[1], b2.0 + d[2], a),
+                Vec4::new(b0.1 + d[0], b1.1 + d[1], b2.1 + d[2], a),
+            ),
+            _ => {
+                let c = |k: usize| self.code_dithered(v[k], d[k]);
+                return [c(0), c(1), c(2), round_code(a, self.max)];
+            }
+        };
+        let (cl, ch) = (round_codes(lo, self.max), round_codes(hi, self.max));
+        let mut out = cl;
+        for k in 0..3 {
+            if cl[k] != ch[k] {
+                out[k] = self.code_dithered_exact(v[k], d[k]);
+            }
+        }
+        out
+    }
+
+    /// The code [`code_dithered`](Self::code_dithered) gives `v` for *every*
+    /// dither in `[dlo, dhi]`, if it is one and the same: most of an 8-bit image's
+    /// values lie far enough from a rounding boundary that a dither of amplitude
+    /// ≤ 1 cannot move them (all of a black background does), and then the
+    /// per-pixel dither hash need not be computed. `None` when the dither can
+    /// decide, or the table does not cover `v`.
+    ///
+    /// Exact: `code_dithered` rounds `lo + d` and `hi + d` (table) or `0 + d` (for
+    /// v ≤ 0), and addition and rounding are monotone, so equal codes at both ends
+    /// of the range are the code of every dither inside it.
+    #[inline]
+    pub fn code_undithered(&self, v: f32, dlo: f32, dhi: f32) -> Option<u32> {
+        let (lo, hi) = if v > 0.0 {
+            let b = v.to_bits().wrapping_sub(dither_base()) >> (23 - DITHER_BITS);
+            *self.dither.get(b as usize)?
+        } else {
+            // NaN too: `code_dithered_exact` encodes it (and v ≤ 0) as 0 + d.
+            (0.0, 0.0)
+        };
+        let c = round_code(lo + dlo, self.max);
+        (c == round_code(hi + dhi, self.max)).then_some(c)
+    }
+
     /// [`code_dithered`](Self::code_dithered) by the transfer function alone.
     #[inline]
     pub fn code_dithered_exact(&self, v: f32, dither: f32) -> u32 {
@@ -338,8 +416,8 @@ impl Quantizer {
         } else {
             0.0
         };
-        let c = (e * self.max as f32 + dither).round();
-        c.clamp(0.0, self.max as f32) as u32
+        // `(x).round().clamp(0, max)`, without the `roundf` call.
+        round_code(e * self.max as f32 + dither, self.max)
     }
 
     pub fn max(&self) -> u32 {
