@@ -588,6 +588,10 @@ impl ZBuffer {
         b.n = 0;
         b.rows = 0;
         b.m = [0; 2];
+        // The candidate count and coverage masks live in registers while the
+        // candidates are tested (in the batch, every `|=` was a load and a store
+        // the next candidate's waited on), and go to the batch for `flush`.
+        let (mut n, mut m) = (0usize, [0u64; 2]);
         let mut tests = 0u64;
         let mut wrote = false;
         for py in py0..=py1 {
@@ -616,7 +620,9 @@ impl ZBuffer {
                 let dyt = T::from_i64(dy);
                 let row = [edges[0].row(dyt), edges[1].row(dyt)];
                 if b.rows == BATCH {
+                    (b.n, b.m) = (n, m);
                     wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
+                    (n, m) = (0, [0; 2]);
                 }
                 let mut s = b.rows;
                 b.dy[s] = dy;
@@ -625,10 +631,12 @@ impl ZBuffer {
                     let first = col.first + iy * sx;
                     tests += col.n as u64;
                     for k in first..first + col.n {
-                        if b.n == BATCH {
+                        if n == BATCH {
                             // The row goes on in the next batch, as its first.
                             let dy = b.dy[s];
+                            (b.n, b.m) = (n, m);
                             wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
+                            (n, m) = (0, [0; 2]);
                             (b.dy[0], b.rows, s) = (dy, 1, 0);
                         }
                         // Snapped here rather than kept beside `s.ox`: a multiply
@@ -636,18 +644,18 @@ impl ZBuffer {
                         // more array of the bucket's samples.
                         let dx = col.dx + i64::from(self.oxq[k]);
                         let dxt = T::from_i64(dx);
-                        let i = b.n;
                         // Coverage as bits, without a branch per sample.
-                        b.m[0] |= u64::from(TriEdges::inside(&edges[0].at(&row[0], dxt))) << i;
-                        b.m[1] |= u64::from(TriEdges::inside(&edges[1].at(&row[1], dxt))) << i;
-                        b.k[i] = k as u32;
-                        b.dx[i] = dx;
-                        b.row[i] = s as u8;
-                        b.n += 1;
+                        m[0] |= u64::from(TriEdges::inside(&edges[0].at(&row[0], dxt))) << n;
+                        m[1] |= u64::from(TriEdges::inside(&edges[1].at(&row[1], dxt))) << n;
+                        b.k[n] = k as u32;
+                        b.dx[n] = dx;
+                        b.row[n] = s as u8;
+                        n += 1;
                     }
                 }
             }
         }
+        (b.n, b.m) = (n, m);
         wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
         self.batch = Some(b);
         self.cols = cols;
