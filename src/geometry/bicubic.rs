@@ -30,6 +30,160 @@ use glam::{DVec3, Mat4, Vec2, Vec3};
 
 pub use super::patchmesh::patch_mesh;
 
+/// The lattice parameter i/n of a diced grid's vertex, as the hiders compute it.
+#[inline]
+pub fn lattice_param(i: usize, n: usize) -> f32 {
+    i as f32 / n as f32
+}
+
+/// The positions of a patch over the regular lattice (sᵢ, tⱼ) = (i/nu, j/nv) — the
+/// vertices of a diced grid — evaluated separably. The tensor product
+/// P(s, t) = Σⱼ Bⱼ(t) (Σᵢ Bᵢ(s) Pᵢⱼ) lets the inner sums of a column (one per row
+/// of the control net) be formed once and shared by every lattice point of that
+/// column, so a point costs 4 multiply-adds instead of 16 — the economy Cook,
+/// Carpenter & Catmull (SIGGRAPH 1987, §4) take from forward differencing, without
+/// its accumulated rounding. Each point is bitwise [`BezierPatch::eval`] at the
+/// same (s, t): the same terms summed in the same order, only computed once.
+#[derive(Clone, Debug, Default)]
+pub struct LatticePoints {
+    c0: Vec3,
+    cp: [Vec3; 16],
+    /// Per column i: the control column if sᵢ is a domain edge (for `eval`'s exact
+    /// corners), and per control row the offset row sum Σ Bᵢ(sᵢ) (Pᵢⱼ − P₀₀).
+    su: Vec<Option<u8>>,
+    rows: Vec<[Vec3; 4]>,
+    /// Per row j: the control row if tⱼ is a domain edge, and B(tⱼ).
+    tv: Vec<Option<u8>>,
+    bv: Vec<[f32; 4]>,
+}
+
+/// The control row or column of parameter x if it is a domain edge (as
+/// `BezierPatch::corner`).
+#[inline]
+fn domain_edge(x: f32) -> Option<u8> {
+    match x {
+        0.0 => Some(0),
+        1.0 => Some(3),
+        _ => None,
+    }
+}
+
+impl LatticePoints {
+    /// Prepares the (nu + 1) × (nv + 1) lattice of `patch`.
+    pub fn prepare(&mut self, patch: &BezierPatch, nu: usize, nv: usize) {
+        let c = &patch.cp;
+        let c0 = c[0];
+        (self.c0, self.cp) = (c0, *c);
+        let d: [Vec3; 16] = c.map(|p| p - c0);
+        self.su.clear();
+        self.rows.clear();
+        for i in 0..=nu {
+            let s = lattice_param(i, nu);
+            let bu = bern3(s);
+            self.su.push(domain_edge(s));
+            self.rows.push(std::array::from_fn(|j| {
+                let r = &d[4 * j..4 * j + 4];
+                r[0] * bu[0] + r[1] * bu[1] + r[2] * bu[2] + r[3] * bu[3]
+            }));
+        }
+        self.tv.clear();
+        self.bv.clear();
+        for j in 0..=nv {
+            let t = lattice_param(j, nv);
+            self.tv.push(domain_edge(t));
+            self.bv.push(bern3(t));
+        }
+    }
+
+    /// `eval(i/nu, j/nv)`, bit for bit.
+    #[inline]
+    pub fn point(&self, i: usize, j: usize) -> Vec3 {
+        if let (Some(ks), Some(kt)) = (self.su[i], self.tv[j]) {
+            return self.cp[4 * usize::from(kt) + usize::from(ks)];
+        }
+        let (rows, bv) = (&self.rows[i], &self.bv[j]);
+        let mut p = Vec3::ZERO;
+        for k in 0..4 {
+            p += rows[k] * bv[k];
+        }
+        self.c0 + p
+    }
+}
+
+/// The tangents ∂P/∂s, ∂P/∂t of a patch over the lattice (i/nu, j/nv), separably
+/// as [`LatticePoints`]: ∂P/∂s = 3 Σⱼ Bⱼ(t) (Σᵢ B²ᵢ(s) (Pᵢ₊₁ⱼ − Pᵢⱼ)) with the inner
+/// sums per column, ∂P/∂t likewise with the inner sums per row. Bitwise the
+/// tangents of [`BezierPatch::eval_derivs`] at the same (s, t).
+#[derive(Clone, Debug, Default)]
+pub struct LatticeTangents {
+    /// Per column i: B(sᵢ) and per control row Σ B²ᵢ(sᵢ) (Pᵢ₊₁ⱼ − Pᵢⱼ).
+    bu: Vec<[f32; 4]>,
+    drows: Vec<[Vec3; 4]>,
+    /// Per row j: B(tⱼ) and per control column Σ B²ⱼ(tⱼ) (Pᵢⱼ₊₁ − Pᵢⱼ).
+    bv: Vec<[f32; 4]>,
+    dcols: Vec<[Vec3; 4]>,
+}
+
+impl LatticeTangents {
+    /// Prepares the (nu + 1) × (nv + 1) lattice of `patch`.
+    pub fn prepare(&mut self, patch: &BezierPatch, nu: usize, nv: usize) {
+        let c = &patch.cp;
+        // The control-net differences along s (row j, i = 0..3) and along t
+        // (rows j, j + 1, column i), as eval_derivs forms them.
+        let ds: [Vec3; 12] = std::array::from_fn(|k| {
+            let (j, i) = (k / 3, k % 3);
+            c[4 * j + i + 1] - c[4 * j + i]
+        });
+        let dt: [Vec3; 12] = std::array::from_fn(|k| {
+            let (j, i) = (k / 4, k % 4);
+            c[4 * (j + 1) + i] - c[4 * j + i]
+        });
+        self.bu.clear();
+        self.drows.clear();
+        for i in 0..=nu {
+            let s = lattice_param(i, nu);
+            let du = bern2(s);
+            self.bu.push(bern3(s));
+            self.drows.push(std::array::from_fn(|j| {
+                let mut drow = Vec3::ZERO;
+                for i in 0..3 {
+                    drow += ds[3 * j + i] * du[i];
+                }
+                drow
+            }));
+        }
+        self.bv.clear();
+        self.dcols.clear();
+        for j in 0..=nv {
+            let t = lattice_param(j, nv);
+            let dv = bern2(t);
+            self.bv.push(bern3(t));
+            self.dcols.push(std::array::from_fn(|i| {
+                let mut dcol = Vec3::ZERO;
+                for j in 0..3 {
+                    dcol += dt[4 * j + i] * dv[j];
+                }
+                dcol
+            }));
+        }
+    }
+
+    /// `(∂P/∂s, ∂P/∂t)` of `eval_derivs(i/nu, j/nv)`, bit for bit.
+    #[inline]
+    pub fn tangents(&self, i: usize, j: usize) -> (Vec3, Vec3) {
+        let (bu, drows) = (&self.bu[i], &self.drows[i]);
+        let (bv, dcols) = (&self.bv[j], &self.dcols[j]);
+        let (mut ps, mut pt) = (Vec3::ZERO, Vec3::ZERO);
+        for k in 0..4 {
+            ps += drows[k] * bv[k];
+        }
+        for k in 0..4 {
+            pt += dcols[k] * bu[k];
+        }
+        (ps * 3.0, pt * 3.0)
+    }
+}
+
 /// A 4x4 basis matrix with its RenderMan step (3 Bezier, 1 B-spline,
 /// 1 Catmull-Rom, 2 Hermite).
 ///
@@ -878,6 +1032,51 @@ mod tests {
         let h = 1e-6;
         let d0 = (curve(&Basis::HERMITE, h) - curve(&Basis::HERMITE, 0.0)) / h;
         assert!((d0 - 5.0).abs() < 1e-4, "hermite start tangent {d0}");
+    }
+
+    /// The separable lattice evaluators give the bits of `eval` and `eval_derivs`
+    /// at every lattice point: general nets, a collapsed row (a pole) and a flat
+    /// net (a zero coordinate everywhere, where signed zeros could differ).
+    #[test]
+    fn lattice_is_bitwise_eval() {
+        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+        let mut nets: Vec<[Vec3; 16]> = (0..6)
+            .map(|n| {
+                std::array::from_fn(|k| {
+                    let f = (k + 17 * n) as f32;
+                    Vec3::new(
+                        (f * 0.37).sin() * 3.1,
+                        (f * 1.7).cos() - 0.2,
+                        -4.0 - (f * 0.91).sin() * 1e-3 * n as f32,
+                    )
+                })
+            })
+            .collect();
+        let mut pole = nets[1];
+        for k in 0..4 {
+            pole[k] = pole[0];
+        }
+        nets.push(pole);
+        nets.push(std::array::from_fn(|k| {
+            Vec3::new((k % 4) as f32 - 1.5, (k / 4) as f32 * -0.5, 0.0)
+        }));
+        let (mut lp, mut lt) = (LatticePoints::default(), LatticeTangents::default());
+        for cp in nets {
+            let patch = BezierPatch { cp };
+            for (nu, nv) in [(1, 1), (2, 7), (13, 17), (16, 16), (3, 64)] {
+                lp.prepare(&patch, nu, nv);
+                lt.prepare(&patch, nu, nv);
+                for j in 0..=nv {
+                    for i in 0..=nu {
+                        let (s, t) = (lattice_param(i, nu), lattice_param(j, nv));
+                        let (_, ps, pt) = patch.eval_derivs(s, t);
+                        let (ls, lt_) = lt.tangents(i, j);
+                        assert_eq!(bits(lp.point(i, j)), bits(patch.eval(s, t)), "{s} {t}");
+                        assert_eq!((bits(ls), bits(lt_)), (bits(ps), bits(pt)), "{s} {t}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

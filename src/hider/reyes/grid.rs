@@ -30,7 +30,7 @@ use super::piece::Piece;
 use super::prim::{Prim, View};
 use super::qprim::QPrim;
 use crate::camera::Projection;
-use crate::geometry::bicubic::BezierPatch;
+use crate::geometry::bicubic::{lattice_param, BezierPatch, LatticePoints, LatticeTangents};
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
 use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, ShadingStats};
@@ -142,6 +142,10 @@ pub struct ShadeScratch {
     /// Displacement results (world positions and normals).
     pub(super) moved: Vec<Vec3>,
     pub(super) normals: Vec<Vec3>,
+    /// The grid's patch over its vertex lattice (positions for dicing, tangents
+    /// for shading).
+    points: LatticePoints,
+    tangents: LatticeTangents,
 }
 
 /// The shading inputs of one grid vertex.
@@ -267,14 +271,20 @@ pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
 /// or the limit normal where a row collapses (teapot lid, triangle apex).
 pub(super) fn patch_frame(patch: &BezierPatch, s: f32, t: f32) -> (Vec3, Vec3, Vec3, Vec3) {
     let (p, ps, pt) = patch.eval_derivs(s, t);
+    (p, patch_normal(patch, s, t, ps, pt), ps, pt)
+}
+
+/// The unit normal of a patch at (s, t) from its tangents there: their cross
+/// product, or the limit normal where it vanishes (a collapsed row).
+#[inline]
+fn patch_normal(patch: &BezierPatch, s: f32, t: f32, ps: Vec3, pt: Vec3) -> Vec3 {
     let nc = ps.cross(pt);
     let l = nc.length();
-    let n = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
+    if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
         nc / l
     } else {
         patch.normal(s, t)
-    };
-    (p, n, ps, pt)
+    }
 }
 
 /// The corners (a, b, c, d) of the quad that mesh triangles `t1` = (a, b, c) and
@@ -382,6 +392,24 @@ fn tri_dpduv(mesh: &TriangleMesh, tri: u32) -> (Vec3, Vec3) {
     }
 }
 
+/// What the shading inputs of one grid's vertices are computed from, resolved
+/// once per grid.
+struct VertexCx<'a> {
+    piece: &'a Piece,
+    cx: &'a DiceCtx<'a>,
+    mesh: Option<&'a TriangleMesh>,
+    src: Source,
+    quad_opp: usize,
+    /// Whether the shaders read texture coordinates, and dP/du, dP/dv.
+    st: bool,
+    dpduv: bool,
+    /// A patch's normal is dP/du × dP/dv reversed (a reversed surface, or a
+    /// mirroring camera).
+    flip: bool,
+    /// The patch's tangents over the grid (patch sources).
+    tangents: &'a LatticeTangents,
+}
+
 /// What [`Grid::shade`] did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Shaded {
@@ -434,12 +462,26 @@ fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Opti
 }
 
 /// The undisplaced camera-space position of vertex (i, j) of an nu × nv grid of
-/// `prim`: on its frozen edges, else the patch point.
-#[inline]
+/// `prim`: on its frozen edges, else the patch point (the reference form of what
+/// dicing computes through a [`LatticePoints`]).
+#[cfg(test)]
 pub(super) fn grid_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Vec3 {
-    // `eval` is bitwise the position `eval_derivs` gives at shading time.
     boundary_point(prim, i, j, nu, nv)
-        .unwrap_or_else(|| prim.patch.eval(i as f32 / nu as f32, j as f32 / nv as f32))
+        .unwrap_or_else(|| prim.patch.eval(lattice_param(i, nu), lattice_param(j, nv)))
+}
+
+/// [`grid_point`] with the patch points from `lattice` (prepared for `prim`'s
+/// patch over the nu × nv grid): the same bits.
+#[inline]
+fn lattice_point(
+    prim: &Prim,
+    lattice: &LatticePoints,
+    i: usize,
+    j: usize,
+    nu: usize,
+    nv: usize,
+) -> Vec3 {
+    boundary_point(prim, i, j, nu, nv).unwrap_or_else(|| lattice.point(i, j))
 }
 
 /// Raster position of a grid vertex, if it lies in front of the eye plane
@@ -594,12 +636,21 @@ impl Grid {
             y1: f64::NEG_INFINITY,
             zmin: f32::INFINITY,
         };
-        for j in 0..=nv {
-            for i in 0..=nu {
-                g.p.push(match &*prim {
-                    Piece::Patch(p) => grid_point(p, i, j, nu, nv),
-                    Piece::Quadric(q) => q.grid_point(i, j, nu, nv),
-                });
+        match &*prim {
+            Piece::Patch(p) => {
+                sc.points.prepare(&p.patch, nu, nv);
+                for j in 0..=nv {
+                    for i in 0..=nu {
+                        g.p.push(lattice_point(p, &sc.points, i, j, nu, nv));
+                    }
+                }
+            }
+            Piece::Quadric(q) => {
+                for j in 0..=nv {
+                    for i in 0..=nu {
+                        g.p.push(q.grid_point(i, j, nu, nv));
+                    }
+                }
             }
         }
         // Quadric grids are not displaced (docs/rib.md): the crack-free displacement
@@ -628,51 +679,42 @@ impl Grid {
 
     /// The shading inputs of vertex (i, j) of the full diced grid, whose
     /// camera-space position is `pc`.
-    #[allow(clippy::too_many_arguments)]
-    fn attrs(
-        &self,
-        piece: &Piece,
-        cx: &DiceCtx,
-        mesh: Option<&TriangleMesh>,
-        quad_opp: usize,
-        i: usize,
-        j: usize,
-        pc: Vec3,
-        st: bool,
-    ) -> Attrs {
-        let prim = match piece {
-            Piece::Patch(p) => p,
-            Piece::Quadric(q) => return self.quadric_attrs(q, cx, i, j, pc),
+    fn attrs(&self, v: &VertexCx, i: usize, j: usize, pc: Vec3) -> Attrs {
+        let (cx, prim) = match v.piece {
+            Piece::Patch(p) => (v.cx, p),
+            Piece::Quadric(q) => return self.quadric_attrs(q, v.cx, i, j, pc),
         };
-        let (nu, nv) = (self.nu, self.nv);
-        let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
+        let (sl, tl) = (lattice_param(i, self.nu), lattice_param(j, self.nv));
         let [s0, s1, t0, t1] = prim.dom;
         let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
         let m = cx.cam_to_world;
         let pw = m.transform_point3(pc);
-        let src = cx.sources[prim.src as usize];
-        match mesh {
-            Some(mesh) => mesh_surface(mesh, src, Vec2::new(sg, tg), pw, quad_opp, st),
+        match v.mesh {
+            Some(mesh) => mesh_surface(mesh, v.src, Vec2::new(sg, tg), pw, v.quad_opp, v.st),
             None => {
-                let (_, nc, ps, pt) = patch_frame(&prim.patch, sl, tl);
+                let (ps, pt) = v.tangents.tangents(i, j);
+                let nc = patch_normal(&prim.patch, sl, tl, ps, pt);
                 // The world-space dP/du × dP/dv, towards the surface's front.
-                let obj = &cx.scene.objects[self.object as usize];
-                let flip = cx.view.proj.mirrored != obj.parametric.reversed;
                 let nw = m
-                    .transform_vector3(if flip { -nc } else { nc })
+                    .transform_vector3(if v.flip { -nc } else { nc })
                     .normalize_or_zero();
-                let (ds, dt) = (
-                    (s1 - s0).max(f32::MIN_POSITIVE),
-                    (t1 - t0).max(f32::MIN_POSITIVE),
-                );
+                let (dpdu, dpdv) = if v.dpduv {
+                    let (ds, dt) = (
+                        (s1 - s0).max(f32::MIN_POSITIVE),
+                        (t1 - t0).max(f32::MIN_POSITIVE),
+                    );
+                    (m.transform_vector3(ps) / ds, m.transform_vector3(pt) / dt)
+                } else {
+                    (Vec3::ZERO, Vec3::ZERO)
+                };
                 Attrs {
                     p: pw,
                     n: nw,
                     ng: nw,
                     st: Vec2::new(sg, tg),
                     uv: Vec2::new(sg, tg),
-                    dpdu: m.transform_vector3(ps) / ds,
-                    dpdv: m.transform_vector3(pt) / dt,
+                    dpdu,
+                    dpdv,
                 }
             }
         }
@@ -801,6 +843,18 @@ impl Grid {
             done.st_points = done.points;
         }
         let [s0, s1, t0, t1] = prim.dom().map(|x| x as f32);
+        let patch = match &*prim {
+            Piece::Patch(p) => Some(p),
+            Piece::Quadric(_) => None,
+        };
+        // The patch's tangents over the grid (mesh sources have their own
+        // attributes), and its positions for a displaced grid's undisplaced points.
+        if let (Some(p), None) = (patch, mesh) {
+            sc.tangents.prepare(&p.patch, nu, nv);
+        }
+        if let (Some(p), true) = (patch, self.displaced) {
+            sc.points.prepare(&p.patch, nu, nv);
+        }
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
         batch.object_to_world = obj.transform;
@@ -810,14 +864,26 @@ impl Grid {
         // point, then, on a displaced grid, its displaced position and the normal of
         // the displaced grid (super::displace).
         let this = &*self;
+        let vcx = VertexCx {
+            piece: &prim,
+            cx,
+            mesh,
+            src,
+            quad_opp,
+            st,
+            dpduv: batch.has(Global::DPdu),
+            flip: cx.view.proj.mirrored != obj.parametric.reversed,
+            tangents: &sc.tangents,
+        };
+        let points = &sc.points;
         let at = |i: usize, j: usize| -> Attrs {
             let k = j * row + i;
             let patch = match &*prim {
                 Piece::Patch(p) if this.displaced => p,
-                _ => return this.attrs(&prim, cx, mesh, quad_opp, i, j, this.p[k], st),
+                _ => return this.attrs(&vcx, i, j, this.p[k]),
             };
-            let pc = grid_point(patch, i, j, nu, nv);
-            let mut a = this.attrs(&prim, cx, mesh, quad_opp, i, j, pc, st);
+            let pc = lattice_point(patch, points, i, j, nu, nv);
+            let mut a = this.attrs(&vcx, i, j, pc);
             super::displace::moved_frame(&mut a, this, (i, j), cx.cam_to_world);
             a
         };
