@@ -22,7 +22,7 @@
 
 use glam::Vec3;
 
-use super::eval::{ii_at, LitLight};
+use super::eval::{ii_at, LitLight, CHUNK};
 
 /// Runs `$body` with `$lf(i)` / `$cf(i)` giving a light's L and Cl at point i,
 /// specialised on whether each is uniform or varying: four copies of the loop, each
@@ -109,6 +109,12 @@ pub(crate) enum Lobe {
 }
 
 /// `d = Σ Cl · cosⁿ` of the Blinn or Phong lobe, n = `exponent(i)`.
+///
+/// Three passes per light so that the arithmetic runs in plain loops the compiler
+/// vectorises: the lobe's cosine and whether the light is in front (N·L > 0),
+/// then the power (libm's `powf`, point by point, for the front only), then the
+/// sum. Adding +0 where the light is behind leaves the sum's bits as skipping it
+/// would: the sum starts at +0 and can never become −0.
 pub(crate) fn lobe(
     d: &mut [&mut [f32]],
     nn: [&[f32]; 3],
@@ -119,23 +125,43 @@ pub(crate) fn lobe(
     exponent: impl Fn(usize) -> f32,
 ) {
     clear(d);
+    let (n0, n1, n2) = (&nn[0][..n], &nn[1][..n], &nn[2][..n]);
+    let (v0, v1, v2) = (&v[0][..n], &v[1][..n], &v[2][..n]);
+    let mut ex = [0f32; CHUNK];
+    let mut cos = [0f32; CHUNK];
+    let mut front = [false; CHUNK];
+    let (ex, cos, front) = (&mut ex[..n], &mut cos[..n], &mut front[..n]);
+    for (i, e) in ex.iter_mut().enumerate() {
+        *e = exponent(i);
+    }
     for l in direct(lights) {
-        for_light!(l, n, |lf, cf| {
+        for_light!(l, n, |lf, _cf| {
             for i in 0..n {
-                let (nv, ll, vv) = (ii_at(nn, i), lf(i), ii_at(v, i));
+                let (nv, ll) = (Vec3::new(n0[i], n1[i], n2[i]), lf(i));
+                let vv = Vec3::new(v0[i], v1[i], v2[i]);
                 let nl = nv.dot(ll);
-                if nl <= 0.0 {
-                    continue;
-                }
-                let c = match kind {
+                front[i] = nl > 0.0;
+                cos[i] = match kind {
                     Lobe::Blinn => nv.dot((ll + vv).normalize_or_zero()),
                     Lobe::Phong => (nv * (2.0 * nl) - ll).dot(vv),
                 }
                 .max(0.0);
-                let s = cf(i) * c.powf(exponent(i));
-                d[0][i] += s.x;
-                d[1][i] += s.y;
-                d[2][i] += s.z;
+            }
+        });
+        for i in 0..n {
+            if front[i] {
+                cos[i] = cos[i].powf(ex[i]);
+            }
+        }
+        let [d0, d1, d2] = d else { unreachable!() };
+        let (d0, d1, d2) = (&mut d0[..n], &mut d1[..n], &mut d2[..n]);
+        for_light!(l, n, |_lf, cf| {
+            for i in 0..n {
+                let s = cf(i) * cos[i];
+                let f = front[i];
+                d0[i] += if f { s.x } else { 0.0 };
+                d1[i] += if f { s.y } else { 0.0 };
+                d2[i] += if f { s.z } else { 0.0 };
             }
         });
     }
