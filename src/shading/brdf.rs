@@ -129,7 +129,8 @@ pub(crate) fn lobe(
     let (v0, v1, v2) = (&v[0][..n], &v[1][..n], &v[2][..n]);
     let mut ex = [0f32; CHUNK];
     let mut cos = [0f32; CHUNK];
-    let mut front = [false; CHUNK];
+    // 1 where the light is in front, else 0 (f32, for vectorised selects).
+    let mut front = [0f32; CHUNK];
     let (ex, cos, front) = (&mut ex[..n], &mut cos[..n], &mut front[..n]);
     for (i, e) in ex.iter_mut().enumerate() {
         *e = exponent(i);
@@ -140,7 +141,7 @@ pub(crate) fn lobe(
                 let (nv, ll) = (Vec3::new(n0[i], n1[i], n2[i]), lf(i));
                 let vv = Vec3::new(v0[i], v1[i], v2[i]);
                 let nl = nv.dot(ll);
-                front[i] = nl > 0.0;
+                front[i] = if nl > 0.0 { 1.0 } else { 0.0 };
                 cos[i] = match kind {
                     Lobe::Blinn => nv.dot((ll + vv).normalize_or_zero()),
                     Lobe::Phong => (nv * (2.0 * nl) - ll).dot(vv),
@@ -149,7 +150,7 @@ pub(crate) fn lobe(
             }
         });
         for i in 0..n {
-            if front[i] {
+            if front[i] != 0.0 {
                 cos[i] = cos[i].powf(ex[i]);
             }
         }
@@ -158,7 +159,7 @@ pub(crate) fn lobe(
         for_light!(l, n, |_lf, cf| {
             for i in 0..n {
                 let s = cf(i) * cos[i];
-                let f = front[i];
+                let f = front[i] != 0.0;
                 d0[i] += if f { s.x } else { 0.0 };
                 d1[i] += if f { s.y } else { 0.0 };
                 d2[i] += if f { s.z } else { 0.0 };

@@ -43,7 +43,7 @@ use std::collections::HashMap;
 use glam::{Mat4, Vec2, Vec3};
 
 use super::grid::{
-    boundary_edge, mesh_surface, patch_frame, put_attrs, quad_corners, quad_opposite, Attrs,
+    boundary_edge, mesh_surface, patch_frame, put_all_attrs, quad_corners, quad_opposite, Attrs,
     Derivs, DiceCtx, Grid, ShadeScratch, Source, DERIV_GLOBALS,
 };
 use super::prim::{Edge, Line, Prim};
@@ -434,18 +434,20 @@ pub fn displace_grid(
     batch.object_to_world = obj.transform;
     batch.set_uniform(Global::Du, Vec3::splat(DERIV_STEP));
     batch.set_uniform(Global::Dv, Vec3::splat(DERIV_STEP));
+    sc.attrs.clear();
     for j in 0..=nv {
         for i in 0..=nu {
             let k = j * row + i;
             let (st, on) = vertex_param(prim, i, j, nu, nv);
             let pc = g.p[k];
             let pw = cx.cam_to_world.transform_point3(pc);
-            put_attrs(batch, k, &inputs(cx, source, st, on, pc, pw));
+            sc.attrs.push(inputs(cx, source, st, on, pc, pw));
             if derivs {
                 input_derivs(cx, source, st, on, pc).put(batch, k);
             }
         }
     }
+    put_all_attrs(batch, &sc.attrs);
     crate::shading::displace(
         &cx.shading,
         mat,

@@ -137,6 +137,8 @@ pub struct ShadeScratch {
     ys: Vec<f64>,
     need: Vec<bool>,
     idx: Vec<u32>,
+    /// The shading inputs of the vertices being shaded.
+    pub(super) attrs: Vec<Attrs>,
     out: ShadeOut,
     pub(super) shading: crate::shading::ShadeScratch,
     /// Displacement results (world positions and normals).
@@ -241,30 +243,41 @@ impl Derivs {
 /// one).
 pub(super) use crate::shading::batch::SCREEN_DERIVATIVES as DERIV_GLOBALS;
 
-/// Writes the non-derivative shading inputs `a` of point `b` into the batch (those
-/// it provides).
-pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
-    for (g, v) in [
-        (Global::P, a.p),
-        (Global::N, a.n),
-        (Global::Ng, a.ng),
-        (Global::DPdu, a.dpdu),
-        (Global::DPdv, a.dpdv),
-    ] {
+/// Writes the non-derivative shading inputs of points 0, 1, … into the batch
+/// (those it provides), one global at a time, so that each lane is written in one
+/// plain loop.
+pub(super) fn put_all_attrs(batch: &mut ShadingBatch, attrs: &[Attrs]) {
+    fn put3(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> Vec3) {
         if batch.has(g) {
-            batch.set(g, b, v);
+            let [x, y, z] = batch.lanes3_mut(g);
+            let (x, y, z) = (
+                &mut x[..attrs.len()],
+                &mut y[..attrs.len()],
+                &mut z[..attrs.len()],
+            );
+            for (b, a) in attrs.iter().enumerate() {
+                let v = f(a);
+                (x[b], y[b], z[b]) = (v.x, v.y, v.z);
+            }
         }
     }
-    for (g, v) in [
-        (Global::S, a.st.x),
-        (Global::T, a.st.y),
-        (Global::U, a.uv.x),
-        (Global::V, a.uv.y),
-    ] {
+    fn put1(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> f32) {
         if batch.has(g) {
-            batch.set1(g, b, v);
+            let x = &mut batch.lane_mut(g, 0)[..attrs.len()];
+            for (b, a) in attrs.iter().enumerate() {
+                x[b] = f(a);
+            }
         }
     }
+    put3(batch, Global::P, attrs, |a| a.p);
+    put3(batch, Global::N, attrs, |a| a.n);
+    put3(batch, Global::Ng, attrs, |a| a.ng);
+    put3(batch, Global::DPdu, attrs, |a| a.dpdu);
+    put3(batch, Global::DPdv, attrs, |a| a.dpdv);
+    put1(batch, Global::S, attrs, |a| a.st.x);
+    put1(batch, Global::T, attrs, |a| a.st.y);
+    put1(batch, Global::U, attrs, |a| a.uv.x);
+    put1(batch, Global::V, attrs, |a| a.uv.y);
 }
 
 /// Position, unit normal and derivatives of a patch at (s, t): N = ∂P/∂s × ∂P/∂t,
@@ -899,10 +912,11 @@ impl Grid {
             let rj = (xs[kj] - xs[k], ys[kj] - ys[k]);
             Derivs::from_differences(a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
         };
+        sc.attrs.clear();
         for (b, &k) in sc.idx.iter().enumerate() {
             let (i, j) = (k as usize % row, k as usize / row);
             let a = at(i, j);
-            put_attrs(batch, b, &a);
+            sc.attrs.push(a);
             if !derivs {
                 continue;
             }
@@ -924,6 +938,7 @@ impl Grid {
                 .unwrap_or_default();
             d.put(batch, b);
         }
+        put_all_attrs(batch, &sc.attrs);
         shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
         self.n = Vec::new();
         self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
