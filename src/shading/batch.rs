@@ -206,6 +206,26 @@ impl ShadingBatch {
         [&mut x[..len], &mut y[..len], &mut z[..len]]
     }
 
+    /// Copies the lanes of the triple `from` into those of `to` (a hider whose two
+    /// globals have the same values: N and Ng of a smooth surface).
+    pub fn copy_lanes3(&mut self, from: Global, to: Global) {
+        let (a, b) = (
+            SLOTS.0[from as usize] as usize,
+            SLOTS.0[to as usize] as usize,
+        );
+        let len = self.len;
+        for k in 0..3 {
+            let (src, dst) = if a < b {
+                let (lo, hi) = self.lanes.split_at_mut(b);
+                (&lo[a + k], &mut hi[k])
+            } else {
+                let (lo, hi) = self.lanes.split_at_mut(a);
+                (&hi[k], &mut lo[b + k])
+            };
+            dst[..len].copy_from_slice(&src[..len]);
+        }
+    }
+
     /// The triple `g` at point `i` (as set).
     pub fn get(&self, g: Global, i: usize) -> Vec3 {
         if let Some(u) = self.uniform[g as usize] {

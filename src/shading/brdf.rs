@@ -154,17 +154,53 @@ pub(crate) fn lobe(
                 cos[i] = cos[i].powf(ex[i]);
             }
         }
-        let [d0, d1, d2] = d else { unreachable!() };
-        let (d0, d1, d2) = (&mut d0[..n], &mut d1[..n], &mut d2[..n]);
-        for_light!(l, n, |_lf, cf| {
-            for i in 0..n {
-                let s = cf(i) * cos[i];
-                let f = front[i] != 0.0;
-                d0[i] += if f { s.x } else { 0.0 };
-                d1[i] += if f { s.y } else { 0.0 };
-                d2[i] += if f { s.z } else { 0.0 };
+        for (k, dk) in d.iter_mut().enumerate() {
+            if l.cl_varying {
+                add_front(&mut dk[..n], &l.cl_v[k][..n], cos, front);
+            } else {
+                add_front(&mut dk[..n], l.cl_u[k], cos, front);
             }
-        });
+        }
+    }
+}
+
+/// A light colour component: one value for the chunk, or one per point.
+trait Component: Copy {
+    fn at(self, i: usize) -> f32;
+    /// The component for points 0..n (lets the compiler drop bounds checks).
+    fn fit(self, n: usize) -> Self;
+}
+
+impl Component for f32 {
+    #[inline(always)]
+    fn at(self, _: usize) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn fit(self, _: usize) -> f32 {
+        self
+    }
+}
+
+impl Component for &[f32] {
+    #[inline(always)]
+    fn at(self, i: usize) -> f32 {
+        self[i]
+    }
+    #[inline(always)]
+    fn fit(self, n: usize) -> Self {
+        &self[..n]
+    }
+}
+
+/// `d += c·w` where `front` is 1 (a plain loop over one lane, which vectorises).
+#[inline]
+fn add_front(d: &mut [f32], c: impl Component, w: &[f32], front: &[f32]) {
+    let n = d.len();
+    let (c, w, front) = (c.fit(n), &w[..n], &front[..n]);
+    for i in 0..n {
+        let s = c.at(i) * w[i];
+        d[i] += if front[i] != 0.0 { s } else { 0.0 };
     }
 }
 

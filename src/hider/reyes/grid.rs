@@ -137,8 +137,10 @@ pub struct ShadeScratch {
     ys: Vec<f64>,
     need: Vec<bool>,
     idx: Vec<u32>,
-    /// The shading inputs of the vertices being shaded.
+    /// The shading inputs of the vertices being shaded, and structure-of-arrays
+    /// scratch for [`put_patch_attrs`].
     pub(super) attrs: Vec<Attrs>,
+    lanes: [Vec<f32>; 7],
     out: ShadeOut,
     pub(super) shading: crate::shading::ShadeScratch,
     /// Displacement results (world positions and normals).
@@ -278,6 +280,143 @@ pub(super) fn put_all_attrs(batch: &mut ShadingBatch, attrs: &[Attrs]) {
     put1(batch, Global::T, attrs, |a| a.st.y);
     put1(batch, Global::U, attrs, |a| a.uv.x);
     put1(batch, Global::V, attrs, |a| a.uv.y);
+}
+
+/// A patch grid whose vertices [`put_patch_attrs`] shades.
+struct PatchGrid<'a> {
+    prim: &'a Prim,
+    /// Camera-space vertex positions of the full grid, `row` a row.
+    p: &'a [Vec3],
+    row: usize,
+    nu: usize,
+    nv: usize,
+    /// Camera space → the scene's world.
+    m: Mat4,
+    /// The normal is dP/du × dP/dv reversed.
+    flip: bool,
+    tangents: &'a LatticeTangents,
+}
+
+/// The shading inputs of the vertices `idx` of an undisplaced patch grid whose
+/// shaders read no screen derivatives, straight into the batch: one global at a
+/// time, the normal in plain passes over the points (structure of arrays, which
+/// the compiler vectorises; `lanes` is scratch). The values are those of
+/// [`Grid::attrs`], bit for bit: the same operations in the same order.
+fn put_patch_attrs(
+    batch: &mut ShadingBatch,
+    g: &PatchGrid,
+    idx: &[u32],
+    lanes: &mut [Vec<f32>; 7],
+) {
+    let n = idx.len();
+    let (m, row) = (g.m, g.row);
+    let ij = |k: u32| (k as usize % row, k as usize / row);
+    if batch.has(Global::P) {
+        let [x, y, z] = batch.lanes3_mut(Global::P);
+        for (b, &k) in idx.iter().enumerate() {
+            let w = m.transform_point3(g.p[k as usize]);
+            (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+        }
+    }
+    let normal = if batch.has(Global::N) {
+        Some(Global::N)
+    } else {
+        batch.has(Global::Ng).then_some(Global::Ng)
+    };
+    let dpduv = batch.has(Global::DPdu);
+    if normal.is_some() || dpduv {
+        for l in lanes.iter_mut() {
+            l.resize(n, 0.0);
+        }
+        let [psx, psy, psz, ptx, pty, ptz, _] = &mut *lanes;
+        for (b, &k) in idx.iter().enumerate() {
+            let (i, j) = ij(k);
+            let (ps, pt) = g.tangents.tangents(i, j);
+            (psx[b], psy[b], psz[b]) = (ps.x, ps.y, ps.z);
+            (ptx[b], pty[b], ptz[b]) = (pt.x, pt.y, pt.z);
+        }
+    }
+    if let Some(ng) = normal {
+        let [psx, psy, psz, ptx, pty, ptz, fallback] = &mut *lanes;
+        let (psx, psy, psz) = (&psx[..n], &psy[..n], &psz[..n]);
+        let (ptx, pty, ptz) = (&ptx[..n], &pty[..n], &ptz[..n]);
+        let fallback = &mut fallback[..n];
+        let [x, y, z] = batch.lanes3_mut(ng);
+        let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
+        // patch_normal's cross product where it is trustworthy, turned to the
+        // front and to world space as Mat4::transform_vector3 does.
+        let sign = if g.flip { -1.0 } else { 1.0 };
+        let (ax, ay, az) = (m.x_axis, m.y_axis, m.z_axis);
+        for b in 0..n {
+            let (ps, pt) = (
+                Vec3::new(psx[b], psy[b], psz[b]),
+                Vec3::new(ptx[b], pty[b], ptz[b]),
+            );
+            let nc = ps.cross(pt);
+            let l = nc.length();
+            let ok = l > 1e-12 * (ps.length() * pt.length()).max(1e-30);
+            fallback[b] = if ok { 0.0 } else { 1.0 };
+            let v = nc / l;
+            // Negation is exact: the sign of `-v` without a branch per component.
+            let v = Vec3::new(v.x * sign, v.y * sign, v.z * sign);
+            x[b] = az.x * v.z + (ay.x * v.y + ax.x * v.x);
+            y[b] = az.y * v.z + (ay.y * v.y + ax.y * v.x);
+            z[b] = az.z * v.z + (ay.z * v.y + ax.z * v.x);
+        }
+        for b in 0..n {
+            if fallback[b] != 0.0 {
+                let (i, j) = ij(idx[b]);
+                let (sl, tl) = (lattice_param(i, g.nu), lattice_param(j, g.nv));
+                let nc = g.prim.patch.normal(sl, tl);
+                let w = m.transform_vector3(if g.flip { -nc } else { nc });
+                (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+            }
+        }
+        // Vec3::normalize_or_zero.
+        for b in 0..n {
+            let rcp = 1.0 / (x[b] * x[b] + y[b] * y[b] + z[b] * z[b]).sqrt();
+            let ok = rcp.is_finite() && rcp > 0.0;
+            x[b] = if ok { x[b] * rcp } else { 0.0 };
+            y[b] = if ok { y[b] * rcp } else { 0.0 };
+            z[b] = if ok { z[b] * rcp } else { 0.0 };
+        }
+        if ng == Global::N && batch.has(Global::Ng) {
+            batch.copy_lanes3(Global::N, Global::Ng);
+        }
+    }
+    let [s0, s1, t0, t1] = g.prim.dom;
+    if dpduv {
+        let (ds, dt) = (
+            (s1 - s0).max(f32::MIN_POSITIVE),
+            (t1 - t0).max(f32::MIN_POSITIVE),
+        );
+        for (gl, off, d) in [(Global::DPdu, 0, ds), (Global::DPdv, 3, dt)] {
+            let [x, y, z] = batch.lanes3_mut(gl);
+            for b in 0..n {
+                let t = Vec3::new(lanes[off][b], lanes[off + 1][b], lanes[off + 2][b]);
+                let w = m.transform_vector3(t) / d;
+                (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+            }
+        }
+    }
+    if batch.has(Global::S) {
+        for (gl, along_t) in [
+            (Global::S, false),
+            (Global::T, true),
+            (Global::U, false),
+            (Global::V, true),
+        ] {
+            let x = batch.lane_mut(gl, 0);
+            for (b, &k) in idx.iter().enumerate() {
+                let (i, j) = ij(k);
+                x[b] = if along_t {
+                    t0 + (t1 - t0) * lattice_param(j, g.nv)
+                } else {
+                    s0 + (s1 - s0) * lattice_param(i, g.nu)
+                };
+            }
+        }
+    }
 }
 
 /// Position, unit normal and derivatives of a patch at (s, t): N = ∂P/∂s × ∂P/∂t,
@@ -912,33 +1051,52 @@ impl Grid {
             let rj = (xs[kj] - xs[k], ys[kj] - ys[k]);
             Derivs::from_differences(a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
         };
-        sc.attrs.clear();
-        for (b, &k) in sc.idx.iter().enumerate() {
-            let (i, j) = (k as usize % row, k as usize / row);
-            let a = at(i, j);
-            sc.attrs.push(a);
-            if !derivs {
-                continue;
+        match (patch, mesh) {
+            // The common case, in plain passes over the points.
+            (Some(p), None) if !derivs && !self.displaced => {
+                let pg = PatchGrid {
+                    prim: p,
+                    p: &self.p,
+                    row,
+                    nu,
+                    nv,
+                    m: cx.cam_to_world,
+                    flip: vcx.flip,
+                    tangents: &sc.tangents,
+                };
+                put_patch_attrs(batch, &pg, &sc.idx, &mut sc.lanes);
             }
-            // Singular: those of the nearest regular neighbour in the next or
-            // previous row or column (a pole's footprint is its ring's), else zero.
-            let d = derivs_at(i, j, &a)
-                .or_else(|| {
-                    [(0, 1), (0, -1), (1, 0), (-1, 0)]
-                        .iter()
-                        .find_map(|&(di, dj)| {
-                            let (i2, j2) = (i as isize + di, j as isize + dj);
-                            if i2 < 0 || j2 < 0 || i2 as usize > nu || j2 as usize > nv {
-                                return None;
-                            }
-                            let (i2, j2) = (i2 as usize, j2 as usize);
-                            derivs_at(i2, j2, &at(i2, j2))
+            _ => {
+                sc.attrs.clear();
+                for (b, &k) in sc.idx.iter().enumerate() {
+                    let (i, j) = (k as usize % row, k as usize / row);
+                    let a = at(i, j);
+                    sc.attrs.push(a);
+                    if !derivs {
+                        continue;
+                    }
+                    // Singular: those of the nearest regular neighbour in the next
+                    // or previous row or column (a pole's footprint is its ring's),
+                    // else zero.
+                    let d = derivs_at(i, j, &a)
+                        .or_else(|| {
+                            [(0, 1), (0, -1), (1, 0), (-1, 0)]
+                                .iter()
+                                .find_map(|&(di, dj)| {
+                                    let (i2, j2) = (i as isize + di, j as isize + dj);
+                                    if i2 < 0 || j2 < 0 || i2 as usize > nu || j2 as usize > nv {
+                                        return None;
+                                    }
+                                    let (i2, j2) = (i2 as usize, j2 as usize);
+                                    derivs_at(i2, j2, &at(i2, j2))
+                                })
                         })
-                })
-                .unwrap_or_default();
-            d.put(batch, b);
+                        .unwrap_or_default();
+                    d.put(batch, b);
+                }
+                put_all_attrs(batch, &sc.attrs);
+            }
         }
-        put_all_attrs(batch, &sc.attrs);
         shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
         self.n = Vec::new();
         self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
