@@ -98,6 +98,17 @@ pub const HIDER_GLOBALS: &[Global] = &[
     Global::DyV,
 ];
 
+/// Which globals are [`HIDER_GLOBALS`], by index.
+const IS_HIDER: [bool; Global::ALL.len()] = {
+    let mut t = [false; Global::ALL.len()];
+    let mut i = 0;
+    while i < HIDER_GLOBALS.len() {
+        t[HIDER_GLOBALS[i] as usize] = true;
+        i += 1;
+    }
+    t
+};
+
 /// The shading inputs of a batch of points, structure of arrays.
 #[derive(Clone, Debug)]
 pub struct ShadingBatch {
@@ -250,7 +261,7 @@ impl ShadingBatch {
                 Arg::uniform3(u)
             });
         }
-        if !self.needs.has(g) || !HIDER_GLOBALS.contains(&g) {
+        if !self.needs.has(g) || !IS_HIDER[g as usize] {
             return None;
         }
         let b = SLOTS.0[g as usize] as usize;

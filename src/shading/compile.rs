@@ -650,8 +650,10 @@ impl Builder {
             matches!(i.op, Op::Transform { from, to, .. }
                 if from == super::program::Space::Object || to == super::program::Space::Object)
         });
+        let transforms = instrs.iter().any(|i| matches!(i.op, Op::Transform { .. }));
         Program {
             object_space,
+            transforms,
             name,
             kind,
             instrs,

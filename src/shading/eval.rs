@@ -329,66 +329,87 @@ pub fn run(
 ) {
     debug_assert!(n <= CHUNK);
     frame.prepare(prog.total_lanes as usize);
-    let Frame { regs, splat } = frame;
+    let ext = Ext {
+        spaces,
+        lights,
+        shadows,
+    };
     for ins in &prog.instrs {
-        let w = prog.reg_lanes[ins.dst as usize] as usize;
-        let base = prog.reg_base[ins.dst as usize] as usize;
-        // SSA: the destination is never an argument, so it can be moved out while
-        // the arguments borrow the other registers.
-        let mut dst: [Vec<f32>; 3] = Default::default();
-        for k in 0..w {
-            dst[k] = std::mem::take(&mut regs[base + k]);
+        // Most operations take a few arguments: their argument array is small, so
+        // that a short chunk does not pay for setting up the largest one.
+        if prog.args(ins).len() <= FEW_ARGS {
+            step::<FEW_ARGS>(prog, ins, inputs, &ext, n, frame);
+        } else {
+            step::<MAX_ARGS>(prog, ins, inputs, &ext, n, frame);
         }
-        let ops = prog.args(ins);
-        let splat_uniform = !elementwise(&ins.op);
-        if splat_uniform {
-            if splat.len() < 3 * ops.len() {
-                splat.resize_with(3 * ops.len(), || vec![0.0; CHUNK]);
-            }
-            for (j, &o) in ops.iter().enumerate() {
-                let a = resolve(prog, o, inputs, regs, n);
-                for k in 0..a.width() {
-                    if let Lane::U(x) = a.lane(k) {
-                        splat[3 * j + k][..n].fill(x);
-                    }
-                }
-            }
+    }
+}
+
+/// The argument count [`run`] sizes its common argument array for.
+const FEW_ARGS: usize = 4;
+
+/// Runs instruction `ins` (at most `N` arguments) over the chunk of `n` points.
+fn step<const N: usize>(
+    prog: &Program,
+    ins: &super::program::Instr,
+    inputs: &Inputs,
+    ext: &Ext,
+    n: usize,
+    frame: &mut Frame,
+) {
+    let Frame { regs, splat } = frame;
+    let w = prog.reg_lanes[ins.dst as usize] as usize;
+    let base = prog.reg_base[ins.dst as usize] as usize;
+    // SSA: the destination is never an argument, so it can be moved out while
+    // the arguments borrow the other registers.
+    let mut dst: [Vec<f32>; 3] = Default::default();
+    for k in 0..w {
+        dst[k] = std::mem::take(&mut regs[base + k]);
+    }
+    let ops = prog.args(ins);
+    let splat_uniform = !elementwise(&ins.op);
+    if splat_uniform {
+        if splat.len() < 3 * ops.len() {
+            splat.resize_with(3 * ops.len(), || vec![0.0; CHUNK]);
         }
-        let mut args = [Arg::ZERO; MAX_ARGS];
         for (j, &o) in ops.iter().enumerate() {
             let a = resolve(prog, o, inputs, regs, n);
-            args[j] = if splat_uniform && !matches!(o, Operand::Reg(_)) {
-                let lanes: [Lane; 3] = std::array::from_fn(|k| match a.lane(k) {
-                    Lane::U(_) => Lane::V(&splat[3 * j + k][..n]),
-                    v => v,
-                });
-                Arg {
-                    lanes,
-                    width: a.width,
+            for k in 0..a.width() {
+                if let Lane::U(x) = a.lane(k) {
+                    splat[3 * j + k][..n].fill(x);
                 }
-            } else {
-                a
-            };
-        }
-        {
-            let mut d: [&mut [f32]; 3] = {
-                let [a, b, c] = &mut dst;
-                [&mut a[..], &mut b[..], &mut c[..]]
-            };
-            for dl in d.iter_mut().take(w) {
-                let s = std::mem::take(dl);
-                *dl = &mut s[..n];
             }
-            let ext = Ext {
-                spaces,
-                lights,
-                shadows,
-            };
-            exec(&ins.op, &args[..ops.len()], &mut d[..w], &ext, n);
         }
-        for k in 0..w {
-            regs[base + k] = std::mem::take(&mut dst[k]);
+    }
+    let mut args = [Arg::ZERO; N];
+    for (j, &o) in ops.iter().enumerate() {
+        let a = resolve(prog, o, inputs, regs, n);
+        args[j] = if splat_uniform && !matches!(o, Operand::Reg(_)) {
+            let lanes: [Lane; 3] = std::array::from_fn(|k| match a.lane(k) {
+                Lane::U(_) => Lane::V(&splat[3 * j + k][..n]),
+                v => v,
+            });
+            Arg {
+                lanes,
+                width: a.width,
+            }
+        } else {
+            a
+        };
+    }
+    {
+        let mut d: [&mut [f32]; 3] = {
+            let [a, b, c] = &mut dst;
+            [&mut a[..], &mut b[..], &mut c[..]]
+        };
+        for dl in d.iter_mut().take(w) {
+            let s = std::mem::take(dl);
+            *dl = &mut s[..n];
         }
+        exec(&ins.op, &args[..ops.len()], &mut d[..w], ext, n);
+    }
+    for k in 0..w {
+        regs[base + k] = std::mem::take(&mut dst[k]);
     }
 }
 

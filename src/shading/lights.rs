@@ -69,6 +69,16 @@ impl Light {
     pub fn is_ambient(&self) -> bool {
         self.program.emission == Emission::Ambient
     }
+
+    /// Whether [`reaches`](Self::reaches) can ever be false (the light has flaps or
+    /// a cone).
+    pub fn bounded(&self) -> bool {
+        self.program.flaps.is_some()
+            || matches!(
+                self.program.emission,
+                Emission::Illuminate { cone: Some(_), .. }
+            )
+    }
 }
 
 /// Per-thread storage for evaluating lights.
@@ -76,7 +86,8 @@ impl Light {
 pub(crate) struct LightScratch {
     frames: Vec<Frame>,
     pub lit: Vec<LitLight>,
-    raw: [Vec<f32>; 3],
+    /// Per light: L = Ps − from of a light that illuminates from a point.
+    raw: Vec<[Vec<f32>; 3]>,
 }
 
 /// Evaluates every light for the chunk of `n` points whose surface inputs are
@@ -97,6 +108,7 @@ pub(crate) fn evaluate(
     if sc.lit.len() < lights.len() {
         sc.lit.resize_with(lights.len(), LitLight::default);
         sc.frames.resize_with(lights.len(), Frame::default);
+        sc.raw.resize_with(lights.len(), Default::default);
     }
     let pv: [&[f32]; 3] = std::array::from_fn(|k| match p.lane(k) {
         Lane::V(v) => v,
@@ -106,47 +118,54 @@ pub(crate) fn evaluate(
         Lane::V(_) => Vec3::new(pv[0][i], pv[1][i], pv[2][i]),
         Lane::U(_) => p.vec3(0),
     };
-    // The chunk's bound, for the reach tests.
+    // The chunk's bound, for the reach tests (only lights with flaps or a cone
+    // can fail them).
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for i in 0..n {
-        let q = p_at(i);
-        lo = lo.min(q);
-        hi = hi.max(q);
+    if lights.iter().any(Light::bounded) {
+        for i in 0..n {
+            let q = p_at(i);
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+    }
+    // Which lights reach the chunk, and the vectors from the point lights.
+    for (k, light) in lights.iter().enumerate() {
+        let lit = &mut sc.lit[k];
+        lit.ambient = light.is_ambient();
+        lit.off = light.bounded() && !light.reaches(lo, hi);
+        stats.light(k, light, !lit.off);
+        if let (false, Emission::Illuminate { from, .. }) = (lit.off, light.program.emission) {
+            let raw = &mut sc.raw[k];
+            for r in raw.iter_mut() {
+                r.resize(CHUNK, 0.0);
+            }
+            for i in 0..n {
+                let l = p_at(i) - from;
+                (raw[0][i], raw[1][i], raw[2][i]) = (l.x, l.y, l.z);
+            }
+        }
+    }
+    // What every light reads; L is set per light.
+    let mut inputs = Inputs::default();
+    inputs.set(Global::Ps, p);
+    inputs.set(Global::E, Arg::uniform3(eye));
+    for g in [Global::DxP, Global::DyP] {
+        if let Some(a) = chunk.get(g) {
+            inputs.set(g, a);
+        }
     }
     for (k, light) in lights.iter().enumerate() {
         let prog = &*light.program;
         let lit = &mut sc.lit[k];
-        lit.ambient = prog.emission == Emission::Ambient;
-        lit.off = false;
-        if !light.reaches(lo, hi) {
-            lit.off = true;
-            stats.light(light, false);
+        if lit.off {
             continue;
         }
-        stats.light(light, true);
-        for r in &mut sc.raw {
-            r.resize(CHUNK, 0.0);
-        }
-        let mut inputs = Inputs::default();
-        inputs.set(Global::Ps, p);
-        inputs.set(Global::E, Arg::uniform3(eye));
-        for g in [Global::DxP, Global::DyP] {
-            if let Some(a) = chunk.get(g) {
-                inputs.set(g, a);
-            }
-        }
-        match prog.emission {
-            Emission::Illuminate { from, .. } => {
-                for i in 0..n {
-                    let l = p_at(i) - from;
-                    (sc.raw[0][i], sc.raw[1][i], sc.raw[2][i]) = (l.x, l.y, l.z);
-                }
-                let raw: [&[f32]; 3] = std::array::from_fn(|c| &sc.raw[c][..n]);
-                inputs.set(Global::L, Arg::varying3(raw));
-            }
-            Emission::Solar { axis } => inputs.set(Global::L, Arg::uniform3(axis)),
-            Emission::Ambient => {}
-        }
+        let raw: [&[f32]; 3] = std::array::from_fn(|c| &sc.raw[k][c][..]);
+        inputs.g[Global::L as usize] = match prog.emission {
+            Emission::Illuminate { .. } => Some(Arg::varying3(raw.map(|r| &r[..n]))),
+            Emission::Solar { axis } => Some(Arg::uniform3(axis)),
+            Emission::Ambient => None,
+        };
         let frame = &mut sc.frames[k];
         eval::run(prog, &inputs, spaces, &[], shadows, n, frame);
         let cl = eval::output(prog, 0, &inputs, frame, n);
@@ -158,7 +177,6 @@ pub(crate) fn evaluate(
                     v.resize(CHUNK, 0.0);
                 }
                 let [a, b, c] = &mut lit.l_v;
-                let raw: [&[f32]; 3] = std::array::from_fn(|k| &sc.raw[k][..n]);
                 eval::normalize_into([&mut a[..], &mut b[..], &mut c[..]], raw, n);
                 for v in lit.l_v.iter_mut() {
                     v[..n].iter_mut().for_each(|x| *x = -*x);
@@ -193,7 +211,7 @@ pub(crate) fn evaluate(
         if let Some((axis, angle)) = cone {
             let cos_cone = angle.cos();
             for i in 0..n {
-                let l = Vec3::new(sc.raw[0][i], sc.raw[1][i], sc.raw[2][i]);
+                let l = Vec3::new(raw[0][i], raw[1][i], raw[2][i]);
                 let len = l.length();
                 if len > 0.0 && l.dot(axis) < cos_cone * len {
                     for c in 0..3 {

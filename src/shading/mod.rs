@@ -377,7 +377,13 @@ pub struct LightCount {
 
 impl ShadingStats {
     fn shader(&mut self, p: &Program, points: usize) {
-        let i = match self.shaders.iter().position(|s| s.name == p.name) {
+        // Programs are counted in the order they first run, so the last one
+        // counted is the likeliest match.
+        let last = self.shaders.len().checked_sub(1);
+        let i = match last
+            .filter(|&i| self.shaders[i].name == p.name)
+            .or_else(|| self.shaders.iter().position(|s| s.name == p.name))
+        {
             Some(i) => i,
             None => {
                 self.shaders.push(ShaderCount {
@@ -396,8 +402,16 @@ impl ShadingStats {
         s.point_instructions += (p.instrs.len() * points) as u64;
     }
 
-    pub(crate) fn light(&mut self, l: &Light, evaluated: bool) {
-        let i = match self.lights.iter().position(|s| s.name == l.program.name) {
+    /// Counts light `l`, the scene's light `k` (its entry is the k-th unless
+    /// statistics of several scenes were merged).
+    pub(crate) fn light(&mut self, k: usize, l: &Light, evaluated: bool) {
+        let i = match self
+            .lights
+            .get(k)
+            .filter(|s| s.name == l.program.name)
+            .map(|_| k)
+            .or_else(|| self.lights.iter().position(|s| s.name == l.program.name))
+        {
             Some(i) => i,
             None => {
                 self.lights.push(LightCount {
@@ -513,7 +527,18 @@ fn chunk_inputs<'a>(
     inputs
 }
 
-fn spaces(ctx: &ShadingContext, batch: &ShadingBatch) -> Spaces {
+/// The coordinate systems of `batch`, if a program that shades it (`progs`, and
+/// the lights) transforms between spaces; the identities otherwise, which no
+/// program reads (the inverses are not free on small batches).
+fn spaces<'p>(
+    ctx: &ShadingContext,
+    batch: &ShadingBatch,
+    progs: impl IntoIterator<Item = &'p Program>,
+) -> Spaces {
+    let lit = ctx.lights.iter().any(|l| l.program.transforms);
+    if !lit && !progs.into_iter().any(|p| p.transforms) {
+        return Spaces::default();
+    }
     Spaces {
         world_to_camera: ctx.world_to_camera,
         camera_to_world: ctx.world_to_camera.inverse(),
@@ -548,7 +573,11 @@ pub fn shade(
         .as_deref()
         .filter(|_| ctx.bump_displacement);
     let needs_i = ctx.needs(mat).has(Global::I);
-    let sp = spaces(ctx, batch);
+    let sp = spaces(
+        ctx,
+        batch,
+        [Some(surf), bump, ctx.atmosphere].into_iter().flatten(),
+    );
     let ShadeScratch {
         surface,
         displacement,
@@ -675,7 +704,7 @@ pub fn displace(
         return;
     };
     let needs_i = d.needs.has(Global::I);
-    let sp = spaces(ctx, batch);
+    let sp = spaces(ctx, batch, [d]);
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
         let m = end - start;

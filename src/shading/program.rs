@@ -469,6 +469,8 @@ pub struct Program {
     /// Whether any instruction transforms from or to "object" space (then a batch
     /// must hold points of one object).
     pub object_space: bool,
+    /// Whether any instruction transforms between spaces (reads [`super::eval::Spaces`]).
+    pub transforms: bool,
     pub stats: CompileStats,
 }
 
