@@ -612,6 +612,90 @@ mod tests {
         out
     }
 
+    /// An undisplaced patch grid's shading inputs from the plain passes of
+    /// `put_patch_attrs` are bitwise those of the general per-vertex path: on a
+    /// sphere of patches, the same sphere reversed, and a patch with a collapsed
+    /// row (an apex, where the normal is the limit normal).
+    #[test]
+    fn patch_inputs_in_passes_are_the_general_ones() {
+        let text = "[image]\nwidth = 160\nheight = 120\n[camera]\neye = [0.4, 0.5, 1.6]\n\
+                    look_at = [0.0, 0.0, 0.0]\nfov_y = 70.0\nnear = 0.05\n";
+        let mut scene = Scene::from_toml_str(std::path::Path::new("s.toml"), text).unwrap();
+        scene
+            .materials
+            .push(crate::shading::Material::default_named("m"));
+        let material = scene.materials.len() - 1;
+        let apex: [Vec3; 16] = std::array::from_fn(|k| {
+            let (u, v) = ((k % 4) as f32, (k / 4) as f32);
+            Vec3::new((u - 1.5) * 0.3 * v / 3.0, 0.3 - 0.2 * v, 0.3 + 0.05 * u * v)
+        });
+        for (name, shape, reversed) in [
+            ("sphere", crate::geometry::sphere::cube_sphere(2), false),
+            ("reversed", crate::geometry::sphere::cube_sphere(2), true),
+            ("apex", vec![BezierPatch { cp: apex }], false),
+        ] {
+            scene.objects.push(Object {
+                name: name.into(),
+                shape: Shape::Patches(shape),
+                material,
+                two_sided: true,
+                shading_rate: None,
+                transform: Mat4::IDENTITY,
+                parametric: crate::scene::Parametric { reversed, st: None },
+            });
+        }
+        let grids = dice_all(&scene);
+        let (w, h) = (scene.image.width, scene.image.height);
+        let proj = scene.projection(w, h);
+        let region = Rect::new(0, 0, i64::from(w), i64::from(h));
+        let hider = ReyesHider::new(&scene, &proj, region, &[region], 0);
+        let view = View {
+            proj: &proj,
+            eye_d: 0.5 * proj.near,
+        };
+        let cx = DiceCtx {
+            view: &view,
+            scene: &scene,
+            sources: &hider.sources,
+            cam_to_world: hider.cam_to_world,
+            shading: ShadingContext {
+                lights: &[],
+                atmosphere: None,
+                eye: proj.eye,
+                origin: proj.origin.as_vec3(),
+                world_to_camera: proj.world_to_camera,
+                bump_displacement: false,
+                shadows: None,
+            },
+            adjacency: &hider.adjacency,
+        };
+        let mut sc = ShadeScratch::default();
+        let (mut points, mut objects) = (0, std::collections::HashSet::new());
+        for (g, _) in &grids {
+            let (fast, general, globals) = g.inputs_both_ways(&cx, &mut sc);
+            let n = g.p.len();
+            for &gl in &globals {
+                let (a, b) = (fast.arg(gl, 0..n).unwrap(), general.arg(gl, 0..n).unwrap());
+                for i in 0..n {
+                    for k in 0..gl.lanes() {
+                        assert_eq!(
+                            a.at(k, i).to_bits(),
+                            b.at(k, i).to_bits(),
+                            "{gl:?}[{k}] of vertex {i} of a grid of object {}",
+                            g.object
+                        );
+                    }
+                }
+            }
+            points += g.p.len();
+            objects.insert(g.object);
+        }
+        assert!(
+            objects.len() == 3 && points > 1000,
+            "{points} points of {objects:?}"
+        );
+    }
+
     /// Every vertex that several grids share (the same undisplaced bits) is
     /// displaced to the same bits in all of them — along stitched edges of grids
     /// diced at different rates, and across the sides and corners of source

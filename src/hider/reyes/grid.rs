@@ -1219,6 +1219,78 @@ impl Grid {
 }
 
 #[cfg(test)]
+impl Grid {
+    /// The shading inputs of every vertex of this diced, undisplaced patch grid
+    /// (not yet shaded), computed by [`put_patch_attrs`] and by the general
+    /// per-vertex path ([`Grid::attrs`], [`put_all_attrs`]), as two batches that
+    /// provide every non-derivative input.
+    pub(super) fn inputs_both_ways(
+        &self,
+        cx: &DiceCtx,
+        sc: &mut ShadeScratch,
+    ) -> (ShadingBatch, ShadingBatch, Vec<Global>) {
+        let piece = self.prim.as_deref().expect("a grid not yet shaded");
+        let Piece::Patch(p) = piece else {
+            panic!("a patch grid")
+        };
+        let (nu, nv, row) = (self.nu, self.nv, self.nu + 1);
+        let globals = vec![
+            Global::P,
+            Global::N,
+            Global::Ng,
+            Global::DPdu,
+            Global::DPdv,
+            Global::S,
+            Global::T,
+            Global::U,
+            Global::V,
+        ];
+        let needs = globals
+            .iter()
+            .fold(crate::shading::Needs::NONE, |n, &g| n.with(g));
+        let idx: Vec<u32> = (0..self.p.len() as u32).collect();
+        sc.tangents.prepare(&p.patch, nu, nv);
+        let obj = &cx.scene.objects[self.object as usize];
+        let flip = cx.view.proj.mirrored != obj.parametric.reversed;
+        let mut fast = ShadingBatch::default();
+        fast.begin(needs, idx.len());
+        let pg = PatchGrid {
+            prim: p,
+            p: &self.p,
+            row,
+            nu,
+            nv,
+            m: cx.cam_to_world,
+            flip,
+            tangents: &sc.tangents,
+        };
+        put_patch_attrs(&mut fast, &pg, &idx, &mut sc.lanes);
+        let vcx = VertexCx {
+            piece,
+            cx,
+            mesh: None,
+            src: cx.sources[p.src as usize],
+            quad_opp: 1,
+            st: true,
+            dpduv: true,
+            flip,
+            tangents: &sc.tangents,
+        };
+        let attrs: Vec<Attrs> = idx
+            .iter()
+            .map(|&k| {
+                let k = k as usize;
+                self.attrs(&vcx, k % row, k / row, self.p[k])
+            })
+            .collect();
+        let mut general = ShadingBatch::default();
+        general.begin(needs, idx.len());
+        put_all_attrs(&mut general, &attrs);
+        (fast, general, globals)
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use crate::geometry::bicubic::BezierPatch;
     use glam::Vec3;
