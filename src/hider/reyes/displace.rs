@@ -544,9 +544,8 @@ mod tests {
     use crate::scene::Object;
     use crate::shading::ShadingContext;
 
-    /// Splits and dices every primitive of `scene` (no buckets) and returns the
-    /// grids with their vertices' undisplaced positions.
-    fn dice_all(scene: &Scene) -> Vec<(Grid, Vec<Vec3>)> {
+    /// Runs `f` with a dicing context for `scene` (no lights), its hider and view.
+    fn with_ctx<R>(scene: &Scene, f: impl FnOnce(&DiceCtx, &ReyesHider, &View) -> R) -> R {
         let (w, h) = (scene.image.width, scene.image.height);
         let proj = scene.projection(w, h);
         let region = Rect::new(0, 0, i64::from(w), i64::from(h));
@@ -555,7 +554,6 @@ mod tests {
             proj: &proj,
             eye_d: 0.5 * proj.near,
         };
-        let frustum = Frustum::new(&proj, 0.0, 0.0, f64::from(w), f64::from(h));
         let cx = DiceCtx {
             view: &view,
             scene,
@@ -572,11 +570,30 @@ mod tests {
             },
             adjacency: &hider.adjacency,
         };
+        f(&cx, &hider, &view)
+    }
+
+    /// Splits and dices every primitive of `scene` (no buckets) and returns the
+    /// grids with their vertices' undisplaced positions.
+    fn dice_all(scene: &Scene) -> Vec<(Grid, Vec<Vec3>)> {
+        with_ctx(scene, |cx, hider, view| dice_with(scene, cx, hider, view))
+    }
+
+    /// [`dice_all`] in the context that `with_ctx` gives.
+    fn dice_with(
+        scene: &Scene,
+        cx: &DiceCtx,
+        hider: &ReyesHider,
+        view: &View,
+    ) -> Vec<(Grid, Vec<Vec3>)> {
+        let proj = view.proj;
+        let (w, h) = (scene.image.width, scene.image.height);
+        let frustum = Frustum::new(proj, 0.0, 0.0, f64::from(w), f64::from(h));
         let (mut sc, mut stats) = (ShadeScratch::default(), Stats::default());
         let mut out = Vec::new();
         // The test scenes are patches only.
         let mut stack: Vec<Prim> = (0..hider.items())
-            .map(|item| hider.top(scene, &proj, item))
+            .map(|item| hider.top(scene, proj, item))
             .filter_map(|p| match p {
                 super::super::piece::Piece::Patch(p) => Some(p),
                 super::super::piece::Piece::Quadric(_) => None,
@@ -584,7 +601,7 @@ mod tests {
             .collect();
         while let Some(mut p) = stack.pop() {
             let (side, grow) = (hider.side(p.src), hider.grow(p.src));
-            match p.decide(&view, side, grow, &frustum, MAX_GRID) {
+            match p.decide(view, side, grow, &frustum, MAX_GRID) {
                 Decision::Split { dir, eye } => {
                     let (a, b) = p.split(dir, eye);
                     stack.extend([a, b]);
@@ -599,7 +616,7 @@ mod tests {
                         Box::new(super::super::piece::Piece::Patch(p)),
                         nu,
                         nv,
-                        &cx,
+                        cx,
                         &mut sc,
                         &mut stats,
                     );
@@ -644,56 +661,34 @@ mod tests {
                 parametric: crate::scene::Parametric { reversed, st: None },
             });
         }
-        let grids = dice_all(&scene);
-        let (w, h) = (scene.image.width, scene.image.height);
-        let proj = scene.projection(w, h);
-        let region = Rect::new(0, 0, i64::from(w), i64::from(h));
-        let hider = ReyesHider::new(&scene, &proj, region, &[region], 0);
-        let view = View {
-            proj: &proj,
-            eye_d: 0.5 * proj.near,
-        };
-        let cx = DiceCtx {
-            view: &view,
-            scene: &scene,
-            sources: &hider.sources,
-            cam_to_world: hider.cam_to_world,
-            shading: ShadingContext {
-                lights: &[],
-                atmosphere: None,
-                eye: proj.eye,
-                origin: proj.origin.as_vec3(),
-                world_to_camera: proj.world_to_camera,
-                bump_displacement: false,
-                shadows: None,
-            },
-            adjacency: &hider.adjacency,
-        };
-        let mut sc = ShadeScratch::default();
-        let (mut points, mut objects) = (0, std::collections::HashSet::new());
-        for (g, _) in &grids {
-            let (fast, general, globals) = g.inputs_both_ways(&cx, &mut sc);
-            let n = g.p.len();
-            for &gl in &globals {
-                let (a, b) = (fast.arg(gl, 0..n).unwrap(), general.arg(gl, 0..n).unwrap());
-                for i in 0..n {
-                    for k in 0..gl.lanes() {
-                        assert_eq!(
-                            a.at(k, i).to_bits(),
-                            b.at(k, i).to_bits(),
-                            "{gl:?}[{k}] of vertex {i} of a grid of object {}",
-                            g.object
-                        );
+        with_ctx(&scene, |cx, hider, view| {
+            let grids = dice_with(&scene, cx, hider, view);
+            let mut sc = ShadeScratch::default();
+            let (mut points, mut objects) = (0, std::collections::HashSet::new());
+            for (g, _) in &grids {
+                let (fast, general, globals) = g.inputs_both_ways(cx, &mut sc);
+                let n = g.p.len();
+                for &gl in &globals {
+                    let (a, b) = (fast.arg(gl, 0..n).unwrap(), general.arg(gl, 0..n).unwrap());
+                    for i in 0..n {
+                        for k in 0..gl.lanes() {
+                            assert_eq!(
+                                a.at(k, i).to_bits(),
+                                b.at(k, i).to_bits(),
+                                "{gl:?}[{k}] of vertex {i} of a grid of object {}",
+                                g.object
+                            );
+                        }
                     }
                 }
+                points += g.p.len();
+                objects.insert(g.object);
             }
-            points += g.p.len();
-            objects.insert(g.object);
-        }
-        assert!(
-            objects.len() == 3 && points > 1000,
-            "{points} points of {objects:?}"
-        );
+            assert!(
+                objects.len() == 3 && points > 1000,
+                "{points} points of {objects:?}"
+            );
+        });
     }
 
     /// Every vertex that several grids share (the same undisplaced bits) is
