@@ -74,7 +74,7 @@ fn same_bits_for(base: &Scene, runs: &[(usize, u32, u32)]) {
     for &(threads, strip, bucket) in runs {
         let mut s = base.clone();
         s.render.strip_height = strip;
-        s.render.bucket_size = bucket;
+        s.render.bucket_size = Some(bucket);
         assert!(
             bits(&s, threads) == want,
             "threads {threads}, strip {strip}, bucket {bucket} changed the image"
@@ -88,6 +88,18 @@ fn bucket_size_strips_and_threads_do_not_change_a_bit() {
         &scene(),
         &[(2, 16, 16), (1, 16, 8), (2, 64, 64), (2, 8, 64), (1, 5, 3)],
     );
+}
+
+#[test]
+fn the_reyes_default_bucket_size_changes_no_bit() {
+    // Unset in the scene: the Reyes hider's own default, which must render the
+    // same bits as explicit buckets (one covering the image, and small ones).
+    let mut base = scene();
+    base.image.width = 150;
+    base.image.height = 90;
+    assert_eq!(base.render.bucket_size, None);
+    assert_eq!(base.render.bucket(), scanrender::scene::REYES_BUCKET_SIZE);
+    same_bits_for(&base, &[(2, 64, 16), (1, 90, 150), (2, 16, 7)]);
 }
 
 #[test]

@@ -33,10 +33,29 @@ use crate::stats::Stats;
 
 const TILE: i64 = 4;
 
-type Key = (u32, u64, u32);
+/// A surface's (source, split path, micropolygon triangle) packed into one integer
+/// ([`key`]): ordered as the triple, but compared without a branch per field (the
+/// depth test of every covered sample compares two).
+type Key = u128;
+
+/// The key of (source `src`, split path `path`, micropolygon triangle `tri`).
+#[inline]
+fn key(src: u32, path: u64, tri: u32) -> Key {
+    (u128::from(src) << 96) | (u128::from(path) << 32) | u128::from(tri)
+}
 
 /// The key of a sample nothing has been written to (larger than any real one).
-const CLEAR_KEY: Key = (u32::MAX, u64::MAX, u32::MAX);
+const CLEAR_KEY: Key = u128::MAX;
+
+/// A key as a sample stores it: the index of its grid's (source, split path) in
+/// the bucket's [`ZBuffer::surfaces`], shifted up 32 bits, and the triangle. Half
+/// the bytes of a [`Key`] for every sample of the bucket (whose arrays outgrow
+/// the L2 cache at 64-pixel buckets); the full key is rebuilt only for a depth
+/// tie ([`ZBuffer::wins`]).
+type Stored = u64;
+
+/// The stored key of a sample nothing has been written to.
+const CLEAR_STORED: Stored = u64::MAX;
 
 /// One pixel of a row of a micropolygon's bound: its first stratum column in the
 /// bound and how many, its first sample there (in stratum row 0 of the current
@@ -93,6 +112,8 @@ struct Shade<'g> {
     tri: [usize; 3],
     inv_z: [f64; 3],
     key: Key,
+    /// `key` as a sample stores it ([`Stored`]).
+    stored: Stored,
     smooth: bool,
     opaque: bool,
 }
@@ -163,7 +184,10 @@ struct Frag {
 
 pub struct ZBuffer {
     pub s: SampleBuffer,
-    key: Vec<Key>,
+    key: Vec<Stored>,
+    /// The (source, split path) of each grid sampled since the last reset, named by
+    /// the samples' [`Stored`] keys.
+    surfaces: Vec<(u32, u64)>,
     frags: Vec<Frag>,
     tiles_x: usize,
     tile_zmax: Vec<f32>,
@@ -176,6 +200,8 @@ pub struct ZBuffer {
     inv_z: Vec<f64>,
     /// Fixed-point x offset (`fixed::sample_x(0, ox)`) of every sample whose
     /// offsets `s` holds (valid wherever `s.ox` is not the not-computed NaN).
+    /// (Snapping `s.ox` where it is used instead, to save the array's cache
+    /// misses, measured 1 % slower.)
     oxq: Vec<i32>,
     /// Fixed-point y of every stratum row of the buffer (`fixed::sample_y`), laid
     /// out as `s.oy`.
@@ -194,7 +220,9 @@ impl ZBuffer {
         let n = s.len();
         let mut zb = ZBuffer {
             s,
-            key: vec![CLEAR_KEY; n],
+            key: vec![CLEAR_STORED; n],
+            surfaces: Vec::new(),
+            oxq: Vec::new(),
             frags: Vec::new(),
             tiles_x,
             tile_zmax: vec![f32::INFINITY; tiles_x * tiles_y],
@@ -203,7 +231,6 @@ impl ZBuffer {
             far,
             snapped: Vec::new(),
             inv_z: Vec::new(),
-            oxq: Vec::new(),
             oyq: Vec::new(),
             cols: Vec::new(),
             batch: Some(Box::default()),
@@ -256,14 +283,15 @@ impl ZBuffer {
         let (ow, spp) = (self.s.rect.width(), self.s.spp);
         for row in 0..self.s.rect.height() {
             let (lo, hi) = self.s.dirty_columns(row);
-            self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_KEY);
+            self.key[(row * ow + lo) * spp..(row * ow + hi) * spp].fill(CLEAR_STORED);
         }
+        self.surfaces.clear();
         self.s.reset_lazy(rect, pattern, background);
         self.near = near;
         self.far = far;
         let tiles_x = (rect.width() as i64 + TILE - 1) as usize / TILE as usize;
         let tiles_y = (rect.height() as i64 + TILE - 1) as usize / TILE as usize;
-        self.key.resize(self.s.len(), CLEAR_KEY);
+        self.key.resize(self.s.len(), CLEAR_STORED);
         // Every offset is not-computed now; `oxq` is filled with them.
         self.oxq.resize(self.s.len(), 0);
         self.fixed_rows();
@@ -317,18 +345,28 @@ impl ZBuffer {
     fn tile_max(&self, tx: i64, ty: i64) -> f32 {
         let r = self.s.rect;
         let spp = self.s.spp;
-        let mut m = f32::NEG_INFINITY;
+        // Eight running maxima, as a compare and select each, so that the loop
+        // vectorises (`f32::max`'s NaN rule keeps it scalar). Depths are never NaN
+        // (`hit` drops a NaN depth), so the maximum is the same.
+        const LANES: usize = 8;
+        let mut m = [f32::NEG_INFINITY; LANES];
         for py in (r.y0 + ty * TILE)..(r.y0 + (ty + 1) * TILE).min(r.y1) {
             let a = self.s.pixel_index(r.x0 + tx * TILE, py);
             let b = self
                 .s
                 .pixel_index((r.x0 + (tx + 1) * TILE).min(r.x1) - 1, py)
                 + spp;
-            for &d in &self.s.depth[a..b] {
-                m = m.max(d);
+            let mut chunks = self.s.depth[a..b].chunks_exact(LANES);
+            for c in &mut chunks {
+                for l in 0..LANES {
+                    m[l] = if c[l] > m[l] { c[l] } else { m[l] };
+                }
+            }
+            for &d in chunks.remainder() {
+                m[0] = if d > m[0] { d } else { m[0] };
             }
         }
-        m
+        m.into_iter().fold(f32::NEG_INFINITY, f32::max)
     }
 
     /// Samples the micropolygons of `g` (shaded), whose vertices are at raster
@@ -357,6 +395,8 @@ impl ZBuffer {
         let Some((i0, i1, j0, j1)) = window(g.nu, g.nv, gx, gy, region) else {
             return;
         };
+        let surface = (self.surfaces.len() as u64) << 32;
+        self.surfaces.push((g.src, g.path));
         // Fixed-point vertices, once per grid (a vertex is shared by up to four
         // micropolygons); `None` beyond the fixed-point range or behind the eye.
         // 1/z per vertex, for the perspective-correct depth. (Only the window's
@@ -398,7 +438,8 @@ impl ZBuffer {
                         quad: v,
                         tri,
                         inv_z: tri.map(|k| inv_z[k]),
-                        key: (g.src, g.path, quad * 2 + t as u32),
+                        key: key(g.src, g.path, quad * 2 + t as u32),
+                        stored: surface | u64::from(quad * 2 + t as u32),
                         smooth,
                         opaque,
                     }
@@ -590,6 +631,9 @@ impl ZBuffer {
                             wrote |= self.flush(&mut b, &edges, &wz, sh, stats);
                             (b.dy[0], b.rows, s) = (dy, 1, 0);
                         }
+                        // Snapped here rather than kept beside `s.ox`: a multiply
+                        // and a conversion cost less than the cache misses of one
+                        // more array of the bucket's samples.
                         let dx = col.dx + i64::from(self.oxq[k]);
                         let dxt = T::from_i64(dx);
                         let i = b.n;
@@ -689,7 +733,7 @@ impl ZBuffer {
             for px in px0..=px1 {
                 let pxf = px as f64;
                 let base = (prow * w + (px - r.x0) as usize) * spp;
-                self.ensure_pixel(base, px, py);
+                self.s.ensure_pixel_offsets(base, px, py);
                 let mut touched = false;
                 for iy in 0..sy {
                     let y = pyf + f64::from(self.s.oy[prow * sy + iy]);
@@ -734,7 +778,7 @@ impl ZBuffer {
         if z.is_nan() || z < self.near || z > self.far {
             return false;
         }
-        if !depth_wins(z, sh.key, self.s.depth[k], self.key[k]) {
+        if !self.wins(k, z, sh.key) {
             return false;
         }
         let g = sh.g;
@@ -751,7 +795,7 @@ impl ZBuffer {
         };
         if sh.opaque {
             self.s.depth[k] = z;
-            self.key[k] = sh.key;
+            self.key[k] = sh.stored;
             self.s.color[k] = c;
             self.s.alpha[k] = 1.0;
             true
@@ -766,6 +810,34 @@ impl ZBuffer {
             });
             false
         }
+    }
+
+    /// [`depth_wins`] for sample `k`, reading its key only when `z` lies in the tie
+    /// band around its depth `cur` (the key array is four times the depth array,
+    /// and its cache misses were most of the depth test). Outside the band the
+    /// keys cannot matter: for z, cur ≥ 0, rounding being monotone, with
+    /// s = 1 − ε, `z < fl(cur·s)` gives `fl(z·s) ≤ z < cur`, a win either way,
+    /// and `fl(z·s) > cur` rules out `z < fl(cur·s) ≤ cur`, a loss either way.
+    #[inline(always)]
+    fn wins(&self, k: usize, z: f32, key: Key) -> bool {
+        let cur = self.s.depth[k];
+        if z < cur * (1.0 - TIE_EPS) {
+            true
+        } else if z * (1.0 - TIE_EPS) > cur {
+            false
+        } else {
+            depth_wins(z, key, cur, self.full_key(self.key[k]))
+        }
+    }
+
+    /// The full key of a stored one.
+    #[inline]
+    fn full_key(&self, s: Stored) -> Key {
+        if s == CLEAR_STORED {
+            return CLEAR_KEY;
+        }
+        let (src, path) = self.surfaces[(s >> 32) as usize];
+        key(src, path, s as u32)
     }
 
     /// Marks the occlusion tile of pixel (px, py) for recomputation.
@@ -791,9 +863,7 @@ impl ZBuffer {
             .map(|f| Layer {
                 sample: f.sample,
                 z: f.z,
-                key: (u128::from(f.key.0) << 96)
-                    | (u128::from(f.key.1) << 32)
-                    | u128::from(f.key.2),
+                key: f.key,
                 c: f.c,
                 o: f.o,
             })
@@ -896,7 +966,7 @@ mod tests {
                     one.path = (j * g.nu + i) as u64;
                     zb.s.depth.fill(f32::INFINITY);
                     zb.s.alpha.fill(0.0);
-                    zb.key.fill((u32::MAX, u64::MAX, u32::MAX));
+                    zb.key.fill(CLEAR_STORED);
                     zb.sample_grid(&one, &ox, &oy, true, &mut st);
                     for k in 0..count.len() {
                         if zb.s.alpha[k] > 0.0 {
