@@ -98,6 +98,17 @@ pub const HIDER_GLOBALS: &[Global] = &[
     Global::DyV,
 ];
 
+/// Which globals are [`HIDER_GLOBALS`], by index.
+const IS_HIDER: [bool; Global::ALL.len()] = {
+    let mut t = [false; Global::ALL.len()];
+    let mut i = 0;
+    while i < HIDER_GLOBALS.len() {
+        t[HIDER_GLOBALS[i] as usize] = true;
+        i += 1;
+    }
+    t
+};
+
 /// The shading inputs of a batch of points, structure of arrays.
 #[derive(Clone, Debug)]
 pub struct ShadingBatch {
@@ -206,6 +217,26 @@ impl ShadingBatch {
         [&mut x[..len], &mut y[..len], &mut z[..len]]
     }
 
+    /// Copies the lanes of the triple `from` into those of `to` (a hider whose two
+    /// globals have the same values: N and Ng of a smooth surface).
+    pub fn copy_lanes3(&mut self, from: Global, to: Global) {
+        let (a, b) = (
+            SLOTS.0[from as usize] as usize,
+            SLOTS.0[to as usize] as usize,
+        );
+        let len = self.len;
+        for k in 0..3 {
+            let (src, dst) = if a < b {
+                let (lo, hi) = self.lanes.split_at_mut(b);
+                (&lo[a + k], &mut hi[k])
+            } else {
+                let (lo, hi) = self.lanes.split_at_mut(a);
+                (&hi[k], &mut lo[b + k])
+            };
+            dst[..len].copy_from_slice(&src[..len]);
+        }
+    }
+
     /// The triple `g` at point `i` (as set).
     pub fn get(&self, g: Global, i: usize) -> Vec3 {
         if let Some(u) = self.uniform[g as usize] {
@@ -230,7 +261,7 @@ impl ShadingBatch {
                 Arg::uniform3(u)
             });
         }
-        if !self.needs.has(g) || !HIDER_GLOBALS.contains(&g) {
+        if !self.needs.has(g) || !IS_HIDER[g as usize] {
             return None;
         }
         let b = SLOTS.0[g as usize] as usize;

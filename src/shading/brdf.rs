@@ -22,7 +22,7 @@
 
 use glam::Vec3;
 
-use super::eval::{ii_at, LitLight};
+use super::eval::{ii_at, LitLight, CHUNK};
 
 /// Runs `$body` with `$lf(i)` / `$cf(i)` giving a light's L and Cl at point i,
 /// specialised on whether each is uniform or varying: four copies of the loop, each
@@ -109,6 +109,12 @@ pub(crate) enum Lobe {
 }
 
 /// `d = Σ Cl · cosⁿ` of the Blinn or Phong lobe, n = `exponent(i)`.
+///
+/// Three passes per light so that the arithmetic runs in plain loops the compiler
+/// vectorises: the lobe's cosine and whether the light is in front (N·L > 0),
+/// then the power (libm's `powf`, point by point, for the front only), then the
+/// sum. Adding +0 where the light is behind leaves the sum's bits as skipping it
+/// would: the sum starts at +0 and can never become −0.
 pub(crate) fn lobe(
     d: &mut [&mut [f32]],
     nn: [&[f32]; 3],
@@ -119,25 +125,82 @@ pub(crate) fn lobe(
     exponent: impl Fn(usize) -> f32,
 ) {
     clear(d);
+    let (n0, n1, n2) = (&nn[0][..n], &nn[1][..n], &nn[2][..n]);
+    let (v0, v1, v2) = (&v[0][..n], &v[1][..n], &v[2][..n]);
+    let mut ex = [0f32; CHUNK];
+    let mut cos = [0f32; CHUNK];
+    // 1 where the light is in front, else 0 (f32, for vectorised selects).
+    let mut front = [0f32; CHUNK];
+    let (ex, cos, front) = (&mut ex[..n], &mut cos[..n], &mut front[..n]);
+    for (i, e) in ex.iter_mut().enumerate() {
+        *e = exponent(i);
+    }
     for l in direct(lights) {
-        for_light!(l, n, |lf, cf| {
+        for_light!(l, n, |lf, _cf| {
             for i in 0..n {
-                let (nv, ll, vv) = (ii_at(nn, i), lf(i), ii_at(v, i));
+                let (nv, ll) = (Vec3::new(n0[i], n1[i], n2[i]), lf(i));
+                let vv = Vec3::new(v0[i], v1[i], v2[i]);
                 let nl = nv.dot(ll);
-                if nl <= 0.0 {
-                    continue;
-                }
-                let c = match kind {
+                front[i] = if nl > 0.0 { 1.0 } else { 0.0 };
+                cos[i] = match kind {
                     Lobe::Blinn => nv.dot((ll + vv).normalize_or_zero()),
                     Lobe::Phong => (nv * (2.0 * nl) - ll).dot(vv),
                 }
                 .max(0.0);
-                let s = cf(i) * c.powf(exponent(i));
-                d[0][i] += s.x;
-                d[1][i] += s.y;
-                d[2][i] += s.z;
             }
         });
+        for i in 0..n {
+            if front[i] != 0.0 {
+                cos[i] = cos[i].powf(ex[i]);
+            }
+        }
+        for (k, dk) in d.iter_mut().enumerate() {
+            if l.cl_varying {
+                add_front(&mut dk[..n], &l.cl_v[k][..n], cos, front);
+            } else {
+                add_front(&mut dk[..n], l.cl_u[k], cos, front);
+            }
+        }
+    }
+}
+
+/// A light colour component: one value for the chunk, or one per point.
+trait Component: Copy {
+    fn at(self, i: usize) -> f32;
+    /// The component for points 0..n (lets the compiler drop bounds checks).
+    fn fit(self, n: usize) -> Self;
+}
+
+impl Component for f32 {
+    #[inline(always)]
+    fn at(self, _: usize) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn fit(self, _: usize) -> f32 {
+        self
+    }
+}
+
+impl Component for &[f32] {
+    #[inline(always)]
+    fn at(self, i: usize) -> f32 {
+        self[i]
+    }
+    #[inline(always)]
+    fn fit(self, n: usize) -> Self {
+        &self[..n]
+    }
+}
+
+/// `d += c·w` where `front` is 1 (a plain loop over one lane, which vectorises).
+#[inline]
+fn add_front(d: &mut [f32], c: impl Component, w: &[f32], front: &[f32]) {
+    let n = d.len();
+    let (c, w, front) = (c.fit(n), &w[..n], &front[..n]);
+    for i in 0..n {
+        let s = c.at(i) * w[i];
+        d[i] += if front[i] != 0.0 { s } else { 0.0 };
     }
 }
 

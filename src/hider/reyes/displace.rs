@@ -43,7 +43,7 @@ use std::collections::HashMap;
 use glam::{Mat4, Vec2, Vec3};
 
 use super::grid::{
-    boundary_edge, mesh_surface, patch_frame, put_attrs, quad_corners, quad_opposite, Attrs,
+    boundary_edge, mesh_surface, patch_frame, put_all_attrs, quad_corners, quad_opposite, Attrs,
     Derivs, DiceCtx, Grid, ShadeScratch, Source, DERIV_GLOBALS,
 };
 use super::prim::{Edge, Line, Prim};
@@ -434,18 +434,20 @@ pub fn displace_grid(
     batch.object_to_world = obj.transform;
     batch.set_uniform(Global::Du, Vec3::splat(DERIV_STEP));
     batch.set_uniform(Global::Dv, Vec3::splat(DERIV_STEP));
+    sc.attrs.clear();
     for j in 0..=nv {
         for i in 0..=nu {
             let k = j * row + i;
             let (st, on) = vertex_param(prim, i, j, nu, nv);
             let pc = g.p[k];
             let pw = cx.cam_to_world.transform_point3(pc);
-            put_attrs(batch, k, &inputs(cx, source, st, on, pc, pw));
+            sc.attrs.push(inputs(cx, source, st, on, pc, pw));
             if derivs {
                 input_derivs(cx, source, st, on, pc).put(batch, k);
             }
         }
     }
+    put_all_attrs(batch, &sc.attrs);
     crate::shading::displace(
         &cx.shading,
         mat,
@@ -542,9 +544,8 @@ mod tests {
     use crate::scene::Object;
     use crate::shading::ShadingContext;
 
-    /// Splits and dices every primitive of `scene` (no buckets) and returns the
-    /// grids with their vertices' undisplaced positions.
-    fn dice_all(scene: &Scene) -> Vec<(Grid, Vec<Vec3>)> {
+    /// Runs `f` with a dicing context for `scene` (no lights), its hider and view.
+    fn with_ctx<R>(scene: &Scene, f: impl FnOnce(&DiceCtx, &ReyesHider, &View) -> R) -> R {
         let (w, h) = (scene.image.width, scene.image.height);
         let proj = scene.projection(w, h);
         let region = Rect::new(0, 0, i64::from(w), i64::from(h));
@@ -553,7 +554,6 @@ mod tests {
             proj: &proj,
             eye_d: 0.5 * proj.near,
         };
-        let frustum = Frustum::new(&proj, 0.0, 0.0, f64::from(w), f64::from(h));
         let cx = DiceCtx {
             view: &view,
             scene,
@@ -570,11 +570,30 @@ mod tests {
             },
             adjacency: &hider.adjacency,
         };
+        f(&cx, &hider, &view)
+    }
+
+    /// Splits and dices every primitive of `scene` (no buckets) and returns the
+    /// grids with their vertices' undisplaced positions.
+    fn dice_all(scene: &Scene) -> Vec<(Grid, Vec<Vec3>)> {
+        with_ctx(scene, |cx, hider, view| dice_with(scene, cx, hider, view))
+    }
+
+    /// [`dice_all`] in the context that `with_ctx` gives.
+    fn dice_with(
+        scene: &Scene,
+        cx: &DiceCtx,
+        hider: &ReyesHider,
+        view: &View,
+    ) -> Vec<(Grid, Vec<Vec3>)> {
+        let proj = view.proj;
+        let (w, h) = (scene.image.width, scene.image.height);
+        let frustum = Frustum::new(proj, 0.0, 0.0, f64::from(w), f64::from(h));
         let (mut sc, mut stats) = (ShadeScratch::default(), Stats::default());
         let mut out = Vec::new();
         // The test scenes are patches only.
         let mut stack: Vec<Prim> = (0..hider.items())
-            .map(|item| hider.top(scene, &proj, item))
+            .map(|item| hider.top(scene, proj, item))
             .filter_map(|p| match p {
                 super::super::piece::Piece::Patch(p) => Some(p),
                 super::super::piece::Piece::Quadric(_) => None,
@@ -582,7 +601,7 @@ mod tests {
             .collect();
         while let Some(mut p) = stack.pop() {
             let (side, grow) = (hider.side(p.src), hider.grow(p.src));
-            match p.decide(&view, side, grow, &frustum, MAX_GRID) {
+            match p.decide(view, side, grow, &frustum, MAX_GRID) {
                 Decision::Split { dir, eye } => {
                     let (a, b) = p.split(dir, eye);
                     stack.extend([a, b]);
@@ -597,7 +616,7 @@ mod tests {
                         Box::new(super::super::piece::Piece::Patch(p)),
                         nu,
                         nv,
-                        &cx,
+                        cx,
                         &mut sc,
                         &mut stats,
                     );
@@ -608,6 +627,68 @@ mod tests {
         }
         assert_eq!(stats.reyes_displace_exceeded, 0);
         out
+    }
+
+    /// An undisplaced patch grid's shading inputs from the plain passes of
+    /// `put_patch_attrs` are bitwise those of the general per-vertex path: on a
+    /// sphere of patches, the same sphere reversed, and a patch with a collapsed
+    /// row (an apex, where the normal is the limit normal).
+    #[test]
+    fn patch_inputs_in_passes_are_the_general_ones() {
+        let text = "[image]\nwidth = 160\nheight = 120\n[camera]\neye = [0.4, 0.5, 1.6]\n\
+                    look_at = [0.0, 0.0, 0.0]\nfov_y = 70.0\nnear = 0.05\n";
+        let mut scene = Scene::from_toml_str(std::path::Path::new("s.toml"), text).unwrap();
+        scene
+            .materials
+            .push(crate::shading::Material::default_named("m"));
+        let material = scene.materials.len() - 1;
+        let apex: [Vec3; 16] = std::array::from_fn(|k| {
+            let (u, v) = ((k % 4) as f32, (k / 4) as f32);
+            Vec3::new((u - 1.5) * 0.3 * v / 3.0, 0.3 - 0.2 * v, 0.3 + 0.05 * u * v)
+        });
+        for (name, shape, reversed) in [
+            ("sphere", crate::geometry::sphere::cube_sphere(2), false),
+            ("reversed", crate::geometry::sphere::cube_sphere(2), true),
+            ("apex", vec![BezierPatch { cp: apex }], false),
+        ] {
+            scene.objects.push(Object {
+                name: name.into(),
+                shape: Shape::Patches(shape),
+                material,
+                two_sided: true,
+                shading_rate: None,
+                transform: Mat4::IDENTITY,
+                parametric: crate::scene::Parametric { reversed, st: None },
+            });
+        }
+        with_ctx(&scene, |cx, hider, view| {
+            let grids = dice_with(&scene, cx, hider, view);
+            let mut sc = ShadeScratch::default();
+            let (mut points, mut objects) = (0, std::collections::HashSet::new());
+            for (g, _) in &grids {
+                let (fast, general, globals) = g.inputs_both_ways(cx, &mut sc);
+                let n = g.p.len();
+                for &gl in &globals {
+                    let (a, b) = (fast.arg(gl, 0..n).unwrap(), general.arg(gl, 0..n).unwrap());
+                    for i in 0..n {
+                        for k in 0..gl.lanes() {
+                            assert_eq!(
+                                a.at(k, i).to_bits(),
+                                b.at(k, i).to_bits(),
+                                "{gl:?}[{k}] of vertex {i} of a grid of object {}",
+                                g.object
+                            );
+                        }
+                    }
+                }
+                points += g.p.len();
+                objects.insert(g.object);
+            }
+            assert!(
+                objects.len() == 3 && points > 1000,
+                "{points} points of {objects:?}"
+            );
+        });
     }
 
     /// Every vertex that several grids share (the same undisplaced bits) is

@@ -30,7 +30,7 @@ use super::piece::Piece;
 use super::prim::{Prim, View};
 use super::qprim::QPrim;
 use crate::camera::Projection;
-use crate::geometry::bicubic::BezierPatch;
+use crate::geometry::bicubic::{lattice_param, BezierPatch, LatticePoints, LatticeTangents};
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
 use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, ShadingStats};
@@ -137,11 +137,19 @@ pub struct ShadeScratch {
     ys: Vec<f64>,
     need: Vec<bool>,
     idx: Vec<u32>,
+    /// The shading inputs of the vertices being shaded, and structure-of-arrays
+    /// scratch for [`put_patch_attrs`].
+    pub(super) attrs: Vec<Attrs>,
+    lanes: [Vec<f32>; 7],
     out: ShadeOut,
     pub(super) shading: crate::shading::ShadeScratch,
     /// Displacement results (world positions and normals).
     pub(super) moved: Vec<Vec3>,
     pub(super) normals: Vec<Vec3>,
+    /// The grid's patch over its vertex lattice (positions for dicing, tangents
+    /// for shading).
+    points: LatticePoints,
+    tangents: LatticeTangents,
 }
 
 /// The shading inputs of one grid vertex.
@@ -237,28 +245,176 @@ impl Derivs {
 /// one).
 pub(super) use crate::shading::batch::SCREEN_DERIVATIVES as DERIV_GLOBALS;
 
-/// Writes the non-derivative shading inputs `a` of point `b` into the batch (those
-/// it provides).
-pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
-    for (g, v) in [
-        (Global::P, a.p),
-        (Global::N, a.n),
-        (Global::Ng, a.ng),
-        (Global::DPdu, a.dpdu),
-        (Global::DPdv, a.dpdv),
-    ] {
+/// Writes the non-derivative shading inputs of points 0, 1, … into the batch
+/// (those it provides), one global at a time, so that each lane is written in one
+/// plain loop.
+pub(super) fn put_all_attrs(batch: &mut ShadingBatch, attrs: &[Attrs]) {
+    fn put3(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> Vec3) {
         if batch.has(g) {
-            batch.set(g, b, v);
+            let [x, y, z] = batch.lanes3_mut(g);
+            let (x, y, z) = (
+                &mut x[..attrs.len()],
+                &mut y[..attrs.len()],
+                &mut z[..attrs.len()],
+            );
+            for (b, a) in attrs.iter().enumerate() {
+                let v = f(a);
+                (x[b], y[b], z[b]) = (v.x, v.y, v.z);
+            }
         }
     }
-    for (g, v) in [
-        (Global::S, a.st.x),
-        (Global::T, a.st.y),
-        (Global::U, a.uv.x),
-        (Global::V, a.uv.y),
-    ] {
+    fn put1(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> f32) {
         if batch.has(g) {
-            batch.set1(g, b, v);
+            let x = &mut batch.lane_mut(g, 0)[..attrs.len()];
+            for (b, a) in attrs.iter().enumerate() {
+                x[b] = f(a);
+            }
+        }
+    }
+    put3(batch, Global::P, attrs, |a| a.p);
+    put3(batch, Global::N, attrs, |a| a.n);
+    put3(batch, Global::Ng, attrs, |a| a.ng);
+    put3(batch, Global::DPdu, attrs, |a| a.dpdu);
+    put3(batch, Global::DPdv, attrs, |a| a.dpdv);
+    put1(batch, Global::S, attrs, |a| a.st.x);
+    put1(batch, Global::T, attrs, |a| a.st.y);
+    put1(batch, Global::U, attrs, |a| a.uv.x);
+    put1(batch, Global::V, attrs, |a| a.uv.y);
+}
+
+/// A patch grid whose vertices [`put_patch_attrs`] shades.
+struct PatchGrid<'a> {
+    prim: &'a Prim,
+    /// Camera-space vertex positions of the full grid, `row` a row.
+    p: &'a [Vec3],
+    row: usize,
+    nu: usize,
+    nv: usize,
+    /// Camera space → the scene's world.
+    m: Mat4,
+    /// The normal is dP/du × dP/dv reversed.
+    flip: bool,
+    tangents: &'a LatticeTangents,
+}
+
+/// The shading inputs of the vertices `idx` of an undisplaced patch grid whose
+/// shaders read no screen derivatives, straight into the batch: one global at a
+/// time, the normal in plain passes over the points (structure of arrays, which
+/// the compiler vectorises; `lanes` is scratch). The values are those of
+/// [`Grid::attrs`], bit for bit: the same operations in the same order.
+fn put_patch_attrs(
+    batch: &mut ShadingBatch,
+    g: &PatchGrid,
+    idx: &[u32],
+    lanes: &mut [Vec<f32>; 7],
+) {
+    let n = idx.len();
+    let (m, row) = (g.m, g.row);
+    let ij = |k: u32| (k as usize % row, k as usize / row);
+    if batch.has(Global::P) {
+        let [x, y, z] = batch.lanes3_mut(Global::P);
+        for (b, &k) in idx.iter().enumerate() {
+            let w = m.transform_point3(g.p[k as usize]);
+            (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+        }
+    }
+    let normal = if batch.has(Global::N) {
+        Some(Global::N)
+    } else {
+        batch.has(Global::Ng).then_some(Global::Ng)
+    };
+    let dpduv = batch.has(Global::DPdu);
+    if normal.is_some() || dpduv {
+        for l in lanes.iter_mut() {
+            l.resize(n, 0.0);
+        }
+        let [psx, psy, psz, ptx, pty, ptz, _] = &mut *lanes;
+        for (b, &k) in idx.iter().enumerate() {
+            let (i, j) = ij(k);
+            let (ps, pt) = g.tangents.tangents(i, j);
+            (psx[b], psy[b], psz[b]) = (ps.x, ps.y, ps.z);
+            (ptx[b], pty[b], ptz[b]) = (pt.x, pt.y, pt.z);
+        }
+    }
+    if let Some(ng) = normal {
+        let [psx, psy, psz, ptx, pty, ptz, fallback] = &mut *lanes;
+        let (psx, psy, psz) = (&psx[..n], &psy[..n], &psz[..n]);
+        let (ptx, pty, ptz) = (&ptx[..n], &pty[..n], &ptz[..n]);
+        let fallback = &mut fallback[..n];
+        let [x, y, z] = batch.lanes3_mut(ng);
+        let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
+        // patch_normal's cross product where it is trustworthy, turned to the
+        // front and to world space as Mat4::transform_vector3 does.
+        let sign = if g.flip { -1.0 } else { 1.0 };
+        let (ax, ay, az) = (m.x_axis, m.y_axis, m.z_axis);
+        for b in 0..n {
+            let (ps, pt) = (
+                Vec3::new(psx[b], psy[b], psz[b]),
+                Vec3::new(ptx[b], pty[b], ptz[b]),
+            );
+            let nc = ps.cross(pt);
+            let l = nc.length();
+            let ok = l > 1e-12 * (ps.length() * pt.length()).max(1e-30);
+            fallback[b] = if ok { 0.0 } else { 1.0 };
+            let v = nc / l;
+            // Negation is exact: the sign of `-v` without a branch per component.
+            let v = Vec3::new(v.x * sign, v.y * sign, v.z * sign);
+            x[b] = az.x * v.z + (ay.x * v.y + ax.x * v.x);
+            y[b] = az.y * v.z + (ay.y * v.y + ax.y * v.x);
+            z[b] = az.z * v.z + (ay.z * v.y + ax.z * v.x);
+        }
+        for b in 0..n {
+            if fallback[b] != 0.0 {
+                let (i, j) = ij(idx[b]);
+                let (sl, tl) = (lattice_param(i, g.nu), lattice_param(j, g.nv));
+                let nc = g.prim.patch.normal(sl, tl);
+                let w = m.transform_vector3(if g.flip { -nc } else { nc });
+                (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+            }
+        }
+        // Vec3::normalize_or_zero.
+        for b in 0..n {
+            let rcp = 1.0 / (x[b] * x[b] + y[b] * y[b] + z[b] * z[b]).sqrt();
+            let ok = rcp.is_finite() && rcp > 0.0;
+            x[b] = if ok { x[b] * rcp } else { 0.0 };
+            y[b] = if ok { y[b] * rcp } else { 0.0 };
+            z[b] = if ok { z[b] * rcp } else { 0.0 };
+        }
+        if ng == Global::N && batch.has(Global::Ng) {
+            batch.copy_lanes3(Global::N, Global::Ng);
+        }
+    }
+    let [s0, s1, t0, t1] = g.prim.dom;
+    if dpduv {
+        let (ds, dt) = (
+            (s1 - s0).max(f32::MIN_POSITIVE),
+            (t1 - t0).max(f32::MIN_POSITIVE),
+        );
+        for (gl, off, d) in [(Global::DPdu, 0, ds), (Global::DPdv, 3, dt)] {
+            let [x, y, z] = batch.lanes3_mut(gl);
+            for b in 0..n {
+                let t = Vec3::new(lanes[off][b], lanes[off + 1][b], lanes[off + 2][b]);
+                let w = m.transform_vector3(t) / d;
+                (x[b], y[b], z[b]) = (w.x, w.y, w.z);
+            }
+        }
+    }
+    if batch.has(Global::S) {
+        for (gl, along_t) in [
+            (Global::S, false),
+            (Global::T, true),
+            (Global::U, false),
+            (Global::V, true),
+        ] {
+            let x = batch.lane_mut(gl, 0);
+            for (b, &k) in idx.iter().enumerate() {
+                let (i, j) = ij(k);
+                x[b] = if along_t {
+                    t0 + (t1 - t0) * lattice_param(j, g.nv)
+                } else {
+                    s0 + (s1 - s0) * lattice_param(i, g.nu)
+                };
+            }
         }
     }
 }
@@ -267,14 +423,20 @@ pub(super) fn put_attrs(batch: &mut ShadingBatch, b: usize, a: &Attrs) {
 /// or the limit normal where a row collapses (teapot lid, triangle apex).
 pub(super) fn patch_frame(patch: &BezierPatch, s: f32, t: f32) -> (Vec3, Vec3, Vec3, Vec3) {
     let (p, ps, pt) = patch.eval_derivs(s, t);
+    (p, patch_normal(patch, s, t, ps, pt), ps, pt)
+}
+
+/// The unit normal of a patch at (s, t) from its tangents there: their cross
+/// product, or the limit normal where it vanishes (a collapsed row).
+#[inline]
+fn patch_normal(patch: &BezierPatch, s: f32, t: f32, ps: Vec3, pt: Vec3) -> Vec3 {
     let nc = ps.cross(pt);
     let l = nc.length();
-    let n = if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
+    if l > 1e-12 * (ps.length() * pt.length()).max(1e-30) {
         nc / l
     } else {
         patch.normal(s, t)
-    };
-    (p, n, ps, pt)
+    }
 }
 
 /// The corners (a, b, c, d) of the quad that mesh triangles `t1` = (a, b, c) and
@@ -382,6 +544,24 @@ fn tri_dpduv(mesh: &TriangleMesh, tri: u32) -> (Vec3, Vec3) {
     }
 }
 
+/// What the shading inputs of one grid's vertices are computed from, resolved
+/// once per grid.
+struct VertexCx<'a> {
+    piece: &'a Piece,
+    cx: &'a DiceCtx<'a>,
+    mesh: Option<&'a TriangleMesh>,
+    src: Source,
+    quad_opp: usize,
+    /// Whether the shaders read texture coordinates, and dP/du, dP/dv.
+    st: bool,
+    dpduv: bool,
+    /// A patch's normal is dP/du × dP/dv reversed (a reversed surface, or a
+    /// mirroring camera).
+    flip: bool,
+    /// The patch's tangents over the grid (patch sources).
+    tangents: &'a LatticeTangents,
+}
+
 /// What [`Grid::shade`] did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Shaded {
@@ -434,12 +614,26 @@ fn boundary_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Opti
 }
 
 /// The undisplaced camera-space position of vertex (i, j) of an nu × nv grid of
-/// `prim`: on its frozen edges, else the patch point.
-#[inline]
+/// `prim`: on its frozen edges, else the patch point (the reference form of what
+/// dicing computes through a [`LatticePoints`]).
+#[cfg(test)]
 pub(super) fn grid_point(prim: &Prim, i: usize, j: usize, nu: usize, nv: usize) -> Vec3 {
-    // `eval` is bitwise the position `eval_derivs` gives at shading time.
     boundary_point(prim, i, j, nu, nv)
-        .unwrap_or_else(|| prim.patch.eval(i as f32 / nu as f32, j as f32 / nv as f32))
+        .unwrap_or_else(|| prim.patch.eval(lattice_param(i, nu), lattice_param(j, nv)))
+}
+
+/// [`grid_point`] with the patch points from `lattice` (prepared for `prim`'s
+/// patch over the nu × nv grid): the same bits.
+#[inline]
+fn lattice_point(
+    prim: &Prim,
+    lattice: &LatticePoints,
+    i: usize,
+    j: usize,
+    nu: usize,
+    nv: usize,
+) -> Vec3 {
+    boundary_point(prim, i, j, nu, nv).unwrap_or_else(|| lattice.point(i, j))
 }
 
 /// Raster position of a grid vertex, if it lies in front of the eye plane
@@ -594,12 +788,21 @@ impl Grid {
             y1: f64::NEG_INFINITY,
             zmin: f32::INFINITY,
         };
-        for j in 0..=nv {
-            for i in 0..=nu {
-                g.p.push(match &*prim {
-                    Piece::Patch(p) => grid_point(p, i, j, nu, nv),
-                    Piece::Quadric(q) => q.grid_point(i, j, nu, nv),
-                });
+        match &*prim {
+            Piece::Patch(p) => {
+                sc.points.prepare(&p.patch, nu, nv);
+                for j in 0..=nv {
+                    for i in 0..=nu {
+                        g.p.push(lattice_point(p, &sc.points, i, j, nu, nv));
+                    }
+                }
+            }
+            Piece::Quadric(q) => {
+                for j in 0..=nv {
+                    for i in 0..=nu {
+                        g.p.push(q.grid_point(i, j, nu, nv));
+                    }
+                }
             }
         }
         // Quadric grids are not displaced (docs/rib.md): the crack-free displacement
@@ -628,51 +831,42 @@ impl Grid {
 
     /// The shading inputs of vertex (i, j) of the full diced grid, whose
     /// camera-space position is `pc`.
-    #[allow(clippy::too_many_arguments)]
-    fn attrs(
-        &self,
-        piece: &Piece,
-        cx: &DiceCtx,
-        mesh: Option<&TriangleMesh>,
-        quad_opp: usize,
-        i: usize,
-        j: usize,
-        pc: Vec3,
-        st: bool,
-    ) -> Attrs {
-        let prim = match piece {
-            Piece::Patch(p) => p,
-            Piece::Quadric(q) => return self.quadric_attrs(q, cx, i, j, pc),
+    fn attrs(&self, v: &VertexCx, i: usize, j: usize, pc: Vec3) -> Attrs {
+        let (cx, prim) = match v.piece {
+            Piece::Patch(p) => (v.cx, p),
+            Piece::Quadric(q) => return self.quadric_attrs(q, v.cx, i, j, pc),
         };
-        let (nu, nv) = (self.nu, self.nv);
-        let (sl, tl) = (i as f32 / nu as f32, j as f32 / nv as f32);
+        let (sl, tl) = (lattice_param(i, self.nu), lattice_param(j, self.nv));
         let [s0, s1, t0, t1] = prim.dom;
         let (sg, tg) = (s0 + (s1 - s0) * sl, t0 + (t1 - t0) * tl);
         let m = cx.cam_to_world;
         let pw = m.transform_point3(pc);
-        let src = cx.sources[prim.src as usize];
-        match mesh {
-            Some(mesh) => mesh_surface(mesh, src, Vec2::new(sg, tg), pw, quad_opp, st),
+        match v.mesh {
+            Some(mesh) => mesh_surface(mesh, v.src, Vec2::new(sg, tg), pw, v.quad_opp, v.st),
             None => {
-                let (_, nc, ps, pt) = patch_frame(&prim.patch, sl, tl);
+                let (ps, pt) = v.tangents.tangents(i, j);
+                let nc = patch_normal(&prim.patch, sl, tl, ps, pt);
                 // The world-space dP/du × dP/dv, towards the surface's front.
-                let obj = &cx.scene.objects[self.object as usize];
-                let flip = cx.view.proj.mirrored != obj.parametric.reversed;
                 let nw = m
-                    .transform_vector3(if flip { -nc } else { nc })
+                    .transform_vector3(if v.flip { -nc } else { nc })
                     .normalize_or_zero();
-                let (ds, dt) = (
-                    (s1 - s0).max(f32::MIN_POSITIVE),
-                    (t1 - t0).max(f32::MIN_POSITIVE),
-                );
+                let (dpdu, dpdv) = if v.dpduv {
+                    let (ds, dt) = (
+                        (s1 - s0).max(f32::MIN_POSITIVE),
+                        (t1 - t0).max(f32::MIN_POSITIVE),
+                    );
+                    (m.transform_vector3(ps) / ds, m.transform_vector3(pt) / dt)
+                } else {
+                    (Vec3::ZERO, Vec3::ZERO)
+                };
                 Attrs {
                     p: pw,
                     n: nw,
                     ng: nw,
                     st: Vec2::new(sg, tg),
                     uv: Vec2::new(sg, tg),
-                    dpdu: m.transform_vector3(ps) / ds,
-                    dpdv: m.transform_vector3(pt) / dt,
+                    dpdu,
+                    dpdv,
                 }
             }
         }
@@ -801,6 +995,18 @@ impl Grid {
             done.st_points = done.points;
         }
         let [s0, s1, t0, t1] = prim.dom().map(|x| x as f32);
+        let patch = match &*prim {
+            Piece::Patch(p) => Some(p),
+            Piece::Quadric(_) => None,
+        };
+        // The patch's tangents over the grid (mesh sources have their own
+        // attributes), and its positions for a displaced grid's undisplaced points.
+        if let (Some(p), None) = (patch, mesh) {
+            sc.tangents.prepare(&p.patch, nu, nv);
+        }
+        if let (Some(p), true) = (patch, self.displaced) {
+            sc.points.prepare(&p.patch, nu, nv);
+        }
         let batch = &mut sc.batch;
         batch.begin(needs, sc.idx.len());
         batch.object_to_world = obj.transform;
@@ -810,14 +1016,26 @@ impl Grid {
         // point, then, on a displaced grid, its displaced position and the normal of
         // the displaced grid (super::displace).
         let this = &*self;
+        let vcx = VertexCx {
+            piece: &prim,
+            cx,
+            mesh,
+            src,
+            quad_opp,
+            st,
+            dpduv: batch.has(Global::DPdu),
+            flip: cx.view.proj.mirrored != obj.parametric.reversed,
+            tangents: &sc.tangents,
+        };
+        let points = &sc.points;
         let at = |i: usize, j: usize| -> Attrs {
             let k = j * row + i;
             let patch = match &*prim {
                 Piece::Patch(p) if this.displaced => p,
-                _ => return this.attrs(&prim, cx, mesh, quad_opp, i, j, this.p[k], st),
+                _ => return this.attrs(&vcx, i, j, this.p[k]),
             };
-            let pc = grid_point(patch, i, j, nu, nv);
-            let mut a = this.attrs(&prim, cx, mesh, quad_opp, i, j, pc, st);
+            let pc = lattice_point(patch, points, i, j, nu, nv);
+            let mut a = this.attrs(&vcx, i, j, pc);
             super::displace::moved_frame(&mut a, this, (i, j), cx.cam_to_world);
             a
         };
@@ -833,30 +1051,51 @@ impl Grid {
             let rj = (xs[kj] - xs[k], ys[kj] - ys[k]);
             Derivs::from_differences(a, (&at(ia, j), ri, si), (&at(i, ja), rj, sj))
         };
-        for (b, &k) in sc.idx.iter().enumerate() {
-            let (i, j) = (k as usize % row, k as usize / row);
-            let a = at(i, j);
-            put_attrs(batch, b, &a);
-            if !derivs {
-                continue;
+        match (patch, mesh) {
+            // The common case, in plain passes over the points.
+            (Some(p), None) if !derivs && !self.displaced => {
+                let pg = PatchGrid {
+                    prim: p,
+                    p: &self.p,
+                    row,
+                    nu,
+                    nv,
+                    m: cx.cam_to_world,
+                    flip: vcx.flip,
+                    tangents: &sc.tangents,
+                };
+                put_patch_attrs(batch, &pg, &sc.idx, &mut sc.lanes);
             }
-            // Singular: those of the nearest regular neighbour in the next or
-            // previous row or column (a pole's footprint is its ring's), else zero.
-            let d = derivs_at(i, j, &a)
-                .or_else(|| {
-                    [(0, 1), (0, -1), (1, 0), (-1, 0)]
-                        .iter()
-                        .find_map(|&(di, dj)| {
-                            let (i2, j2) = (i as isize + di, j as isize + dj);
-                            if i2 < 0 || j2 < 0 || i2 as usize > nu || j2 as usize > nv {
-                                return None;
-                            }
-                            let (i2, j2) = (i2 as usize, j2 as usize);
-                            derivs_at(i2, j2, &at(i2, j2))
+            _ => {
+                sc.attrs.clear();
+                for (b, &k) in sc.idx.iter().enumerate() {
+                    let (i, j) = (k as usize % row, k as usize / row);
+                    let a = at(i, j);
+                    sc.attrs.push(a);
+                    if !derivs {
+                        continue;
+                    }
+                    // Singular: those of the nearest regular neighbour in the next
+                    // or previous row or column (a pole's footprint is its ring's),
+                    // else zero.
+                    let d = derivs_at(i, j, &a)
+                        .or_else(|| {
+                            [(0, 1), (0, -1), (1, 0), (-1, 0)]
+                                .iter()
+                                .find_map(|&(di, dj)| {
+                                    let (i2, j2) = (i as isize + di, j as isize + dj);
+                                    if i2 < 0 || j2 < 0 || i2 as usize > nu || j2 as usize > nv {
+                                        return None;
+                                    }
+                                    let (i2, j2) = (i2 as usize, j2 as usize);
+                                    derivs_at(i2, j2, &at(i2, j2))
+                                })
                         })
-                })
-                .unwrap_or_default();
-            d.put(batch, b);
+                        .unwrap_or_default();
+                    d.put(batch, b);
+                }
+                put_all_attrs(batch, &sc.attrs);
+            }
         }
         shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
         self.n = Vec::new();
@@ -976,6 +1215,78 @@ impl Grid {
 
     pub fn micropolygons(&self) -> u64 {
         (self.nu * self.nv) as u64
+    }
+}
+
+#[cfg(test)]
+impl Grid {
+    /// The shading inputs of every vertex of this diced, undisplaced patch grid
+    /// (not yet shaded), computed by [`put_patch_attrs`] and by the general
+    /// per-vertex path ([`Grid::attrs`], [`put_all_attrs`]), as two batches that
+    /// provide every non-derivative input.
+    pub(super) fn inputs_both_ways(
+        &self,
+        cx: &DiceCtx,
+        sc: &mut ShadeScratch,
+    ) -> (ShadingBatch, ShadingBatch, Vec<Global>) {
+        let piece = self.prim.as_deref().expect("a grid not yet shaded");
+        let Piece::Patch(p) = piece else {
+            panic!("a patch grid")
+        };
+        let (nu, nv, row) = (self.nu, self.nv, self.nu + 1);
+        let globals = vec![
+            Global::P,
+            Global::N,
+            Global::Ng,
+            Global::DPdu,
+            Global::DPdv,
+            Global::S,
+            Global::T,
+            Global::U,
+            Global::V,
+        ];
+        let needs = globals
+            .iter()
+            .fold(crate::shading::Needs::NONE, |n, &g| n.with(g));
+        let idx: Vec<u32> = (0..self.p.len() as u32).collect();
+        sc.tangents.prepare(&p.patch, nu, nv);
+        let obj = &cx.scene.objects[self.object as usize];
+        let flip = cx.view.proj.mirrored != obj.parametric.reversed;
+        let mut fast = ShadingBatch::default();
+        fast.begin(needs, idx.len());
+        let pg = PatchGrid {
+            prim: p,
+            p: &self.p,
+            row,
+            nu,
+            nv,
+            m: cx.cam_to_world,
+            flip,
+            tangents: &sc.tangents,
+        };
+        put_patch_attrs(&mut fast, &pg, &idx, &mut sc.lanes);
+        let vcx = VertexCx {
+            piece,
+            cx,
+            mesh: None,
+            src: cx.sources[p.src as usize],
+            quad_opp: 1,
+            st: true,
+            dpduv: true,
+            flip,
+            tangents: &sc.tangents,
+        };
+        let attrs: Vec<Attrs> = idx
+            .iter()
+            .map(|&k| {
+                let k = k as usize;
+                self.attrs(&vcx, k % row, k / row, self.p[k])
+            })
+            .collect();
+        let mut general = ShadingBatch::default();
+        general.begin(needs, idx.len());
+        put_all_attrs(&mut general, &attrs);
+        (fast, general, globals)
     }
 }
 
