@@ -738,10 +738,16 @@ fn parse_object(
         "patches" => {
             let (path, span) = file("patches")?;
             let patches = super::teaset::load_teaset(&path).map_err(|e| open_err(e, span))?;
-            // In place (a `Vec` collected from its own `into_iter().map()` keeps
-            // its buffer): a 32 768-patch file's second 6 MB copy was page
-            // faults the patch-count scaling curve paid for.
-            let patches = patches.into_iter().map(|p| patch_xf(&p)).collect();
+            // In place: a 32 768-patch file's second 6 MB copy was page faults
+            // the patch-count scaling curve paid for.
+            let mut patches = patches;
+            // On a pool (the CLI loads on one of --threads workers), by all of it.
+            if rayon::current_thread_index().is_some() {
+                use rayon::prelude::*;
+                patches.par_iter_mut().for_each(|p| *p = patch_xf(p));
+            } else {
+                patches.iter_mut().for_each(|p| *p = patch_xf(p));
+            }
             push_patches(objects, materials, patches);
         }
         "bicubic" => {

@@ -281,7 +281,9 @@ fn parse_lines<R: Read>(path: &Path, lines: &mut Lines<R>, len: usize) -> Result
 #[cfg(unix)]
 fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
     use rayon::prelude::*;
-    let pieces = rayon::current_num_threads() as u64 * 2;
+    // Several pieces a thread, so that work stealing evens out the slower
+    // patch lines (all in the first pieces).
+    let pieces = rayon::current_num_threads() as u64 * 8;
     let cuts: Vec<u64> = (0..=pieces).map(|k| len * k / pieces).collect();
     let parts: Vec<Piece> = cuts
         .par_windows(2)
@@ -314,14 +316,30 @@ fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
     if counts != [n, m] {
         return None;
     }
-    let verts: Vec<[f32; 3]> = parts.iter().flat_map(|p| p.verts.iter().copied()).collect();
+    // Vertex i (0-based) is in the piece whose first vertex is the last at or
+    // before it (the pieces' vertices are not copied into one array).
+    let first: Vec<usize> = parts
+        .iter()
+        .scan(0, |n, p| {
+            let f = *n;
+            *n += p.verts.len();
+            Some(f)
+        })
+        .collect();
+    let vertex = |i: usize| -> Option<Vec3> {
+        let k = first.partition_point(|&f| f <= i) - 1;
+        parts[k]
+            .verts
+            .get(i - first[k])
+            .map(|&v| Vec3::from_array(v))
+    };
     parts
         .par_iter()
         .flat_map_iter(|p| p.nets.iter())
         .map(|net| {
             let mut cp = [Vec3::ZERO; 16];
             for (c, &i) in cp.iter_mut().zip(net) {
-                *c = Vec3::from_array(*verts.get(i - 1)?);
+                *c = vertex(i.checked_sub(1)?)?;
             }
             Some(BezierPatch { cp })
         })
@@ -384,7 +402,15 @@ fn parse_piece(file: &std::fs::File, start: u64, end: u64) -> Option<Piece> {
         let n = memchr::memchr(b'\n', lines.rest())? + 1;
         lines.take(n);
     }
-    let mut p = Piece::default();
+    // Room for the lines a range of usual lines holds (a written patch line
+    // has some 60–100 bytes, a vertex line 20–40), reserved and not touched:
+    // only what is filled is faulted in, and the vectors seldom move.
+    let span = end.min(file.metadata().ok()?.len()).saturating_sub(start) as usize;
+    let mut p = Piece {
+        nets: Vec::with_capacity(span / 64 + 1),
+        verts: Vec::with_capacity(span / 20 + 1),
+        ..Piece::default()
+    };
     let mut last = Kind::Count;
     while from + lines.base + (lines.pos as u64) < end {
         if !lines.fill(path).ok()? {
