@@ -159,22 +159,34 @@ pub fn partial_path(final_path: &Path) -> PathBuf {
 }
 
 impl PartialFile {
-    fn new(final_path: &Path, temp_path: PathBuf, file: &fs::File, keep: bool) -> Result<Self> {
-        let second = file.try_clone().map_err(|e| Error::io(&temp_path, e))?;
-        let mut p = PartialFile {
+    /// The partial file `temp_path`, open as `file`, in registry `slot` (if
+    /// registered); `keep`: left on disk when dropped uncommitted.
+    fn new(
+        final_path: &Path,
+        temp_path: PathBuf,
+        file: &fs::File,
+        slot: Option<usize>,
+        keep: bool,
+    ) -> Result<Self> {
+        let second = file.try_clone().map_err(|e| {
+            if let Some(s) = slot {
+                unregister(s);
+            }
+            if !keep {
+                let _ = fs::remove_file(&temp_path);
+            }
+            Error::io(&temp_path, e)
+        })?;
+        Ok(PartialFile {
             final_path: final_path.to_path_buf(),
-            slot: None,
+            slot,
             temp_path,
             file: second,
             error: FirstError::default(),
             committed: false,
             keep,
             writeback: Writeback::default(),
-        };
-        if !keep {
-            p.slot = register(&p.temp_path);
-        }
-        Ok(p)
+        })
     }
 
     /// Creates `FINAL.partial`, registered for removal on a fatal signal. Write
@@ -184,8 +196,18 @@ impl PartialFile {
     /// [`create_checked`]: PartialFile::create_checked
     pub fn create(final_path: &Path) -> Result<(PartialFile, fs::File)> {
         let temp_path = partial_path(final_path);
-        let file = fs::File::create(&temp_path).map_err(|e| Error::io(&temp_path, e))?;
-        Ok((Self::new(final_path, temp_path, &file, false)?, file))
+        // Registered before the file exists: a fatal signal between creating
+        // and registering it would leave it behind (the likely cause of one
+        // failure of tests/hardening.rs class 8 under load, which signals as
+        // soon as the file appears). Unlinking a name not yet created is harmless.
+        let slot = register(&temp_path);
+        let file = fs::File::create(&temp_path).map_err(|e| {
+            if let Some(s) = slot {
+                unregister(s);
+            }
+            Error::io(&temp_path, e)
+        })?;
+        Ok((Self::new(final_path, temp_path, &file, slot, false)?, file))
     }
 
     /// [`create`], writing through an [`OutputFile`] that records its first error
@@ -213,7 +235,7 @@ impl PartialFile {
             .truncate(false)
             .open(&temp_path)
             .map_err(|e| Error::io(&temp_path, e))?;
-        Ok((Self::new(final_path, temp_path, &file, true)?, file))
+        Ok((Self::new(final_path, temp_path, &file, None, true)?, file))
     }
 
     /// The temporary name being written.
