@@ -25,7 +25,7 @@ if [ "$what" = memory ] || [ "$what" = all ]; then
   printf '%-22s %12s %10s\n' render "peak RSS MB" "wall s"
   for spp in ${MEM_SPP:-1}; do
     for size in 2048 16384; do
-      read -r kb s < <(/usr/bin/time -f '%M %e' "$bin" render scenes/teapot-patches.toml \
+      read -r kb s < <(/usr/bin/time -f '%M %e' "$bin" render scenes/teapot-patches.toml --hider scanline \
         --width "$size" --height "$size" --samples "$spp" --quiet -o "$out/m.png" 2>&1 >/dev/null | tail -1)
       printf '%-22s %12.1f %10s\n' "${size}² ${spp} spp png" "$(echo "$kb/1024" | bc -l)" "$s"
       rm -f "$out/m.png"
@@ -40,8 +40,8 @@ if [ "$what" = flatness ] || [ "$what" = all ]; then
   for f in 2 1 0.5 0.25 0.1; do
     sed -e "s/^flatness = .*/flatness = $f/" -e "s|\"data/teapot\"|\"$PWD/scenes/data/teapot\"|" \
       scenes/teapot-patches.toml >"$out/f.toml"
-    quads=$("$bin" render "$out/f.toml" --quiet --stats -o "$out/f.png" 2>&1 | awk '/patch quads/ {print $3}')
-    t=$(for _ in $(seq "$rounds"); do wall "$bin" render "$out/f.toml" --quiet -o "$out/f.png"; done | median)
+    quads=$("$bin" render "$out/f.toml" --hider scanline --quiet --stats -o "$out/f.png" 2>&1 | awk '/patch quads/ {print $3}')
+    t=$(for _ in $(seq "$rounds"); do wall "$bin" render "$out/f.toml" --hider scanline --quiet -o "$out/f.png"; done | median)
     printf '%-10s %10s %10s\n' "$f" "$quads" "$t"
   done
 fi

@@ -70,6 +70,15 @@ fn grid(samples: &[u32], out: &mut Vec<Setting>) {
     }
 }
 
+/// Flatness `f` for the scan-line hider (the one that subdivides patches to a
+/// flatness; a scene's default hider may be another).
+fn flat(f: f32) -> Setting {
+    Setting::with(|o| {
+        o.hider = Some(HiderKind::Scanline);
+        o.flatness = Some(f);
+    })
+}
+
 fn rates(hider: HiderKind, samples: u32, rates: &[f32], out: &mut Vec<Setting>) {
     for &r in rates {
         out.push(Setting::with(|o| {
@@ -146,11 +155,11 @@ pub fn scenes(quick: bool) -> Vec<BenchScene> {
     let mut s = Vec::new();
     if quick {
         grid(&[4, 16], &mut s);
-        s.push(Setting::with(|o| o.flatness = Some(2.0)));
+        s.push(flat(2.0));
     } else {
         grid(&[4, 16, 64], &mut s);
         for f in [2.0, 1.0, 0.25, 0.1] {
-            s.push(Setting::with(|o| o.flatness = Some(f)));
+            s.push(flat(f));
         }
         rates(HiderKind::Scanline, 16, &[0.25], &mut s);
         rates(HiderKind::Reyes, 16, &[0.25, 4.0], &mut s);
