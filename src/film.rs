@@ -1076,11 +1076,8 @@ mod tests {
 
     #[test]
     fn the_two_tap_pass_is_the_three_tap_pass_bit_for_bit() {
-        let mut z = 3u64;
-        let mut next = || {
-            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
-            (z >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut bits = crate::sampler::test_stream(3);
+        let mut next = || (bits() >> 40) as f32 / (1u64 << 24) as f32;
         let tw = 6usize;
         for width in [2.0, 1.6, 1.2] {
             let f = Filter::new(FilterKind::Gaussian, width);

@@ -45,6 +45,16 @@ pub(crate) fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// A stream of well-mixed 64-bit values from `seed` (each the [`mix`] of the last
+/// plus the golden-ratio step): test data that is the same on every run.
+#[cfg(test)]
+pub(crate) fn test_stream(mut z: u64) -> impl FnMut() -> u64 {
+    move || {
+        z = mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
+        z
+    }
+}
+
 /// Hash of up to four integers and a seed to 64 well-mixed bits.
 /// The inputs are spread by odd multipliers and summed, then go through two rounds
 /// of the finaliser (one round alone leaves visible correlation between neighbouring

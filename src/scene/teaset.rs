@@ -600,17 +600,6 @@ fn split_commas<'a>(s: &'a str, out: &mut [&'a str]) -> usize {
 mod tests {
     use super::*;
 
-    /// A xorshift64 generator (Marsaglia 2003) from `seed`: test data that is
-    /// the same on every run.
-    fn xorshift(mut rng: u64) -> impl FnMut() -> u64 {
-        move || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            rng
-        }
-    }
-
     fn one_patch(extra: &str) -> String {
         let idx: Vec<String> = (1..=16).map(|i| i.to_string()).collect();
         let mut s = format!("1\n{}\n16\n", idx.join(","));
@@ -750,7 +739,7 @@ mod tests {
     /// large file and falls back for an unusual one, with the same result.
     #[test]
     fn the_parallel_parse_is_the_line_reading() {
-        let mut next = xorshift(0x2545f4914f6cdd1du64);
+        let mut next = crate::sampler::test_stream(0x2545f4914f6cdd1d);
         let (n, m) = (6000, 18000);
         let mut t = format!("{n}\n");
         for _ in 0..n {
@@ -821,7 +810,7 @@ mod tests {
     /// threads, so pieces are cut everywhere).
     #[test]
     fn the_parallel_parse_never_disagrees_with_the_line_reader() {
-        let mut next = xorshift(0x853c49e6748fea9bu64);
+        let mut next = crate::sampler::test_stream(0x853c49e6748fea9b);
         let base = one_patch("").replace("\n16\n", "\n16\r\n");
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("t");
@@ -908,7 +897,7 @@ mod tests {
     /// whatever size the reads come in.
     #[test]
     fn long_files_read_as_plain_text_does() {
-        let mut next = xorshift(0x9e3779b97f4a7c15u64);
+        let mut next = crate::sampler::test_stream(0x9e3779b97f4a7c15);
         let (n, m) = (700, 1200);
         let mut t = format!("{n}\r\n\n");
         let seps = [",", " , ", ",\t", "\t,  "];

@@ -467,11 +467,7 @@ mod tests {
 
     #[test]
     fn the_dither_table_gives_the_transfer_functions_codes() {
-        let mut z = 1u64;
-        let mut next = || {
-            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
-            z
-        };
+        let mut next = crate::sampler::test_stream(1);
         for t in [
             Transfer::Srgb,
             Transfer::Gamma {

@@ -498,11 +498,8 @@ mod tests {
 
     #[test]
     fn dithering_skips_no_code_the_dither_could_change() {
-        let mut z = 7u64;
-        let mut next = || {
-            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
-            (z >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut bits = crate::sampler::test_stream(7);
+        let mut next = || (bits() >> 40) as f32 / (1u64 << 24) as f32;
         // Runs of equal pixels (backgrounds of 0 and of a grey), values near code
         // boundaries, beyond [0, 1], NaN and tiny ones.
         let mut row: Vec<[f32; 4]> = Vec::new();

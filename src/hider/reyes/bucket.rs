@@ -583,11 +583,8 @@ mod tests {
 
     #[test]
     fn later_is_the_range_test() {
-        let mut z = 5u64;
-        let mut next = || {
-            z = crate::sampler::mix(z.wrapping_add(0x9e37_79b9_7f4a_7c15));
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut bits = crate::sampler::test_stream(5);
+        let mut next = || (bits() >> 11) as f64 / (1u64 << 53) as f64;
         for (rect, m, size) in [
             (Rect::new(0, 32, 100, 96), 1, 16),
             (Rect::new(-7, 0, 45, 13), 2, 8),
