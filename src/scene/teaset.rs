@@ -295,7 +295,7 @@ fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
             } else {
                 w[1]
             };
-            parse_piece(file, w[0], end)
+            parse_piece(file, w[0], end, (w[1] - w[0]) as usize)
         })
         .collect::<Option<_>>()?;
     // The pieces' line kinds, joined: C N^n C V^m.
@@ -386,10 +386,11 @@ impl Read for ReadAt<'_> {
     }
 }
 
-/// The lines of `file` that start in [`start`, `end`) (see [`parse_parallel`]);
-/// `None` if one is not a fast line, at a read error, or past the size limit.
+/// The lines of `file` that start in [`start`, `end`) (see [`parse_parallel`]),
+/// a range of about `span` bytes; `None` if one is not a fast line, at a read
+/// error, or past the size limit.
 #[cfg(unix)]
-fn parse_piece(file: &std::fs::File, start: u64, end: u64) -> Option<Piece> {
+fn parse_piece(file: &std::fs::File, start: u64, end: u64, span: usize) -> Option<Piece> {
     let from = start.saturating_sub(1);
     let mut lines = Lines::new(ReadAt { file, at: from });
     let path = Path::new("");
@@ -405,7 +406,6 @@ fn parse_piece(file: &std::fs::File, start: u64, end: u64) -> Option<Piece> {
     // Room for the lines a range of usual lines holds (a written patch line
     // has some 60–100 bytes, a vertex line 20–40), reserved and not touched:
     // only what is filled is faulted in, and the vectors seldom move.
-    let span = end.min(file.metadata().ok()?.len()).saturating_sub(start) as usize;
     let mut p = Piece {
         nets: Vec::with_capacity(span / 64 + 1),
         verts: Vec::with_capacity(span / 20 + 1),
