@@ -23,7 +23,14 @@ use crate::scene::{load_obj, load_teaset};
 /// Splits every patch of the teaset file `src` `levels` times in s and t and writes
 /// the result to `out` in the same format; returns the patch count.
 pub fn split_teaset(src: &Path, levels: u32, out: &Path) -> Result<usize> {
-    let mut patches = load_teaset(src)?;
+    let patches = split_patches(load_teaset(src)?, levels);
+    write_teaset(&patches, out)?;
+    Ok(patches.len())
+}
+
+/// Every patch split `levels` times at the midpoints of s and t: each into its
+/// four quadrants, in (s, t) order, depth first.
+fn split_patches(mut patches: Vec<BezierPatch>, levels: u32) -> Vec<BezierPatch> {
     for _ in 0..levels {
         let mut next = Vec::with_capacity(patches.len() * 4);
         for p in &patches {
@@ -36,27 +43,43 @@ pub fn split_teaset(src: &Path, levels: u32, out: &Path) -> Result<usize> {
         }
         patches = next;
     }
-    write_teaset(&patches, out)?;
-    Ok(patches.len())
+    patches
 }
 
 /// Writes Newell's teaset format: the patch count, 16 1-based indices per patch,
-/// the vertex count, the vertices (each patch its own 16; shortest round-trip
-/// decimals, so the file holds the split control points exactly).
+/// the vertex count, the vertices (shortest round-trip decimals, so the file holds
+/// the split control points exactly). Control points shared by neighbouring
+/// patches are written once, as in Newell's own file (306 vertices for its 32
+/// patches): de Casteljau gives both halves of a split the very same boundary
+/// points, so sharing them by their bits loses nothing, and a 32 768-patch file
+/// holds 295 k vertices instead of 524 k (13 MB instead of 20).
 fn write_teaset(patches: &[BezierPatch], out: &Path) -> Result<()> {
     let f = std::fs::File::create(out).map_err(|e| Error::io(out, e))?;
-    let mut w = BufWriter::new(f);
+    let mut w = BufWriter::with_capacity(1 << 20, f);
     let io = |e| Error::io(out, e);
+    let mut index: HashMap<[u32; 3], usize> = HashMap::new();
+    let mut verts: Vec<Vec3> = Vec::new();
+    let nets: Vec<[usize; 16]> = patches
+        .iter()
+        .map(|p| {
+            p.cp.map(|c| {
+                *index
+                    .entry(c.to_array().map(f32::to_bits))
+                    .or_insert_with(|| {
+                        verts.push(c);
+                        verts.len()
+                    })
+            })
+        })
+        .collect();
     writeln!(w, "{}", patches.len()).map_err(io)?;
-    for i in 0..patches.len() {
-        let idx: Vec<String> = (1..=16).map(|k| (16 * i + k).to_string()).collect();
+    for net in &nets {
+        let idx: Vec<String> = net.iter().map(usize::to_string).collect();
         writeln!(w, "{}", idx.join(",")).map_err(io)?;
     }
-    writeln!(w, "{}", 16 * patches.len()).map_err(io)?;
-    for p in patches {
-        for c in &p.cp {
-            writeln!(w, "{},{},{}", c.x, c.y, c.z).map_err(io)?;
-        }
+    writeln!(w, "{}", verts.len()).map_err(io)?;
+    for c in &verts {
+        writeln!(w, "{},{},{}", c.x, c.y, c.z).map_err(io)?;
     }
     w.flush().map_err(io)
 }
@@ -184,6 +207,18 @@ mod tests {
         assert_eq!(split_teaset(&src, 2, &out).unwrap(), 32 * 16);
         let a = load_teaset(&src).unwrap();
         let b = load_teaset(&out).unwrap();
+        // Shared control points are written once: the 32 patches' 16 × 16
+        // pieces share their edges (a 13 × 13 lattice per patch, less what
+        // neighbouring patches share), and every piece reads back the points
+        // de Casteljau made, bit for bit.
+        let text = std::fs::read_to_string(&out).unwrap();
+        let nverts: usize = text.lines().nth(1 + 32 * 16).unwrap().parse().unwrap();
+        assert!(nverts <= 32 * 13 * 13, "{nverts} vertices");
+        let want = split_patches(a.clone(), 2);
+        assert_eq!(b.len(), want.len());
+        for (p, q) in b.iter().zip(&want) {
+            assert_eq!(p.cp.map(|c| c.to_array()), q.cp.map(|c| c.to_array()));
+        }
         // Pieces come in (s, t) quadrant order, depth first: the second piece of
         // patch 0 is s in [0, 1/4], t in [1/4, 1/2].
         let p = a[0].eval(0.0, 0.25);
