@@ -318,14 +318,7 @@ fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
     }
     // Vertex i (0-based) is in the piece whose first vertex is the last at or
     // before it (the pieces' vertices are not copied into one array).
-    let first: Vec<usize> = parts
-        .iter()
-        .scan(0, |n, p| {
-            let f = *n;
-            *n += p.verts.len();
-            Some(f)
-        })
-        .collect();
+    let first = starts(parts.iter().map(|p| p.verts.len()));
     let vertex = |i: usize| -> Option<Vec3> {
         let k = first.partition_point(|&f| f <= i) - 1;
         parts[k]
@@ -333,17 +326,41 @@ fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
             .get(i - first[k])
             .map(|&v| Vec3::from_array(v))
     };
-    parts
-        .par_iter()
-        .flat_map_iter(|p| p.nets.iter())
-        .map(|net| {
+    // Patch k is net k − first_net[j] of the piece j whose first net is the
+    // last at or before k. The collect is indexed, so each patch is written in
+    // its place (an `Option` collect is not: it gathered per-thread lists and
+    // then copied the 6 MB of a 32 768-patch file into one vector); a bad index
+    // is flagged instead.
+    let first_net = starts(parts.iter().map(|p| p.nets.len()));
+    let bad = std::sync::atomic::AtomicBool::new(false);
+    let patches: Vec<BezierPatch> = (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let j = first_net.partition_point(|&f| f <= k) - 1;
             let mut cp = [Vec3::ZERO; 16];
-            for (c, &i) in cp.iter_mut().zip(net) {
-                *c = vertex(i.checked_sub(1)?)?;
+            let got = parts[j].nets.get(k - first_net[j]).and_then(|net| {
+                for (c, &i) in cp.iter_mut().zip(net) {
+                    *c = vertex(i.checked_sub(1)?)?;
+                }
+                Some(())
+            });
+            if got.is_none() {
+                bad.store(true, std::sync::atomic::Ordering::Relaxed);
             }
-            Some(BezierPatch { cp })
+            BezierPatch { cp }
         })
-        .collect()
+        .collect();
+    (!bad.into_inner()).then_some(patches)
+}
+
+/// The running totals before each of `lens`: where each piece's values start.
+fn starts(lens: impl Iterator<Item = usize>) -> Vec<usize> {
+    lens.scan(0, |n, len| {
+        let f = *n;
+        *n += len;
+        Some(f)
+    })
+    .collect()
 }
 
 /// Files at least this large are parsed in parallel (when on a pool): below
