@@ -340,7 +340,7 @@ fn parse_parallel(file: &std::fs::File, len: u64) -> Option<Vec<BezierPatch>> {
             let mut cp = [Vec3::ZERO; 16];
             let got = parts[j].nets.get(k - first_net[j]).and_then(|net| {
                 for (c, &i) in cp.iter_mut().zip(net) {
-                    *c = vertex(i.checked_sub(1)?)?;
+                    *c = vertex((i as usize).checked_sub(1)?)?;
                 }
                 Some(())
             });
@@ -381,7 +381,7 @@ enum Kind {
 struct Piece {
     runs: Vec<(Kind, usize)>,
     counts: Vec<usize>,
-    nets: Vec<[usize; 16]>,
+    nets: Vec<[u32; 16]>,
     verts: Vec<[f32; 3]>,
 }
 
@@ -440,9 +440,15 @@ fn parse_piece(file: &std::fs::File, start: u64, end: u64, span: usize) -> Optio
         // The likely kind first: the one of the line before.
         let (kind, used) = match last {
             Kind::Vertex => None,
-            _ => fast_indices(rest).map(|(net, n)| {
-                p.nets.push(net);
-                (Kind::Net, n)
+            _ => fast_indices(rest).and_then(|(net, n)| {
+                // Kept in 4 bytes: a count is below 2^24, so a larger index is
+                // an error, which the line reader words.
+                let mut small = [0u32; 16];
+                for (s, &i) in small.iter_mut().zip(&net) {
+                    *s = u32::try_from(i).ok()?;
+                }
+                p.nets.push(small);
+                Some((Kind::Net, n))
             }),
         }
         .or_else(|| {
