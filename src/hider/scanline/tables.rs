@@ -233,6 +233,8 @@ pub(crate) struct EdgeTable {
     pub last: Vec<u32>,
     /// Edge ids bucket-sorted by `first` (the ET proper).
     pub order: Vec<u32>,
+    /// Scratch of [`EdgeTable::bucket`]: where each bucket starts in `order`.
+    bucket_start: Vec<u32>,
     /// Depth-coherence record of the span that began at this edge on sub-scanline
     /// `span_line`: the edge that ended it, its in-set key and its visible polygon.
     pub span_line: Vec<u32>,
@@ -257,6 +259,7 @@ impl EdgeTable {
             first,
             last,
             order,
+            bucket_start: _,
             span_line,
             span_right,
             span_key,
@@ -308,11 +311,28 @@ impl EdgeTable {
         }
     }
 
-    /// Sorts the edge ids into buckets by first sub-scanline.
+    /// Sorts the edge ids into buckets by first sub-scanline, ids increasing
+    /// within a bucket: a counting sort, one bucket per sub-scanline, linear in
+    /// the edges where sorting them by (first, id) was n log n (a 32 768-patch
+    /// teapot's strips hold 1.6× the edges of the 32-patch one's).
     pub fn bucket(&mut self) {
-        let mut order: Vec<u32> = (0..self.len() as u32).collect();
-        order.sort_unstable_by_key(|&e| (self.first[e as usize], e));
-        self.order = order;
+        let buckets = self.first.iter().max().map_or(0, |&f| f as usize + 1);
+        let start = &mut self.bucket_start;
+        start.clear();
+        start.resize(buckets + 1, 0);
+        for &f in &self.first {
+            start[f as usize + 1] += 1;
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        self.order.clear();
+        self.order.resize(self.first.len(), 0);
+        for (e, &f) in self.first.iter().enumerate() {
+            let at = &mut start[f as usize];
+            self.order[*at as usize] = e as u32;
+            *at += 1;
+        }
     }
 
     /// The edge's intercept with sub-scanline y, from its own origin.
@@ -328,4 +348,36 @@ fn splitmix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The counting sort is the (first sub-scanline, edge id) order, on random
+    /// triangles over a tile's sub-scanlines, whatever the tile held before.
+    #[test]
+    fn bucket_sorts_edges_by_first_line_then_id() {
+        let mut bits = crate::sampler::test_stream(11);
+        let mut next = || (bits() >> 11) as f64 / (1u64 << 53) as f64;
+        let lines: Vec<f64> = (0..64).map(|k| k as f64 * 0.25 + 0.125).collect();
+        let mut et = EdgeTable::default();
+        for polys in [0, 1, 3, 200, 5] {
+            et.clear();
+            for p in 0..polys {
+                let x = [next() * 20.0, next() * 20.0, next() * 20.0];
+                // Some vertices on a sub-scanline, some outside the tile.
+                let y = [
+                    (next() * 16.0).floor() + 0.125,
+                    next() * 20.0 - 2.0,
+                    next() * 20.0 - 2.0,
+                ];
+                et.push_polygon(p, &x, &y, &lines);
+            }
+            et.bucket();
+            let mut want: Vec<u32> = (0..et.len() as u32).collect();
+            want.sort_by_key(|&e| (et.first[e as usize], e));
+            assert_eq!(et.order, want, "{polys} polygons");
+        }
+    }
 }
