@@ -523,10 +523,10 @@ fn check_positions(
 ) -> Result<()> {
     for obj in objects {
         let fit = match &obj.shape {
-            Shape::Mesh(m) => positions_fit(m.positions.iter(), origin, stored_to_camera),
-            Shape::Patches(ps) => {
-                positions_fit(ps.iter().flat_map(|p| &p.cp), origin, stored_to_camera)
+            Shape::Mesh(m) => {
+                positions_fit(&m.positions, std::slice::from_ref, origin, stored_to_camera)
             }
+            Shape::Patches(ps) => positions_fit(ps, |p| &p.cp, origin, stored_to_camera),
             // Not made by scene files (RIB only, which checks its own).
             Shape::Quadric(_) => true,
         };
@@ -540,31 +540,45 @@ fn check_positions(
     Ok(())
 }
 
-/// Are `points` (stored relative to `origin`, f32) finite, and do the world
-/// points (`p + origin`) and camera points (`stored_to_camera · p`), formed in
-/// f64, fit f32?
+/// Are the points of `items` (`points_of` each; stored relative to `origin`,
+/// f32) finite, and do the world points (`p + origin`) and camera points
+/// (`stored_to_camera · p`), formed in f64, fit f32?
 ///
 /// Usually decided on the points' bound: every point of a box maps into the
 /// convex hull of its corners' images (both maps are affine), so if the corners
 /// land well inside the range (half of it: a margin far beyond f64 rounding) so
 /// do the points. Otherwise point by point. (At 32 768 teapot patches
-/// transforming every point was a tenth of the load.)
-fn positions_fit<'a>(
-    points: impl Iterator<Item = &'a Vec3> + Clone,
+/// transforming every point was a tenth of the load.) On a pool the bound is
+/// taken by all its threads: min, max and `&` give the same result in any
+/// grouping.
+fn positions_fit<T: Sync>(
+    items: &[T],
+    points_of: impl Fn(&T) -> &[Vec3] + Sync,
     origin: DVec3,
     stored_to_camera: &DMat4,
 ) -> bool {
+    use rayon::prelude::*;
     let within = |q: DVec3, lim: f64| q.abs().max_element() <= lim;
     let images_within = |q: DVec3, lim: f64| {
         within(q + origin, lim) && within(stored_to_camera.transform_point3(q), lim)
     };
     let max = f64::from(f32::MAX);
-    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-    let mut finite = true;
-    for p in points.clone() {
-        finite &= p.is_finite();
-        (lo, hi) = (lo.min(*p), hi.max(*p));
-    }
+    type Bound = (Vec3, Vec3, bool);
+    let empty: Bound = (Vec3::INFINITY, Vec3::NEG_INFINITY, true);
+    let bound_of = |chunk: &[T]| -> Bound {
+        let (mut lo, mut hi, mut finite) = empty;
+        for p in chunk.iter().flat_map(&points_of) {
+            finite &= p.is_finite();
+            (lo, hi) = (lo.min(*p), hi.max(*p));
+        }
+        (lo, hi, finite)
+    };
+    let join = |a: Bound, b: Bound| (a.0.min(b.0), a.1.max(b.1), a.2 & b.2);
+    let (lo, hi, finite) = if rayon::current_thread_index().is_some() {
+        items.par_chunks(4096).map(bound_of).reduce(|| empty, join)
+    } else {
+        bound_of(items)
+    };
     if !finite {
         return false;
     }
@@ -572,7 +586,11 @@ fn positions_fit<'a>(
         let corner = glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0);
         images_within(Vec3::select(corner, hi, lo).as_dvec3(), 0.5 * max)
     });
-    corners_safe || points.into_iter().all(|p| images_within(p.as_dvec3(), max))
+    corners_safe
+        || items
+            .iter()
+            .flat_map(&points_of)
+            .all(|p| images_within(p.as_dvec3(), max))
 }
 
 /// Composes the object's transform list like RenderMan: each entry post-multiplies
@@ -880,24 +898,52 @@ mod tests {
 
     #[test]
     fn positions_fit_by_bound_or_else_point_by_point() {
-        let rot = DMat4::from_rotation_z(std::f64::consts::FRAC_PI_4);
-        let fit = |pts: &[Vec3], m: &DMat4| positions_fit(pts.iter(), DVec3::ZERO, m);
-        let small = [Vec3::ZERO, Vec3::ONE];
-        assert!(fit(&small, &rot));
-        // The bound's corner (2.5e38, 2.5e38) turns onto the y axis at 3.5e38,
-        // past f32::MAX; the points themselves only reach 1.8e38.
-        let wide = [Vec3::new(2.5e38, 0.0, 0.0), Vec3::new(0.0, 2.5e38, 0.0)];
-        assert!(fit(&wide, &rot));
-        let far = [Vec3::new(2.5e38, 2.5e38, 0.0)];
-        assert!(!fit(&far, &rot));
-        assert!(fit(&far, &DMat4::IDENTITY));
-        assert!(!fit(&[Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0)], &rot));
-        assert!(!fit(
-            &[Vec3::new(f32::INFINITY, 0.0, 0.0)],
-            &DMat4::IDENTITY
-        ));
-        // World points too: a far origin.
-        let at = |o: f64| positions_fit(far.iter(), DVec3::splat(o), &DMat4::IDENTITY);
-        assert!(at(1e37) && !at(1e38));
+        // Serially and on a pool (the bound taken in parallel chunks), with the
+        // bad point in a later chunk than the first.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        for on_pool in [false, true] {
+            let run = |f: &(dyn Fn() -> bool + Sync)| {
+                if on_pool {
+                    pool.install(f)
+                } else {
+                    f()
+                }
+            };
+            let rot = DMat4::from_rotation_z(std::f64::consts::FRAC_PI_4);
+            let fit = |pts: &[Vec3], m: &DMat4| {
+                let mut all = vec![Vec3::splat(0.5); 5000];
+                all.extend_from_slice(pts);
+                run(&|| positions_fit(&all, std::slice::from_ref, DVec3::ZERO, m))
+            };
+            let small = [Vec3::ZERO, Vec3::ONE];
+            assert!(fit(&small, &rot));
+            // The bound's corner (2.5e38, 2.5e38) turns onto the y axis at 3.5e38,
+            // past f32::MAX; the points themselves only reach 1.8e38.
+            let wide = [Vec3::new(2.5e38, 0.0, 0.0), Vec3::new(0.0, 2.5e38, 0.0)];
+            assert!(fit(&wide, &rot));
+            let far = [Vec3::new(2.5e38, 2.5e38, 0.0)];
+            assert!(!fit(&far, &rot));
+            assert!(fit(&far, &DMat4::IDENTITY));
+            assert!(!fit(&[Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0)], &rot));
+            assert!(!fit(
+                &[Vec3::new(f32::INFINITY, 0.0, 0.0)],
+                &DMat4::IDENTITY
+            ));
+            // World points too: a far origin.
+            let at = |o: f64| {
+                run(&|| {
+                    positions_fit(
+                        &far,
+                        std::slice::from_ref,
+                        DVec3::splat(o),
+                        &DMat4::IDENTITY,
+                    )
+                })
+            };
+            assert!(at(1e37) && !at(1e38));
+        }
     }
 }
