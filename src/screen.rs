@@ -333,40 +333,51 @@ pub struct PatchTable {
 
 impl PatchTable {
     pub fn build(scene: &Scene, proj: &Projection) -> PatchTable {
+        use rayon::prelude::*;
         let near = f64::from(proj.near);
-        let count = (scene.objects.iter())
-            .map(|o| match &o.shape {
-                Shape::Patches(ps) => ps.len(),
-                _ => 0,
-            })
-            .sum();
-        let mut patches = Vec::with_capacity(count);
+        // The y range of one patch's projected hull (all of y where it crosses the
+        // near plane and cannot be projected).
+        let entry = |object: usize, index: usize, p: &crate::geometry::bicubic::BezierPatch| {
+            let cp = to_camera(p, proj);
+            let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
+            if cp.cp.iter().any(|q| -q.z < near) {
+                (ymin, ymax) = (f64::NEG_INFINITY, f64::INFINITY);
+            } else {
+                for q in &cp.cp {
+                    let y = proj.camera_to_raster_f64(*q).1;
+                    ymin = ymin.min(y);
+                    ymax = ymax.max(y);
+                }
+            }
+            TablePatch {
+                object: object as u32,
+                index: index as u32,
+                ymin,
+                ymax,
+            }
+        };
+        // On a pool (the render's workers), by all of it: each entry is a pure
+        // function of its patch, and the keys sorted on are unique, so the table
+        // is the same either way.
+        let pooled = rayon::current_thread_index().is_some();
+        let mut patches: Vec<TablePatch> = Vec::new();
         for (oi, o) in scene.objects.iter().enumerate() {
             let Shape::Patches(ps) = &o.shape else {
                 continue;
             };
-            for (pi, p) in ps.iter().enumerate() {
-                let cp = to_camera(p, proj);
-                let (mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY);
-                if cp.cp.iter().any(|q| -q.z < near) {
-                    (ymin, ymax) = (f64::NEG_INFINITY, f64::INFINITY);
-                } else {
-                    for q in &cp.cp {
-                        let y = proj.camera_to_raster_f64(*q).1;
-                        ymin = ymin.min(y);
-                        ymax = ymax.max(y);
-                    }
-                }
-                patches.push(TablePatch {
-                    object: oi as u32,
-                    index: pi as u32,
-                    ymin,
-                    ymax,
-                });
+            if pooled {
+                patches.par_extend(ps.par_iter().enumerate().map(|(pi, p)| entry(oi, pi, p)));
+            } else {
+                patches.extend(ps.iter().enumerate().map(|(pi, p)| entry(oi, pi, p)));
             }
         }
         // By y-min, ties in scene order (object, then patch: the order pushed).
-        patches.sort_unstable_by_key(|p| (y_order_key(p.ymin), p.object, p.index));
+        let key = |p: &TablePatch| (y_order_key(p.ymin), p.object, p.index);
+        if pooled {
+            patches.par_sort_unstable_by_key(key);
+        } else {
+            patches.sort_unstable_by_key(key);
+        }
         PatchTable { patches }
     }
 
