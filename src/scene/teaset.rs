@@ -2,10 +2,10 @@
 //! line 1 the patch count N; N lines of 16 comma-separated 1-based vertex indices (a
 //! row-major 4×4 Bézier control net); the vertex count M; M lines `x,y,z`.
 //!
-//! A pre-split teapot is 20 MB of text (32 768 patches, 524 288 vertices), and
-//! reading it is whole-process time that the patch-count scaling curve counts
-//! (docs/benchmarks.md, "Scaling"). So the file is read 64 KiB at a time (no
-//! 20 MB buffer to fault in) and each line is parsed where it lies in that
+//! A pre-split teapot is 13 MB of text (32 768 patches, 295 297 shared
+//! vertices), and reading it is whole-process time that the patch-count scaling
+//! curve counts (docs/benchmarks.md, "Scaling"). So the file is read 64 KiB at a
+//! time (no 13 MB buffer to fault in) and each line is parsed where it lies in that
 //! buffer, in one pass over its bytes: `fast_float2`'s partial parser (Lemire,
 //! "Number parsing at a gigabyte per second", 2021) finds where a number ends as
 //! it converts it, so there is no search for the line's end, no split into
