@@ -158,14 +158,30 @@ impl ShadingBatch {
         self.needs = needs;
         self.uniform = [None; Global::ALL.len()];
         self.object_to_world = Mat4::IDENTITY;
+        self.size_lanes();
+    }
+
+    /// Sizes the lanes of every global the batch provides to its length.
+    fn size_lanes(&mut self) {
         for &g in HIDER_GLOBALS {
-            if needs.has(g) {
+            if self.needs.has(g) {
                 let b = SLOTS.0[g as usize] as usize;
                 for k in 0..g.lanes() {
-                    self.lanes[b + k].resize(len, 0.0);
+                    self.lanes[b + k].resize(self.len, 0.0);
                 }
             }
         }
+    }
+
+    /// Appends `by` points to the batch (zero until set) and returns the index of
+    /// the first: a hider gathering several pieces of the same material into one
+    /// batch (Reyes grids) writes each at its own offset. The points set so far are
+    /// kept.
+    pub fn extend(&mut self, by: usize) -> usize {
+        let at = self.len;
+        self.len += by;
+        self.size_lanes();
+        at
     }
 
     pub fn len(&self) -> usize {
@@ -217,14 +233,14 @@ impl ShadingBatch {
         [&mut x[..len], &mut y[..len], &mut z[..len]]
     }
 
-    /// Copies the lanes of the triple `from` into those of `to` (a hider whose two
-    /// globals have the same values: N and Ng of a smooth surface).
-    pub fn copy_lanes3(&mut self, from: Global, to: Global) {
+    /// Copies the lanes of the triple `from` into those of `to` at points `r` (a
+    /// hider whose two globals have the same values there: N and Ng of a smooth
+    /// surface).
+    pub fn copy_lanes3(&mut self, from: Global, to: Global, r: std::ops::Range<usize>) {
         let (a, b) = (
             SLOTS.0[from as usize] as usize,
             SLOTS.0[to as usize] as usize,
         );
-        let len = self.len;
         for k in 0..3 {
             let (src, dst) = if a < b {
                 let (lo, hi) = self.lanes.split_at_mut(b);
@@ -233,7 +249,7 @@ impl ShadingBatch {
                 let (lo, hi) = self.lanes.split_at_mut(a);
                 (&hi[k], &mut lo[b + k])
             };
-            dst[..len].copy_from_slice(&src[..len]);
+            dst[r.clone()].copy_from_slice(&src[r.clone()]);
         }
     }
 

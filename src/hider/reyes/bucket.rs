@@ -115,6 +115,9 @@ struct Scratch {
     heap: BinaryHeap<Queued>,
     zb: Option<ZBuffer>,
     shade: ShadeScratch,
+    /// The grids gathered into `shade.group`, in order, with their bucket ranges,
+    /// waiting for the group to be shaded.
+    pending: Vec<(Box<Grid>, Range)>,
     /// Raster positions of the grid being sampled.
     xs: Vec<f64>,
     ys: Vec<f64>,
@@ -409,11 +412,14 @@ fn run(
         heap,
         zb,
         shade,
+        pending,
         xs,
         ys,
         splits_of,
     } = sc;
     heap.clear();
+    pending.clear();
+    shade.group.clear();
     splits_of.clear();
     let caps = Caps::for_region(region);
     let mut strip_splits = 0u64;
@@ -442,44 +448,46 @@ fn run(
                     let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
                         continue;
                     };
-                    let mut sampled = false;
+                    let turn = Turn {
+                        layout,
+                        bx,
+                        by,
+                        smooth,
+                    };
                     if culling && zb.occluded(g.x0, g.y0, g.x1, g.y1, g.zmin) {
                         stats.reyes_grids_occluded += 1;
-                    } else {
-                        if !g.shaded {
-                            let tsh = Instant::now();
-                            let done = g.shade(&dcx, region, shade, &mut stats.shading);
-                            stats.reyes_upolys_shaded += done.upolys;
-                            stats.points_shaded += done.points;
-                            stats.st_points += done.st_points;
-                            stats.transparent_grids += u64::from(done.transparent);
-                            stats.t_shade += tsh.elapsed();
-                            if done.upolys == 0 {
-                                // No micropolygon of it can win a sample in this
-                                // strip (outside it, back-facing or degenerate).
-                                continue;
-                            }
-                        }
-                        let tsm = Instant::now();
-                        g.raster(proj, xs, ys);
-                        zb.sample_grid(&g, xs, ys, smooth, stats);
-                        stats.t_hide += tsm.elapsed();
-                        sampled = true;
-                    }
-                    // Forwarded to the next bucket it overlaps; freed after its last.
-                    if grg.next_from(bx + 1, by).is_none() {
+                        forward(&turn, g, grg, false, xs, ys, heap);
                         continue;
                     }
-                    // A sampled grid keeps only the micropolygons later buckets meet.
-                    let later = Later::new(layout, bx, by);
-                    if sampled && !g.retain(xs, ys, |x0, y0, x1, y1| later.meets(x0, y0, x1, y1)) {
+                    if g.shaded {
+                        sample(&turn, &dcx, g, grg, zb, xs, ys, heap, stats);
                         continue;
                     }
-                    if let Some(n) = layout
-                        .range(g.x0, g.y0, g.x1, g.y1)
-                        .and_then(|rg| rg.next_from(bx + 1, by))
-                    {
-                        heap.push(Queued::grid(g, idx(n)));
+                    // Gathered into the shading group and sampled once the group
+                    // is shaded: when it is full, before a grid of another
+                    // material joins, and before the bucket resolves. (Items
+                    // popped meanwhile are tested for occlusion without the
+                    // group's samples: the test stays conservative.)
+                    let mut tsh = Instant::now();
+                    let Some(sel) = g.select(&dcx, region, shade) else {
+                        // No micropolygon of it can win a sample in this strip
+                        // (outside it, back-facing or degenerate).
+                        stats.t_shade += tsh.elapsed();
+                        continue;
+                    };
+                    if !shade.group.accepts(&dcx, &g) {
+                        stats.t_shade += tsh.elapsed();
+                        flush(&turn, &dcx, pending, shade, zb, xs, ys, heap, stats);
+                        tsh = Instant::now();
+                    }
+                    let done = g.gather(&dcx, sel, shade);
+                    stats.reyes_upolys_shaded += done.upolys;
+                    stats.points_shaded += done.points;
+                    stats.st_points += done.st_points;
+                    stats.t_shade += tsh.elapsed();
+                    pending.push((g, grg));
+                    if shade.group.full() {
+                        flush(&turn, &dcx, pending, shade, zb, xs, ys, heap, stats);
                     }
                     continue;
                 }
@@ -570,11 +578,105 @@ fn run(
             }
             stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
         }
+        let turn = Turn {
+            layout,
+            bx,
+            by,
+            smooth,
+        };
+        flush(&turn, &dcx, pending, shade, zb, xs, ys, heap, stats);
         zb.resolve(stats, ctx.scene.render.othreshold);
         finish(tile, zb, stats);
     }
     // Every item is filed in a bucket of the strip, so the queue is empty here.
     debug_assert!(heap.is_empty());
+}
+
+/// The bucket (bx, by) being processed, and what sampling it reads.
+struct Turn<'a> {
+    layout: &'a Layout,
+    bx: i64,
+    by: i64,
+    smooth: bool,
+}
+
+/// After its turn in the bucket (`sampled`, or occluded there), forwards grid `g`
+/// (bucket range `grg`, of its bound when popped) to the next bucket it overlaps;
+/// frees it after its last. (xs, ys): its raster positions, if sampled.
+fn forward(
+    t: &Turn,
+    mut g: Box<Grid>,
+    grg: Range,
+    sampled: bool,
+    xs: &[f64],
+    ys: &[f64],
+    heap: &mut BinaryHeap<Queued>,
+) {
+    if grg.next_from(t.bx + 1, t.by).is_none() {
+        return;
+    }
+    // A sampled grid keeps only the micropolygons later buckets meet.
+    let later = Later::new(t.layout, t.bx, t.by);
+    if sampled && !g.retain(xs, ys, |x0, y0, x1, y1| later.meets(x0, y0, x1, y1)) {
+        return;
+    }
+    if let Some(n) = t
+        .layout
+        .range(g.x0, g.y0, g.x1, g.y1)
+        .and_then(|rg| rg.next_from(t.bx + 1, t.by))
+    {
+        heap.push(Queued::grid(g, (n.1 * t.layout.nbx + n.0) as u32));
+    }
+}
+
+/// Samples the shaded grid `g` into the bucket's z-buffer and forwards it.
+#[allow(clippy::too_many_arguments)] // the bucket's state
+fn sample(
+    t: &Turn,
+    cx: &DiceCtx,
+    g: Box<Grid>,
+    grg: Range,
+    zb: &mut ZBuffer,
+    xs: &mut Vec<f64>,
+    ys: &mut Vec<f64>,
+    heap: &mut BinaryHeap<Queued>,
+    stats: &mut Stats,
+) {
+    let tsm = Instant::now();
+    g.raster(cx.view.proj, xs, ys);
+    zb.sample_grid(&g, xs, ys, t.smooth, stats);
+    stats.t_hide += tsm.elapsed();
+    forward(t, g, grg, true, xs, ys, heap);
+}
+
+/// Shades the grids gathered in the shading group (`pending`, in order), then
+/// samples and forwards each.
+#[allow(clippy::too_many_arguments)] // the bucket's state
+fn flush(
+    t: &Turn,
+    cx: &DiceCtx,
+    pending: &mut Vec<(Box<Grid>, Range)>,
+    sc: &mut ShadeScratch,
+    zb: &mut ZBuffer,
+    xs: &mut Vec<f64>,
+    ys: &mut Vec<f64>,
+    heap: &mut BinaryHeap<Queued>,
+    stats: &mut Stats,
+) {
+    debug_assert_eq!(pending.len(), sc.group.grids());
+    if pending.is_empty() {
+        return;
+    }
+    let tsh = Instant::now();
+    sc.group.shade(cx, &mut sc.shading, &mut stats.shading);
+    for (k, (g, _)) in pending.iter_mut().enumerate() {
+        stats.transparent_grids += u64::from(g.take(&sc.group, k));
+    }
+    sc.group.clear();
+    stats.t_shade += tsh.elapsed();
+    for (g, grg) in pending.drain(..) {
+        sample(t, cx, g, grg, zb, xs, ys, heap, stats);
+    }
 }
 
 #[cfg(test)]

@@ -11,10 +11,13 @@
 //! Shading then evaluates the shading inputs (world position, normal, texture
 //! coordinates) of just the vertices that the current strip can use — those of
 //! micropolygons that meet the strip's sample region and can win a sample there —
-//! and runs the shader over them as one batch. A grid straddling a strip boundary is
-//! diced by both strips (strips share no state), but each of its vertices is shaded
-//! by the strips that need it, not by every strip that meets the grid. A vertex's
-//! colour is a pure function of the vertex, so which strip shades it never shows.
+//! and gathers them into a batch, which the shader runs over: small grids of one
+//! material are gathered into one batch ([`ShadeGroup`]) so that the runtime's cost
+//! per chunk is paid per chunk of points, not per grid. A grid straddling a strip
+//! boundary is diced by both strips (strips share no state), but each of its
+//! vertices is shaded by the strips that need it, not by every strip that meets the
+//! grid. A vertex's colour is a pure function of the vertex, so which strip shades
+//! it, and which grids share its batch, never shows.
 //! The grid is then cropped to the (i, j) range of those micropolygons, so a grid
 //! straddling the strip boundary keeps (and is sampled and forwarded with) only its
 //! part in this strip.
@@ -33,6 +36,7 @@ use crate::camera::Projection;
 use crate::geometry::bicubic::{lattice_param, BezierPatch, LatticePoints, LatticeTangents};
 use crate::geometry::mesh::TriangleMesh;
 use crate::scene::Shape;
+use crate::shading::eval::CHUNK;
 use crate::shading::{shade, Global, ShadeOut, ShadingBatch, ShadingContext, ShadingStats};
 
 /// Where a primitive came from, for shading attributes.
@@ -129,7 +133,7 @@ pub struct DiceCtx<'a> {
     pub adjacency: &'a Adjacency,
 }
 
-/// Reusable storage for [`Grid::shade`] and [`Grid::dice`].
+/// Reusable storage for [`Grid::gather`] and [`Grid::dice`].
 #[derive(Default)]
 pub struct ShadeScratch {
     pub batch: ShadingBatch,
@@ -141,7 +145,8 @@ pub struct ShadeScratch {
     /// scratch for [`put_patch_attrs`].
     pub(super) attrs: Vec<Attrs>,
     lanes: [Vec<f32>; 7],
-    out: ShadeOut,
+    /// The grids gathered for shading ([`Grid::gather`]).
+    pub group: ShadeGroup,
     pub(super) shading: crate::shading::ShadeScratch,
     /// Displacement results (world positions and normals).
     pub(super) moved: Vec<Vec3>,
@@ -249,37 +254,47 @@ pub(super) use crate::shading::batch::SCREEN_DERIVATIVES as DERIV_GLOBALS;
 /// (those it provides), one global at a time, so that each lane is written in one
 /// plain loop.
 pub(super) fn put_all_attrs(batch: &mut ShadingBatch, attrs: &[Attrs]) {
-    fn put3(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> Vec3) {
+    put_all_attrs_at(batch, 0, attrs);
+}
+
+/// [`put_all_attrs`] into points `at`, `at + 1`, … of the batch (a grid gathered
+/// into a [`ShadeGroup`] after others).
+fn put_all_attrs_at(batch: &mut ShadingBatch, at: usize, attrs: &[Attrs]) {
+    type R = std::ops::Range<usize>;
+    fn put3(
+        batch: &mut ShadingBatch,
+        g: Global,
+        r: R,
+        attrs: &[Attrs],
+        f: impl Fn(&Attrs) -> Vec3,
+    ) {
         if batch.has(g) {
             let [x, y, z] = batch.lanes3_mut(g);
-            let (x, y, z) = (
-                &mut x[..attrs.len()],
-                &mut y[..attrs.len()],
-                &mut z[..attrs.len()],
-            );
+            let (x, y, z) = (&mut x[r.clone()], &mut y[r.clone()], &mut z[r]);
             for (b, a) in attrs.iter().enumerate() {
                 let v = f(a);
                 (x[b], y[b], z[b]) = (v.x, v.y, v.z);
             }
         }
     }
-    fn put1(batch: &mut ShadingBatch, g: Global, attrs: &[Attrs], f: impl Fn(&Attrs) -> f32) {
+    fn put1(batch: &mut ShadingBatch, g: Global, r: R, attrs: &[Attrs], f: impl Fn(&Attrs) -> f32) {
         if batch.has(g) {
-            let x = &mut batch.lane_mut(g, 0)[..attrs.len()];
+            let x = &mut batch.lane_mut(g, 0)[r];
             for (b, a) in attrs.iter().enumerate() {
                 x[b] = f(a);
             }
         }
     }
-    put3(batch, Global::P, attrs, |a| a.p);
-    put3(batch, Global::N, attrs, |a| a.n);
-    put3(batch, Global::Ng, attrs, |a| a.ng);
-    put3(batch, Global::DPdu, attrs, |a| a.dpdu);
-    put3(batch, Global::DPdv, attrs, |a| a.dpdv);
-    put1(batch, Global::S, attrs, |a| a.st.x);
-    put1(batch, Global::T, attrs, |a| a.st.y);
-    put1(batch, Global::U, attrs, |a| a.uv.x);
-    put1(batch, Global::V, attrs, |a| a.uv.y);
+    let r = at..at + attrs.len();
+    put3(batch, Global::P, r.clone(), attrs, |a| a.p);
+    put3(batch, Global::N, r.clone(), attrs, |a| a.n);
+    put3(batch, Global::Ng, r.clone(), attrs, |a| a.ng);
+    put3(batch, Global::DPdu, r.clone(), attrs, |a| a.dpdu);
+    put3(batch, Global::DPdv, r.clone(), attrs, |a| a.dpdv);
+    put1(batch, Global::S, r.clone(), attrs, |a| a.st.x);
+    put1(batch, Global::T, r.clone(), attrs, |a| a.st.y);
+    put1(batch, Global::U, r.clone(), attrs, |a| a.uv.x);
+    put1(batch, Global::V, r, attrs, |a| a.uv.y);
 }
 
 /// A patch grid whose vertices [`put_patch_attrs`] shades.
@@ -307,12 +322,15 @@ fn put_patch_attrs(
     g: &PatchGrid,
     idx: &[u32],
     lanes: &mut [Vec<f32>; 7],
+    at: usize,
 ) {
     let n = idx.len();
+    let r = at..at + n;
     let (m, row) = (g.m, g.row);
     let ij = |k: u32| (k as usize % row, k as usize / row);
     if batch.has(Global::P) {
         let [x, y, z] = batch.lanes3_mut(Global::P);
+        let (x, y, z) = (&mut x[r.clone()], &mut y[r.clone()], &mut z[r.clone()]);
         for (b, &k) in idx.iter().enumerate() {
             let w = m.transform_point3(g.p[k as usize]);
             (x[b], y[b], z[b]) = (w.x, w.y, w.z);
@@ -342,7 +360,7 @@ fn put_patch_attrs(
         let (ptx, pty, ptz) = (&ptx[..n], &pty[..n], &ptz[..n]);
         let fallback = &mut fallback[..n];
         let [x, y, z] = batch.lanes3_mut(ng);
-        let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
+        let (x, y, z) = (&mut x[r.clone()], &mut y[r.clone()], &mut z[r.clone()]);
         // patch_normal's cross product where it is trustworthy, turned to the
         // front and to world space as Mat4::transform_vector3 does.
         let sign = if g.flip { -1.0 } else { 1.0 };
@@ -381,7 +399,7 @@ fn put_patch_attrs(
             z[b] = if ok { z[b] * rcp } else { 0.0 };
         }
         if ng == Global::N && batch.has(Global::Ng) {
-            batch.copy_lanes3(Global::N, Global::Ng);
+            batch.copy_lanes3(Global::N, Global::Ng, r.clone());
         }
     }
     let [s0, s1, t0, t1] = g.prim.dom;
@@ -392,6 +410,7 @@ fn put_patch_attrs(
         );
         for (gl, off, d) in [(Global::DPdu, 0, ds), (Global::DPdv, 3, dt)] {
             let [x, y, z] = batch.lanes3_mut(gl);
+            let (x, y, z) = (&mut x[r.clone()], &mut y[r.clone()], &mut z[r.clone()]);
             for b in 0..n {
                 let t = Vec3::new(lanes[off][b], lanes[off + 1][b], lanes[off + 2][b]);
                 let w = m.transform_vector3(t) / d;
@@ -406,7 +425,7 @@ fn put_patch_attrs(
             (Global::U, false),
             (Global::V, true),
         ] {
-            let x = batch.lane_mut(gl, 0);
+            let x = &mut batch.lane_mut(gl, 0)[r.clone()];
             for (b, &k) in idx.iter().enumerate() {
                 let (i, j) = ij(k);
                 x[b] = if along_t {
@@ -562,18 +581,120 @@ struct VertexCx<'a> {
     tangents: &'a LatticeTangents,
 }
 
-/// What [`Grid::shade`] did.
+/// The vertices of a grid to shade ([`Grid::select`]; their indices are in the
+/// scratch).
+pub struct Selected {
+    prim: Box<Piece>,
+    /// Micropolygons selected, and their (i, j) range [ci0, ci1) × [cj0, cj1).
+    upolys: u64,
+    crop: [usize; 4],
+}
+
+/// What [`Grid::gather`] did.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Shaded {
-    /// Micropolygons whose vertices were shaded (those that can be sampled).
+    /// Micropolygons whose vertices were gathered for shading (those that can be
+    /// sampled).
     pub upolys: u64,
-    /// Vertices shaded.
+    /// Vertices gathered.
     pub points: u64,
     /// Vertices whose texture coordinates were interpolated (their shader reads
     /// s, t, u or v).
     pub st_points: u64,
-    /// Whether the grid kept per-vertex opacity (some vertex has Oi < 1).
-    pub transparent: bool,
+}
+
+/// A group of grids of one material whose vertices are shaded as one batch.
+///
+/// The shading runtime has a fixed cost per chunk of points (setting up the
+/// inputs, every instruction's dispatch, the lights), which a grid of a few dozen
+/// vertices — most grids of a finely split model — pays alone. Gathered together,
+/// the grids of a bucket pay it once per [`CHUNK`] points. A point's colour is a
+/// pure function of its own inputs (every operation of a program is per point,
+/// `crate::shading::eval`), so which other points share its chunk never shows;
+/// what a grid set for all its points (Du, Dv) is set per point here, and the
+/// object space, which the batch has one of, is part of what grids must share.
+#[derive(Default)]
+pub struct ShadeGroup {
+    batch: ShadingBatch,
+    out: ShadeOut,
+    /// The material and an object of the grids gathered (`None`: the group is
+    /// empty).
+    key: Option<(usize, u32)>,
+    /// Per point gathered: its vertex index in its grid (as cropped).
+    dest: Vec<u32>,
+    /// Per grid gathered, in order: where its points end in the batch.
+    ends: Vec<usize>,
+    /// The points the last grid added: the guess at the next grid's.
+    last: usize,
+}
+
+/// The points a [`ShadeGroup`] gathers before it is shaded (about; see
+/// [`ShadeGroup::full`]).
+pub const GROUP_POINTS: usize = CHUNK;
+
+impl ShadeGroup {
+    /// Points gathered.
+    pub fn len(&self) -> usize {
+        if self.key.is_some() {
+            self.batch.len()
+        } else {
+            0
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.key.is_none()
+    }
+
+    /// Grids gathered.
+    pub fn grids(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// Whether grid `g` may join the group: the same material and the same object
+    /// space (equal transforms, bit for bit) as the grids gathered.
+    pub fn accepts(&self, cx: &DiceCtx, g: &Grid) -> bool {
+        let Some((mat, object)) = self.key else {
+            return true;
+        };
+        let objects = &cx.scene.objects;
+        let obj = &objects[g.object as usize];
+        obj.material == mat
+            && (object == g.object
+                || obj.transform.to_cols_array().map(f32::to_bits)
+                    == objects[object as usize]
+                        .transform
+                        .to_cols_array()
+                        .map(f32::to_bits))
+    }
+
+    /// Whether to shade the group now: it has [`GROUP_POINTS`], or would pass them
+    /// with another grid as large as the last (grids of a bucket have similar
+    /// sizes), so that its chunks are full and not a full one and a sliver.
+    pub fn full(&self) -> bool {
+        self.len() + self.last > GROUP_POINTS
+    }
+
+    /// Shades the points gathered. [`Grid::take`] then gives each grid its
+    /// colours, and [`ShadeGroup::clear`] empties the group.
+    pub fn shade(
+        &mut self,
+        cx: &DiceCtx,
+        sc: &mut crate::shading::ShadeScratch,
+        stats: &mut ShadingStats,
+    ) {
+        if let Some((mat, _)) = self.key {
+            let mat = &cx.scene.materials[mat];
+            shade(&cx.shading, mat, &self.batch, &mut self.out, sc, stats);
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.key = None;
+        self.dest.clear();
+        self.ends.clear();
+        self.last = 0;
+    }
 }
 
 /// Grid vertex `i` of `n` on a frozen edge with `k ≤ n` segments → edge vertex
@@ -646,7 +767,7 @@ fn raster_point(proj: &Projection, p: Vec3) -> Option<(f64, f64)> {
 
 /// Is the micropolygon triangle `tri` of the corner positions (xs, ys) discarded by
 /// the sampler: zero or non-finite area, or back-facing on a one-sided surface?
-/// Shared by [`Grid::shade`] (which skips vertices only such triangles use) and the
+/// Shared by [`Grid::gather`] (which skips vertices only such triangles use) and the
 /// z-buffer, so the two agree exactly.
 #[inline]
 pub fn tri_culled(xs: &[f64; 4], ys: &[f64; 4], tri: [usize; 3], back: f64) -> bool {
@@ -899,31 +1020,30 @@ impl Grid {
         }
     }
 
-    /// Shades the vertices of the micropolygons that meet the sample region
-    /// `[rx0, rx1) × [ry0, ry1)` (the strip plus filter margin) and are not
-    /// discarded by the sampler, in one batch, crops the grid to them and frees the
-    /// primitive. Nothing outside the region may be sampled afterwards.
-    pub fn shade(
+    /// Selects the vertices to shade: those of the micropolygons that meet the
+    /// sample region `[rx0, rx1) × [ry0, ry1)` (the strip plus filter margin) and
+    /// are not discarded by the sampler. `None` if there are none (nothing of the
+    /// grid can win a sample in the strip) or the grid was shaded already; the grid
+    /// counts as shaded from now on either way, and [`Grid::gather`] takes the
+    /// selection.
+    pub fn select(
         &mut self,
         cx: &DiceCtx,
         region: [f64; 4],
         sc: &mut ShadeScratch,
-        stats: &mut ShadingStats,
-    ) -> Shaded {
-        self.raster(cx.view.proj, &mut sc.xs, &mut sc.ys);
-        let mut done = Shaded::default();
+    ) -> Option<Selected> {
         if self.shaded {
-            return done;
+            return None;
         }
         self.shaded = true;
-        let Some(prim) = self.prim.take() else {
-            return done;
-        };
+        let prim = self.prim.take()?;
+        self.raster(cx.view.proj, &mut sc.xs, &mut sc.ys);
         let (nu, nv) = (self.nu, self.nv);
         let row = nu + 1;
         let nvert = row * (nv + 1);
         sc.need.clear();
         sc.need.resize(nvert, false);
+        let mut upolys = 0;
         let (mut ci0, mut ci1, mut cj0, mut cj1) = (nu, 0, nv, 0);
         for j in 0..nv {
             for i in 0..nu {
@@ -936,15 +1056,15 @@ impl Grid {
                 {
                     continue;
                 }
-                done.upolys += 1;
+                upolys += 1;
                 for k in q.v {
                     sc.need[k] = true;
                 }
                 (ci0, ci1, cj0, cj1) = (ci0.min(i), ci1.max(i + 1), cj0.min(j), cj1.max(j + 1));
             }
         }
-        if done.upolys == 0 {
-            return done;
+        if upolys == 0 {
+            return None;
         }
         // The vertices to shade, as indices into the full grid (the derivatives
         // difference neighbours of the full grid, whatever this strip crops).
@@ -956,7 +1076,32 @@ impl Grid {
                 }
             }
         }
-        done.points = sc.idx.len() as u64;
+        Some(Selected {
+            prim,
+            upolys,
+            crop: [ci0, ci1, cj0, cj1],
+        })
+    }
+
+    /// Gathers the shading inputs of the vertices `sel` ([`Grid::select`], the
+    /// last selection made with `sc`) into the group `sc.group`, which must
+    /// [accept](ShadeGroup::accepts) the grid, crops the grid to the micropolygons
+    /// selected and frees the primitive. Nothing outside the sample region may be
+    /// sampled afterwards. The grid is the group's next; once the group is shaded,
+    /// [`Grid::take`] gives it its colours, and only then may it be sampled.
+    pub fn gather(&mut self, cx: &DiceCtx, sel: Selected, sc: &mut ShadeScratch) -> Shaded {
+        let Selected {
+            prim,
+            upolys,
+            crop: [ci0, ci1, cj0, cj1],
+        } = sel;
+        let (nu, nv) = (self.nu, self.nv);
+        let row = nu + 1;
+        let mut done = Shaded {
+            upolys,
+            points: sc.idx.len() as u64,
+            st_points: 0,
+        };
         let src = cx.sources[prim.src() as usize];
         let mesh = match src {
             Source::Tri { object, .. }
@@ -1007,11 +1152,22 @@ impl Grid {
         if let (Some(p), true) = (patch, self.displaced) {
             sc.points.prepare(&p.patch, nu, nv);
         }
-        let batch = &mut sc.batch;
-        batch.begin(needs, sc.idx.len());
-        batch.object_to_world = obj.transform;
-        batch.set_uniform(Global::Du, Vec3::splat((s1 - s0) / nu as f32));
-        batch.set_uniform(Global::Dv, Vec3::splat((t1 - t0) / nv as f32));
+        let group = &mut sc.group;
+        debug_assert!(group.accepts(cx, self), "a grid of another material");
+        if group.key.is_none() {
+            group.batch.begin(needs, 0);
+            group.batch.object_to_world = obj.transform;
+            group.key = Some((obj.material, self.object));
+        }
+        let batch = &mut group.batch;
+        let off = batch.extend(sc.idx.len());
+        let r = off..batch.len();
+        // The grid's parametric spacing, for each of its points (the value a
+        // grid shaded alone gives all its points).
+        if batch.has(Global::Du) {
+            batch.lane_mut(Global::Du, 0)[r.clone()].fill((s1 - s0) / nu as f32);
+            batch.lane_mut(Global::Dv, 0)[r.clone()].fill((t1 - t0) / nv as f32);
+        }
         // The shading inputs of vertex (i, j): of the surface at the undisplaced
         // point, then, on a displaced grid, its displaced position and the normal of
         // the displaced grid (super::displace).
@@ -1064,7 +1220,7 @@ impl Grid {
                     flip: vcx.flip,
                     tangents: &sc.tangents,
                 };
-                put_patch_attrs(batch, &pg, &sc.idx, &mut sc.lanes);
+                put_patch_attrs(batch, &pg, &sc.idx, &mut sc.lanes, off);
             }
             _ => {
                 sc.attrs.clear();
@@ -1092,32 +1248,49 @@ impl Grid {
                                 })
                         })
                         .unwrap_or_default();
-                    d.put(batch, b);
+                    d.put(batch, off + b);
                 }
-                put_all_attrs(batch, &sc.attrs);
+                put_all_attrs_at(batch, off, &sc.attrs);
             }
         }
-        shade(&cx.shading, mat, batch, &mut sc.out, &mut sc.shading, stats);
         self.n = Vec::new();
         self.crop(ci0, ci1, cj0, cj1, &sc.xs, &sc.ys);
+        // Where each point's colour goes in the cropped grid.
         let crow = ci1 - ci0 + 1;
+        group.dest.extend(sc.idx.iter().map(|&k| {
+            let (i, j) = (k as usize % row, k as usize / row);
+            ((j - cj0) * crow + (i - ci0)) as u32
+        }));
+        group.ends.push(r.end);
+        group.last = r.len();
+        done
+    }
+
+    /// After its group `group` is shaded ([`ShadeGroup::shade`]), gives the grid
+    /// gathered `k`-th into it its colours. Returns whether the grid keeps
+    /// per-vertex opacity (some vertex has Oi < 1).
+    pub fn take(&mut self, group: &ShadeGroup, k: usize) -> bool {
+        let start = if k == 0 { 0 } else { group.ends[k - 1] };
+        let r = start..group.ends[k];
+        let (ci, oi, dest) = (
+            &group.out.ci[r.clone()],
+            &group.out.oi[r.clone()],
+            &group.dest[r],
+        );
         self.c.clear();
         self.c.resize(self.p.len(), Vec3::ZERO);
-        let opaque = sc.out.oi.iter().all(|o| o.min_element() >= 1.0);
-        done.transparent = !opaque;
+        let opaque = oi.iter().all(|o| o.min_element() >= 1.0);
         self.o.clear();
         if !opaque {
             self.o.resize(self.p.len(), Vec3::ONE);
         }
-        for (b, &k) in sc.idx.iter().enumerate() {
-            let (i, j) = (k as usize % row, k as usize / row);
-            let ck = (j - cj0) * crow + (i - ci0);
-            self.c[ck] = sc.out.ci[b];
+        for (b, &ck) in dest.iter().enumerate() {
+            self.c[ck as usize] = ci[b];
             if !opaque {
-                self.o[ck] = sc.out.oi[b];
+                self.o[ck as usize] = oi[b];
             }
         }
-        done
+        !opaque
     }
 
     /// Keeps only micropolygons [ci0, ci1) × [cj0, cj1), releasing the storage of
@@ -1264,7 +1437,7 @@ impl Grid {
             flip,
             tangents: &sc.tangents,
         };
-        put_patch_attrs(&mut fast, &pg, &idx, &mut sc.lanes);
+        put_patch_attrs(&mut fast, &pg, &idx, &mut sc.lanes, 0);
         let vcx = VertexCx {
             piece,
             cx,
