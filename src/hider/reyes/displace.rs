@@ -534,7 +534,7 @@ pub(super) fn moved_frame(a: &mut Attrs, g: &Grid, (i, j): (usize, usize), cam_t
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use std::collections::HashMap;
 
     use super::*;
@@ -545,7 +545,10 @@ mod tests {
     use crate::shading::ShadingContext;
 
     /// Runs `f` with a dicing context for `scene` (no lights), its hider and view.
-    fn with_ctx<R>(scene: &Scene, f: impl FnOnce(&DiceCtx, &ReyesHider, &View) -> R) -> R {
+    pub(in crate::hider::reyes) fn with_ctx<R>(
+        scene: &Scene,
+        f: impl FnOnce(&DiceCtx, &ReyesHider, &View) -> R,
+    ) -> R {
         let (w, h) = (scene.image.width, scene.image.height);
         let proj = scene.projection(w, h);
         let region = Rect::new(0, 0, i64::from(w), i64::from(h));
@@ -580,7 +583,7 @@ mod tests {
     }
 
     /// [`dice_all`] in the context that `with_ctx` gives.
-    fn dice_with(
+    pub(in crate::hider::reyes) fn dice_with(
         scene: &Scene,
         cx: &DiceCtx,
         hider: &ReyesHider,

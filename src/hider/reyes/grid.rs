@@ -1465,8 +1465,162 @@ impl Grid {
 
 #[cfg(test)]
 mod tests {
+    use std::sync::Arc;
+
+    use super::{DiceCtx, Grid, ShadeScratch};
     use crate::geometry::bicubic::BezierPatch;
-    use glam::Vec3;
+    use crate::hider::reyes::displace::tests::{dice_with, with_ctx};
+    use crate::scene::{Object, Scene, Shape};
+    use crate::shading::{Light, Material, NodeRegistry, ShadingContext, ShadingStats};
+    use glam::{Mat4, Vec3};
+
+    /// A surface that reads what a grid sets for all its points (du, dv), its
+    /// texture coordinates, object space, the lights and, with `area`, the screen
+    /// derivatives (the per-vertex path; without, the plain passes).
+    fn material(name: &str, area: bool) -> Material {
+        let text = format!(
+            "kind = \"surface\"\noutput = \"out\"\n[nodes]\n\
+             Nn = {{ type = \"normalize\", v = \"N\" }}\n\
+             Nf = {{ type = \"faceforward\", N = \"Nn\", I = \"I\" }}\n\
+             dif = {{ type = \"diffuse\", N = \"Nf\" }}\n\
+             po = {{ type = \"transform\", P = \"P\", to = \"object\" }}\n\
+             pd = {{ type = \"dot\", a = \"po\", b = \"dPdu\" }}\n\
+             ar = {{ {} }}\n\
+             duv = {{ type = \"color\", x = \"du\", y = \"dv\", z = \"s\" }}\n\
+             a1 = {{ type = \"mul\", a = \"duv\", b = \"pd\" }}\n\
+             a2 = {{ type = \"mul\", a = \"a1\", b = \"ar\" }}\n\
+             a3 = {{ type = \"add\", a = \"a2\", b = \"dif\" }}\n\
+             out = {{ type = \"surface\", Ci = \"a3\", Oi = \"Os\" }}\n",
+            if area {
+                "type = \"area\""
+            } else {
+                "type = \"add\", a = \"u\", b = \"v\""
+            }
+        );
+        let g = crate::shading::graph::parse_graph_file(std::path::Path::new("t.toml"), &text)
+            .expect("the test graph parses");
+        let p = crate::shading::compile::compile(&g, &[], &NodeRegistry::default())
+            .expect("the test graph compiles");
+        Material {
+            surface: Arc::new(p),
+            ..Material::default_named(name)
+        }
+    }
+
+    /// Grids gathered into one shading group get, bit for bit, the colours each
+    /// gets gathered alone, wherever they fall in the batch and its chunks: for
+    /// patch grids through the plain passes and the per-vertex path, of objects
+    /// that share a material but not their object space, lit by a spot light that
+    /// some chunks are out of.
+    #[test]
+    fn grouped_grids_shade_as_alone() {
+        let text = "[image]\nwidth = 160\nheight = 120\n[camera]\neye = [0.4, 0.5, 1.6]\n\
+                    look_at = [0.0, 0.0, 0.0]\nfov_y = 70.0\nnear = 0.05\n";
+        let mut scene = Scene::from_toml_str(std::path::Path::new("s.toml"), text).unwrap();
+        let first = scene.materials.len();
+        scene.materials.push(material("plain", false));
+        scene.materials.push(material("derivs", true));
+        for (k, (material, x)) in [(0, -0.3), (0, 0.3), (1, 0.0)].into_iter().enumerate() {
+            scene.objects.push(Object {
+                name: format!("o{k}"),
+                shape: Shape::Patches(crate::geometry::sphere::cube_sphere(2)),
+                material: first + material,
+                two_sided: false,
+                shading_rate: None,
+                transform: Mat4::from_translation(Vec3::new(x, 0.0, 0.0))
+                    * Mat4::from_scale(Vec3::splat(0.3)),
+                parametric: crate::scene::Parametric {
+                    reversed: false,
+                    st: None,
+                },
+            });
+        }
+        let lights = [
+            Light::distant(Vec3::new(-0.3, -1.0, -0.5), Vec3::ONE, 0.8),
+            Light::from_library(
+                "spot",
+                "spotlight",
+                &[
+                    crate::shading::param("from", Vec3::new(0.0, 2.0, 0.0)),
+                    crate::shading::param("to", Vec3::new(0.3, 0.0, 0.0)),
+                    crate::shading::param("coneangle", 0.15),
+                ],
+            )
+            .unwrap(),
+        ];
+        with_ctx(&scene, |cx, hider, view| {
+            let cx = DiceCtx {
+                shading: ShadingContext {
+                    lights: &lights,
+                    ..cx.shading
+                },
+                ..*cx
+            };
+            let grids: Vec<Grid> = dice_with(&scene, &cx, hider, view)
+                .into_iter()
+                .map(|(g, _)| g)
+                .collect();
+            let region = [0.0, 0.0, 160.0, 120.0];
+            let (mut sc, mut stats) = (ShadeScratch::default(), ShadingStats::default());
+            let shade_group = |sc: &mut ShadeScratch, stats: &mut ShadingStats, gs: &mut [Grid]| {
+                sc.group.shade(&cx, &mut sc.shading, stats);
+                for (k, g) in gs.iter_mut().enumerate() {
+                    g.take(&sc.group, k);
+                }
+                sc.group.clear();
+            };
+            // Each alone.
+            let mut alone = Vec::new();
+            for g in &grids {
+                let mut g = g.clone();
+                if let Some(sel) = g.select(&cx, region, &mut sc) {
+                    g.gather(&cx, sel, &mut sc);
+                    shade_group(&mut sc, &mut stats, std::slice::from_mut(&mut g));
+                    alone.push(g);
+                }
+            }
+            // In groups of up to 700 points: chunk boundaries fall inside grids.
+            let (mut together, mut group, mut groups) = (Vec::new(), Vec::new(), 0);
+            for g in &grids {
+                let mut g = g.clone();
+                let Some(sel) = g.select(&cx, region, &mut sc) else {
+                    continue;
+                };
+                if !sc.group.accepts(&cx, &g) || sc.group.len() > 700 {
+                    shade_group(&mut sc, &mut stats, &mut group);
+                    together.append(&mut group);
+                    groups += 1;
+                }
+                g.gather(&cx, sel, &mut sc);
+                group.push(g);
+            }
+            shade_group(&mut sc, &mut stats, &mut group);
+            together.append(&mut group);
+            assert_eq!(alone.len(), together.len());
+            assert!(
+                alone.len() > 50 && groups > 10,
+                "{} grids, {groups} groups",
+                alone.len()
+            );
+            let (mut lit, mut off) = (0, 0);
+            for (a, b) in alone.iter().zip(&together) {
+                assert_eq!((a.object, a.nu, a.nv), (b.object, b.nu, b.nv));
+                for (k, (x, y)) in a.c.iter().zip(&b.c).enumerate() {
+                    assert_eq!(
+                        x.to_array().map(f32::to_bits),
+                        y.to_array().map(f32::to_bits),
+                        "vertex {k} of a grid of object {}",
+                        a.object
+                    );
+                }
+                lit += a.c.iter().filter(|c| c.max_element() > 0.0).count();
+            }
+            for l in &stats.lights {
+                off += l.skipped;
+            }
+            assert!(lit > 1000 && off > 0, "{lit} lit points, {off} light skips");
+        });
+    }
 
     /// Dicing places vertices with `eval`, shading recomputes them with
     /// `eval_derivs`: both must give the same bits, or a vertex would be shaded at a
