@@ -161,22 +161,27 @@ impl ShadingBatch {
         self.size_lanes();
     }
 
-    /// Sizes the lanes of every global the batch provides to its length.
+    /// Grows the lanes of every global the batch provides to its length. They are
+    /// never shrunk: only points below the length are read, each as the hider set
+    /// it, so a lane that is long enough already (from an earlier batch) needs no
+    /// writes at all — [`ShadingBatch::extend`] is called once per Reyes grid.
     fn size_lanes(&mut self) {
         for &g in HIDER_GLOBALS {
             if self.needs.has(g) {
                 let b = SLOTS.0[g as usize] as usize;
-                for k in 0..g.lanes() {
-                    self.lanes[b + k].resize(self.len, 0.0);
+                for lane in &mut self.lanes[b..b + g.lanes()] {
+                    if lane.len() < self.len {
+                        lane.resize(self.len, 0.0);
+                    }
                 }
             }
         }
     }
 
-    /// Appends `by` points to the batch (zero until set) and returns the index of
-    /// the first: a hider gathering several pieces of the same material into one
-    /// batch (Reyes grids) writes each at its own offset. The points set so far are
-    /// kept.
+    /// Appends `by` points to the batch and returns the index of the first: a
+    /// hider gathering several pieces of the same material into one batch (Reyes
+    /// grids) writes each at its own offset. The points set so far are kept; the
+    /// new ones are the hider's to set, as after [`ShadingBatch::begin`].
     pub fn extend(&mut self, by: usize) -> usize {
         let at = self.len;
         self.len += by;
