@@ -8,13 +8,20 @@
 //! the first bucket at or after this one that they meet) or diced into a grid; a grid
 //! is shaded once (the part of it this strip can sample), sampled, and forwarded to
 //! the next bucket it overlaps. Whatever has no later bucket is freed. A row of
-//! buckets is the strip the scheduler asked for.
+//! buckets is the strip the scheduler asked for. Grids to shade are gathered, in the
+//! order popped, into one shading batch per material ([`super::grid::ShadeGroup`]):
+//! each is sampled and forwarded once its group is shaded — when the group holds
+//! about a chunk of points, before a grid of another material joins, and before the
+//! bucket resolves — so the shading runtime's cost per chunk is paid per chunk of
+//! points rather than per small grid.
 //!
 //! Occlusion culling: an item whose bound lies wholly behind the bucket's z-buffer
 //! (every tile's farthest opaque depth is nearer than the item's nearest point) can
 //! win no sample there. It is neither split, shaded nor sampled in that bucket, just
 //! forwarded. The test is conservative and strict, so the picture is unchanged; the
-//! nearest-first order makes it effective.
+//! nearest-first order makes it effective. (Items popped while grids wait in the
+//! shading group are tested without those grids' samples: still conservative, a
+//! little less effective — 0.5 % more points shaded on a 32 768-patch teapot.)
 
 use std::cell::RefCell;
 use std::collections::{BinaryHeap, HashMap};
