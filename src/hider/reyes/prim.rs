@@ -116,26 +116,43 @@ impl View<'_> {
     /// projected polygon `p` needs, or `None` if a point is not safely in front of
     /// the eye.
     pub fn rate(&self, p: &[Vec3; 4], side: f64) -> Option<u32> {
-        let mut len = 0.0;
-        let mut prev = (0.0, 0.0);
-        for (k, q) in p.iter().enumerate() {
-            // NaN-safe: a NaN depth is not projectable either.
-            if (-q.z).is_nan() || -q.z < self.eye_d {
-                return None;
-            }
-            let r = self.proj.camera_to_raster(*q);
-            if k > 0 {
-                len += ((r.0 - prev.0).powi(2) + (r.1 - prev.1).powi(2)).sqrt();
-            }
-            prev = r;
-        }
-        let n = (len / side).ceil();
-        Some(if n.is_finite() {
-            n.clamp(1.0, 1e6) as u32
-        } else {
-            1_000_000
-        })
+        polygon_rate(&p.map(|q| self.project(q)), side)
     }
+
+    /// The raster position of `q` as [`View::rate`] measures it, or `None` if it
+    /// is not safely in front of the eye.
+    #[inline]
+    pub fn project(&self, q: Vec3) -> Option<(f64, f64)> {
+        // NaN-safe: a NaN depth is not projectable either.
+        if (-q.z).is_nan() || -q.z < self.eye_d {
+            None
+        } else {
+            Some(self.proj.camera_to_raster(q))
+        }
+    }
+}
+
+/// [`View::rate`] of a polygon already projected ([`View::project`]): the same
+/// arithmetic in the same order, so the same count. A patch's rows and columns
+/// share its 16 control points, so [`Prim::decide`] projects each once for the
+/// eight of them rather than twice (two divisions a point; the rates were 1.2 %
+/// of a render's samples for the teapot split into 32 768 patches).
+fn polygon_rate(r: &[Option<(f64, f64)>; 4], side: f64) -> Option<u32> {
+    let mut len = 0.0;
+    let mut prev = (0.0, 0.0);
+    for (k, &q) in r.iter().enumerate() {
+        let r = q?;
+        if k > 0 {
+            len += ((r.0 - prev.0).powi(2) + (r.1 - prev.1).powi(2)).sqrt();
+        }
+        prev = r;
+    }
+    let n = (len / side).ceil();
+    Some(if n.is_finite() {
+        n.clamp(1.0, 1e6) as u32
+    } else {
+        1_000_000
+    })
 }
 
 /// Which line of the source primitive's (s, t) domain an edge lies on.
@@ -589,11 +606,15 @@ impl Prim {
             return Decision::Split { dir, eye: false };
         }
         // Interior rates from every row and column of the control net.
+        // (`patch.row(j)`, `patch.col(j)`, from the points projected once.)
+        let r = self.patch.cp.map(|q| view.project(q));
         let mut row_len = [0u32; 4];
         let mut col_len = [0u32; 4];
         for j in 0..4 {
-            row_len[j] = view.rate(&self.patch.row(j), side).unwrap_or(u32::MAX);
-            col_len[j] = view.rate(&self.patch.col(j), side).unwrap_or(u32::MAX);
+            let row = [r[4 * j], r[4 * j + 1], r[4 * j + 2], r[4 * j + 3]];
+            let col = [r[j], r[4 + j], r[8 + j], r[12 + j]];
+            row_len[j] = polygon_rate(&row, side).unwrap_or(u32::MAX);
+            col_len[j] = polygon_rate(&col, side).unwrap_or(u32::MAX);
         }
         let counts = self.edges.map(|e| e.count());
         dice_or_split(&row_len, &col_len, counts, max_grid)
@@ -764,6 +785,41 @@ pub fn dice_or_split(
 /// their convex hull), if all of it lies in front of the eye plane. Grown, the bound
 /// is that of the corners of the points' bounding box grown by `grow`.
 pub fn hull_bound(view: &View, pts: &[Vec3], grow: f32) -> Option<Bound> {
+    let mut b = Bound {
+        x0: f64::INFINITY,
+        y0: f64::INFINITY,
+        x1: f64::NEG_INFINITY,
+        y1: f64::NEG_INFINITY,
+        zmin: f32::INFINITY,
+    };
+    for_hull(view, pts, grow, |p, d| {
+        let (x, y) = view.proj.camera_to_raster(p);
+        b.x0 = b.x0.min(x);
+        b.x1 = b.x1.max(x);
+        b.y0 = b.y0.min(y);
+        b.y1 = b.y1.max(y);
+        b.zmin = b.zmin.min(d);
+    })?;
+    Some(b)
+}
+
+/// `(y0, y1)` of [`hull_bound`], the same bits, without the rest: binning pieces
+/// by strip needs their rows only, and the x of every point is half the
+/// projection's divisions.
+pub fn hull_rows(view: &View, pts: &[Vec3], grow: f32) -> Option<(f64, f64)> {
+    let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for_hull(view, pts, grow, |p, _| {
+        let y = view.proj.camera_to_raster(p).1;
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    })?;
+    Some((y0, y1))
+}
+
+/// Calls `f(p, depth)` for the points [`hull_bound`] bounds, in order (the
+/// corners of the grown box when `grow` > 0); `None` at the first reaching the
+/// eye plane.
+fn for_hull(view: &View, pts: &[Vec3], grow: f32, mut f: impl FnMut(Vec3, f32)) -> Option<()> {
     if grow > 0.0 {
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for &p in pts {
@@ -778,28 +834,16 @@ pub fn hull_bound(view: &View, pts: &[Vec3], grow: f32) -> Option<Bound> {
                 if k & 4 == 0 { lo.z } else { hi.z },
             )
         });
-        return hull_bound(view, &corners, 0.0);
+        return for_hull(view, &corners, 0.0, f);
     }
-    let mut b = Bound {
-        x0: f64::INFINITY,
-        y0: f64::INFINITY,
-        x1: f64::NEG_INFINITY,
-        y1: f64::NEG_INFINITY,
-        zmin: f32::INFINITY,
-    };
-    for p in pts {
+    for &p in pts {
         let d = -p.z;
         if d.is_nan() || d < view.eye_d {
             return None;
         }
-        let (x, y) = view.proj.camera_to_raster(*p);
-        b.x0 = b.x0.min(x);
-        b.x1 = b.x1.max(x);
-        b.y0 = b.y0.min(y);
-        b.y1 = b.y1.max(y);
-        b.zmin = b.zmin.min(d);
+        f(p, d);
     }
-    Some(b)
+    Some(())
 }
 
 #[cfg(test)]
