@@ -163,11 +163,28 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         })
         .collect();
     let region = window.grow(filter.margin());
+    // With more than one thread, the workers: built before the hider, which bins
+    // its primitives on them (`ReyesHider::new`).
+    let pool = if threads == 1 {
+        None
+    } else {
+        Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("scanrender-{i}"))
+                .build()
+                .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?,
+        )
+    };
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
         HiderKind::Reyes => {
             let t = Instant::now();
-            let h = ReyesHider::new(scene, &projection, region, &strips, filter.margin());
+            let new = || ReyesHider::new(scene, &projection, region, &strips, filter.margin());
+            let h = match &pool {
+                Some(pool) => pool.install(new),
+                None => new(),
+            };
             stats.t_project += t.elapsed();
             Box::new(h)
         }
@@ -211,25 +228,7 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         own: own_activator.as_mut().map(|a| a.active_for(k)),
     };
 
-    if threads == 1 {
-        // One thread means one: each strip is rendered and then written on the
-        // calling thread, with no pool and no writer running beside it.
-        for (k, &rect) in strips.iter().enumerate() {
-            let active = activate(k);
-            let out = StripPixels::new(rect, job.encoder.cloned());
-            let (strip, st) = job.run(out, &active);
-            let strip = strip?;
-            stats.merge(&st);
-            let tw = Instant::now();
-            sink.write_strip(strip)?;
-            stats.t_write += tw.elapsed();
-        }
-    } else {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("scanrender-{i}"))
-            .build()
-            .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?;
+    if let Some(pool) = &pool {
         // One strip per worker plus one ready for the sink keeps every core busy. The
         // calling thread writes strips while the workers render.
         let in_flight = threads + 1;
@@ -288,6 +287,19 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             }
             Ok(())
         })?;
+    } else {
+        // One thread means one: each strip is rendered and then written on the
+        // calling thread, with no pool and no writer running beside it.
+        for (k, &rect) in strips.iter().enumerate() {
+            let active = activate(k);
+            let out = StripPixels::new(rect, job.encoder.cloned());
+            let (strip, st) = job.run(out, &active);
+            let strip = strip?;
+            stats.merge(&st);
+            let tw = Instant::now();
+            sink.write_strip(strip)?;
+            stats.t_write += tw.elapsed();
+        }
     }
     let tw = Instant::now();
     sink.finish()?;

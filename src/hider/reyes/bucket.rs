@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use super::grid::{DiceCtx, Grid, ShadeScratch};
 use super::piece::Piece;
-use super::prim::{Decision, Frustum, View};
+use super::prim::{Bound, Decision, Frustum, View};
 use super::ReyesHider;
 use super::MAX_GRID;
 use crate::caps::Caps;
@@ -33,12 +33,89 @@ use crate::stats::Stats;
 use super::zbuffer::ZBuffer;
 
 enum Item {
-    /// A top-level piece not yet split: only its name ([`ReyesHider::top`]
-    /// rebuilds it when popped), so a strip's queue holds 48 B, not the piece
-    /// (~500 B), for each of its source primitives still waiting.
+    /// A top-level piece not yet split: its place in the strip's [`Scratch::tops`]
+    /// ([`ReyesHider::top`] rebuilds the piece when it is split or diced).
     Top(u32),
     Prim(Box<Piece>),
     Grid(Box<Grid>),
+}
+
+/// A top-level piece filed in the strip, as the queue needs it until it is split
+/// or diced: its name and raster bound, so that one popped only to be found
+/// occluded and forwarded (15 328 of the 35 502 filed for the teapot split into
+/// 32 768 patches, most of them more than once) is not rebuilt for it. 48 B a
+/// piece for the whole strip, as a queue entry (`memory::REYES_STRIP_PRIM_BYTES`):
+/// the bound's fields are laid out flat, as an `Option<Bound>` took 8 B more.
+#[derive(Clone, Copy)]
+struct Top {
+    /// The bucket it is first filed in (raster index).
+    bucket: u32,
+    item: u32,
+    /// [`ReyesHider::top_bound`], unless its hull reaches the eye plane (`eye`).
+    x0: f64,
+    y0: f64,
+    x1: f64,
+    y1: f64,
+    zmin: f32,
+    eye: bool,
+}
+
+const _: () = assert!(std::mem::size_of::<Top>() == 48);
+
+impl Top {
+    fn new(bucket: u32, item: u32, bound: Option<Bound>) -> Top {
+        let b = bound.unwrap_or(Bound {
+            x0: f64::NAN,
+            y0: f64::NAN,
+            x1: f64::NAN,
+            y1: f64::NAN,
+            zmin: f32::NAN,
+        });
+        Top {
+            bucket,
+            item,
+            x0: b.x0,
+            y0: b.y0,
+            x1: b.x1,
+            y1: b.y1,
+            zmin: b.zmin,
+            eye: bound.is_none(),
+        }
+    }
+
+    fn bound(&self) -> Option<Bound> {
+        (!self.eye).then_some(Bound {
+            x0: self.x0,
+            y0: self.y0,
+            x1: self.x1,
+            y1: self.y1,
+            zmin: self.zmin,
+        })
+    }
+
+    /// The depth it is ordered by in its buckets (as [`Queued::prim`] orders it).
+    fn z(&self) -> f32 {
+        if self.eye {
+            f32::NEG_INFINITY
+        } else {
+            self.zmin
+        }
+    }
+
+    /// Its key in bucket `bucket`: exactly that of the piece ([`Queued::prim`]).
+    fn key(&self, h: &ReyesHider, bucket: u32) -> Key {
+        let (src, path) = h.top_key(self.item);
+        (bucket, self.z(), (src, path, 0))
+    }
+}
+
+/// What orders the queue: bucket, depth, identity.
+type Key = (u32, f32, (u32, u64, u8));
+
+/// The order items are processed in: by bucket, nearest first, ties by identity.
+#[inline]
+fn order(a: &Key, b: &Key) -> std::cmp::Ordering {
+    a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2))
 }
 
 /// A queued item: for the bucket with raster index `bucket`, ordered nearest first,
@@ -49,6 +126,8 @@ enum Item {
 /// bucket first: popping it visits the buckets in raster order and, within a bucket,
 /// its items nearest first — the same order as one queue per bucket, but without a
 /// strip-wide array of queues (whose retained capacity grew with the image width).
+/// The strip's top-level pieces wait in [`Scratch::tops`] instead, sorted once by
+/// the same key, and [`pop_for`] takes whichever of the two comes first.
 struct Queued {
     bucket: u32,
     z: f32,
@@ -57,14 +136,18 @@ struct Queued {
 }
 
 impl Queued {
-    /// Top-level piece `p`, item `item`: ordered exactly as the piece would be.
-    fn top(p: &Piece, item: u32, bucket: u32, z: f32) -> Queued {
+    /// Top-level piece `tops[k]` = `t`, in bucket `bucket`.
+    fn top(h: &ReyesHider, t: &Top, k: u32, bucket: u32) -> Queued {
+        let (bucket, z, tie) = t.key(h, bucket);
         Queued {
             bucket,
             z,
-            tie: (p.src(), p.path(), 0),
-            item: Item::Top(item),
+            tie,
+            item: Item::Top(k),
         }
+    }
+    fn key(&self) -> Key {
+        (self.bucket, self.z, self.tie)
     }
     fn prim(p: Box<Piece>, bucket: u32, z: f32) -> Queued {
         Queued {
@@ -99,10 +182,7 @@ impl Ord for Queued {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
         // BinaryHeap pops the greatest: reverse so the first bucket, then the
         // nearest item, comes first.
-        o.bucket
-            .cmp(&self.bucket)
-            .then(o.z.total_cmp(&self.z))
-            .then(o.tie.cmp(&self.tie))
+        order(&o.key(), &self.key())
     }
 }
 
@@ -113,6 +193,13 @@ impl Ord for Queued {
 #[derive(Default)]
 struct Scratch {
     heap: BinaryHeap<Queued>,
+    /// The strip's top-level pieces in the order they are first processed (the
+    /// queue's), from the cursor `next` on still to be popped. Filing ~3000 pieces
+    /// a strip into the heap made every pop sift through them (pop and push were
+    /// 641 of 18 451 perf samples for the teapot split into 32 768 patches); sorted
+    /// once, the heap holds only what the strip splits, dices and forwards.
+    tops: Vec<Top>,
+    next: usize,
     zb: Option<ZBuffer>,
     shade: ShadeScratch,
     /// Raster positions of the grid being sampled.
@@ -126,9 +213,36 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
-/// Pops the nearest item of bucket `b`, if any is left.
-fn pop_for(heap: &mut BinaryHeap<Queued>, b: u32) -> Option<Queued> {
-    if heap.peek()?.bucket == b {
+/// Pops the nearest item of bucket `b`, if any is left: the first, in the queue's
+/// order, of the heap's and the strip's waiting top-level pieces — the item one heap
+/// holding both would pop (keys are unique).
+fn pop_for(
+    h: &ReyesHider,
+    heap: &mut BinaryHeap<Queued>,
+    tops: &[Top],
+    next: &mut usize,
+    b: u32,
+) -> Option<Queued> {
+    let top = tops.get(*next).map(|t| t.key(h, t.bucket));
+    let from_tops = match (&top, heap.peek()) {
+        (Some(t), Some(q)) => order(t, &q.key()).is_lt(),
+        (Some(_), None) => true,
+        (None, _) => false,
+    };
+    if from_tops {
+        let (bucket, z, tie) = top?;
+        if bucket != b {
+            return None;
+        }
+        let k = *next as u32;
+        *next += 1;
+        Some(Queued {
+            bucket,
+            z,
+            tie,
+            item: Item::Top(k),
+        })
+    } else if heap.peek()?.bucket == b {
         heap.pop()
     } else {
         None
@@ -397,16 +511,19 @@ fn run(
     let region = [sx0, sy0, sx1, sy1];
     let nb = (layout.nbx * layout.nby) as u32;
     let idx = |(bx, by): (i64, i64)| (by * layout.nbx + bx) as u32;
-    let prim_range = |p: &Piece| -> Option<(Range, f32, Option<super::prim::Bound>)> {
-        match p.bound(&view, h.grow(p.src())) {
-            Some(b) => layout
-                .range(b.x0, b.y0, b.x1, b.y1)
-                .map(|rg| (rg, b.zmin, Some(b))),
-            None => Some((layout.all(), f32::NEG_INFINITY, None)),
+    // The buckets a bound meets (all for none: the piece reaches the eye plane).
+    let bound_range = |b: Option<Bound>| -> Option<(Range, Option<Bound>)> {
+        match b {
+            Some(b) => layout.range(b.x0, b.y0, b.x1, b.y1).map(|rg| (rg, Some(b))),
+            None => Some((layout.all(), None)),
         }
     };
+    let prim_range = |p: &Piece| bound_range(p.bound(&view, h.grow(p.src())));
+    let z_of = |b: Option<Bound>| b.map_or(f32::NEG_INFINITY, |b| b.zmin);
     let Scratch {
         heap,
+        tops,
+        next,
         zb,
         shade,
         xs,
@@ -414,18 +531,33 @@ fn run(
         splits_of,
     } = sc;
     heap.clear();
+    tops.clear();
+    *next = 0;
     splits_of.clear();
     let caps = Caps::for_region(region);
     let mut strip_splits = 0u64;
     let t0 = Instant::now();
     for &item in items {
-        let p = h.top(scene, proj, item);
-        if let Some((rg, z, _)) = prim_range(&p) {
+        let bound = h.top_bound(scene, proj, &view, item);
+        if let Some((rg, bound)) = bound_range(bound) {
             stats.reyes_prims += 1;
-            heap.push(Queued::top(&p, item, idx((rg.bx0, rg.by0)), z));
+            tops.push(Top::new(idx((rg.bx0, rg.by0)), item, bound));
         }
     }
+    tops.sort_unstable_by(|a, b| order(&a.key(h, a.bucket), &b.key(h, b.bucket)));
     stats.t_reyes_split += t0.elapsed();
+    // Split time (`t_reyes_split`) is taken per run of pieces, not per piece:
+    // `mark` is when the pieces' work not yet counted began (with popping them),
+    // and the clock is read only where a run ends — at a grid (timed on its own),
+    // a dicing (timed as dice) or the bucket's end. Two readings for each of the
+    // ~50 000 pieces popped were 1 % of a render's samples for the teapot split
+    // into 32 768 patches, and an occluded one takes less time than a reading.
+    let mut mark: Option<Instant> = None;
+    let end_run = |mark: &mut Option<Instant>, stats: &mut Stats| {
+        if let Some(m) = mark.take() {
+            stats.t_reyes_split += m.elapsed();
+        }
+    };
     for b in 0..nb {
         let (bx, by) = (i64::from(b) % layout.nbx, i64::from(b) / layout.nbx);
         let tile = layout.bucket(bx, by);
@@ -434,9 +566,31 @@ fn run(
         let Some(zb) = zb.as_mut() else {
             continue;
         };
-        while let Some(q) = pop_for(heap, b) {
-            let (mut p, top) = match q.item {
-                Item::Top(item) => (Box::new(h.top(scene, proj, item)), Some(item)),
+        while let Some(q) = pop_for(h, heap, tops, next, b) {
+            if matches!(q.item, Item::Grid(_)) {
+                end_run(&mut mark, stats);
+            } else if mark.is_none() {
+                mark = Some(Instant::now());
+            }
+            let (mut p, known) = match q.item {
+                Item::Top(k) => {
+                    let t = tops[k as usize];
+                    let Some((rg, bound)) = bound_range(t.bound()) else {
+                        continue;
+                    };
+                    if let Some(bd) = bound.filter(|_| culling) {
+                        if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
+                            // Forwarded as it is, not rebuilt.
+                            stats.reyes_prims_occluded += 1;
+                            if let Some(n) = rg.next_from(bx + 1, by) {
+                                heap.push(Queued::top(h, &t, k, idx(n)));
+                            }
+                            continue;
+                        }
+                    }
+                    // Split or diced: its bound and range are those of the piece.
+                    (Box::new(h.top(scene, proj, t.item)), Some((rg, bound)))
+                }
                 Item::Prim(p) => (p, None),
                 Item::Grid(mut g) => {
                     let Some(grg) = layout.range(g.x0, g.y0, g.x1, g.y1) else {
@@ -484,24 +638,18 @@ fn run(
                     continue;
                 }
             };
-            let ts = Instant::now();
-            let mut dice_t = std::time::Duration::ZERO;
-            let Some((rg, _, bound)) = prim_range(&p) else {
+            // (A top-level piece was tested for occlusion as it was popped.)
+            let is_top = known.is_some();
+            let Some((rg, bound)) = known.or_else(|| prim_range(&p)) else {
                 continue;
             };
-            if culling {
-                if let Some(bd) = bound {
-                    if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
-                        stats.reyes_prims_occluded += 1;
-                        if let Some(n) = rg.next_from(bx + 1, by) {
-                            heap.push(match top {
-                                Some(item) => Queued::top(&p, item, idx(n), bd.zmin),
-                                None => Queued::prim(p, idx(n), bd.zmin),
-                            });
-                        }
-                        stats.t_reyes_split += ts.elapsed();
-                        continue;
+            if let Some(bd) = bound.filter(|_| culling && !is_top) {
+                if zb.occluded(bd.x0, bd.y0, bd.x1, bd.y1, bd.zmin) {
+                    stats.reyes_prims_occluded += 1;
+                    if let Some(n) = rg.next_from(bx + 1, by) {
+                        heap.push(Queued::prim(p, idx(n), bd.zmin));
                     }
+                    continue;
                 }
             }
             let side = h.side(p.src());
@@ -510,9 +658,10 @@ fn run(
                 // Work bounded by the image (crate::caps): past a bound the
                 // piece is diced as it is.
                 let n = splits_of.entry(p.src()).or_insert(0);
+                // (Pending: the queue's items, the waiting top-level pieces too.)
                 if strip_splits >= caps.per_strip
                     || *n >= caps.per_prim
-                    || heap.len() >= caps.pending
+                    || heap.len() + (tops.len() - *next) >= caps.pending
                 {
                     decision = if bound.is_some() {
                         p.forced(&view, side, false)
@@ -543,18 +692,20 @@ fn run(
                     stats.reyes_eye_split += u64::from(eye);
                     let (c0, c1) = p.split(dir, eye);
                     for c in [c0, c1] {
-                        let Some((crg, z, _)) = prim_range(&c) else {
+                        let Some((crg, cb)) = prim_range(&c) else {
                             continue;
                         };
                         // Children go to the first bucket, at or after this
                         // one, that they meet.
                         if let Some(n) = crg.next_from(bx, by) {
-                            heap.push(Queued::prim(Box::new(c), idx(n), z));
+                            heap.push(Queued::prim(Box::new(c), idx(n), z_of(cb)));
                         }
                     }
                 }
                 Decision::Dice { nu, nv } | Decision::Forced { nu, nv, .. } => {
                     let td = Instant::now();
+                    let run = mark.take().unwrap_or(td);
+                    stats.t_reyes_split += td.saturating_duration_since(run);
                     let g = Box::new(Grid::dice(p, nu, nv, &dcx, shade, stats));
                     stats.reyes_grids += 1;
                     stats.reyes_upolys += g.micropolygons();
@@ -564,17 +715,18 @@ fn run(
                     {
                         heap.push(Queued::grid(g, idx(n)));
                     }
-                    dice_t = td.elapsed();
-                    stats.t_reyes_dice += dice_t;
+                    let te = Instant::now();
+                    stats.t_reyes_dice += te.saturating_duration_since(td);
+                    mark = Some(te);
                 }
             }
-            stats.t_reyes_split += ts.elapsed().saturating_sub(dice_t);
         }
+        end_run(&mut mark, stats);
         zb.resolve(stats, ctx.scene.render.othreshold);
         finish(tile, zb, stats);
     }
     // Every item is filed in a bucket of the strip, so the queue is empty here.
-    debug_assert!(heap.is_empty());
+    debug_assert!(heap.is_empty() && *next == tops.len());
 }
 
 #[cfg(test)]

@@ -42,13 +42,16 @@ pub mod prim;
 pub mod qprim;
 pub mod zbuffer;
 
+use std::borrow::Cow;
+
 use glam::{Mat4, Vec3};
+use rayon::prelude::*;
 
 use self::clip::clip_near;
 use self::displace::Adjacency;
 use self::grid::{quad_corners, Source};
 use self::piece::Piece;
-use self::prim::{hull_bound, Bound, Frustum, Prim, View};
+use self::prim::{hull_bound, hull_rows, Bound, Frustum, Prim, View};
 use self::qprim::{Placed, QPrim};
 use super::{Frame, Hider, HiderContext, StripPixels};
 use crate::camera::Projection;
@@ -58,6 +61,10 @@ use crate::geometry::mesh::TriangleMesh;
 use crate::scene::{Scene, Shape};
 use crate::stats::Stats;
 use crate::strip_bins::Bins;
+
+/// Items bounded at once when binning on several threads ([`ReyesHider::bin`]):
+/// 24 B each while they are filed.
+const BIN_CHUNK: u32 = 1 << 14;
 
 /// Most micropolygons per grid (RenderMan's default gridsize is 256).
 pub const MAX_GRID: u32 = 256;
@@ -92,6 +99,20 @@ pub struct ReyesHider {
     /// The patches of clipped triangle pieces ([`Source::Clipped`]), by source
     /// index, ascending.
     clipped: Vec<(u32, BezierPatch)>,
+    /// Every patch of the patch objects in camera space (`Source::Patch { object,
+    /// patch }` is `cam_patches[patch_base[object] + patch]`; culled ones too, so
+    /// the index needs no table): as [`ReyesHider::new`] transformed them to cull,
+    /// so bit for bit what [`ReyesHider::top`] computed from the scene before. A
+    /// piece is rebuilt in every strip that files it and again each time its bucket
+    /// pops it, and the 16 control points' f64 transform was the largest part of
+    /// that (`transform_about`, 465 of 18 451 perf samples for the teapot split into
+    /// 32 768 patches). It costs what the scene's own patches cost (192 B each);
+    /// meshes are not cached (12 B a vertex in the scene, but a patch per triangle
+    /// here: 1 GB for a 5.6 M-triangle mesh), their 3 or 4 points are cheap to map.
+    cam_patches: Vec<BezierPatch>,
+    /// Per object: where its patches start in `cam_patches` (for other shapes,
+    /// where the next patch object's will).
+    patch_base: Vec<u32>,
     /// The items, by the first strip that samples their bound.
     bins: Bins,
     /// Per object: √shading_rate, the micropolygon side in pixels.
@@ -297,9 +318,17 @@ fn quad_shape(mesh: &TriangleMesh, t1: [u32; 3], t2: [u32; 3]) -> Option<[u32; 4
     turns.iter().all(|t| t.dot(n) > 0.0).then_some([a, b, c, d])
 }
 
-/// A top-level piece as [`ReyesHider::top_ref`] finds it.
+/// Is this a worker of a pool of more than one thread (`render` builds the hider
+/// on the render's workers, with more than one)? Then tables are built by all of
+/// them.
+fn on_pool() -> bool {
+    rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1
+}
+
+/// A top-level piece as [`ReyesHider::top_ref`] finds it: a patch made from the
+/// scene or one the hider holds, or the quadric piece.
 enum TopRef<'a> {
-    Patch(BezierPatch),
+    Patch(Cow<'a, BezierPatch>),
     Quadric(&'a QPrim),
 }
 
@@ -353,6 +382,7 @@ impl ReyesHider {
         );
         let m = proj.stored_to_camera;
         let near = proj.near;
+        let parallel = on_pool();
         // At most one source a patch or triangle (quads, two triangles, take one;
         // a clipped triangle's pieces are the exception): reserved, so that the
         // table is not copied as it grows (pages never written stay unmapped).
@@ -368,6 +398,17 @@ impl ReyesHider {
                 .sum(),
         );
         let mut clipped = Vec::new();
+        let mut cam_patches = Vec::with_capacity(
+            scene
+                .objects
+                .iter()
+                .map(|o| match &o.shape {
+                    Shape::Patches(ps) => ps.len(),
+                    _ => 0,
+                })
+                .sum(),
+        );
+        let mut patch_base = Vec::with_capacity(scene.objects.len());
         let mut culled = 0;
         let mut adjacency = Adjacency::default();
         // Keeps the source unless its piece lies outside the region: its index.
@@ -391,13 +432,26 @@ impl ReyesHider {
         let mut quadric_pieces = Vec::new();
         for (oi, obj) in scene.objects.iter().enumerate() {
             let object = oi as u32;
+            patch_base.push(cam_patches.len() as u32);
             match &obj.shape {
                 Shape::Patches(ps) => {
-                    for (patch, p) in ps.iter().enumerate() {
-                        let patch = patch as u32;
+                    let base = cam_patches.len();
+                    let cam = |p: &BezierPatch| p.transform_about(&m, glam::DVec3::ZERO);
+                    // On a pool, by all of it: the transform and the table's first
+                    // touch (a page fault per 21 patches, ~2 µs each here) took
+                    // 6 ms on one thread for 32 768 patches.
+                    if parallel {
+                        cam_patches.par_extend(ps.par_iter().with_min_len(1024).map(cam));
+                    } else {
+                        cam_patches.extend(ps.iter().map(cam));
+                    }
+                    for (patch, cam) in cam_patches[base..].iter().enumerate() {
                         add(
-                            &p.transform_about(&m, glam::DVec3::ZERO),
-                            Source::Patch { object, patch },
+                            cam,
+                            Source::Patch {
+                                object,
+                                patch: patch as u32,
+                            },
                         );
                     }
                 }
@@ -488,6 +542,8 @@ impl ReyesHider {
             flat,
             quadrics,
             clipped,
+            cam_patches,
+            patch_base,
             bins: Bins::default(),
             sides,
             grows,
@@ -515,25 +571,44 @@ impl ReyesHider {
         let n = strips.len();
         // The strips whose rows a bound meets (y0 ≤ sy1 and y1 ≥ sy0: both grow
         // down the strips, so they are consecutive). NaN meets none.
-        let reach = |b: Option<Bound>| -> Option<(usize, usize)> {
-            let Some(b) = b else {
+        let reach = |b: Option<(f64, f64)>| -> Option<(usize, usize)> {
+            let Some((y0, y1)) = b else {
                 return (n > 0).then(|| (0, n - 1));
             };
-            let first = sy1.partition_point(|&s1| b.y0 > s1 || b.y0.is_nan());
-            (first < n && b.y1 >= sy0[first])
-                .then(|| (first, sy0.partition_point(|&s0| s0 <= b.y1) - 1))
+            let first = sy1.partition_point(|&s1| y0 > s1 || y0.is_nan());
+            (first < n && y1 >= sy0[first])
+                .then(|| (first, sy0.partition_point(|&s0| s0 <= y1) - 1))
         };
         let items = self.items();
+        let rows = |item: u32| reach(self.top_rows(scene, proj, view, item));
+        // On a pool of more than one thread (`render` builds the hider on the
+        // render's workers), each chunk of items is bounded by all of them and
+        // then filed in item order, so the bins are the same; the chunk bounds
+        // the memory (no per-item table, as `Bins::build` asks).
+        let parallel = on_pool();
+        let mut chunk = Vec::new();
         Bins::build(
             n,
             |_, f| {
-                for item in 0..items {
-                    let bound = match self.top_ref(scene, proj, item) {
-                        TopRef::Patch(p) => hull_bound(view, &p.cp, self.grow(item)),
-                        TopRef::Quadric(q) => q.bound(view, self.grow(q.src)),
-                    };
-                    if let Some((first, last)) = reach(bound) {
-                        f(item, first, last);
+                if !parallel {
+                    for item in 0..items {
+                        if let Some((first, last)) = rows(item) {
+                            f(item, first, last);
+                        }
+                    }
+                    return;
+                }
+                for lo in (0..items).step_by(BIN_CHUNK as usize) {
+                    let hi = lo.saturating_add(BIN_CHUNK).min(items);
+                    (lo..hi)
+                        .into_par_iter()
+                        .with_min_len(1024)
+                        .map(rows)
+                        .collect_into_vec(&mut chunk);
+                    for (item, r) in (lo..hi).zip(&chunk) {
+                        if let Some((first, last)) = *r {
+                            f(item, first, last);
+                        }
                     }
                 }
             },
@@ -555,8 +630,51 @@ impl ReyesHider {
     /// arithmetic that named it (so bit for bit the piece a table would hold).
     pub(crate) fn top(&self, scene: &Scene, proj: &Projection, item: u32) -> Piece {
         match self.top_ref(scene, proj, item) {
-            TopRef::Patch(patch) => Piece::Patch(Prim::new(patch, item)),
+            TopRef::Patch(patch) => Piece::Patch(Prim::new(patch.into_owned(), item)),
             TopRef::Quadric(q) => Piece::Quadric(q.clone()),
+        }
+    }
+
+    /// `top(item).bound(view, grow)` without building the piece: a whole patch's
+    /// hull ([`Prim::hull`]) is its 16 control points and its edges' ends, which are
+    /// four of them, so the bound of the control points is the same bits.
+    pub(crate) fn top_bound(
+        &self,
+        scene: &Scene,
+        proj: &Projection,
+        view: &View,
+        item: u32,
+    ) -> Option<Bound> {
+        match self.top_ref(scene, proj, item) {
+            TopRef::Patch(p) => hull_bound(view, &p.cp, self.grow(item)),
+            TopRef::Quadric(q) => q.bound(view, self.grow(q.src)),
+        }
+    }
+
+    /// The rows `(y0, y1)` of [`ReyesHider::top_bound`] ([`hull_rows`]).
+    fn top_rows(
+        &self,
+        scene: &Scene,
+        proj: &Projection,
+        view: &View,
+        item: u32,
+    ) -> Option<(f64, f64)> {
+        match self.top_ref(scene, proj, item) {
+            TopRef::Patch(p) => hull_rows(view, &p.cp, self.grow(item)),
+            TopRef::Quadric(q) => q.bound(view, self.grow(q.src)).map(|b| (b.y0, b.y1)),
+        }
+    }
+
+    /// `(top(item).src(), top(item).path())`, the identity that orders the piece
+    /// among equals in a bucket, without building the piece.
+    pub(crate) fn top_key(&self, item: u32) -> (u32, u64) {
+        match item.checked_sub(self.flat) {
+            Some(k) => {
+                let q = &self.quadrics[k as usize];
+                (q.src, q.path)
+            }
+            // A whole source primitive: its own source, the root path (`Prim::new`).
+            None => (item, 1),
         }
     }
 
@@ -568,12 +686,10 @@ impl ReyesHider {
         }
         let cam = |mesh: &TriangleMesh, i: u32| proj.to_camera(mesh.positions[i as usize]);
         let patch = match self.sources[item as usize] {
-            Source::Patch { object, patch } => match &scene.objects[object as usize].shape {
-                Shape::Patches(ps) => {
-                    ps[patch as usize].transform_about(&proj.stored_to_camera, glam::DVec3::ZERO)
-                }
-                _ => unreachable!("patch sources name patch objects"),
-            },
+            Source::Patch { object, patch } => {
+                let k = self.patch_base[object as usize] + patch;
+                return TopRef::Patch(Cow::Borrowed(&self.cam_patches[k as usize]));
+            }
             Source::Tri { object, tri } => {
                 let mesh = mesh_of(scene, object);
                 let [a, b, c] = mesh.indices[tri as usize].map(|i| cam(mesh, i));
@@ -588,11 +704,11 @@ impl ReyesHider {
             }
             Source::Clipped { .. } => {
                 let k = self.clipped.partition_point(|&(s, _)| s < item);
-                self.clipped[k].1
+                return TopRef::Patch(Cow::Borrowed(&self.clipped[k].1));
             }
             Source::Quadric { .. } => unreachable!("quadric sources have items of their own"),
         };
-        TopRef::Patch(patch)
+        TopRef::Patch(Cow::Owned(patch))
     }
 
     /// How far displacement may move primitives of source `src`.
