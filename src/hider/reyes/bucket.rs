@@ -107,6 +107,18 @@ impl Top {
         let (src, path) = h.top_key(self.item);
         (bucket, self.z(), (src, path, 0))
     }
+
+    /// [`Top::key`] in its first bucket as one integer, which sorts the strip's
+    /// tops in the same order: bucket, depth as `f32::total_cmp` orders it (its
+    /// bits as a signed integer, the magnitude flipped for negatives, then offset
+    /// to unsigned), then the item, as top pieces' identities rise with their
+    /// item ([`ReyesHider::top_key`]). Sorted by the key tuple, ~3000 tops a strip
+    /// took as many instructions as the heap pushes and pops this replaced.
+    fn sort_key(&self) -> u128 {
+        let z = self.z().to_bits() as i32;
+        let z = (z ^ (((z >> 31) as u32) >> 1) as i32) as u32 ^ 0x8000_0000;
+        u128::from(self.bucket) << 64 | u128::from(z) << 32 | u128::from(self.item)
+    }
 }
 
 /// What orders the queue: bucket, depth, identity.
@@ -544,7 +556,7 @@ fn run(
             tops.push(Top::new(idx((rg.bx0, rg.by0)), item, bound));
         }
     }
-    tops.sort_unstable_by(|a, b| order(&a.key(h, a.bucket), &b.key(h, b.bucket)));
+    tops.sort_unstable_by_key(Top::sort_key);
     stats.t_reyes_split += t0.elapsed();
     // Split time (`t_reyes_split`) is taken per run of pieces, not per piece:
     // `mark` is when the pieces' work not yet counted began (with popping them),

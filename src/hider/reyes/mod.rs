@@ -666,7 +666,10 @@ impl ReyesHider {
     }
 
     /// `(top(item).src(), top(item).path())`, the identity that orders the piece
-    /// among equals in a bucket, without building the piece.
+    /// among equals in a bucket, without building the piece. It rises with
+    /// `item` (so a strip may sort its top pieces by item, `bucket::Top::sort_key`):
+    /// sources are numbered as their items are, and a quadric's pieces, which
+    /// share its source, by rising path (`QPrim::top`).
     pub(crate) fn top_key(&self, item: u32) -> (u32, u64) {
         match item.checked_sub(self.flat) {
             Some(k) => {
@@ -874,6 +877,27 @@ mod tests {
             }
         }
         assert!(checked > 50_000, "{checked}");
+    }
+
+    /// Top pieces' identities rise with their item ([`ReyesHider::top_key`]):
+    /// mesh quads and triangles, then several pieces of each quadric.
+    #[test]
+    fn top_keys_rise_with_the_item() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/rib/quadrics.rib");
+        let scene = Scene::load(&path).unwrap();
+        let (w, h) = (scene.image.width, scene.image.height);
+        let proj = scene.projection(w, h);
+        let full = Rect::new(0, 0, i64::from(w), i64::from(h));
+        let hd = ReyesHider::new(&scene, &proj, full, &[full], 0);
+        assert!(
+            hd.flat > 0 && hd.quadrics.len() > 4,
+            "{} {}",
+            hd.flat,
+            hd.quadrics.len()
+        );
+        for i in 1..hd.items() {
+            assert!(hd.top_key(i - 1) < hd.top_key(i), "{i}");
+        }
     }
 
     #[test]

@@ -116,7 +116,13 @@ impl View<'_> {
     /// projected polygon `p` needs, or `None` if a point is not safely in front of
     /// the eye.
     pub fn rate(&self, p: &[Vec3; 4], side: f64) -> Option<u32> {
-        polygon_rate(&p.map(|q| self.project(q)), side)
+        // (Loops, not `array::map`, which was not inlined here: 24 M of 4.5 G
+        // instructions for the teapot split into 32 768 patches.)
+        let mut r = [None; 4];
+        for (r, &q) in r.iter_mut().zip(p) {
+            *r = self.project(q);
+        }
+        polygon_rate(&r, side)
     }
 
     /// The raster position of `q` as [`View::rate`] measures it, or `None` if it
@@ -607,7 +613,10 @@ impl Prim {
         }
         // Interior rates from every row and column of the control net.
         // (`patch.row(j)`, `patch.col(j)`, from the points projected once.)
-        let r = self.patch.cp.map(|q| view.project(q));
+        let mut r = [None; 16];
+        for (r, &q) in r.iter_mut().zip(&self.patch.cp) {
+            *r = view.project(q);
+        }
         let mut row_len = [0u32; 4];
         let mut col_len = [0u32; 4];
         for j in 0..4 {
