@@ -537,6 +537,7 @@ impl Prim {
     /// match the patch's parametric splits, so they may fall slightly outside the
     /// patch hull; the bound must still hold them, or a bucket would miss them.
     /// A child's hull set lies inside its parent's, so bounds only shrink.
+    #[inline]
     pub fn hull(&self) -> ([Vec3; 40], usize) {
         let mut pts = [Vec3::ZERO; 40];
         pts[..16].copy_from_slice(&self.patch.cp);
@@ -827,24 +828,29 @@ pub fn hull_rows(view: &View, pts: &[Vec3], grow: f32) -> Option<(f64, f64)> {
 
 /// Calls `f(p, depth)` for the points [`hull_bound`] bounds, in order (the
 /// corners of the grown box when `grow` > 0); `None` at the first reaching the
-/// eye plane.
+/// eye plane. Not recursive (the grown case picks its points first), so that it
+/// and `f` inline into both callers: recursive, it took 50 % more instructions.
+#[inline(always)]
 fn for_hull(view: &View, pts: &[Vec3], grow: f32, mut f: impl FnMut(Vec3, f32)) -> Option<()> {
-    if grow > 0.0 {
+    let corners: [Vec3; 8];
+    let pts = if grow > 0.0 {
         let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for &p in pts {
             lo = lo.min(p);
             hi = hi.max(p);
         }
         let (lo, hi) = (lo - Vec3::splat(grow), hi + Vec3::splat(grow));
-        let corners: [Vec3; 8] = std::array::from_fn(|k| {
+        corners = std::array::from_fn(|k| {
             Vec3::new(
                 if k & 1 == 0 { lo.x } else { hi.x },
                 if k & 2 == 0 { lo.y } else { hi.y },
                 if k & 4 == 0 { lo.z } else { hi.z },
             )
         });
-        return for_hull(view, &corners, 0.0, f);
-    }
+        &corners[..]
+    } else {
+        pts
+    };
     for &p in pts {
         let d = -p.z;
         if d.is_nan() || d < view.eye_d {
