@@ -386,28 +386,17 @@ impl ReyesHider {
         // At most one source a patch or triangle (quads, two triangles, take one;
         // a clipped triangle's pieces are the exception): reserved, so that the
         // table is not copied as it grows (pages never written stay unmapped).
-        let mut sources = Vec::with_capacity(
-            scene
-                .objects
-                .iter()
-                .map(|o| match &o.shape {
-                    Shape::Patches(ps) => ps.len(),
-                    Shape::Mesh(m) => m.indices.len(),
-                    Shape::Quadric(_) => 1,
-                })
-                .sum(),
-        );
+        let (mut patches, mut others) = (0, 0);
+        for o in &scene.objects {
+            match &o.shape {
+                Shape::Patches(ps) => patches += ps.len(),
+                Shape::Mesh(m) => others += m.indices.len(),
+                Shape::Quadric(_) => others += 1,
+            }
+        }
+        let mut sources = Vec::with_capacity(patches + others);
         let mut clipped = Vec::new();
-        let mut cam_patches = Vec::with_capacity(
-            scene
-                .objects
-                .iter()
-                .map(|o| match &o.shape {
-                    Shape::Patches(ps) => ps.len(),
-                    _ => 0,
-                })
-                .sum(),
-        );
+        let mut cam_patches = Vec::with_capacity(patches);
         let mut patch_base = Vec::with_capacity(scene.objects.len());
         let mut culled = 0;
         let mut adjacency = Adjacency::default();

@@ -116,13 +116,7 @@ impl View<'_> {
     /// projected polygon `p` needs, or `None` if a point is not safely in front of
     /// the eye.
     pub fn rate(&self, p: &[Vec3; 4], side: f64) -> Option<u32> {
-        // (Loops, not `array::map`, which was not inlined here: 24 M of 4.5 G
-        // instructions for the teapot split into 32 768 patches.)
-        let mut r = [None; 4];
-        for (r, &q) in r.iter_mut().zip(p) {
-            *r = self.project(q);
-        }
-        polygon_rate(&r, side)
+        polyline_rate(p.iter().map(|&q| self.project(q)), side)
     }
 
     /// The raster position of `q` as [`View::rate`] measures it, or `None` if it
@@ -138,15 +132,17 @@ impl View<'_> {
     }
 }
 
-/// [`View::rate`] of a polygon already projected ([`View::project`]): the same
-/// arithmetic in the same order, so the same count. A patch's rows and columns
-/// share its 16 control points, so [`Prim::decide`] projects each once for the
-/// eight of them rather than twice (two divisions a point; the rates were 1.2 %
-/// of a render's samples for the teapot split into 32 768 patches).
-fn polygon_rate(r: &[Option<(f64, f64)>; 4], side: f64) -> Option<u32> {
+/// Segments of `side` pixels a polyline needs, from its points' raster positions
+/// in order ([`View::project`]; `None`, not projectable, ends it with `None`):
+/// [`View::rate`], and the same arithmetic for points projected already — a
+/// patch's rows and columns share its 16 control points, so [`Prim::decide`]
+/// projects each once for the eight of them rather than twice (two divisions a
+/// point; the rates were 1.2 % of a render's samples for the teapot split into
+/// 32 768 patches) — and for a quadric's probes ([`super::qprim`]).
+pub fn polyline_rate(r: impl IntoIterator<Item = Option<(f64, f64)>>, side: f64) -> Option<u32> {
     let mut len = 0.0;
     let mut prev = (0.0, 0.0);
-    for (k, &q) in r.iter().enumerate() {
+    for (k, q) in r.into_iter().enumerate() {
         let r = q?;
         if k > 0 {
             len += ((r.0 - prev.0).powi(2) + (r.1 - prev.1).powi(2)).sqrt();
@@ -623,8 +619,8 @@ impl Prim {
         for j in 0..4 {
             let row = [r[4 * j], r[4 * j + 1], r[4 * j + 2], r[4 * j + 3]];
             let col = [r[j], r[4 + j], r[8 + j], r[12 + j]];
-            row_len[j] = polygon_rate(&row, side).unwrap_or(u32::MAX);
-            col_len[j] = polygon_rate(&col, side).unwrap_or(u32::MAX);
+            row_len[j] = polyline_rate(row, side).unwrap_or(u32::MAX);
+            col_len[j] = polyline_rate(col, side).unwrap_or(u32::MAX);
         }
         let counts = self.edges.map(|e| e.count());
         dice_or_split(&row_len, &col_len, counts, max_grid)

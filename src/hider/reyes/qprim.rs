@@ -22,8 +22,8 @@ use std::cmp::Ordering;
 use glam::{DMat4, DVec2, Vec3};
 
 use super::prim::{
-    dice_or_split, force_edges, freeze_fine, hull_bound, Bound, Decision, DiceEdge, Dir, Frustum,
-    View, EYE_SPLIT_LIMIT, MAX_DEPTH,
+    dice_or_split, force_edges, freeze_fine, hull_bound, polyline_rate, Bound, Decision, DiceEdge,
+    Dir, Frustum, View, EYE_SPLIT_LIMIT, MAX_DEPTH,
 };
 use crate::geometry::quadric::Quadric;
 
@@ -48,25 +48,9 @@ impl Placed {
     /// Segments of `side` pixels the polyline through `n` points from `a` to `b`
     /// needs, or `None` if a point is not safely in front of the eye.
     fn rate(&self, view: &View, a: DVec2, b: DVec2, side: f64) -> Option<u32> {
-        let mut len = 0.0;
-        let mut prev = (0.0, 0.0);
-        for k in 0..PROBES {
-            let p = self.point(a.lerp(b, k as f64 / (PROBES - 1) as f64));
-            if (-p.z).is_nan() || -p.z < view.eye_d {
-                return None;
-            }
-            let r = view.proj.camera_to_raster(p);
-            if k > 0 {
-                len += ((r.0 - prev.0).powi(2) + (r.1 - prev.1).powi(2)).sqrt();
-            }
-            prev = r;
-        }
-        let n = (len / side).ceil();
-        Some(if n.is_finite() {
-            n.clamp(1.0, 1e6) as u32
-        } else {
-            1_000_000
-        })
+        // (Lazily: no point is computed past one that cannot be projected.)
+        let probe = |k: usize| view.project(self.point(a.lerp(b, k as f64 / (PROBES - 1) as f64)));
+        polyline_rate((0..PROBES).map(probe), side)
     }
 }
 
