@@ -87,6 +87,24 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let (w, h) = (scene.image.width, scene.image.height);
     let window = render_window(w, h, opts.crop)?;
 
+    let threads = if opts.threads == 0 {
+        rayon::current_num_threads().max(1)
+    } else {
+        opts.threads
+    };
+    // With more than one thread, the workers: built first, since the set-up runs
+    // on them too (the patch table, `ReyesHider::new`'s binning).
+    let pool = if threads == 1 {
+        None
+    } else {
+        Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("scanrender-{i}"))
+                .build()
+                .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?,
+        )
+    };
     let t0 = Instant::now();
     let projection = scene.projection(w, h);
     // The Reyes hider dices the scene's own surfaces; it needs no triangle table.
@@ -101,7 +119,11 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
             patches: Vec::new(),
         }
     } else {
-        PatchTable::build(scene, &projection)
+        let build = || PatchTable::build(scene, &projection);
+        match &pool {
+            Some(pool) => pool.install(build),
+            None => build(),
+        }
     };
     stats.triangles_in = world.meshes.iter().map(|m| m.indices.len() as u64).sum();
     stats.t_project = t0.elapsed();
@@ -142,11 +164,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
     let shadows = RenderShadows::new(scene, opts.threads);
     let transparent = crate::hider::transparent_objects(scene);
 
-    let threads = if opts.threads == 0 {
-        rayon::current_num_threads().max(1)
-    } else {
-        opts.threads
-    };
     let strip_h = i64::from(scene.render.strip_height.max(1));
     if done % strip_h != 0 && window.y0 + done != window.y1 || window.y0 + done > window.y1 {
         return Err(Error::Render(format!(
@@ -163,19 +180,6 @@ pub fn render(scene: &Scene, opts: &RenderOptions, sink: &mut dyn Sink) -> Resul
         })
         .collect();
     let region = window.grow(filter.margin());
-    // With more than one thread, the workers: built before the hider, which bins
-    // its primitives on them (`ReyesHider::new`).
-    let pool = if threads == 1 {
-        None
-    } else {
-        Some(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .thread_name(|i| format!("scanrender-{i}"))
-                .build()
-                .map_err(|e| Error::Render(format!("cannot start worker threads: {e}")))?,
-        )
-    };
     let hider: Box<dyn Hider> = match scene.render.hider {
         HiderKind::Reference => Box::new(ReferenceHider),
         HiderKind::Reyes => {
