@@ -741,11 +741,13 @@ impl BezierPatch {
     /// The control points mapped by `m` in f64 and stored relative to `origin`
     /// (`m·p − origin`, rounded to f32 once; see `TriangleMesh::transform_about`).
     pub fn transform_about(&self, m: &glam::DMat4, origin: glam::DVec3) -> BezierPatch {
-        BezierPatch {
-            cp: self
-                .cp
-                .map(|p| (m.transform_point3(p.as_dvec3()) - origin).as_vec3()),
+        // A plain loop: `array::map` of this closure was not inlined (every
+        // patch of a file and of a Reyes strip goes through here).
+        let mut cp = [Vec3::ZERO; 16];
+        for (q, p) in cp.iter_mut().zip(&self.cp) {
+            *q = (m.transform_point3(p.as_dvec3()) - origin).as_vec3();
         }
+        BezierPatch { cp }
     }
 
     /// Axis-aligned bound of the control hull. By the convex-hull property of
