@@ -94,6 +94,8 @@ pub struct Stats {
     /// displaced in each).
     pub reyes_displaced: u64,
     pub reyes_displace_exceeded: u64,
+    /// Splitting and bounding pieces, popping the bucket queue included (read once
+    /// per run of pieces, not per piece: `hider::reyes::bucket`), and dicing.
     pub t_reyes_split: Duration,
     pub t_reyes_dice: Duration,
     /// Shade-tree programs run and lights evaluated or skipped (src/shading).
