@@ -40,7 +40,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DVec2, DVec3};
 
 use crate::camera::Projection;
 pub use crate::caps::Caps;
@@ -827,15 +827,20 @@ fn split_piece_t(p: &Piece) -> [Piece; 2] {
 /// A stored (world-space, origin-relative) patch to camera space, in f64.
 pub fn to_camera(patch: &BezierPatch, proj: &Projection) -> DPatch {
     let m = proj.stored_to_camera;
-    DPatch {
-        cp: patch.cp.map(|p: Vec3| m.transform_point3(p.as_dvec3())),
+    // A plain loop, as in `BezierPatch::transform_about` (`array::map` of the
+    // closure was not inlined; every patch of every strip comes through here).
+    let mut cp = [DVec3::ZERO; 16];
+    for (q, p) in cp.iter_mut().zip(&patch.cp) {
+        *q = m.transform_point3(p.as_dvec3());
     }
+    DPatch { cp }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::camera::Camera;
+    use glam::Vec3;
 
     fn cam(eye: Vec3, look: Vec3) -> Projection {
         Camera {
