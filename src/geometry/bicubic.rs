@@ -682,9 +682,15 @@ impl BezierPatch {
         let (lo, hi) = self.bound();
         let diag = (hi - lo).as_dvec3().length();
         let far = lo.abs().max(hi.abs()).max_element() as f64;
+        // A plain loop, not `array::map` (whose closure was not inlined): a
+        // frame is made for every quad a patch scan emits.
+        let mut c = [DVec3::ZERO; 16];
+        for (q, p) in c.iter_mut().zip(&self.cp) {
+            *q = p.as_dvec3();
+        }
         NormalFrame {
             patch: self,
-            c: self.cp.map(|p| p.as_dvec3()),
+            c,
             floor: 1e-6 * (diag + far),
             degenerate: !diag.is_finite() || diag <= 0.0,
         }
