@@ -54,6 +54,7 @@ pub mod memory;
 pub mod merge;
 pub mod overrides;
 pub mod patchscan;
+pub(crate) mod pool;
 pub mod quadric_mesh;
 pub mod raster;
 pub mod ray;

@@ -359,7 +359,7 @@ impl PatchTable {
         // On a pool (the render's workers), by all of it: each entry is a pure
         // function of its patch, and the keys sorted on are unique, so the table
         // is the same either way.
-        let pooled = rayon::current_thread_index().is_some();
+        let pooled = crate::pool::on_pool();
         let mut patches: Vec<TablePatch> = Vec::new();
         for (oi, o) in scene.objects.iter().enumerate() {
             let Shape::Patches(ps) = &o.shape else {

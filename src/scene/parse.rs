@@ -574,7 +574,7 @@ fn positions_fit<T: Sync>(
         (lo, hi, finite)
     };
     let join = |a: Bound, b: Bound| (a.0.min(b.0), a.1.max(b.1), a.2 & b.2);
-    let (lo, hi, finite) = if rayon::current_thread_index().is_some() {
+    let (lo, hi, finite) = if crate::pool::on_pool() {
         items.par_chunks(4096).map(bound_of).reduce(|| empty, join)
     } else {
         bound_of(items)
@@ -760,7 +760,7 @@ fn parse_object(
             // the patch-count scaling curve paid for.
             let mut patches = patches;
             // On a pool (the CLI loads on one of --threads workers), by all of it.
-            if rayon::current_thread_index().is_some() {
+            if crate::pool::on_pool() {
                 use rayon::prelude::*;
                 patches.par_iter_mut().for_each(|p| *p = patch_xf(p));
             } else {

@@ -34,10 +34,7 @@ pub fn load_teaset(path: &Path) -> Result<Vec<BezierPatch>> {
     let (file, len) = super::input::open_regular(path)?;
     super::input::check_text_size(path, len)?;
     #[cfg(unix)]
-    if len >= PARALLEL_MIN
-        && rayon::current_thread_index().is_some()
-        && rayon::current_num_threads() > 1
-    {
+    if len >= PARALLEL_MIN && crate::pool::on_pool() {
         if let Some(patches) = parse_parallel(&file, len) {
             return Ok(patches);
         }

@@ -318,13 +318,6 @@ fn quad_shape(mesh: &TriangleMesh, t1: [u32; 3], t2: [u32; 3]) -> Option<[u32; 4
     turns.iter().all(|t| t.dot(n) > 0.0).then_some([a, b, c, d])
 }
 
-/// Is this a worker of a pool of more than one thread (`render` builds the hider
-/// on the render's workers, with more than one)? Then tables are built by all of
-/// them.
-fn on_pool() -> bool {
-    rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1
-}
-
 /// A top-level piece as [`ReyesHider::top_ref`] finds it: a patch made from the
 /// scene or one the hider holds, or the quadric piece.
 enum TopRef<'a> {
@@ -382,7 +375,7 @@ impl ReyesHider {
         );
         let m = proj.stored_to_camera;
         let near = proj.near;
-        let parallel = on_pool();
+        let parallel = crate::pool::on_pool();
         // At most one source a patch or triangle (quads, two triangles, take one;
         // a clipped triangle's pieces are the exception): reserved, so that the
         // table is not copied as it grows (pages never written stay unmapped).
@@ -574,7 +567,7 @@ impl ReyesHider {
         // render's workers), each chunk of items is bounded by all of them and
         // then filed in item order, so the bins are the same; the chunk bounds
         // the memory (no per-item table, as `Bins::build` asks).
-        let parallel = on_pool();
+        let parallel = crate::pool::on_pool();
         let mut chunk = Vec::new();
         Bins::build(
             n,
